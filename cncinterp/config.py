@@ -1,0 +1,165 @@
+"""Machine description: servo period and per-axis limits, read from TOML.
+
+Units: mm and s everywhere (``vmax`` in mm/s, ``amax`` in mm/s^2, ``servo_period`` in s).
+
+    machine = load_machine("mill.toml")        # or preset("table5.1")
+    machine.vmax                                # np.ndarray, shape (n_axes,), mm/s
+
+The built-in presets are the experimental biaxial table of the thesis with the limits of its
+Tables 3.2, 4.1 and 5.1, all at a 25 kHz servo rate.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+AXIS_NAMES = ("x", "y", "z")
+
+#: Preset name -> (vmax mm/s, amax mm/s^2) for both table axes, 25 kHz.
+PRESETS = {
+    "table3.2": (200.0, 5000.0),
+    "table4.1": (120.0, 3680.0),
+    "table5.1": (120.0, 5000.0),
+}
+DEFAULT_PRESET = "table5.1"
+
+_TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "plant"}
+_AXIS_KEYS = {"vmax", "amax", "rapid"}
+
+
+class MachineError(ValueError):
+    """A machine file that cannot be used; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Machine:
+    """Servo period (s), axis names and per-axis limits (mm/s, mm/s^2).
+
+    ``rapid`` is the G0 speed of each axis (mm/s), at most ``vmax``. ``home`` and ``home_g30``
+    are the G28/G30 positions in machine coordinates (mm); ``work_offsets`` maps "G54".."G59.3"
+    to offsets (mm); ``tool_lengths`` maps a tool number H to its length (mm, applied to the
+    last axis by G43). ``plant`` keeps the raw ``[plant]`` table for the simulator.
+    """
+
+    servo_period: float
+    axes: tuple[str, ...]
+    vmax: np.ndarray
+    amax: np.ndarray
+    rapid: np.ndarray
+    home: np.ndarray
+    home_g30: np.ndarray
+    work_offsets: dict = field(default_factory=dict)
+    tool_lengths: dict = field(default_factory=dict)
+    plant: dict = field(default_factory=dict)
+
+    @property
+    def n_axes(self) -> int:
+        return len(self.axes)
+
+    @property
+    def stopping_distance(self) -> float:
+        """Upper bound (mm) on the path length needed to stop from the fastest path speed."""
+        return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
+
+
+def _number(value, where: str, positive: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise MachineError(f"{where}: expected a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or (positive and value <= 0.0):
+        raise MachineError(f"{where}: expected a positive finite number, got {value!r}")
+    return value
+
+
+def _vector(value, where: str, n: int) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != n:
+        raise MachineError(f"{where}: expected a list of {n} numbers, got {value!r}")
+    return np.array([_number(v, f"{where}[{i}]", positive=False) for i, v in enumerate(value)])
+
+
+def machine_from_dict(data: dict, source: str = "machine") -> Machine:
+    """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors."""
+    unknown = set(data) - _TOP_KEYS
+    if unknown:
+        raise MachineError(f"{source}: unknown key {sorted(unknown)[0]!r}")
+    if "servo_period" not in data:
+        raise MachineError(f"{source}: missing key 'servo_period'")
+    period = _number(data["servo_period"], f"{source}: servo_period")
+    axes_table = data.get("axes")
+    if not isinstance(axes_table, dict) or not axes_table:
+        raise MachineError(f"{source}: missing table [axes.x], [axes.y]")
+    unknown = set(axes_table) - set(AXIS_NAMES)
+    if unknown:
+        raise MachineError(f"{source}: unknown axis 'axes.{sorted(unknown)[0]}'")
+    for required in ("x", "y"):
+        if required not in axes_table:
+            raise MachineError(f"{source}: missing table [axes.{required}]")
+    names = tuple(a for a in AXIS_NAMES if a in axes_table)
+    vmax, amax, rapid = [], [], []
+    for name in names:
+        table = axes_table[name]
+        if not isinstance(table, dict):
+            raise MachineError(f"{source}: axes.{name} must be a table")
+        unknown = set(table) - _AXIS_KEYS
+        if unknown:
+            raise MachineError(f"{source}: unknown key 'axes.{name}.{sorted(unknown)[0]}'")
+        for key in ("vmax", "amax"):
+            if key not in table:
+                raise MachineError(f"{source}: missing key 'axes.{name}.{key}'")
+        v = _number(table["vmax"], f"{source}: axes.{name}.vmax")
+        vmax.append(v)
+        amax.append(_number(table["amax"], f"{source}: axes.{name}.amax"))
+        r = _number(table.get("rapid", v), f"{source}: axes.{name}.rapid")
+        if r > v:
+            raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})")
+        rapid.append(r)
+    n = len(names)
+    home = _vector(data["home"], f"{source}: home", n) if "home" in data else np.zeros(n)
+    home30 = _vector(data["home_g30"], f"{source}: home_g30", n) if "home_g30" in data else home
+    offsets = {}
+    for key, value in (data.get("work_offsets") or {}).items():
+        code = key.upper()
+        if code not in WORK_OFFSET_CODES:
+            raise MachineError(f"{source}: unknown key 'work_offsets.{key}'")
+        offsets[code] = _vector(value, f"{source}: work_offsets.{key}", n)
+    tools = {}
+    for key, value in (data.get("tool_lengths") or {}).items():
+        if not str(key).isdigit():
+            raise MachineError(f"{source}: tool_lengths key {key!r} is not a tool number")
+        tools[int(key)] = _number(value, f"{source}: tool_lengths.{key}", positive=False)
+    plant = data.get("plant", {})
+    if not isinstance(plant, dict):
+        raise MachineError(f"{source}: plant must be a table")
+    return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
+                   offsets, tools, plant)
+
+
+WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
+
+
+def preset(name: str = DEFAULT_PRESET) -> Machine:
+    """The thesis's biaxial table with the limits of one of its tables (see ``PRESETS``)."""
+    if name not in PRESETS:
+        raise MachineError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
+    v, a = PRESETS[name]
+    return machine_from_dict({"servo_period": 4.0e-5,
+                              "axes": {"x": {"vmax": v, "amax": a}, "y": {"vmax": v, "amax": a}}},
+                             source=name)
+
+
+def load_machine(path: str | Path) -> Machine:
+    """Read a machine TOML file; errors name the file and the key."""
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise MachineError(f"{path}: {exc}") from None
+    except OSError as exc:
+        raise MachineError(f"{path}: {exc.strerror}") from None
+    return machine_from_dict(data, source=str(path))

@@ -1,0 +1,330 @@
+"""Feedrate modulation (thesis, chapter 4): keep the position increments, choose a sample time
+for each so that at every knot one axis sits on its velocity or acceleration limit.
+
+Notation follows the thesis: increment i is dX_i (vector, mm) with sample time dt_i (s); knot i
+joins increments i and i+1. With q = dX / amax (s^2) per axis, the acceleration at knot i is
+
+    mean window (4.7):  a_i = 2 (dX_{i+1}/dt_{i+1} - dX_i/dt_i) / (dt_i + dt_{i+1})
+    ramp window:        a_i =   (dX_{i+1}/dt_{i+1} - dX_i/dt_i) / min(dt_i, dt_{i+1})
+
+The mean window is the thesis's parabola. The ramp window is what the constant-period output
+uses (resample.py): the velocity changes linearly over a ramp of width min(dt_i, dt_{i+1})
+centred on the knot, which keeps every position exact (no drift) and makes a_i the true
+acceleration of the output. Both share the rules below; only the closed-form roots differ.
+
+Rules (thesis names), applied at each knot with a = dt_i, b = dt_{i+1}, sample times only ever
+increased:
+  1xy  velocity: dt_i >= max(dt_nom_i, |dX_i,j| / vmax_j, |dX_i| / feed)   (done by the caller)
+  2x   acceleration of an axis: raise b (4.12, corrected in NOTES.md)
+  2xb  deceleration of an axis: raise a (4.14 corrected: 4.12 with the increments swapped)
+  2xc  reversal of an axis: a = b = sqrt(|dX_{i+1} - dX_i| / amax)          (4.16)
+  2xy  two axes in conflict (one needs b, the other a): both rules alternate to their common
+       least solution; the ray scaling of the thesis's proof (4.29, 4.30) is the fallback
+  3x   backtracking: whenever a rises, knot i-1 is checked again, and so on backwards, which
+       stops by itself within the stopping distance (4.18, 4.19, 4.32).
+
+``FeedrateOptimizer`` streams: increments go in, and leave once they are farther than the
+stopping distance behind the newest one (or behind a full stop), so memory is bounded by the
+look-ahead window, not by the program.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# Relative amount by which a sample time must grow to count as a change.
+_GROW = 1e-12
+_MAX_SWEEPS = 200
+
+
+@njit(cache=True)
+def _stable_root(p, c):
+    """Positive root of x^2 + p x - c = 0 for c >= 0, without cancellation."""
+    disc = np.sqrt(p * p + 4.0 * c)
+    if p >= 0.0:
+        return 2.0 * c / (p + disc) if c > 0.0 else 0.0
+    return 0.5 * (disc - p)
+
+
+# Window kinds: how long the velocity change at a knot may take, from a = dt_i, b = dt_{i+1}.
+MEAN = 0      # (a + b) / 2, the thesis's parabola (4.7)
+RAMP = 1      # min(a, b), a ramp centred on the knot (servo-rate output)
+HALF_PREV = 2  # a / 2: increment i+1 keeps a constant speed, the change is in increment i
+HALF_NEXT = 3  # b / 2: increment i keeps a constant speed, the change is in increment i+1
+
+
+@njit(cache=True)
+def window(a, b, kind):
+    """Duration (s) over which the velocity changes at a knot."""
+    if kind == MEAN:
+        return 0.5 * (a + b)
+    if kind == RAMP:
+        return min(a, b)
+    if kind == HALF_PREV:
+        return 0.5 * a
+    return 0.5 * b
+
+
+@njit(cache=True)
+def _stable_root(p, c):
+    """Positive root of x^2 + p x - c = 0 for c >= 0, without cancellation."""
+    disc = np.sqrt(p * p + 4.0 * c)
+    if p >= 0.0:
+        return 2.0 * c / (p + disc) if c > 0.0 else 0.0
+    return 0.5 * (disc - p)
+
+
+@njit(cache=True)
+def _root_next(a, q0, q1, kind):
+    """Least b with q1/b - q0/a <= W(a, b), for q1 > 0 and a^2 > -q0 (rule 2x, 2xc)."""
+    if kind == MEAN:
+        # a b^2 + (a^2 + 2 q0) b - 2 a q1 = 0  (4.12)
+        return _stable_root(a + 2.0 * q0 / a, 2.0 * q1)
+    if kind == RAMP:
+        b = _stable_root(q0 / a, q1)        # branch b <= a: b^2 + (q0/a) b - q1 = 0
+        if b <= a:
+            return b
+        return q1 * a / (a * a + q0)        # branch b >= a: q1/b <= a + q0/a
+    if kind == HALF_PREV:
+        den = q0 / a + 0.5 * a
+        return q1 / den if den > 0.0 else np.inf
+    return _stable_root(2.0 * q0 / a, 2.0 * q1)   # b^2/2 + (q0/a) b - q1 = 0
+
+
+@njit(cache=True)
+def _root_prev(b, p0, p1, kind):
+    """Least a with p0/a - p1/b <= W(a, b), for p0 > 0 and p1 >= 0 (rule 2xb)."""
+    if kind == MEAN:
+        # b a^2 + (b^2 + 2 p1) a - 2 b p0 = 0  (4.14 corrected)
+        return _stable_root(b + 2.0 * p1 / b, 2.0 * p0)
+    if kind == RAMP:
+        a = _stable_root(p1 / b, p0)
+        if a <= b:
+            return a
+        return p0 * b / (b * b + p1)
+    if kind == HALF_PREV:
+        return _stable_root(2.0 * p1 / b, 2.0 * p0)
+    return p0 / (p1 / b + 0.5 * b)
+
+
+@njit(cache=True)
+def _reversal_time(q0, q1, kind):
+    """Equal sample times a = b that put the knot on the limit (4.16 for a reversal)."""
+    d = max(q1 - q0, 0.0)
+    if kind == MEAN or kind == RAMP:
+        return np.sqrt(d)
+    return np.sqrt(2.0 * d)
+
+
+@njit(cache=True)
+def _knot_ratio(a, b, x0, x1, inv_amax, kind):
+    """Largest |acceleration| / amax over the axes at a knot (1 means on the limit)."""
+    w = window(a, b, kind)
+    worst = 0.0
+    for j in range(x0.shape[0]):
+        g = abs((x1[j] / b - x0[j] / a) * inv_amax[j] / w)
+        if g > worst:
+            worst = g
+    return worst
+
+
+@njit(cache=True)
+def solve_knot(a, b, x0, x1, inv_amax, kind):
+    """Least sample times (a', b') >= (a, b) that keep every axis within amax at the knot
+    joining increments x0 (time a) and x1 (time b). Returns (a', b')."""
+    for _ in range(64):
+        na, nb = a, b
+        ok = True
+        w = window(a, b, kind)
+        for j in range(x0.shape[0]):
+            q0 = x0[j] * inv_amax[j]
+            q1 = x1[j] * inv_amax[j]
+            g = (q1 / b - q0 / a) / w
+            if abs(g) <= 1.0 + 1e-12:
+                continue
+            ok = False
+            if g < 0.0:                 # orient the change of velocity to be positive
+                q0, q1 = -q0, -q1
+            if q1 > 0.0 and q0 >= 0.0:  # 2x: the axis speeds up into increment i+1
+                ca, cb = a, _root_next(a, q0, q1, kind)
+            elif q1 <= 0.0:             # 2xb: the axis slows down (q0 < q1 <= 0)
+                ca, cb = _root_prev(b, -q0, -q1, kind), b
+            else:
+                ca, cb = -1.0, -1.0
+            if ca >= 0.0:
+                if kind != MEAN:
+                    # The window of these kinds grows with the other sample time too: the
+                    # equal-times solution (the form of 4.16) may cost less in total.
+                    t = max(a, b, _reversal_time(q0, q1, kind))
+                    if 2.0 * t < ca + cb:
+                        ca, cb = t, t
+                na = max(na, ca)
+                nb = max(nb, cb)
+            else:                       # 2xc: reversal (q0 < 0 < q1)
+                t_rev = _reversal_time(q0, q1, kind)
+                if a >= t_rev:
+                    nb = max(nb, _root_next(a, q0, q1, kind))
+                else:
+                    na = max(na, t_rev)
+                    nb = max(nb, t_rev)
+        if ok:
+            return a, b
+        a, b = na, nb
+    # 2xy fallback (thesis 4.29-4.30): scaling both times by s divides every
+    # acceleration by s^2.
+    s = np.sqrt(_knot_ratio(a, b, x0, x1, inv_amax, kind)) * (1.0 + 1e-12)
+    if s > 1.0:
+        a *= s
+        b *= s
+    return a, b
+
+
+@njit(cache=True)
+def rest_time(x, inv_amax, kind):
+    """Least sample time (s) of an increment that starts or ends at rest: the window is the
+    half increment next to the stop (MEAN: the thesis's zero increment with dt = 0) or the
+    whole increment (RAMP)."""
+    worst = 0.0
+    for j in range(x.shape[0]):
+        q = abs(x[j]) * inv_amax[j]
+        if q > worst:
+            worst = q
+    return np.sqrt(q_scale(kind) * worst)
+
+
+@njit(cache=True)
+def q_scale(kind):
+    return 1.0 if kind == RAMP else 2.0
+
+
+@njit(cache=True)
+def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
+    """Apply the chapter-4 rules in place to the knots from ``start`` on.
+
+    dx: (n, d) increments (mm); dt: (n,) sample times (s), only ever increased; rest_after: (n,)
+    True where increment i ends at rest (its knot is a full stop); kinds: (n,) window kind of
+    knot i. Sample times below index ``lo`` are frozen (already sent on). Returns (next knot to
+    process, number of times the backtracking wanted to change a frozen sample time).
+    """
+    n = dx.shape[0]
+    overflow = 0
+    front = start            # first knot never solved so far
+    k = start
+    while k < n:
+        a_grew = False
+        b_grew = False
+        if rest_after[k]:
+            t = rest_time(dx[k], inv_amax, kinds[k])
+            if t > dt[k] * (1.0 + _GROW):
+                if k < lo:
+                    overflow += 1
+                else:
+                    dt[k] = t
+                    a_grew = True
+        else:
+            if k + 1 >= n:
+                break                    # knot k waits for increment k+1
+            a, b = solve_knot(dt[k], dt[k + 1], dx[k], dx[k + 1], inv_amax, kinds[k])
+            if a > dt[k] * (1.0 + _GROW):
+                if k < lo:
+                    overflow += 1
+                else:
+                    dt[k] = a
+                    a_grew = True
+            if b > dt[k + 1] * (1.0 + _GROW):
+                dt[k + 1] = b
+                b_grew = True
+        if k + 1 > front:
+            front = k + 1
+        if a_grew and k > 0 and not rest_after[k - 1]:
+            k -= 1                       # 3x: dt_k rose, so knot k-1 must be checked again
+        elif b_grew:
+            k += 1                       # dt_{k+1} rose: knot k+1 must be checked again
+        else:
+            k = front
+    return k, overflow
+
+
+class FeedrateOptimizer:
+    """Streaming chapter-4 optimizer with a look-ahead window of ``window_mm`` of path.
+
+    ``push(dx, dt0, rest_after, **payload)`` appends increments: ``dx`` (m, d) in mm, ``dt0``
+    (m,) the velocity-rule sample times (s), ``rest_after`` (m,) stops. Payload arrays (m, ...)
+    travel with the increments. It returns the increments that can no longer change, as a dict
+    with keys ``dx``, ``dt``, ``rest_after`` and the payload names (or None). ``finish()``
+    returns the rest; the last increment pushed must end at rest.
+    """
+
+    def __init__(self, amax_mm_s2, window_mm, rest_before_first=True):
+        self.inv_amax = 1.0 / np.asarray(amax_mm_s2, float)
+        self.window_mm = float(window_mm)
+        self.buf = None
+        self.processed = 0
+        self.guard = 0               # 1 once a frozen increment is kept at index 0
+        self.rest_pending = rest_before_first
+        self.overflow = 0
+
+    def _append(self, chunk):
+        if self.buf is None:
+            self.buf = chunk
+        else:
+            self.buf = {k: np.concatenate([self.buf[k], chunk[k]]) for k in self.buf}
+
+    def push(self, dx, dt0, rest_after, kinds, **payload):
+        """``kinds`` (m,): window kind of the knot after each increment (MEAN, RAMP, ...)."""
+        dx = np.ascontiguousarray(dx, float)
+        if len(dx) == 0:
+            return None
+        dt = np.array(dt0, float)
+        rest_after = np.asarray(rest_after, bool)
+        # A start from rest (first increment, or after a stop): 2x with a zero increment before.
+        starts = np.empty(len(dx), bool)
+        starts[0] = self.rest_pending
+        starts[1:] = rest_after[:-1]
+        self.rest_pending = bool(rest_after[-1])
+        if starts.any():
+            q = np.max(np.abs(dx[starts]) * self.inv_amax, axis=1)
+            scale = np.where(np.asarray(kinds)[starts] == RAMP, 1.0, 2.0)
+            dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
+        length = np.linalg.norm(dx, axis=1)
+        self._append(dict(dx=dx, dt=dt, rest_after=rest_after, length=length,
+                          kinds=np.asarray(kinds, np.int64), **payload))
+        return self._run(final=False)
+
+    def finish(self):
+        if self.buf is None:
+            return None
+        return self._run(final=True)
+
+    def _run(self, final):
+        b = self.buf
+        self.processed, over = optimize(b["dx"], b["dt"], b["rest_after"], b["kinds"],
+                                        self.inv_amax, self.guard, self.processed)
+        self.overflow += over
+        n = len(b["dt"])
+        if final:
+            cut = n
+        else:
+            # Everything up to the last processed full stop is final; beyond it, what lies more
+            # than the window behind the newest increment.
+            done = self.processed
+            stops = np.flatnonzero(b["rest_after"][:done])
+            cut = int(stops[-1]) + 1 if len(stops) else 0
+            tail = np.cumsum(b["length"][::-1])[::-1]      # length from i to the end
+            far = np.flatnonzero(tail[:done] > self.window_mm)
+            if len(far):
+                cut = max(cut, int(far[-1]) + 1)
+        lo = self.guard
+        if cut <= lo:
+            return None
+        out = {k: v[lo:cut] for k, v in b.items()}
+        out.pop("length")
+        out.pop("kinds")
+        keep = cut - 1 if not final else n
+        self.buf = {k: v[keep:] for k, v in b.items()}
+        self.guard = 1 if not final else 0
+        self.processed = max(self.processed - keep, 0)
+        if final:
+            self.buf = None
+        return out

@@ -1,0 +1,191 @@
+"""Path segments: straight lines, circular and helical arcs, cubic and quadratic Bezier splines.
+
+Every segment is parametrised by its own arc length ``s`` in mm, from 0 to ``length``:
+
+    seg.points(s)        # np.ndarray (m, n_axes) of positions in mm for s of shape (m,)
+    seg.tangent(0.0)     # unit tangent at the start, shape (n_axes,)
+
+Positions are absolute machine coordinates in mm. ``start`` and ``end`` are returned exactly by
+``points`` at s = 0 and s = length, so consecutive segments join without a gap.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+class Segment:
+    """Base class: ``start``, ``end`` (mm), ``length`` (mm), ``feed`` (mm/s), source ``line``.
+
+    ``rapid`` is True for G0 moves (planned at the axis rapid limits instead of a feed).
+    ``curvature`` is an upper bound on the path curvature (1/mm), used to size increments.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    length: float
+    feed: float
+    line: int
+    rapid: bool = False
+    curvature: float = 0.0
+
+    def points(self, s: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def tangent(self, s: float) -> np.ndarray:
+        """Unit tangent at arc length ``s`` (finite difference of ``points``)."""
+        h = min(1e-6, self.length * 1e-3)
+        a, b = max(0.0, s - h), min(self.length, s + h)
+        p = self.points(np.array([a, b]))
+        d = p[1] - p[0]
+        n = np.linalg.norm(d)
+        return d / n if n > 0 else d
+
+    def _exact_ends(self, s: np.ndarray, out: np.ndarray) -> np.ndarray:
+        out[s <= 0.0] = self.start
+        out[s >= self.length] = self.end
+        return out
+
+
+class Line(Segment):
+    """Straight line from ``start`` to ``end`` (mm)."""
+
+    def __init__(self, start, end, feed, line, rapid=False):
+        self.start = np.asarray(start, float)
+        self.end = np.asarray(end, float)
+        self.delta = self.end - self.start
+        self.length = float(np.linalg.norm(self.delta))
+        self.feed, self.line, self.rapid = feed, line, rapid
+        self.curvature = 0.0
+
+    def points(self, s):
+        s = np.asarray(s, float)
+        u = s / self.length if self.length > 0 else np.zeros_like(s)
+        out = self.start + u[:, None] * self.delta
+        return self._exact_ends(s, out)
+
+    def tangent(self, s):
+        return self.delta / self.length if self.length > 0 else self.delta
+
+
+class Arc(Segment):
+    """Circular arc in the plane of axes ``plane = (i, j)``, optionally helical along axis ``k``.
+
+    ``center`` holds the in-plane centre (mm), ``radius`` (mm), ``theta0`` the start angle and
+    ``sweep`` the signed swept angle (rad, positive counter-clockwise seen from +k). All other
+    axes move linearly from start to end (the helix).
+    """
+
+    def __init__(self, start, end, plane, center, sweep, feed, line):
+        self.start = np.asarray(start, float)
+        self.end = np.asarray(end, float)
+        self.plane = plane
+        i, j = plane
+        self.center = np.asarray(center, float)
+        self.radius = float(math.hypot(self.start[i] - center[0], self.start[j] - center[1]))
+        self.theta0 = math.atan2(self.start[j] - center[1], self.start[i] - center[0])
+        self.sweep = float(sweep)
+        # The end radius may differ slightly (within the parser's tolerance): blend linearly.
+        self.radius_end = float(math.hypot(self.end[i] - center[0], self.end[j] - center[1]))
+        self.linear = self.end - self.start
+        self.linear[[i, j]] = 0.0
+        planar = abs(self.sweep) * 0.5 * (self.radius + self.radius_end)
+        self.length = float(math.hypot(planar, np.linalg.norm(self.linear)))
+        self.feed, self.line = feed, line
+        self.curvature = 1.0 / max(min(self.radius, self.radius_end), 1e-12)
+
+    def points(self, s):
+        s = np.asarray(s, float)
+        u = s / self.length if self.length > 0 else np.zeros_like(s)
+        theta = self.theta0 + self.sweep * u
+        r = self.radius + (self.radius_end - self.radius) * u
+        out = self.start + u[:, None] * self.linear
+        i, j = self.plane
+        out[:, i] = self.center[0] + r * np.cos(theta)
+        out[:, j] = self.center[1] + r * np.sin(theta)
+        return self._exact_ends(s, out)
+
+    def tangent(self, s):
+        u = s / self.length if self.length > 0 else 0.0
+        theta = self.theta0 + self.sweep * u
+        r = self.radius + (self.radius_end - self.radius) * u
+        t = self.linear.copy()
+        i, j = self.plane
+        t[i] = -r * self.sweep * math.sin(theta) + (self.radius_end - self.radius) * math.cos(theta)
+        t[j] = r * self.sweep * math.cos(theta) + (self.radius_end - self.radius) * math.sin(theta)
+        return t / np.linalg.norm(t)
+
+
+class Bezier(Segment):
+    """Bezier curve (cubic for G5, quadratic for G5.1) in the plane ``plane``; control points
+    ``ctrl`` of shape (order + 1, 2) in mm. Other axes stay at their start values.
+
+    Arc length is tabulated with 8-point Gauss-Legendre quadrature on ``n_table`` sub-intervals
+    and inverted by linear interpolation: points always lie exactly on the curve, only the
+    spacing in ``s`` carries the (tiny) table error.
+    """
+
+    def __init__(self, start, end, plane, ctrl, feed, line, n_table=256):
+        self.start = np.asarray(start, float)
+        self.end = np.asarray(end, float)
+        self.plane = plane
+        self.ctrl = np.asarray(ctrl, float)
+        self.feed, self.line = feed, line
+        order = len(self.ctrl) - 1
+        self._d1 = order * np.diff(self.ctrl, axis=0)          # derivative control points
+        self._d2 = (order - 1) * np.diff(self._d1, axis=0) if order > 1 else np.zeros((1, 2))
+        edges = np.linspace(0.0, 1.0, n_table + 1)
+        half = 0.5 * (edges[1:] - edges[:-1])
+        mid = 0.5 * (edges[1:] + edges[:-1])
+        u = (mid[:, None] + half[:, None] * _GL_NODES[None, :]).ravel()
+        speed = np.linalg.norm(self._bernstein(self._d1, u), axis=1).reshape(n_table, -1)
+        seg_len = half * (speed @ _GL_WEIGHTS)
+        self._u_table = edges
+        self._s_table = np.concatenate([[0.0], np.cumsum(seg_len)])
+        self.length = float(self._s_table[-1])
+        dense = np.linspace(0.0, 1.0, 4 * n_table + 1)
+        d1 = self._bernstein(self._d1, dense)
+        d2 = self._bernstein(self._d2, dense)
+        cross = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+        sp = np.maximum(np.linalg.norm(d1, axis=1), 1e-300)
+        self.curvature = float(np.max(cross / sp**3))
+
+    @staticmethod
+    def _bernstein(ctrl: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Evaluate the Bezier curve with control points ``ctrl`` (k, 2) at ``u`` (m,)."""
+        n = len(ctrl) - 1
+        u = np.asarray(u, float)[:, None]
+        out = np.zeros((u.shape[0], 2))
+        for k in range(n + 1):
+            out += math.comb(n, k) * u**k * (1.0 - u) ** (n - k) * ctrl[k]
+        return out
+
+    def points(self, s):
+        s = np.asarray(s, float)
+        u = np.interp(s, self._s_table, self._u_table)
+        out = np.repeat(self.start[None, :], len(s), axis=0)
+        xy = self._bernstein(self.ctrl, u)
+        i, j = self.plane
+        out[:, i] = xy[:, 0]
+        out[:, j] = xy[:, 1]
+        return self._exact_ends(s, out)
+
+    def tangent(self, s):
+        u = float(np.interp(s, self._s_table, self._u_table))
+        d = self._bernstein(self._d1, np.array([u]))[0]
+        if np.linalg.norm(d) == 0:  # degenerate end control point: use the chord direction
+            return super().tangent(s)
+        t = np.zeros_like(self.start)
+        t[self.plane[0]], t[self.plane[1]] = d
+        return t / np.linalg.norm(t)
+
+
+def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
+    """Angle (rad) between the unit tangents at a junction: 0 for a smooth join, pi for a
+    reversal."""
+    c = float(np.clip(np.dot(t_in, t_out), -1.0, 1.0))
+    return math.acos(c)

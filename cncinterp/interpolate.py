@@ -1,0 +1,239 @@
+"""Nominal interpolation: segments -> position increments at the programmed feed.
+
+    for chunk in nominal_increments(items, machine, registry):
+        chunk["dx"]          # (m, n_axes) increments, mm
+
+One increment per servo period at the programmed feed (length feed * servo_period), with the
+arc length carried across segment boundaries (the increments that meet at a boundary add up
+to one nominal increment) and every segment end a knot, so segment ends are hit exactly and
+the knots never drift. Increments are shortened where the chord of a curved segment would
+leave the path by more than ``CHORD_TOL``.
+
+At a junction where the path turns (a G1 discontinuity), the knot at the corner is flanked by
+two knots at distance ``l_c`` on each leg. The output blends the corner with a parabola
+whose width is set by these increments, and its distance from the corner is
+sin(theta/2) * l_c / 4 (theta the turn angle), so l_c = 4 * CORNER_TOL / sin(theta/2) keeps
+every programmed corner within ``CORNER_TOL``; l_c is shortened further to what the corner
+speed needs, and to half of each leg. Those flanking increments are marked ``exact``: later
+stages keep them as they are.
+
+``items`` yields ``Segment`` objects and ``Stop`` markers (come to rest, optionally dwell).
+Chunks carry, per increment: dx (mm), pos (mm, the knot at its end), s_end (mm of path from the
+program start), seg (segment id in ``registry``), line, feed (mm/s), exact, rest_after, hold
+(s of dwell after a stop), kind (window kind of the knot at its end, see feedrate.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .feedrate import HALF_NEXT, HALF_PREV, MEAN, RAMP
+from .geometry import Segment, turn_angle
+
+#: Largest distance (mm) from the programmed path allowed for a chord between knots.
+CHORD_TOL = 5e-5
+#: Largest distance (mm) from a programmed corner that the exact-mode corner blend may take.
+CORNER_TOL = 5e-4
+#: Turns smaller than this (rad) are treated as smooth joins.
+SMOOTH_TURN = 1e-7
+CHUNK = 8192
+
+
+@dataclass
+class Stop:
+    """Come to rest here: M0/M1/M2/M30, G4 (``hold`` seconds), G61, program end."""
+
+    line: int
+    hold: float = 0.0
+    reason: str = "stop"
+
+
+def _path_speed(seg: Segment, machine) -> float:
+    """Nominal path speed (mm/s): the feed, or for G0 the fastest speed the rapid limits allow."""
+    if not seg.rapid:
+        return seg.feed
+    t = np.abs(seg.tangent(0.0))
+    with np.errstate(divide="ignore"):
+        limits = np.where(t > 1e-12, machine.rapid / np.maximum(t, 1e-300), np.inf)
+    return float(np.min(limits))
+
+
+def _flank_length(seg_in, seg_out, machine, corner_tol) -> float:
+    """Length (mm) of the increments that flank a corner between ``seg_in`` and ``seg_out``."""
+    t_in, t_out = seg_in.tangent(seg_in.length), seg_out.tangent(0.0)
+    theta = turn_angle(t_in, t_out)
+    if theta < SMOOTH_TURN:
+        return 0.0
+    flank = 4.0 * corner_tol / math.sin(0.5 * theta)
+    # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W).
+    v = min(_path_speed(seg_in, machine), _path_speed(seg_out, machine))
+    need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax))
+    flank = min(flank, max(need, 1e-9))
+    for seg in (seg_in, seg_out):
+        flank = min(flank, 0.5 * seg.length)
+        if seg.curvature > 0:
+            flank = min(flank, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
+    return flank
+
+
+def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.0)):
+    """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
+    increments that end there; returns (s, exact, carry_out)."""
+    length = seg.length
+    first = flank_start + step if flank_start > 0 else step - carry
+    lo = flank_start
+    hi = length - flank_end
+    regular = np.arange(first, hi, step) if first < hi else np.empty(0)
+    # No slivers next to the knots that must be there: the increment before a flank gets at
+    # least half a step, as the speed change into the flank happens inside it.
+    tiny = 1e-6 * step
+    gap = 0.5 * step if flank_end > 0 else tiny
+    regular = regular[(regular > lo + tiny) & (regular < hi - gap)]
+    parts = [regular]
+    exact = [np.zeros(len(regular), bool)]
+    if flank_start > 0:
+        parts.insert(0, np.array([flank_start]))
+        exact.insert(0, np.array([True]))
+    if flank_end > 0:
+        parts.append(np.array([hi]))
+        exact.append(np.array([False]))
+    parts.append(np.array([length]))
+    exact.append(np.array([flank_end > 0]))
+    s = np.concatenate(parts)
+    ex = np.concatenate(exact)
+    # Next to a stop the speed grows like sqrt(distance): knots spaced like a start at
+    # constant acceleration sampled every servo period, d_i = scale * i^2 / 2, so the time
+    # per increment stays near the servo period there as well. On a short segment between two
+    # stops both grids meet exactly at its middle.
+    grids = []
+    scale0, scale1 = rest_grid
+    reach = [0.5 * sc * np.ceil(step / sc) ** 2 if sc > 0 else 0.0 for sc in rest_grid]
+    meet = scale0 > 0 and scale1 > 0 and reach[0] + reach[1] >= length
+    if meet:
+        k = max(1, int(round(math.sqrt(length / min(scale0, scale1)))))
+        d = 0.5 * (length / k**2) * np.arange(1, k + 1) ** 2     # d_k = length / 2
+        grids = [(0, d), (1, d[:-1])]
+    else:
+        for end, sc in enumerate(rest_grid):
+            if sc > 0:
+                i = np.arange(1, int(np.ceil(step / sc)) + 1)
+                d = 0.5 * sc * i**2
+                grids.append((end, d[d < length]))
+    drop = np.zeros(len(s), bool)
+    added = []
+    for end, d in grids:
+        if not len(d):
+            continue
+        margin = length if meet else d[-1] + 0.5 * step
+        if end == 0:
+            drop |= (s > 0) & (s < margin) & ~ex
+            added.append(d)
+        else:
+            drop |= (s < length) & (s > length - margin) & ~ex
+            added.append(length - d)
+    if added:
+        s, ex = s[~drop], ex[~drop]
+        grid = np.concatenate(added)
+        s = np.concatenate([s, grid])
+        ex = np.concatenate([ex, np.zeros(len(grid), bool)])
+        order = np.argsort(s, kind="stable")
+        s, ex = s[order], ex[order]
+    keep = np.concatenate([[True], np.diff(s) > tiny])
+    keep[-1] = True
+    s, ex = s[keep], ex[keep]
+    last_regular = regular[-1] if len(regular) and flank_end == 0 else None
+    carry_out = (length - last_regular) if last_regular is not None else 0.0
+    return s, ex, carry_out
+
+
+def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNER_TOL):
+    """Yield chunks (dicts of arrays, see module docstring) of nominal increments."""
+    period = machine.servo_period
+    s_total = 0.0
+    carry = 0.0
+    pending_flank = 0.0
+    prev: Segment | None = None
+    buf: list[dict] = []
+    n_buf = 0
+    seg_id = 0
+    start_at_rest = True
+
+    def emit_segment(seg, flank_end, rest_after, hold):
+        nonlocal s_total, carry, pending_flank, seg_id, n_buf, start_at_rest
+        speed = _path_speed(seg, machine)
+        step = speed * period
+        if seg.curvature > 0:
+            step = min(step, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
+        # Grid scale near a stop: distance covered in one grid period (2 T) per unit
+        # acceleration, with the acceleration the axes allow along the segment.
+        def accel_along(t):
+            t = np.abs(t)
+            return float(np.min(np.where(t > 1e-12, machine.amax / np.maximum(t, 1e-300),
+                                         np.inf)))
+        grid_t = period
+        rest_grid = (accel_along(seg.tangent(0.0)) * grid_t**2 if start_at_rest else 0.0,
+                     accel_along(seg.tangent(seg.length)) * grid_t**2 if rest_after else 0.0)
+        s, exact, carry = _knots(seg, step, carry, pending_flank, flank_end, rest_grid)
+        pos = seg.points(s)
+        start = seg.start[None, :]
+        dx = np.diff(np.vstack([start, pos]), axis=0)
+        registry[seg_id] = (seg, s_total)
+        m = len(s)
+        rest = np.zeros(m, bool)
+        rest[-1] = rest_after
+        holds = np.zeros(m)
+        holds[-1] = hold
+        nxt = np.append(exact[1:], flank_end > 0)
+        kind = np.full(m, MEAN)
+        kind[exact & nxt] = RAMP
+        kind[~exact & nxt] = HALF_PREV
+        kind[exact & ~nxt] = HALF_NEXT
+        kind[rest] = MEAN
+        buf.append(dict(dx=dx, pos=pos, s_end=s_total + s, seg=np.full(m, seg_id),
+                        line=np.full(m, seg.line), feed=np.full(m, speed), exact=exact,
+                        rest_after=rest, hold=holds, kind=kind))
+        n_buf += m
+        s_total += seg.length
+        seg_id += 1
+        pending_flank = 0.0
+        start_at_rest = rest_after
+
+    def flush():
+        nonlocal buf, n_buf
+        if not buf:
+            return None
+        out = {k: np.concatenate([b[k] for b in buf]) for k in buf[0]}
+        buf, n_buf = [], 0
+        return out
+
+    for item in items:
+        if isinstance(item, Stop):
+            if prev is not None:
+                emit_segment(prev, 0.0, True, item.hold)
+                prev = None
+                carry = 0.0
+            elif buf:
+                buf[-1]["rest_after"][-1] = True
+                buf[-1]["hold"][-1] += item.hold
+            else:
+                yield {"lead_hold": item.hold}
+            continue
+        if item.length <= 0.0:
+            continue
+        if prev is not None:
+            flank = _flank_length(prev, item, machine, corner_tol)
+            emit_segment(prev, flank, False, 0.0)
+            pending_flank = flank
+        prev = item
+        if n_buf >= CHUNK:
+            yield flush()
+    if prev is not None:
+        emit_segment(prev, 0.0, True, 0.0)
+    elif buf:
+        buf[-1]["rest_after"][-1] = True
+    out = flush()
+    if out is not None:
+        yield out

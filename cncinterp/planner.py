@@ -1,0 +1,131 @@
+"""The planning pipeline: segments -> servo-rate positions, streamed chunk by chunk.
+
+    for pos_mm, line in plan_positions(items, machine):
+        ...   # pos_mm (m, n_axes): positions at t = j * servo_period, in order
+
+Stages (docs/pipeline.md walks one move through them):
+  interpolate.nominal_increments   increments at the programmed feed
+  feedrate.FeedrateOptimizer       chapter-4 sample times, mean window (thesis 4.7)
+  resample.TimeLaw                 re-interpolated at the modulated feed, one servo period each
+  feedrate.FeedrateOptimizer       the same rules with the ramp window: the servo-rate guard
+  resample.ServoResampler          positions at the constant servo period
+Each stage keeps only its look-ahead window, so memory does not grow with the program.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .feedrate import RAMP, FeedrateOptimizer
+from .interpolate import CORNER_TOL, nominal_increments
+from .resample import ServoResampler, TimeLaw
+
+#: Relative head-room of the first (thesis) pass under the limits, so that the servo-rate
+#: guard rarely has to slow anything down.
+STAGE1_MARGIN = 1e-3
+#: Relative head-room of the guard, which covers rounding the output to its resolution.
+STAGE2_MARGIN = 2e-4
+
+
+@dataclass
+class PlanStats:
+    """What the stages did: counts of increments and how often the guard changed a time."""
+
+    nominal_increments: int = 0
+    servo_increments: int = 0
+    stops: int = 0
+    window_overflows: int = 0
+    guard_raised: int = 0
+    peak_buffer: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def _velocity_times(dx, length, feed, vmax, dt_floor=None):
+    """Rule 1xy: least sample time (s) for the axis speed limits and the feed (mm/s)."""
+    dt = np.max(np.abs(dx) / vmax, axis=1)
+    np.maximum(dt, length / feed, out=dt)
+    if dt_floor is not None:
+        np.maximum(dt, dt_floor, out=dt)
+    return dt
+
+
+def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None):
+    """Yield (pos (m, d) mm, line (m,)) for consecutive servo ticks, t = j * servo_period.
+
+    ``items`` yields geometry ``Segment`` objects and ``interpolate.Stop`` markers in program
+    order. The first tick is the program's start position, the last its end position, both at
+    rest.
+    """
+    stats = stats if stats is not None else PlanStats()
+    period = machine.servo_period
+    window = 1.5 * machine.stopping_distance + 1e-3
+    v1 = machine.vmax * (1.0 - 1e-4)
+    v2 = machine.vmax * (1.0 - 1e-7)
+    stage1 = FeedrateOptimizer(machine.amax * (1.0 - STAGE1_MARGIN), window)
+    stage2 = FeedrateOptimizer(machine.amax * (1.0 - STAGE2_MARGIN), window)
+    registry: dict = {}
+    timelaw = resampler = None
+    lead_hold = 0.0
+
+    def through_stage2(frozen1, final):
+        out = timelaw.push(frozen1, final=final)
+        if out is not None and len(out["dt_nom"]):
+            length = np.linalg.norm(out["dx"], axis=1)
+            dt0 = _velocity_times(out["dx"], length, out["feed"], v2, out["dt_nom"])
+            frozen2 = stage2.push(out["dx"], dt0, out["rest_after"],
+                                  np.full(len(dt0), RAMP), pos=out["pos"],
+                                  line=out["line"], hold=out["hold"], dt_nom=dt0.copy())
+            stats.servo_increments += len(dt0)
+        else:
+            frozen2 = None
+        results = []
+        for f2 in ([frozen2] if frozen2 is not None else []) + \
+                ([stage2.finish()] if final else []):
+            if f2 is None:
+                continue
+            stats.guard_raised += int(np.sum(f2["dt"] > f2["dt_nom"] * (1 + 1e-9)))
+            r = resampler.push(f2, final=False)
+            if r is not None:
+                results.append(r)
+        if final:
+            r = resampler.push(None, final=True)
+            if r is not None:
+                results.append(r)
+        return results
+
+    for chunk in nominal_increments(items, machine, registry, corner_tol=corner_tol):
+        if "lead_hold" in chunk:
+            lead_hold += chunk["lead_hold"]
+            continue
+        if timelaw is None:
+            start = chunk["pos"][0] - chunk["dx"][0]
+            timelaw = TimeLaw(period, registry, start)
+            resampler = ServoResampler(period, start, lead_hold)
+        length = np.linalg.norm(chunk["dx"], axis=1)
+        dt0 = _velocity_times(chunk["dx"], length, chunk["feed"], v1)
+        stats.nominal_increments += len(dt0)
+        stats.stops += int(np.sum(chunk["rest_after"]))
+        payload = {k: chunk[k] for k in ("pos", "s_end", "seg", "line", "feed", "exact", "hold",
+                                         "kind")}
+        frozen1 = stage1.push(chunk["dx"], dt0, chunk["rest_after"], chunk["kind"], **payload)
+        stats.peak_buffer = max(stats.peak_buffer, len(stage1.buf["dt"]) if stage1.buf else 0)
+        if frozen1 is not None:
+            for r in through_stage2(frozen1, final=False):
+                yield r
+            _forget_segments(registry, frozen1)
+    if timelaw is None:
+        return
+    for r in through_stage2(stage1.finish(), final=True):
+        yield r
+    stats.window_overflows = stage1.overflow + stage2.overflow
+
+
+def _forget_segments(registry, frozen):
+    """Drop segments that every later stage is done with (bounded memory)."""
+    if not len(frozen["seg"]):
+        return
+    oldest_live = int(frozen["seg"][-1]) - 1
+    for sid in [s for s in registry if s < oldest_live]:
+        del registry[sid]
