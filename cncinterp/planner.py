@@ -129,3 +129,28 @@ def _forget_segments(registry, frozen):
     oldest_live = int(frozen["seg"][-1]) - 1
     for sid in [s for s in registry if s < oldest_live]:
         del registry[sid]
+
+
+def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL) -> dict:
+    """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
+    ``stream`` (None: figures only) and return the summary dict. Raises gcode.GCodeError."""
+    from .gcode import Interpreter
+    from .output import TrajectoryWriter
+
+    interp = Interpreter(machine)
+    writer = TrajectoryWriter(stream, machine)
+    stats = PlanStats()
+    for pos, line in plan_positions(interp.run(lines), machine, corner_tol, stats):
+        writer.write(pos, line)
+    if writer.j == 0:   # a program without motion: one row at the start position
+        writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
+    return writer.summary(
+        stops=stats.stops,
+        events=[{"line": e.line, "word": e.word} for e in interp.events],
+        exact_corner_tolerance_mm=corner_tol,
+        program_path_tolerance_mm=interp.path_tolerance,
+        nominal_increments=stats.nominal_increments,
+        servo_increments=stats.servo_increments,
+        guard_raised=stats.guard_raised,
+        window_overflows=stats.window_overflows,
+    )

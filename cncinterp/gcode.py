@@ -1,0 +1,538 @@
+"""G-code front end: program text -> path segments and stops, in machine coordinates (mm).
+
+    interp = Interpreter(machine)
+    for item in interp.run(lines):      # lines: iterable of (line number, text)
+        ...                             # geometry.Segment or interpolate.Stop
+
+pygcode (the only module that imports it) tokenises each block and groups its words into codes
+with their parameters; this module keeps the modal state (units, distance modes, plane, feed,
+offsets, path mode) and turns motion into Line, Arc and Bezier segments. Inch programs (G20)
+are converted to mm here. What a real controller refuses is refused, with its line:
+:class:`GCodeError` carries the line number and a one-line message.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from pygcode.exceptions import GCodeBlockFormatError, GCodeParameterError, GCodeWordStrError
+from pygcode.gcodes import words2gcodes
+from pygcode.words import text2words
+
+from .config import WORK_OFFSET_CODES
+from .geometry import Arc, Bezier, Line
+from .interpolate import Stop
+
+INCH = 25.4
+AXES = "XYZ"
+# LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
+# of a centre-format arc (absolute, in program units, and relative).
+RADIUS_TOLERANCE = {"mm": 0.00127, "inch": 0.00005}
+SPIRAL_TOLERANCE = {"mm": 0.02 * math.sqrt(2.0), "inch": 0.002 * math.sqrt(2.0)}
+SPIRAL_RELATIVE = 0.001
+
+_ALLOWED = re.compile(r"[A-Za-z0-9.+\-\s]*")
+_PLUS = re.compile(r"([A-Za-z])\s*\+")
+_COMMENT = re.compile(r"\([^()]*\)")
+
+
+class GCodeError(ValueError):
+    """A program line that cannot be run: ``line`` (1-based) and ``message``."""
+
+    def __init__(self, line: int, message: str):
+        super().__init__(message)
+        self.line = line
+        self.message = message
+
+
+@dataclass
+class Event:
+    """A non-motion word carried through (tool, spindle, coolant...): line and text."""
+
+    line: int
+    word: str
+
+
+def _code(word) -> str:
+    value = float(word.value)
+    text = f"{value:g}" if value != int(value) else str(int(value))
+    return f"{word.letter}{text}"
+
+
+# Codes accepted; everything else with a G or M letter is refused.
+_MOTION = {"G0", "G1", "G2", "G3", "G5", "G5.1"}
+_NO_OPS = {"G40", "G49", "G80", "G94", "G98", "G99", "G17", "G18", "G19", "G20", "G21",
+           "G90", "G91", "G90.1", "G91.1", "G61", "G61.1", "G64", "G43", "G53", "G28", "G30",
+           "G92", "G92.1", "G4"} | set(WORK_OFFSET_CODES)
+_EVENTS_M = {"M3", "M4", "M5", "M6", "M7", "M8", "M9", "M48", "M49"}
+_STOP_M = {"M0", "M1", "M60"}
+_END_M = {"M2", "M30"}
+_REFUSED_HINT = {
+    "G41": "cutter radius compensation (G41/G42) is not supported",
+    "G42": "cutter radius compensation (G41/G42) is not supported",
+    "G41.1": "cutter radius compensation (G41/G42) is not supported",
+    "G42.1": "cutter radius compensation (G41/G42) is not supported",
+    "G93": "inverse time feed (G93) is not supported",
+    "G95": "feed per revolution (G95) is not supported",
+    "G5.2": "NURBS (G5.2/G5.3) is not supported",
+    "G5.3": "NURBS (G5.2/G5.3) is not supported",
+}
+_CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
+
+
+class Interpreter:
+    """Modal G-code interpreter for a machine (config.Machine).
+
+    Positions are kept in machine coordinates (mm) for X, Y, Z; the machine's own axes are
+    the first ``machine.n_axes`` of them. ``events`` collects non-motion words,
+    ``path_tolerance`` the last G64 P value (mm; None when not given).
+    """
+
+    def __init__(self, machine):
+        self.machine = machine
+        self.n = machine.n_axes
+        self.pos = np.zeros(3)          # programs start at the machine origin
+        self.units = "mm"
+        self.absolute = True
+        self.arc_absolute = False
+        self.plane = (0, 1, 2)          # G17: (first, second, normal) axis indices
+        self.feed = None                # mm/s
+        self.motion = "G0"             # as grbl; LinuxCNC starts in G80
+        self.work = "G54"
+        self.g92 = np.zeros(3)
+        self.tool_offset = 0.0
+        self.tool = 0
+        self.path_mode = "G64"
+        self.path_tolerance = None
+        self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
+        self.events: list[Event] = []
+        self.ended = False
+
+    # -- coordinates -------------------------------------------------------------------
+    def _offset(self) -> np.ndarray:
+        off = np.zeros(3)
+        wo = self.machine.work_offsets.get(self.work)
+        if wo is not None:
+            off[: self.n] += wo
+        off += self.g92
+        off[2] += self.tool_offset       # tool length along Z
+        return off
+
+    def _scale(self) -> float:
+        return INCH if self.units == "inch" else 1.0
+
+    def _target(self, axes: dict, line: int, machine_coords=False) -> np.ndarray:
+        """Machine-coordinate end point (mm) for the axis words given."""
+        target = self.pos.copy()
+        off = np.zeros(3) if machine_coords else self._offset()
+        for letter, value in axes.items():
+            i = AXES.index(letter)
+            if i >= self.n:
+                raise GCodeError(line, f"axis {letter} is not on this machine "
+                                       f"(add [axes.{letter.lower()}] to the machine file)")
+            v = value * self._scale()
+            target[i] = v + off[i] if (self.absolute or machine_coords) else self.pos[i] + v
+        return target
+
+    # -- one line ----------------------------------------------------------------------
+    def run(self, lines):
+        """Yield segments and stops for ``lines`` (iterable of (number, text)); a final Stop
+        closes the program."""
+        number = 0
+        for number, text in lines:
+            if self.ended:
+                break
+            yield from self.line(number, text)
+        yield Stop(line=number, reason="end")
+
+    def line(self, number: int, text: str):
+        block = self._clean(number, text)
+        if block is None:
+            return []
+        try:
+            words = list(text2words(block))
+            codes, loose = words2gcodes(words)
+        except (GCodeWordStrError, GCodeBlockFormatError) as exc:
+            raise GCodeError(number, _word_message(str(exc))) from None
+        except GCodeParameterError as exc:
+            raise GCodeError(number, str(exc)) from None
+        return self._execute(number, codes, loose)
+
+    def _clean(self, number, text):
+        if "\x00" in text:
+            raise GCodeError(number, "line contains a NUL byte: not a G-code program")
+        stripped = text.strip()
+        if stripped.startswith("%"):
+            return None
+        if "(" in text or ")" in text:
+            body = _COMMENT.sub(" ", text.split(";", 1)[0])
+            if "(" in body or ")" in body:
+                raise GCodeError(number, "unbalanced parenthesis in comment")
+            text = body
+        else:
+            text = text.split(";", 1)[0]
+        if not text.strip():
+            return None
+        bad = _ALLOWED.fullmatch(text) is None
+        if bad:
+            ch = next(c for c in text if _ALLOWED.fullmatch(c) is None)
+            what = {"#": "parameters (#) are not supported",
+                    "[": "expressions ([...]) are not supported",
+                    "]": "expressions ([...]) are not supported",
+                    "$": "grbl '$' settings lines are not G-code",
+                    "/": "block delete (/) is not supported"}.get(ch)
+            if what is None:
+                what = f"character {ch!r} is not valid G-code" if ch.isprintable() and \
+                    ord(ch) < 128 else f"byte {ord(ch):#04x} is not valid G-code"
+            raise GCodeError(number, what)
+        first = text.lstrip()[:1].upper()
+        if first == "O" or re.search(r"(^|[^A-Za-z])[Oo]\s*\d", text):
+            raise GCodeError(number, "O-words (subroutines, loops) are not supported")
+        return _PLUS.sub(r"\1", text)
+
+    def _execute(self, number, codes, loose):
+        items = []
+        seen_groups = {}
+        names = []
+        for gc in codes:
+            name = _code(gc.word)
+            if gc.word.letter in "GM":
+                names.append(name)
+            group = gc.modal_group
+            if group is not None and gc.word.letter in "GM":
+                if group in seen_groups:
+                    kind = "motion codes" if name in _MOTION or seen_groups[group] in _MOTION \
+                        else "codes of one modal group"
+                    raise GCodeError(number, f"two {kind} on one line "
+                                             f"({seen_groups[group]} and {name})")
+                seen_groups[group] = name
+        for w in loose:
+            if w.letter in "GM":
+                code = _code(w)
+                raise GCodeError(number, _unsupported(code))
+        for name in names:
+            if name in _MOTION or name in _NO_OPS or name in _EVENTS_M or name in _STOP_M \
+                    or name in _END_M:
+                continue
+            raise GCodeError(number, _unsupported(name))
+        params = {}
+        for w in loose:
+            if w.letter in params:
+                raise GCodeError(number, f"word {w.letter} appears twice")
+            params[w.letter] = w.value
+        by_name = {}
+        other = {}
+        for gc in codes:
+            if gc.word.letter in "GM":
+                by_name[_code(gc.word)] = gc
+            elif gc.word.letter != "N":
+                try:
+                    other[gc.word.letter] = float(gc.word.value)
+                except ValueError:
+                    raise GCodeError(number, f"word {gc.word.letter} has no number") from None
+        for key, value in list(params.items()) + [(k, v) for k, v in other.items()]:
+            if not math.isfinite(value):
+                raise GCodeError(number, f"word {key} has a non-finite value")
+        for gc in codes:
+            for letter, word in gc.params.items():
+                if not math.isfinite(word.value):
+                    raise GCodeError(number, f"word {letter} has a non-finite value")
+        for letter in params:
+            if letter in "ABCUVW":
+                raise GCodeError(number, f"axis {letter} is not supported")
+            if letter in "EL":
+                raise GCodeError(number, f"word {letter} is not supported")
+
+        # LinuxCNC order of execution.
+        if "F" in other:
+            f = other["F"]
+            if f < 0:
+                raise GCodeError(number, f"negative feed F{f:g}")
+            self.feed = f * self._scale() / 60.0
+        for letter in "ST":
+            if letter in other:
+                if letter == "T":
+                    self.tool = int(other["T"])
+                self.events.append(Event(number, f"{letter}{other[letter]:g}"))
+        for name in names:
+            if name in _EVENTS_M:
+                self.events.append(Event(number, name))
+        if "G4" in by_name:
+            p = by_name["G4"].params.get("P")
+            if p is None:
+                raise GCodeError(number, "G4 dwell needs P (seconds)")
+            if p.value < 0:
+                raise GCodeError(number, "negative dwell time")
+            items.append(Stop(number, hold=float(p.value), reason="dwell"))
+        for name, plane in (("G17", (0, 1, 2)), ("G18", (2, 0, 1)), ("G19", (1, 2, 0))):
+            if name in by_name:
+                self.plane = plane
+        if "G20" in by_name:
+            self.units = "inch"
+        if "G21" in by_name:
+            self.units = "mm"
+        if "G43" in by_name:
+            h = by_name["G43"].params.get("H")
+            tool = int(h.value) if h is not None else self.tool
+            self.tool_offset = self.machine.tool_lengths.get(tool, 0.0)
+        if "G49" in by_name:
+            self.tool_offset = 0.0
+        for code in WORK_OFFSET_CODES:
+            if code in by_name:
+                self.work = code
+        if "G61" in by_name:
+            self.path_mode = "G61"
+        if "G61.1" in by_name:
+            self.path_mode = "G61.1"
+        if "G64" in by_name:
+            self.path_mode = "G64"
+            p = by_name["G64"].params.get("P")
+            self.path_tolerance = p.value * self._scale() if p is not None else None
+        if "G90" in by_name:
+            self.absolute = True
+        if "G91" in by_name:
+            self.absolute = False
+        if "G90.1" in by_name:
+            self.arc_absolute = True
+        if "G91.1" in by_name:
+            self.arc_absolute = False
+        axes = {k: v for k, v in params.items() if k in AXES}
+        consumed = False
+        if "G92" in by_name:
+            if not axes:
+                raise GCodeError(number, "G92 needs at least one axis word")
+            for letter, value in axes.items():
+                i = AXES.index(letter)
+                if i >= self.n:
+                    raise GCodeError(number, f"axis {letter} is not on this machine")
+                # program position = machine - offset: choose g92 so it reads `value`
+                base = self._offset()[i] - self.g92[i]
+                self.g92[i] = self.pos[i] - base - value * self._scale()
+            consumed = True
+        if "G92.1" in by_name:
+            self.g92[:] = 0.0
+        for name in ("G28", "G30"):
+            if name in by_name:
+                items.extend(self._home(number, name, axes))
+                consumed = True
+        motion_code = next((n for n in names if n in _MOTION), None)
+        if motion_code is not None:
+            self.motion = motion_code
+            gc = by_name[motion_code]
+            args = {k: w.value for k, w in gc.params.items()}
+            for k, v in params.items():
+                if k in args:
+                    raise GCodeError(number, f"word {k} appears twice")
+                args[k] = v
+            items.extend(self._motion(number, motion_code, args, "G53" in by_name))
+        elif params and not consumed:
+            if "G53" in by_name and self.motion not in ("G0", "G1"):
+                raise GCodeError(number, "G53 needs G0 or G1")
+            if self.motion is None:
+                raise GCodeError(number, f"axis words without an active motion mode "
+                                         f"({' '.join(sorted(params))})")
+            items.extend(self._motion(number, self.motion, params, "G53" in by_name))
+        if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
+            items.append(Stop(number, reason="exact stop"))
+        for name in names:
+            if name in _STOP_M:
+                items.append(Stop(number, reason=name))
+            if name in _END_M:
+                items.append(Stop(number, reason=name))
+                self.ended = True
+        return items
+
+    # -- moves -------------------------------------------------------------------------
+    def _home(self, number, name, axes):
+        """G28/G30: rapid through the optional intermediate point to the home position."""
+        home = np.zeros(3)
+        source = self.machine.home if name == "G28" else self.machine.home_g30
+        home[: self.n] = source
+        items = []
+        if axes:
+            mid = self._target(axes, number)
+            items.extend(self._line(number, mid, rapid=True))
+            end = self.pos.copy()
+            for letter in axes:
+                end[AXES.index(letter)] = home[AXES.index(letter)]
+        else:
+            end = home
+        items.extend(self._line(number, end, rapid=True))
+        return items
+
+    def _line(self, number, target, rapid):
+        if not rapid and self.feed is None:
+            raise GCodeError(number, "feed move with no feed rate set (F)")
+        if not rapid and self.feed == 0:
+            raise GCodeError(number, "feed move with a zero feed rate")
+        start = self.pos.copy()
+        self.pos = target
+        if np.allclose(start, target, atol=1e-12, rtol=0):
+            return []
+        return [Line(start[: self.n], target[: self.n], self.feed or 0.0, number, rapid=rapid)]
+
+    def _motion(self, number, code, args, machine_coords):
+        axes = {k: v for k, v in args.items() if k in AXES}
+        if machine_coords and code not in ("G0", "G1"):
+            raise GCodeError(number, "G53 needs G0 or G1")
+        if machine_coords and not self.absolute:
+            raise GCodeError(number, "G53 is not allowed with G91")
+        extra = set(args) - set(AXES)
+        if code in ("G0", "G1"):
+            if extra:
+                raise GCodeError(number, f"word {sorted(extra)[0]} has no meaning with {code}")
+            target = self._target(axes, number, machine_coords)
+            return self._line(number, target, rapid=(code == "G0"))
+        if self.feed is None:
+            raise GCodeError(number, "feed move with no feed rate set (F)")
+        if self.feed == 0:
+            raise GCodeError(number, "feed move with a zero feed rate")
+        if code in ("G2", "G3"):
+            return self._arc(number, code, args)
+        return self._spline(number, code, args)
+
+    def _arc(self, number, code, args):
+        i0, i1, i2 = self.plane
+        names = AXES[i0] + AXES[i1]
+        offset_letters = {0: "I", 1: "J", 2: "K"}
+        allowed = set(AXES) | {"R", "P", offset_letters[i0], offset_letters[i1]}
+        extra = set(args) - allowed
+        if extra:
+            raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code} "
+                                     f"in this plane")
+        axes = {k: v for k, v in args.items() if k in AXES}
+        if i0 >= self.n or i1 >= self.n:
+            raise GCodeError(number, f"arc plane {names} needs an axis this machine lacks")
+        start = self.pos.copy()
+        end = self._target(axes, number)
+        turns = args.get("P", 1)
+        if turns != int(turns) or turns < 1:
+            raise GCodeError(number, f"P (turns) must be a positive integer, got {turns:g}")
+        scale = self._scale()
+        a0, b0, a1, b1 = start[i0], start[i1], end[i0], end[i1]
+        ccw = code == "G3"
+        if "R" in args:
+            if offset_letters[i0] in args or offset_letters[i1] in args:
+                raise GCodeError(number, "arc with both R and I/J/K")
+            r = args["R"] * scale
+            chord = math.hypot(a1 - a0, b1 - b0)
+            if chord < 1e-12:
+                raise GCodeError(number, "R-format arc with start equal to end "
+                                         "(a full circle needs I/J/K)")
+            half = chord / 2.0
+            tol = RADIUS_TOLERANCE[self.units] * scale
+            if half > abs(r) + tol:
+                raise GCodeError(number, f"arc radius {abs(r):g} mm is too small for a "
+                                         f"chord of {chord:g} mm")
+            h = math.sqrt(max(r * r - half * half, 0.0))
+            ma, mb = (a0 + a1) / 2.0, (b0 + b1) / 2.0
+            ua, ub = (a1 - a0) / chord, (b1 - b0) / chord
+            # Centre to the left of the chord for a short CCW arc (or a long CW one).
+            side = 1.0 if (ccw == (r > 0)) else -1.0
+            ca, cb = ma - side * h * ub, mb + side * h * ua
+        else:
+            oa = args.get(offset_letters[i0], 0.0) * scale
+            ob = args.get(offset_letters[i1], 0.0) * scale
+            if offset_letters[i0] not in args and offset_letters[i1] not in args:
+                raise GCodeError(number, f"{code} needs I/J/K or R")
+            if self.arc_absolute:
+                off = self._offset()
+                ca, cb = oa + off[i0], ob + off[i1]
+            else:
+                ca, cb = a0 + oa, b0 + ob
+            r0 = math.hypot(a0 - ca, b0 - cb)
+            r1 = math.hypot(a1 - ca, b1 - cb)
+            tol_r = RADIUS_TOLERANCE[self.units] * scale
+            if r0 < tol_r:
+                raise GCodeError(number, "arc radius is zero (centre at the start point)")
+            spiral = SPIRAL_TOLERANCE[self.units] * scale
+            err = abs(r1 - r0)
+            if err > 100 * spiral or (err > spiral and err / max(r0, r1) > SPIRAL_RELATIVE):
+                raise GCodeError(number, f"radius to end of arc ({r1:.6g} mm) differs from "
+                                         f"radius to start ({r0:.6g} mm)")
+        t0 = math.atan2(b0 - cb, a0 - ca)
+        t1 = math.atan2(b1 - cb, a1 - ca)
+        if ccw:
+            sweep = (t1 - t0) % (2 * math.pi)
+        else:
+            sweep = -((t0 - t1) % (2 * math.pi))
+        if abs(sweep) < 1e-12 or math.hypot(a1 - a0, b1 - b0) < 1e-9:
+            sweep = 2 * math.pi if ccw else -2 * math.pi
+            if "R" in args:
+                raise GCodeError(number, "R-format arc cannot be a full circle")
+        sweep += (turns - 1) * (2 * math.pi if ccw else -2 * math.pi)
+        self.pos = end
+        plane2 = (i0, i1)
+        seg = Arc(start[: self.n], end[: self.n], plane2, (ca, cb), sweep, self.feed, number)
+        if i2 >= self.n and abs(end[i2] - start[i2]) > 0:
+            raise GCodeError(number, "helical arc needs an axis this machine lacks")
+        return [seg]
+
+    def _spline(self, number, code, args):
+        if self.plane != (0, 1, 2):
+            raise GCodeError(number, f"{code} is only defined in the XY plane (G17)")
+        allowed = set("XY") | ({"I", "J", "P", "Q"} if code == "G5" else {"I", "J"})
+        extra = set(args) - allowed
+        if extra:
+            raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code}")
+        scale = self._scale()
+        start = self.pos.copy()
+        end = self._target({k: v for k, v in args.items() if k in "XY"}, number)
+        p0 = start[:2]
+        p3 = end[:2]
+        if code == "G5":
+            if "P" not in args or "Q" not in args:
+                raise GCodeError(number, "G5 needs P and Q")
+            if "I" in args or "J" in args:
+                if "I" not in args or "J" not in args:
+                    raise GCodeError(number, "G5 needs both I and J (or neither, after a G5)")
+                c1 = p0 + np.array([args["I"], args["J"]]) * scale
+            elif self.last_spline_pq is not None:
+                c1 = p0 - self.last_spline_pq
+            else:
+                raise GCodeError(number, "G5 needs I and J (no previous G5 to continue)")
+            pq = np.array([args["P"], args["Q"]]) * scale
+            c2 = p3 + pq
+            ctrl = np.array([p0, c1, c2, p3])
+            self.last_spline_pq = pq
+        else:
+            if "I" not in args and "J" not in args:
+                raise GCodeError(number, "G5.1 needs I and J")
+            c1 = p0 + np.array([args.get("I", 0.0), args.get("J", 0.0)]) * scale
+            ctrl = np.array([p0, c1, p3])
+        self.pos = end
+        if np.allclose(ctrl, ctrl[0], atol=1e-12, rtol=0):
+            return []
+        return [Bezier(start[: self.n], end[: self.n], (0, 1), ctrl, self.feed, number)]
+
+
+def _word_message(text: str) -> str:
+    m = re.search(r"word '(\w)' value invalid", text)
+    if m:
+        return f"word {m.group(1)} has no number"
+    m = re.search(r"block code remaining '(.*)'", text)
+    if m:
+        return f"cannot read {m.group(1).strip()!r}"
+    return text
+
+
+def _unsupported(code: str) -> str:
+    if code in _REFUSED_HINT:
+        return _REFUSED_HINT[code]
+    if code in _CANNED:
+        return f"canned cycle {code} is not supported"
+    return f"{code} is not supported"
+
+
+def read_lines(stream, name: str):
+    """Yield (line number, text) from a binary stream; refuses bytes that are not ASCII."""
+    for number, raw in enumerate(stream, start=1):
+        try:
+            text = raw.decode("ascii")
+        except UnicodeDecodeError as exc:
+            raise GCodeError(number, f"byte {raw[exc.start]:#04x} is not valid G-code") \
+                from None
+        yield number, text.rstrip("\r\n")

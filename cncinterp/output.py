@@ -1,0 +1,197 @@
+"""Trajectory CSV and summary writers.
+
+    writer = TrajectoryWriter(stream, machine)
+    writer.write(pos_mm, line)        # chunks of consecutive servo ticks
+    summary = writer.close()          # dict of figures (see ``TrajectoryWriter.summary``)
+
+Positions are rounded to a fixed resolution (``10**-decimals`` mm, fine enough that rounding
+moves a servo-rate acceleration by at most 1e-4 of the smallest amax) and the increments are
+the differences of the rounded positions, so summing the written increments gives the written
+positions exactly, over any length of program. Numbers are formatted by a compiled kernel:
+formatting text is the costliest part of writing the CSV (benchmarks/plan_speed.py).
+
+Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
+(mm/s^2), line. v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
+the written positions (T the servo period), with the machine at rest before the first row.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+VEL_DECIMALS = 6
+ACC_DECIMALS = 3
+
+
+@njit(cache=True)
+def format_rows(vals, decimals, out):
+    """Write the int64 matrix ``vals`` (m, c) as CSV rows into the uint8 buffer ``out``; the
+    value v in column j stands for v * 10**-decimals[j]. Trailing fraction zeros are dropped.
+    Returns the number of bytes written."""
+    m, c = vals.shape
+    digits = np.empty(24, np.uint8)
+    p = 0
+    for i in range(m):
+        for j in range(c):
+            v = vals[i, j]
+            d = decimals[j]
+            if v < 0:
+                out[p] = 45            # '-'
+                p += 1
+                v = -v
+            k = 0
+            while True:
+                digits[k] = 48 + v % 10
+                v //= 10
+                k += 1
+                if v == 0 and k > d:
+                    break
+            # the fraction digits are digits[0:d]; drop its trailing zeros
+            z = 0
+            while z < d and digits[z] == 48:
+                z += 1
+            for q in range(k - 1, d - 1, -1):
+                out[p] = digits[q]
+                p += 1
+            if z < d:
+                out[p] = 46            # '.'
+                p += 1
+                for q in range(d - 1, z - 1, -1):
+                    out[p] = digits[q]
+                    p += 1
+            out[p] = 44 if j < c - 1 else 10
+            p += 1
+    return p
+
+
+def position_decimals(machine) -> int:
+    """Decimals of the position resolution: 2 q / T^2 <= 1e-4 * min(amax)."""
+    q = 0.5e-4 * float(np.min(machine.amax)) * machine.servo_period**2
+    return int(min(12, max(6, math.ceil(-math.log10(q)))))
+
+
+def _time_decimals(period: float) -> int:
+    for d in range(1, 13):
+        if abs(period * 10**d - round(period * 10**d)) < 1e-9 * period * 10**d:
+            return d
+    return 12
+
+
+class TrajectoryWriter:
+    """Streams servo-rate positions as CSV rows to the binary ``stream`` (None: no CSV, only
+    the figures) and keeps the figures of the summary."""
+
+    def __init__(self, stream, machine, write_header=True):
+        self.stream = stream
+        self.machine = machine
+        self.period = machine.servo_period
+        self.pdec = position_decimals(machine)
+        self.q = 10.0 ** -self.pdec
+        self.tdec = _time_decimals(self.period)
+        self.t_unit = round(self.period * 10**self.tdec)
+        self.exact_t = abs(self.t_unit - self.period * 10**self.tdec) < 1e-6
+        self.n = machine.n_axes
+        names = machine.axes
+        self.columns = (["t"] + list(names) + [f"d{a}" for a in names] +
+                        [f"v{a}" for a in names] + [f"a{a}" for a in names] + ["line"])
+        self.decimals = np.array([self.tdec] + [self.pdec] * (2 * self.n) +
+                                 [VEL_DECIMALS] * self.n + [ACC_DECIMALS] * self.n + [0],
+                                 np.int64)
+        self.j = 0
+        self.last = None               # last position counts
+        self.last_dx = np.zeros(self.n, np.int64)
+        self.max_v = np.zeros(self.n)
+        self.max_a = np.zeros(self.n)
+        self.max_speed = 0.0
+        self.length = 0.0
+        self.start = None
+        self.end = None
+        if stream is not None and write_header:
+            stream.write((",".join(self.columns) + "\n").encode())
+
+    def write(self, pos, line):
+        m = len(pos)
+        if m == 0:
+            return
+        counts = np.rint(np.asarray(pos) / self.q).astype(np.int64)
+        if self.last is None:
+            self.last = counts[0].copy()
+            self.start = counts[0] * self.q
+        prev = np.vstack([self.last[None, :], counts[:-1]])
+        dx = counts - prev
+        prev_dx = np.vstack([self.last_dx[None, :], dx[:-1]])
+        ddx = dx - prev_dx
+        v = dx * (self.q / self.period)
+        a = ddx * (self.q / self.period**2)
+        np.maximum(self.max_v, np.max(np.abs(v), axis=0), out=self.max_v)
+        np.maximum(self.max_a, np.max(np.abs(a), axis=0), out=self.max_a)
+        step = np.sqrt(np.sum((dx * self.q) ** 2, axis=1))
+        self.length += float(step.sum())
+        self.max_speed = max(self.max_speed, float(step.max()) / self.period)
+        if self.stream is not None:
+            j = np.arange(self.j, self.j + m, dtype=np.int64)
+            t = j * self.t_unit if self.exact_t else \
+                np.rint(j * self.period * 10**self.tdec).astype(np.int64)
+            vals = np.empty((m, len(self.columns)), np.int64)
+            vals[:, 0] = t
+            n = self.n
+            vals[:, 1:1 + n] = counts
+            vals[:, 1 + n:1 + 2 * n] = dx
+            vals[:, 1 + 2 * n:1 + 3 * n] = np.rint(v * 10**VEL_DECIMALS)
+            vals[:, 1 + 3 * n:1 + 4 * n] = np.rint(a * 10**ACC_DECIMALS)
+            vals[:, -1] = line
+            buf = np.empty(m * len(self.columns) * 24, np.uint8)
+            nbytes = format_rows(vals, self.decimals, buf)
+            self.stream.write(buf[:nbytes].tobytes())
+        self.j += m
+        self.last = counts[-1].copy()
+        self.last_dx = dx[-1].copy()
+        self.end = counts[-1] * self.q
+
+    def summary(self, **extra) -> dict:
+        """Cycle time (s), path length (mm), samples, per-axis peak |v| and |a| as fractions
+        of the limits, start and end positions (mm), and anything in ``extra``."""
+        names = self.machine.axes
+        out = {
+            "cycle_time_s": (self.j - 1) * self.period if self.j else 0.0,
+            "samples": self.j,
+            "servo_period_s": self.period,
+            "path_length_mm": self.length,
+            "max_path_speed_mm_s": self.max_speed,
+            "max_velocity_mm_s": dict(zip(names, self.max_v.tolist())),
+            "max_acceleration_mm_s2": dict(zip(names, self.max_a.tolist())),
+            "velocity_fraction_of_limit": dict(zip(names, (self.max_v / self.machine.vmax)
+                                                   .tolist())),
+            "acceleration_fraction_of_limit": dict(zip(names, (self.max_a / self.machine.amax)
+                                                       .tolist())),
+            "position_resolution_mm": self.q,
+            "start_mm": None if self.start is None else self.start.tolist(),
+            "end_mm": None if self.end is None else self.end.tolist(),
+        }
+        out.update(extra)
+        return out
+
+
+@contextmanager
+def atomic_output(path: str | Path):
+    """Binary file handle that replaces ``path`` only when the block succeeds; on an error the
+    temporary file is removed and nothing is left behind."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb", buffering=1 << 20) as f:
+            yield f
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
