@@ -130,6 +130,41 @@ def _knot_ratio(a, b, x0, x1, inv_amax, kind):
 
 
 @njit(cache=True)
+def _axis_ratio(a, b, x0, x1, inv_amax, kind):
+    """|acceleration| / amax of one axis at a knot."""
+    return abs((x1 / b - x0 / a) * inv_amax / window(a, b, kind))
+
+
+@njit(cache=True)
+def _corner(ja, jb, x0, x1, inv_amax, kind):
+    """Rule 2xy: the times at which axis ``ja`` (that needs a longer dt_i) and axis ``jb``
+    (that needs a longer dt_{i+1}) are both on their limit. Every acceleration scales as
+    1/s^2 when both times scale by s (4.29, 4.30), so along a ray a = r b the binding scale is
+    sqrt(ratio); bisection on r finds the ray where the two axes bind together. Returns
+    (-1, -1) when no such ray exists (a longer dt_i helps both axes, as in the half windows)."""
+    lo, hi = -30.0, 30.0                      # log r
+    for edge in (lo, hi):
+        r = np.exp(edge)
+        ga = _axis_ratio(r, 1.0, x0[ja], x1[ja], inv_amax[ja], kind)
+        gb = _axis_ratio(r, 1.0, x0[jb], x1[jb], inv_amax[jb], kind)
+        if (edge == lo and ga < gb) or (edge == hi and ga > gb):
+            return -1.0, -1.0                 # no true conflict: one axis dominates
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        r = np.exp(mid)
+        ga = _axis_ratio(r, 1.0, x0[ja], x1[ja], inv_amax[ja], kind)
+        gb = _axis_ratio(r, 1.0, x0[jb], x1[jb], inv_amax[jb], kind)
+        if ga > gb:
+            lo = mid                          # axis ja dominates: a must grow relative to b
+        else:
+            hi = mid
+    r = np.exp(0.5 * (lo + hi))
+    s = np.sqrt(max(_axis_ratio(r, 1.0, x0[ja], x1[ja], inv_amax[ja], kind),
+                    _axis_ratio(r, 1.0, x0[jb], x1[jb], inv_amax[jb], kind)))
+    return r * s, s
+
+
+@njit(cache=True)
 def solve_knot(a, b, x0, x1, inv_amax, kind):
     """Least sample times (a', b') >= (a, b) that keep every axis within amax at the knot
     joining increments x0 (time a) and x1 (time b). Returns (a', b')."""
@@ -137,6 +172,8 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
         na, nb = a, b
         ok = True
         w = window(a, b, kind)
+        need_a, need_b = -1, -1              # axes that ask only for a longer a (or b)
+        grow_a, grow_b = 0.0, 0.0
         for j in range(x0.shape[0]):
             q0 = x0[j] * inv_amax[j]
             q1 = x1[j] * inv_amax[j]
@@ -150,29 +187,36 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
                 ca, cb = a, _root_next(a, q0, q1, kind)
             elif q1 <= 0.0:             # 2xb: the axis slows down (q0 < q1 <= 0)
                 ca, cb = _root_prev(b, -q0, -q1, kind), b
-            else:
-                ca, cb = -1.0, -1.0
-            if ca >= 0.0:
-                if kind != MEAN:
-                    # The window of these kinds grows with the other sample time too: the
-                    # equal-times solution (the form of 4.16) may cost less in total.
-                    t = max(a, b, _reversal_time(q0, q1, kind))
-                    if 2.0 * t < ca + cb:
-                        ca, cb = t, t
-                na = max(na, ca)
-                nb = max(nb, cb)
             else:                       # 2xc: reversal (q0 < 0 < q1)
                 t_rev = _reversal_time(q0, q1, kind)
                 if a >= t_rev:
-                    nb = max(nb, _root_next(a, q0, q1, kind))
+                    ca, cb = a, _root_next(a, q0, q1, kind)
                 else:
-                    na = max(na, t_rev)
-                    nb = max(nb, t_rev)
+                    ca, cb = max(a, t_rev), max(b, t_rev)
+            if kind != MEAN:
+                # The window of these kinds grows with the other sample time too: the
+                # equal-times solution (the form of 4.16) may cost less in total.
+                t = max(a, b, _reversal_time(q0, q1, kind))
+                if 2.0 * t < ca + cb:
+                    ca, cb = t, t
+            if ca > a and cb <= b and ca - a > grow_a:
+                need_a, grow_a = j, ca - a
+            if cb > b and ca <= a and cb - b > grow_b:
+                need_b, grow_b = j, cb - b
+            na = max(na, ca)
+            nb = max(nb, cb)
         if ok:
             return a, b
+        if need_a >= 0 and need_b >= 0:
+            # 2xy: one axis asks for a longer dt_i, another for a longer dt_{i+1}; raising
+            # both by their own rule would overshoot.
+            ca, cb = _corner(need_a, need_b, x0, x1, inv_amax, kind)
+            if ca > 0.0:
+                na, nb = max(a, ca), max(b, cb)
+                if na == a and nb == b:
+                    na, nb = a * (1 + 1e-9), b * (1 + 1e-9)
         a, b = na, nb
-    # 2xy fallback (thesis 4.29-4.30): scaling both times by s divides every
-    # acceleration by s^2.
+    # Fallback (thesis 4.29-4.30): scaling both times by s divides every acceleration by s^2.
     s = np.sqrt(_knot_ratio(a, b, x0, x1, inv_amax, kind)) * (1.0 + 1e-12)
     if s > 1.0:
         a *= s

@@ -99,7 +99,7 @@ class Interpreter:
         self.absolute = True
         self.arc_absolute = False
         self.plane = (0, 1, 2)          # G17: (first, second, normal) axis indices
-        self.feed = None                # mm/s
+        self.feed_word = None           # F as programmed (program units per minute)
         self.motion = "G0"             # as grbl; LinuxCNC starts in G80
         self.work = "G54"
         self.g92 = np.zeros(3)
@@ -110,6 +110,11 @@ class Interpreter:
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
         self.events: list[Event] = []
         self.ended = False
+
+    @property
+    def feed(self):
+        """Feed (mm/s) in the units now in force, as LinuxCNC reads F; None before any F."""
+        return None if self.feed_word is None else self.feed_word * self._scale() / 60.0
 
     # -- coordinates -------------------------------------------------------------------
     def _offset(self) -> np.ndarray:
@@ -240,7 +245,7 @@ class Interpreter:
             for letter, word in gc.params.items():
                 if not math.isfinite(word.value):
                     raise GCodeError(number, f"word {letter} has a non-finite value")
-        for letter in params:
+        for letter in set(params) | {k for gc in codes for k in gc.params}:
             if letter in "ABCUVW":
                 raise GCodeError(number, f"axis {letter} is not supported")
             if letter in "EL":
@@ -251,7 +256,7 @@ class Interpreter:
             f = other["F"]
             if f < 0:
                 raise GCodeError(number, f"negative feed F{f:g}")
-            self.feed = f * self._scale() / 60.0
+            self.feed_word = f
         for letter in "ST":
             if letter in other:
                 if letter == "T":

@@ -151,8 +151,9 @@ class Bezier(Segment):
         d1 = self._bernstein(self._d1, dense)
         d2 = self._bernstein(self._d2, dense)
         cross = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-        sp = np.maximum(np.linalg.norm(d1, axis=1), 1e-300)
-        self.curvature = float(np.max(cross / sp**3))
+        sp = np.linalg.norm(d1, axis=1)
+        moving = sp > 1e-9 * max(float(sp.max()), 1e-300)   # a cusp has no finite curvature
+        self.curvature = float(np.max(cross[moving] / sp[moving] ** 3)) if moving.any() else 0.0
 
     @staticmethod
     def _bernstein(ctrl: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ stages keep them as they are.
 ``items`` yields ``Segment`` objects and ``Stop`` markers (come to rest, optionally dwell).
 Chunks carry, per increment: dx (mm), pos (mm, the knot at its end), s_end (mm of path from the
 program start), seg (segment id in ``registry``), line, feed (mm/s), exact, rest_after, hold
-(s of dwell after a stop), kind (window kind of the knot at its end, see feedrate.py).
+(s of dwell after a stop), fixed (the knot at its end must stay a knot: a change of feed), kind (window kind of the knot at its end, see feedrate.py).
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ def _flank_length(seg_in, seg_out, machine, corner_tol) -> float:
         flank = min(flank, 0.5 * seg.length)
         if seg.curvature > 0:
             flank = min(flank, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
-    return flank
+    # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
+    return flank if flank > 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3 else 0.0
 
 
 def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.0)):
@@ -141,7 +142,7 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.
         ex = np.concatenate([ex, np.zeros(len(grid), bool)])
         order = np.argsort(s, kind="stable")
         s, ex = s[order], ex[order]
-    keep = np.concatenate([[True], np.diff(s) > tiny])
+    keep = np.diff(np.concatenate([[0.0], s])) > tiny
     keep[-1] = True
     s, ex = s[keep], ex[keep]
     last_regular = regular[-1] if len(regular) and flank_end == 0 else None
@@ -160,9 +161,10 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
     n_buf = 0
     seg_id = 0
     start_at_rest = True
+    prev_speed = np.inf
 
-    def emit_segment(seg, flank_end, rest_after, hold):
-        nonlocal s_total, carry, pending_flank, seg_id, n_buf, start_at_rest
+    def emit_segment(seg, flank_end, rest_after, hold, next_speed=np.inf):
+        nonlocal s_total, carry, pending_flank, seg_id, n_buf, start_at_rest, prev_speed
         speed = _path_speed(seg, machine)
         step = speed * period
         if seg.curvature > 0:
@@ -192,14 +194,23 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
         kind[~exact & nxt] = HALF_PREV
         kind[exact & ~nxt] = HALF_NEXT
         kind[rest] = MEAN
+        feed = np.full(m, speed)
+        # The velocity changes over a ramp around each knot, so the increments on both sides
+        # of a join run at no more than the lower of the two feeds (for a corner: its flanks).
+        feed[0] = min(speed, prev_speed)
+        feed[-1] = min(feed[-1], next_speed)
+        # Where the feed changes the join is a fixed knot: no ramp may straddle it.
+        fixed = np.zeros(m, bool)
+        fixed[-1] = not rest_after and np.isfinite(next_speed) and next_speed != speed
         buf.append(dict(dx=dx, pos=pos, s_end=s_total + s, seg=np.full(m, seg_id),
-                        line=np.full(m, seg.line), feed=np.full(m, speed), exact=exact,
+                        line=np.full(m, seg.line), feed=feed, exact=exact, fixed=fixed,
                         rest_after=rest, hold=holds, kind=kind))
         n_buf += m
         s_total += seg.length
         seg_id += 1
         pending_flank = 0.0
         start_at_rest = rest_after
+        prev_speed = np.inf if rest_after else speed
 
     def flush():
         nonlocal buf, n_buf
@@ -225,7 +236,7 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
             continue
         if prev is not None:
             flank = _flank_length(prev, item, machine, corner_tol)
-            emit_segment(prev, flank, False, 0.0)
+            emit_segment(prev, flank, False, 0.0, _path_speed(item, machine))
             pending_flank = flank
         prev = item
         if n_buf >= CHUNK:

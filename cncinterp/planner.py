@@ -107,8 +107,8 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
         dt0 = _velocity_times(chunk["dx"], length, chunk["feed"], v1)
         stats.nominal_increments += len(dt0)
         stats.stops += int(np.sum(chunk["rest_after"]))
-        payload = {k: chunk[k] for k in ("pos", "s_end", "seg", "line", "feed", "exact", "hold",
-                                         "kind")}
+        payload = {k: chunk[k] for k in ("pos", "s_end", "seg", "line", "feed", "exact", "fixed",
+                                         "hold", "kind")}
         frozen1 = stage1.push(chunk["dx"], dt0, chunk["rest_after"], chunk["kind"], **payload)
         stats.peak_buffer = max(stats.peak_buffer, len(stage1.buf["dt"]) if stage1.buf else 0)
         if frozen1 is not None:

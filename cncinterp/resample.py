@@ -45,7 +45,7 @@ class TimeLaw:
     """Stage-1 increments (with sample times) in, stage-2 knots at the servo period out.
 
     ``push(chunk)`` takes a frozen chunk from the stage-1 optimizer (keys dx, dt, rest_after,
-    pos, s_end, seg, line, feed, exact, hold, kind) and returns stage-2 knots: ``pos`` (m, d)
+    pos, s_end, seg, line, feed, exact, fixed, hold, kind) and returns stage-2 knots: ``pos`` (m, d)
     knot positions (mm), ``dx`` (m, d), ``dt_nom`` (m,) nominal sample times (s), and per
     increment ``line``, ``feed``, ``rest_after``, ``hold``. Geometry comes from ``registry``
     (segment id -> (segment, path position of its start)).
@@ -165,14 +165,16 @@ class TimeLaw:
                 h = np.where(un[i] + disc > 0, 2.0 * ds / (un[i] + disc), 0.0)
             return c[i] + np.minimum(h, width[i])
 
-        # Fixed knots: both ends of exact increments, and the stop; with the flag telling
-        # whether an exact increment starts there (no samples until the next fixed knot).
+        # Fixed knots: both ends of exact increments, feed changes and the stop, each with a
+        # flag telling whether an exact increment starts there (no samples until the next).
         ex = np.flatnonzero(exact)
+        fx = np.flatnonzero(p["fixed"] & ~exact)
         nxt_exact = np.append(exact[1:], False)
-        fs = np.concatenate([s_start[ex], s_end[ex], s_end[-1:] if closes else []])
-        fk = np.concatenate([ex, ex, [n - 1] if closes else []]).astype(np.int64)
-        f_start = np.concatenate([np.ones(len(ex), bool), np.zeros(len(ex) + closes, bool)])
-        f_opens = np.concatenate([np.ones(len(ex), bool), nxt_exact[ex],
+        fs = np.concatenate([s_start[ex], s_end[ex], s_end[fx], s_end[-1:] if closes else []])
+        fk = np.concatenate([ex, ex, fx, [n - 1] if closes else []]).astype(np.int64)
+        f_start = np.concatenate([np.ones(len(ex), bool),
+                                  np.zeros(len(ex) + len(fx) + closes, bool)])
+        f_opens = np.concatenate([np.ones(len(ex), bool), nxt_exact[ex], nxt_exact[fx],
                                   np.zeros(int(closes), bool)])
         order = np.lexsort((~f_opens, fs))
         fs, fk, f_start, f_opens = fs[order], fk[order], f_start[order], f_opens[order]
@@ -358,10 +360,9 @@ class ServoResampler:
         x_c = np.concatenate([x_start, it["pos"][rest]])
         v0 = np.concatenate([w_in, w[rest]])
         v1 = np.concatenate([w, np.zeros((int(rest.sum()), w.shape[1]))])
-        line_of = np.concatenate([it["line"], it["line"][rest]])
         order = np.argsort(centre, kind="stable")
         centre, width, x_c = centre[order], width[order], x_c[order]
-        v0, v1, line_of = v0[order], v1[order], line_of[order]
+        v0, v1 = v0[order], v1[order]
         r_start = centre - 0.5 * width
         # Ticks that are known now: before the ramp at the end of the last increment, or, at a
         # stop, up to the end of the dwell (and at the program end, the first tick after it).
@@ -383,9 +384,12 @@ class ServoResampler:
                        x_c[r] + v0[r] * h + (v1[r] - v0[r]) * hr * hr / (2.0 * width[r][:, None]),
                        x_c[r] + v1[r] * h)
         pos[before] = x_start[0]
-        lines = line_of[r]
-        if before.any():
-            lines[before] = self.line if self.next_j else it["line"][0]
+        # The line of the increment being traversed at each tick (before the first one
+        # starts, the line of the motion that came before).
+        inc = np.searchsorted(t_end, tau, side="right")
+        lines = it["line"][np.minimum(inc, n - 1)]
+        if self.next_j and before.any():
+            lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self.line
         # State for the next chunk.
         if len(js):
             self.next_j = int(js[-1]) + 1

@@ -1,0 +1,47 @@
+"""Shared fixtures: the thesis table (XY) and a three-axis machine, and a helper that plans a
+program text through the whole pipeline and returns the written CSV as arrays."""
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cncinterp.config import machine_from_dict, preset
+from cncinterp.gcode import Interpreter
+from cncinterp.planner import plan_program
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+DATA = Path(__file__).resolve().parent / "data"
+SAMPLES = Path(__file__).resolve().parents[1] / "samples"
+
+
+@pytest.fixture
+def xy():
+    return preset("table5.1")
+
+
+@pytest.fixture
+def xyz():
+    return machine_from_dict({"servo_period": 4e-5, "axes": {
+        "x": {"vmax": 120.0, "amax": 5000.0}, "y": {"vmax": 120.0, "amax": 5000.0},
+        "z": {"vmax": 60.0, "amax": 2000.0}}})
+
+
+def lines_of(text):
+    return list(enumerate(text.splitlines(), start=1))
+
+
+def segments(text, machine):
+    """Motion items of a program (segments and stops)."""
+    return list(Interpreter(machine).run(lines_of(text)))
+
+
+def run_plan(text, machine):
+    """Plan ``text``; returns (summary, columns dict of float arrays)."""
+    buf = io.BytesIO()
+    summary = plan_program(lines_of(text), machine, buf)
+    buf.seek(0)
+    header = buf.readline().decode().strip().split(",")
+    data = np.loadtxt(buf, delimiter=",", ndmin=2)
+    return summary, {name: data[:, i] for i, name in enumerate(header)}

@@ -1,0 +1,72 @@
+"""Checks of the hard guarantees on a written trajectory, shared by the tests."""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from cncinterp.geometry import Segment
+
+
+def dense_path(segs, spacing=2e-4):
+    """Points along the programmed path, at most ``spacing`` (mm) apart."""
+    pts = []
+    for seg in segs:
+        n = max(8, int(np.ceil(seg.length / spacing)) + 1)
+        pts.append(seg.points(np.linspace(0.0, seg.length, n)))
+    return np.vstack(pts)
+
+
+def distance_to_path(samples, path):
+    """Distance (mm) of each sample to the polyline through ``path`` (exact for the polyline:
+    nearest vertex, then its two adjacent edges)."""
+    tree = cKDTree(path)
+    _, k = tree.query(samples)
+    best = np.linalg.norm(samples - path[k], axis=1)
+    for lo in (k - 1, k):
+        lo = np.clip(lo, 0, len(path) - 2)
+        a, b = path[lo], path[lo + 1]
+        ab = b - a
+        den = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+        t = np.clip(np.sum((samples - a) * ab, axis=1) / den, 0.0, 1.0)
+        d = np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
+        best = np.minimum(best, d)
+    return best
+
+
+def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corner_tol=1e-3):
+    """Assert the guarantees of ``cncinterp plan`` on CSV columns ``cols``."""
+    axes = machine.axes
+    T = machine.servo_period
+    pos = np.stack([cols[a] for a in axes], axis=1)
+    inc = np.stack([cols["d" + a] for a in axes], axis=1)
+    # increments add up to the positions (to the printed resolution)
+    assert np.allclose(np.cumsum(inc, axis=0) + pos[0], pos, atol=1e-9, rtol=0)
+    v = np.diff(pos, axis=0) / T
+    a = np.diff(pos, 2, axis=0) / T**2
+    assert np.all(np.abs(v) <= machine.vmax * (1 + 1e-6)), np.abs(v).max(axis=0)
+    assert np.all(np.abs(a) <= machine.amax * (1 + 1e-3)), np.abs(a).max(axis=0)
+    motion = [s for s in segs if isinstance(s, Segment)]
+    if not motion:
+        return
+    assert np.array_equal(pos[0], motion[0].start) or np.allclose(pos[0], motion[0].start,
+                                                                  atol=1e-9)
+    assert np.allclose(pos[-1], motion[-1].end, atol=1e-9)
+    # starts and ends at rest
+    assert np.allclose(pos[1] - pos[0], 0, atol=1e-5) and np.allclose(pos[-1] - pos[-2], 0,
+                                                                      atol=1e-5)
+    if feed_by_line is not None:
+        speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / T
+        line = cols["line"].astype(int)
+        allowed = np.array([feed_by_line.get(n, np.inf) for n in line])
+        allowed = np.maximum(np.maximum(allowed[1:], allowed[:-1]),
+                             np.concatenate([allowed[2:], allowed[-1:]]))
+        assert np.all(speed <= allowed * (1 + 1e-6)), (speed / allowed).max()
+    path = dense_path(motion)
+    d = distance_to_path(pos, path)
+    assert d.max() <= path_tol, d.max()
+    corners = np.array([s.end for s in motion])
+    dc = cKDTree(pos).query(corners)[0]
+    # the distance to the sampled points overstates the distance to the trajectory by at most
+    # half a sample step; the trajectory is straight between samples at that scale.
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    dc_true = distance_to_path(corners, pos)
+    assert dc_true.max() <= corner_tol, (dc_true.max(), dc.max(), step.max())

@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+
+from cncinterp.config import MachineError, PRESETS, load_machine, machine_from_dict, preset
+
+
+def test_default_preset_is_table_5_1_at_25_khz():
+    m = preset()
+    assert m.servo_period == pytest.approx(4e-5)
+    assert m.axes == ("x", "y")
+    assert np.all(m.vmax == 120.0) and np.all(m.amax == 5000.0)
+
+
+@pytest.mark.parametrize("name,v,a", [("table3.2", 200, 5000), ("table4.1", 120, 3680),
+                                      ("table5.1", 120, 5000)])
+def test_presets(name, v, a):
+    m = preset(name)
+    assert np.all(m.vmax == v) and np.all(m.amax == a)
+    assert name in PRESETS
+
+
+def test_unknown_preset():
+    with pytest.raises(MachineError, match="unknown preset"):
+        preset("table9")
+
+
+def test_toml_file(tmp_path):
+    f = tmp_path / "m.toml"
+    f.write_text("servo_period = 1e-3\n[axes.x]\nvmax = 50\namax = 500\n"
+                 "[axes.y]\nvmax = 40\namax = 400\nrapid = 30\n[axes.z]\nvmax=10\namax=100\n")
+    m = load_machine(f)
+    assert m.axes == ("x", "y", "z")
+    assert m.rapid.tolist() == [50, 30, 10]
+    assert m.stopping_distance == pytest.approx((50**2 + 40**2 + 10**2) / (2 * 100))
+
+
+@pytest.mark.parametrize("data,needle", [
+    ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1}}},
+     "axes.y.amax"),
+    ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1, "jerk": 3},
+                                     "y": {"vmax": 1, "amax": 1}}}, "axes.x.jerk"),
+    ({"servo_period": 1e-3, "speed": 3, "axes": {}}, "speed"),
+    ({"axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}}, "servo_period"),
+    ({"servo_period": -1, "axes": {}}, "servo_period"),
+    ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1}}}, "axes.y"),
+    ({"servo_period": 1e-3, "axes": {"x": {"vmax": "fast", "amax": 1},
+                                     "y": {"vmax": 1, "amax": 1}}}, "axes.x.vmax"),
+    ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1, "rapid": 2},
+                                     "y": {"vmax": 1, "amax": 1}}}, "rapid"),
+    ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1},
+                                     "a": {"vmax": 1, "amax": 1}}}, "axes.a"),
+])
+def test_errors_name_the_key(data, needle):
+    with pytest.raises(MachineError, match=needle.replace(".", r"\.")):
+        machine_from_dict(data)
+
+
+def test_bad_toml_file(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("servo_period = \n")
+    with pytest.raises(MachineError, match="bad.toml"):
+        load_machine(f)

@@ -1,0 +1,258 @@
+"""The G-code front end: modal state, geometry of each motion code, and every refusal."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cncinterp.config import machine_from_dict
+from cncinterp.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.geometry import Arc, Bezier, Line
+from cncinterp.interpolate import Stop
+
+from .conftest import SHARED, lines_of, segments
+
+
+def moves(text, machine):
+    return [s for s in segments(text, machine) if not isinstance(s, Stop)]
+
+
+def error(text, machine):
+    with pytest.raises(GCodeError) as info:
+        segments(text, machine)
+    return info.value
+
+
+def test_absolute_incremental_and_modal_motion(xy):
+    segs = moves("G90 G1 X1 Y1 F600\nX2\nG91 X1 Y-1\nY1", xy)
+    assert [type(s) for s in segs] == [Line] * 4
+    assert [s.end.tolist() for s in segs] == [[1, 1], [2, 1], [3, 0], [3, 1]]
+    assert segs[0].feed == pytest.approx(10.0)           # 600 mm/min = 10 mm/s
+
+
+def test_inch_converted_at_the_parser(xy):
+    segs = moves("G20 G1 X1 Y0.5 F60", xy)
+    assert segs[0].end == pytest.approx([25.4, 12.7])
+    assert segs[0].feed == pytest.approx(25.4)           # 60 in/min
+
+
+def test_no_units_word_means_mm_and_start_in_g0(xy):
+    segs = moves("X1 Y2", xy)
+    assert segs[0].rapid and segs[0].end.tolist() == [1, 2]
+
+
+def test_words_without_spaces_lower_case_plus_sign_crlf_percent(xy):
+    text = "%\r\nN10 g0x1.5Y+2.0 (move)\r\nG1X+0.5 F120 ; comment\r\n%\r\n"
+    segs = moves(text, xy)
+    assert segs[0].end.tolist() == [1.5, 2.0] and segs[0].rapid
+    assert segs[1].end.tolist() == [0.5, 2.0] and not segs[1].rapid
+
+
+def test_arc_ijk_incremental_cw_and_ccw(xy):
+    cw = moves("G1 X1 Y0 F60\nG2 X0 Y-1 I-1 J0", xy)[1]
+    assert isinstance(cw, Arc) and cw.sweep == pytest.approx(-math.pi / 2)
+    ccw = moves("G1 X1 Y0 F60\nG3 X0 Y-1 I-1 J0", xy)[1]
+    assert ccw.sweep == pytest.approx(3 * math.pi / 2)
+    assert ccw.length == pytest.approx(1.5 * math.pi)
+
+
+def test_arc_absolute_centre_g90_1(xy):
+    a = moves("G90.1 G1 X1 Y0 F60\nG3 X-1 Y0 I0 J0", xy)[1]
+    assert a.center == pytest.approx([0, 0]) and a.sweep == pytest.approx(math.pi)
+
+
+def test_full_circle_and_turns(xy):
+    a = moves("G1 X1 Y0 F60\nG3 X1 Y0 I-1 J0", xy)[1]
+    assert a.sweep == pytest.approx(2 * math.pi)
+    b = moves("G1 X1 Y0 F60\nG2 X1 Y0 I-1 J0 P3", xy)[1]
+    assert b.sweep == pytest.approx(-6 * math.pi)
+
+
+@pytest.mark.parametrize("r,sweep", [(1.0, math.pi / 2), (-1.0, 3 * math.pi / 2)])
+def test_arc_r_form_short_and_long(xy, r, sweep):
+    a = moves(f"G1 X1 Y0 F60\nG3 X0 Y1 R{r}", xy)[1]
+    assert a.sweep == pytest.approx(sweep)
+    assert a.radius == pytest.approx(1.0)
+
+
+def test_r_arcs_on_address_only_lines(xy):
+    segs = moves("G1 X1 Y0 F60\nG3 X0 Y1 R1\nX-1 Y0 R1", xy)
+    assert isinstance(segs[2], Arc) and segs[2].end.tolist() == [-1, 0]
+
+
+@pytest.mark.parametrize("plane,code,words,normal", [
+    ("G18", "G3", "X0 Z1 I-1 K0", 1),      # ZX plane
+    ("G19", "G3", "Y0 Z1 J-1 K0", 0),      # YZ plane
+])
+def test_arcs_in_other_planes(xyz, plane, code, words, normal):
+    start = "X1" if plane == "G18" else "Y1"
+    a = moves(f"{plane} G1 {start} F60\n{code} {words}", xyz)[1]
+    p = a.points(np.array([0.0, a.length / 2, a.length]))
+    assert np.allclose(p[:, normal], 0.0)
+    assert np.linalg.norm(p[1]) == pytest.approx(1.0)
+
+
+def test_arc_direction_in_g18_follows_the_right_hand_rule(xyz):
+    # In G18 the plane is (Z, X): counter-clockwise seen from +Y goes from +Z to +X.
+    a = moves("G18 G1 Z1 F60\nG3 X1 Z0 K-1 I0", xyz)[1]
+    assert a.sweep == pytest.approx(math.pi / 2)
+
+
+def test_helical_arc(xyz):
+    a = moves("G1 X1 F60\nG3 X1 Y0 Z-2 I-1 J0", xyz)[1]
+    assert a.length == pytest.approx(math.hypot(2 * math.pi, 2))
+    assert a.points(np.array([a.length / 2]))[0][2] == pytest.approx(-1.0)
+
+
+def test_g5_cubic_with_continuation(xy):
+    segs = moves("G5 X1 Y1 I0 J1 P0 Q1 F60\nG5 X2 Y0 P0 Q1", xy)
+    b1, b2 = segs
+    assert isinstance(b1, Bezier)
+    assert b1.ctrl.tolist() == [[0, 0], [0, 1], [1, 2], [1, 1]]
+    # I J omitted: first control point mirrors the previous P Q (tangent continuity)
+    assert b2.ctrl[1].tolist() == [1, 0]
+    assert b1.tangent(b1.length) == pytest.approx(b2.tangent(0.0))
+
+
+def test_g5_1_quadratic(xy):
+    b = moves("G5.1 X2 Y0 I1 J1 F60", xy)[0]
+    assert b.ctrl.tolist() == [[0, 0], [1, 1], [2, 0]]
+
+
+def test_g0_moves_are_rapid_and_feed_not_needed(xy):
+    segs = moves("G0 X5", xy)
+    assert segs[0].rapid
+
+
+def test_g28_through_intermediate_point_to_home():
+    m = machine_from_dict({"servo_period": 1e-3, "home": [10.0, 20.0],
+                           "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}})
+    segs = moves("G0 X1 Y1\nG28 X5", m)
+    assert [s.end.tolist() for s in segs] == [[1, 1], [5, 1], [10, 1]]
+    segs = moves("G0 X1 Y1\nG28", m)
+    assert segs[-1].end.tolist() == [10, 20]
+
+
+def test_g28_g91_z0_as_fusion_writes_it(xyz):
+    m = machine_from_dict({"servo_period": 1e-3, "home": [0.0, 0.0, 50.0], "axes": {
+        "x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}, "z": {"vmax": 1, "amax": 1}}})
+    segs = moves("G0 Z5\nG28 G91 Z0\nG90", m)
+    assert segs[-1].end.tolist() == [0, 0, 50]
+
+
+def test_work_offsets_g92_and_g53():
+    m = machine_from_dict({"servo_period": 1e-3, "work_offsets": {"G55": [100.0, 0.0]},
+                           "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}})
+    segs = moves("G55 G0 X1 Y1\nG92 X0 Y0\nG0 X2\nG92.1\nG0 X4\nG53 G0 X0 Y0", m)
+    # G55 offset; G92 makes the current point read X0 Y0, so X2 is 2 further; G92.1
+    # clears it, X4 is again relative to G55; G53 moves in machine coordinates.
+    assert [s.end.tolist() for s in segs] == [[101, 1], [103, 1], [104, 1], [0, 0]]
+
+
+def test_g43_tool_length():
+    m = machine_from_dict({"servo_period": 1e-3, "tool_lengths": {"2": 5.0}, "axes": {
+        "x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}, "z": {"vmax": 1, "amax": 1}}})
+    segs = moves("G43 H2 G0 Z1\nG49 G0 Z1", m)
+    assert segs[0].end[2] == 6.0 and segs[1].end[2] == 1.0
+
+
+def test_stops_dwell_and_end(xy):
+    items = segments("G1 X1 F60\nG4 P0.5\nM0\nG1 X2\nM2\nG1 X9", xy)
+    stops = [i for i in items if isinstance(i, Stop)]
+    assert stops[0].hold == 0.5 and stops[0].reason == "dwell"
+    assert stops[1].reason == "M0"
+    assert stops[2].reason == "M2"
+    assert max(s.end[0] for s in items if not isinstance(s, Stop)) == 2   # ends at M2
+
+
+def test_exact_stop_mode_stops_after_every_move(xy):
+    items = segments("G61.1 G1 X1 F60\nX2\nG64 P0.02\nX3", xy)
+    kinds = [type(i).__name__ for i in items]
+    assert kinds[:4] == ["Line", "Stop", "Line", "Stop"]
+    assert kinds[4] == "Line"
+
+
+def test_g64_p_kept_in_mm():
+    it = Interpreter(machine_from_dict({"servo_period": 1e-3, "axes": {
+        "x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}}))
+    list(it.run(lines_of("G20 G64 P0.001")))
+    assert it.path_tolerance == pytest.approx(0.0254)
+
+
+def test_events_are_carried_and_do_not_stop(xy):
+    it = Interpreter(xy)
+    items = list(it.run(lines_of("T1 M6\nS8000 M3\nG1 X1 F60\nM8\nG1 X2\nM9 M5")))
+    assert [e.word for e in it.events] == ["T1", "M6", "S8000", "M3", "M8", "M9", "M5"]
+    assert [type(i).__name__ for i in items] == ["Line", "Line", "Stop"]
+
+
+def test_no_op_codes(xy):
+    segs = moves("G17 G21 G90 G94 G40 G49 G80 G54 G98\nG1 X1 F60", xy)
+    assert len(segs) == 1
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G1 G2 X1 F60", "two motion codes on one line (G1 and G2)"),
+    ("G1 X1 Y0 F60\nG2 X0 Y-1.2 I-1 J0", "radius to end of arc"),
+    ("G1 X3 F60\nG2 X0 Y0 R1", "too small for a chord"),
+    ("G1 X1", "no feed rate"),
+    ("G1 X1 F-5", "negative feed"),
+    ("G1 X F60", "word X has no number"),
+    ("G1 X1e999 F60", "word E is not supported"),
+    ("G1 X" + "9" * 400 + " F60", "non-finite"),
+    ("G1 X#1 F60", "parameters (#)"),
+    ("G1 X[1+2] F60", "expressions"),
+    ("O100 sub", "O-words"),
+    ("G93 G1 X1 F1", "inverse time"),
+    ("G81 X1 Y1 Z-1 R1 F60", "canned cycle G81"),
+    ("G41 G1 X1 F60", "cutter radius compensation"),
+    ("G2.2 X1", "G2.2 is not supported"),
+    ("M100", "M100 is not supported"),
+    ("G1 X1 A5 F60", "axis A"),
+    ("G1 Z1 F60", "axis Z is not on this machine"),
+    ("G1 X1 F60 (open comment", "unbalanced parenthesis"),
+    ("$H", "grbl '$'"),
+    ("G1 X1 @ F60", "'@'"),
+    ("G4", "G4 dwell needs P"),
+    ("G1 X1 Y0 F60\nG3 X1 Y0 R1", "R-format arc with start equal to end"),
+    ("G1 X1 X2 F60", "parameter defined twice"),
+    ("G5.2 X1 Y1", "NURBS"),
+    ("G5 X1 Y1 P0 Q1 F60", "G5 needs I and J"),
+    ("G18 G5 X1 Y1 I0 J1 P0 Q1 F60", "XY plane"),
+])
+def test_errors(xy, text, needle):
+    exc = error(text, xy)
+    assert needle in exc.message
+    assert exc.line == len(text.splitlines())
+
+
+def test_bytes_that_are_not_gcode():
+    with pytest.raises(GCodeError) as info:
+        list(read_lines([b"G1 X1\n", b"G1 \xff\x00\n"], "f"))
+    assert info.value.line == 2 and "0xff" in info.value.message
+
+
+@pytest.mark.parametrize("name,ok", [
+    ("LinuxCNC_arcspiral.ngc", True), ("LinuxCNC_tort.ngc", True),
+    ("grbl_HSM_test.nc", True), ("grbl_8x_gear_test.nc", True),
+    ("winder_arc_rword_test.gcode", True), ("winder_circle_test.nc", True),
+    ("cncjs_tball-pocket.gcode", True),
+    ("cncjs_helical-thread-milling.gcode", "cutter radius compensation"),
+    ("marcio-pessoa_Escriba_calibration.gcode", "grbl '$'"),
+    ("pete-restall_Enclosure.nc", "O-words"),
+    ("cncjs_Circle_Diamond_Square_Calibration.gcode", "radius to end of arc"),
+    ("grbl_braid_cut2d.nc", "no feed rate"),
+])
+def test_real_programs(xyz, name, ok):
+    path = SHARED / "gcode" / name
+    if not path.exists():
+        pytest.skip("../shared/gcode is not here")
+    it = Interpreter(xyz)
+    with path.open("rb") as f:
+        if ok is True:
+            items = list(it.run(read_lines(f, name)))
+            assert sum(not isinstance(i, Stop) for i in items) > 10
+        else:
+            with pytest.raises(GCodeError) as info:
+                list(it.run(read_lines(f, name)))
+            assert ok in info.value.message

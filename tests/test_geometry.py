@@ -1,0 +1,45 @@
+import math
+
+import numpy as np
+import pytest
+
+from cncinterp.geometry import Arc, Bezier, Line, turn_angle
+
+
+def test_line_ends_exact_and_length():
+    seg = Line([0.1, 0.2], [3.3, -4.0], 10.0, 1)
+    assert seg.length == pytest.approx(math.hypot(3.2, 4.2))
+    p = seg.points(np.array([0.0, seg.length]))
+    assert np.array_equal(p[0], seg.start) and np.array_equal(p[1], seg.end)
+
+
+def test_arc_quarter_ccw():
+    seg = Arc([1.0, 0.0], [0.0, 1.0], (0, 1), (0.0, 0.0), math.pi / 2, 10.0, 1)
+    assert seg.length == pytest.approx(math.pi / 2)
+    mid = seg.points(np.array([seg.length / 2]))[0]
+    assert mid == pytest.approx([math.sqrt(0.5), math.sqrt(0.5)])
+    assert seg.tangent(0.0) == pytest.approx([0.0, 1.0])
+
+
+def test_helix_length_and_linear_axis():
+    seg = Arc([1.0, 0.0, 0.0], [1.0, 0.0, 2.0], (0, 1), (0.0, 0.0), 2 * math.pi, 10.0, 1)
+    assert seg.length == pytest.approx(math.hypot(2 * math.pi, 2.0))
+    p = seg.points(np.linspace(0, seg.length, 5))
+    assert p[:, 2] == pytest.approx([0, 0.5, 1.0, 1.5, 2.0])
+    assert np.hypot(p[:, 0], p[:, 1]) == pytest.approx(1.0)
+
+
+def test_bezier_quadratic_length_matches_closed_form():
+    # y = x^2 on [0, 1] is the quadratic Bezier (0,0), (0.5,0), (1,1).
+    seg = Bezier([0.0, 0.0], [1.0, 1.0], (0, 1), [[0, 0], [0.5, 0], [1, 1]], 10.0, 1)
+    exact = (2 * math.sqrt(5) + math.asinh(2)) / 4
+    assert seg.length == pytest.approx(exact, rel=1e-9)
+    s = np.linspace(0, seg.length, 101)
+    p = seg.points(s)
+    assert p[:, 1] == pytest.approx(p[:, 0] ** 2, abs=1e-12)
+    assert seg.curvature == pytest.approx(2.0, rel=1e-3)   # at the vertex x = 0
+
+
+def test_turn_angle():
+    assert turn_angle(np.array([1.0, 0]), np.array([0, 1.0])) == pytest.approx(math.pi / 2)
+    assert turn_angle(np.array([1.0, 0]), np.array([-1.0, 0])) == pytest.approx(math.pi)

@@ -1,0 +1,83 @@
+"""Property-based tests: random programs of lines, arcs and splines, planned end to end; the
+written CSV keeps every hard guarantee (limits at the servo rate, feed, exact start and end,
+path and corners within 1 um)."""
+
+import math
+import os
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cncinterp.geometry import Segment
+
+from cncinterp.config import preset
+
+from .conftest import run_plan, segments
+from .guarantees import check_trajectory
+
+coord = st.floats(-3.0, 3.0, allow_nan=False).map(lambda v: round(v, 3))
+feed = st.sampled_from([300, 1200, 3000, 7200, 12000])
+
+
+@st.composite
+def move(draw):
+    kind = draw(st.sampled_from(["G1", "G2", "G3", "G5", "G5.1"]))
+    f = draw(feed)
+    if kind == "G1":
+        return lambda x, y: (f"G1 X{x + draw(coord):.3f} Y{y + draw(coord):.3f} F{f}", None)
+    if kind in ("G2", "G3"):
+        r = draw(st.floats(0.05, 3.0)).__round__(3)
+        phi = draw(st.floats(-math.pi, math.pi))
+        sweep = draw(st.floats(0.2, 6.0))
+        def arc(x, y):
+            cx, cy = x - r * math.cos(phi), y - r * math.sin(phi)
+            end = phi + (sweep if kind == "G3" else -sweep)
+            ex, ey = cx + r * math.cos(end), cy + r * math.sin(end)
+            return (f"{kind} X{ex:.6f} Y{ey:.6f} I{cx - x:.6f} J{cy - y:.6f} F{f}", None)
+        return arc
+    i, j, p, q = (draw(coord) for _ in range(4))
+    dx, dy = draw(coord), draw(coord)
+    if kind == "G5":
+        return lambda x, y: (f"G5 X{x + dx:.3f} Y{y + dy:.3f} I{i} J{j} P{p} Q{q} F{f}", None)
+    return lambda x, y: (f"G5.1 X{x + dx:.3f} Y{y + dy:.3f} I{i} J{j} F{f}", None)
+
+
+@st.composite
+def program(draw):
+    steps = draw(st.lists(move(), min_size=1, max_size=4))
+    lines = ["G21 G90 G17", "G0 X0 Y0"]
+    x = y = 0.0
+    for make in steps:
+        text, _ = make(x, y)
+        lines.append(text)
+        words = dict((w[0], float(w[1:])) for w in text.split()[1:] if w[0] in "XY")
+        x, y = words.get("X", x), words.get("Y", y)
+    if draw(st.booleans()):
+        lines.insert(3, "G4 P0.001")
+    lines.append("M2")
+    return "\n".join(lines)
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(program())
+def test_random_programs_keep_every_guarantee(text):
+    xy = preset("table5.1")
+    segs = [s for s in segments(text, xy) if isinstance(s, Segment)]
+    summary, cols = run_plan(text, xy)
+    feeds = {s.line: s.feed for s in segs}
+    check_trajectory(cols, xy, segs, feeds)
+    assert summary["window_overflows"] == 0
+
+
+def test_sharp_reversal_and_corners(xy):
+    text = "G1 X2 F7200\nX0\nY2\nX2 Y0\nM2"
+    segs = [s for s in segments(text, xy) if isinstance(s, Segment)]
+    _, cols = run_plan(text, xy)
+    check_trajectory(cols, xy, segs, {s.line: s.feed for s in segs})
+
+
+def test_three_axis_helix_and_plunge(xyz):
+    text = "G0 Z1\nG1 X1 F3000\nG1 Z-0.5 F600\nG3 X1 Y0 Z-1.5 I-1 J0 F3000\nG0 Z2\nM2"
+    segs = [s for s in segments(text, xyz) if isinstance(s, Segment)]
+    _, cols = run_plan(text, xyz)
+    check_trajectory(cols, xyz, segs)
