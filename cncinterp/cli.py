@@ -119,3 +119,7 @@ def plan(program, output, machine_file, preset_name, summary_file, quiet):
             f.write(json.dumps(summary, indent=2).encode())
     if not quiet:
         click.echo(_human_summary(summary), err=True)
+
+
+if __name__ == "__main__":
+    main()

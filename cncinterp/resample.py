@@ -66,6 +66,7 @@ class TimeLaw:
         self.last_s = -np.inf   # path position of the last knot emitted (mm)
         self.last_pos = np.asarray(start_pos, float)
         self.span_exact = False  # the knots emitted last opened an exact increment
+        self.keep_from = 0       # first buffered increment still needed after a piece
 
     def push(self, chunk, final=False):
         if chunk is not None and len(chunk["dt"]):
@@ -81,7 +82,7 @@ class TimeLaw:
             else:
                 if len(rest) >= 2:
                     out.append(self._convert(self.buf, closes=False))
-                    self.buf = _take(self.buf, slice(len(rest) - 1, None))
+                    self.buf = _take(self.buf, slice(self.keep_from, None))
                 break
         out = [o for o in out if len(o["dt_nom"])]
         if not out:
@@ -131,11 +132,25 @@ class TimeLaw:
             c = np.append(c, max(t_stop, c[-1] + 1e-15))
             un = np.append(un, 0.0)
             s_nodes = np.append(s_nodes, max(p["s_end"][-1], s_nodes[-1]))
-        else:
-            # Carry the last node of increment n-2 and its state; increment n-1 stays.
-            j = np.flatnonzero(node_inc == n - 2)[-1] + 1    # +1: the carried node leads
-            self.carried = (c[j], un[j], s_nodes[j], t_end[n - 2], dt[n - 2], kind[n - 2])
+        self._node_inc = np.concatenate([[-1], node_inc])  # increment of each node
+        self._node_state = (dt, kind, t_end)
         return c, un, s_nodes, t_start, t_end
+
+    def _carry(self, c, un, s_nodes, t_done):
+        """After a piece that does not close its block: carry the last complete node at or
+        before ``t_done`` (the last knot emitted) and keep the increments after it."""
+        dt, kind, t_end = self._node_state
+        inc = self._node_inc
+        j = int(np.searchsorted(c, t_done, side="right")) - 1
+        p = inc[max(j, 0)]
+        if j >= 0 and j + 1 < len(inc) and inc[j + 1] == p:
+            p -= 1                           # node j is not its increment's last: step back
+        if p < 0:
+            self.keep_from = 0               # nothing complete yet: keep the carried state
+            return
+        last = np.flatnonzero(inc == p)[-1]
+        self.carried = (c[last], un[last], s_nodes[last], t_end[p], dt[p], kind[p])
+        self.keep_from = p + 1
 
     def _convert(self, p, closes):
         period = self.period
@@ -259,6 +274,8 @@ class TimeLaw:
             self.carried = None
             self.grid_last = 0.0
             self.span_exact = False
+        else:
+            self._carry(c, un, s_nodes, self.grid_last)
         return result
 
     def _span_samples(self, t_a, t_b):

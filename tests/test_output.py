@@ -1,0 +1,61 @@
+import io
+from decimal import Decimal
+
+import numpy as np
+import pytest
+
+from cncinterp.config import preset
+from cncinterp.output import TrajectoryWriter, atomic_output, format_rows, position_decimals
+
+
+def test_format_rows_matches_exact_decimal_text():
+    rng = np.random.default_rng(1)
+    vals = rng.integers(-10**15, 10**15, size=(500, 4))
+    vals[:20] = 0
+    vals[20:40] = rng.integers(-20, 20, size=(20, 4))
+    decimals = np.array([0, 3, 10, 12])
+    buf = np.empty(vals.size * 24, np.uint8)
+    n = format_rows(vals, decimals, buf)
+    rows = buf[:n].tobytes().decode().splitlines()
+    for row, ints in zip(rows, vals):
+        for text, v, d in zip(row.split(","), ints, decimals):
+            assert Decimal(text) == Decimal(int(v)).scaleb(-int(d))
+            assert not (("." in text) and text.endswith("0"))     # no trailing zeros
+
+
+def test_position_resolution_is_fine_enough_for_the_acceleration_limit():
+    m = preset()
+    q = 10.0 ** -position_decimals(m)
+    assert 2 * q / m.servo_period**2 <= 1e-4 * m.amax.min()
+
+
+def test_increments_sum_exactly_to_positions_over_a_long_run():
+    m = preset()
+    buf = io.BytesIO()
+    w = TrajectoryWriter(buf, m)
+    rng = np.random.default_rng(2)
+    steps = np.cumsum(rng.normal(0, 1e-3, size=(50_000, 2)), axis=0) + 123.456789
+    for chunk in np.array_split(steps, 7):
+        w.write(chunk, np.ones(len(chunk), np.int64))
+    rows = buf.getvalue().decode().splitlines()
+    header = rows[0].split(",")
+    ix, idx = header.index("x"), header.index("dx")
+    x = [Decimal(r.split(",")[ix]) for r in rows[1:]]
+    dx = [Decimal(r.split(",")[idx]) for r in rows[1:]]
+    total = x[0]
+    for d, xi in zip(dx[1:], x[1:]):
+        total += d
+        assert total == xi
+    assert w.summary()["samples"] == 50_000
+
+
+def test_atomic_output_leaves_nothing_on_error(tmp_path):
+    target = tmp_path / "out.csv"
+    with pytest.raises(RuntimeError):
+        with atomic_output(target) as f:
+            f.write(b"partial")
+            raise RuntimeError("bad program")
+    assert list(tmp_path.iterdir()) == []
+    with atomic_output(target) as f:
+        f.write(b"done")
+    assert target.read_bytes() == b"done"
