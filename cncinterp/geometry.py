@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
 
@@ -125,7 +126,7 @@ class Bezier(Segment):
     ``ctrl`` of shape (order + 1, 2) in mm. Other axes stay at their start values.
 
     Arc length is tabulated with 8-point Gauss-Legendre quadrature on ``n_table`` sub-intervals
-    and inverted by linear interpolation: points always lie exactly on the curve, only the
+    and inverted by a cubic Hermite spline: points always lie exactly on the curve, only the
     spacing in ``s`` carries the (tiny) table error.
     """
 
@@ -147,6 +148,17 @@ class Bezier(Segment):
         self._u_table = edges
         self._s_table = np.concatenate([[0.0], np.cumsum(seg_len)])
         self.length = float(self._s_table[-1])
+        # u(s) as a cubic Hermite spline with du/ds = 1/|B'(u)| at the nodes: |dB/ds| stays
+        # within ~1e-9 of 1 and continuous, so the spacing in s is even.
+        # Where the curve stops (a control point on an end point, a cusp) du/ds is infinite:
+        # there a monotone PCHIP of the table is used instead.
+        speed_nodes = np.linalg.norm(self._bernstein(self._d1, edges), axis=1)
+        keep = np.concatenate([[True], np.diff(self._s_table) > 0])
+        if speed_nodes.min() > 1e-3 * speed_nodes.max():
+            self._u_of_s = CubicHermiteSpline(self._s_table[keep], edges[keep],
+                                              1.0 / speed_nodes[keep])
+        else:
+            self._u_of_s = PchipInterpolator(self._s_table[keep], edges[keep])
         dense = np.linspace(0.0, 1.0, 4 * n_table + 1)
         d1 = self._bernstein(self._d1, dense)
         d2 = self._bernstein(self._d2, dense)
@@ -167,7 +179,7 @@ class Bezier(Segment):
 
     def points(self, s):
         s = np.asarray(s, float)
-        u = np.interp(s, self._s_table, self._u_table)
+        u = np.clip(self._u_of_s(np.clip(s, 0.0, self.length)), 0.0, 1.0)
         out = np.repeat(self.start[None, :], len(s), axis=0)
         xy = self._bernstein(self.ctrl, u)
         i, j = self.plane
@@ -176,7 +188,7 @@ class Bezier(Segment):
         return self._exact_ends(s, out)
 
     def tangent(self, s):
-        u = float(np.interp(s, self._s_table, self._u_table))
+        u = float(np.clip(self._u_of_s(min(max(s, 0.0), self.length)), 0.0, 1.0))
         d = self._bernstein(self._d1, np.array([u]))[0]
         if np.linalg.norm(d) == 0:  # degenerate end control point: use the chord direction
             return super().tangent(s)

@@ -182,6 +182,15 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
         pos = seg.points(s)
         start = seg.start[None, :]
         dx = np.diff(np.vstack([start, pos]), axis=0)
+        moving = np.any(dx != 0.0, axis=1)
+        if not moving.all():                 # knots that coincide (a degenerate curve)
+            if not moving[-1]:               # keep the segment end, drop its twin before it
+                twin = np.flatnonzero(moving[:-1])
+                if len(twin):
+                    moving[twin[-1]] = False
+                moving[-1] = True
+            s, exact, pos = s[moving], exact[moving], pos[moving]
+            dx = np.diff(np.vstack([start, pos]), axis=0)
         registry[seg_id] = (seg, s_total)
         m = len(s)
         rest = np.zeros(m, bool)
