@@ -332,7 +332,7 @@ class FeedrateOptimizer:
             scale = np.where(np.asarray(kinds)[starts] == RAMP, 1.0, 2.0)
             dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
         length = np.linalg.norm(dx, axis=1)
-        self._append(dict(dx=dx, dt=dt, rest_after=rest_after, length=length,
+        self._append(dict(dx=dx, dt=dt, dt0=dt.copy(), rest_after=rest_after, length=length,
                           kinds=np.asarray(kinds, np.int64), **payload))
         return self._run(final=False)
 
@@ -355,16 +355,21 @@ class FeedrateOptimizer:
             done = self.processed
             stops = np.flatnonzero(b["rest_after"][:done])
             cut = int(stops[-1]) + 1 if len(stops) else 0
+            # The backtracking reaches at most the stopping distance from the speeds in the
+            # buffer (4.18, 4.19): sample times only grow, so length / dt0 bounds them.
+            v = float(np.max(b["length"] / b["dt0"]))
+            reach = min(self.window_mm, 1.5 * v * v * self.inv_amax.max() / 2.0 + 1e-6)
             tail = np.cumsum(b["length"][::-1])[::-1]      # length from i to the end
-            far = np.flatnonzero(tail[:done] > self.window_mm)
+            far = np.flatnonzero(tail[:done] > reach)
+            far = far[far < done - 16]                       # and a few increments always
             if len(far):
                 cut = max(cut, int(far[-1]) + 1)
         lo = self.guard
         if cut <= lo:
             return None
         out = {k: v[lo:cut] for k, v in b.items()}
-        out.pop("length")
-        out.pop("kinds")
+        for internal in ("length", "kinds", "dt0"):
+            out.pop(internal)
         keep = cut - 1 if not final else n
         self.buf = {k: v[keep:] for k, v in b.items()}
         self.guard = 1 if not final else 0

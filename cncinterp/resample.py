@@ -1,12 +1,13 @@
 """From variable sample times to the constant servo period (thesis 4.1), in two steps.
 
-1. ``TimeLaw``: the chapter-4 result on the nominal increments is a time law: knot times t_i
-   and path positions s_i. Its C1 interpolant has the path speed u_i = l_i / dt_i at the middle
-   of each increment and changes linearly between those midpoints; over the window between
-   midpoints its acceleration is exactly (4.7) and its speed at a knot exactly (4.6). Sampling
-   it every servo period re-interpolates the path at the modulated feed: increments of one
-   servo period each, which the optimizer then checks again with the ramp window (guarding
-   the limits at the servo rate; it only slows down, and rarely has to).
+1. ``TimeLaw``: the chapter-4 result on the nominal increments is a time law: the path speed
+   u_i = l_i / dt_i of each increment. Its nodes sit at fixed path positions (the middle of
+   each increment) and between nodes the speed changes linearly in time, i.e. speed squared
+   linearly in path length, the form of the continuous time optimum; the law passes exactly
+   through the planned positions, so it cannot drift over a long block. Sampling it every
+   servo period re-interpolates the path at the modulated feed: increments of one servo
+   period each, which the optimizer then checks again with the ramp window (guarding the
+   limits at the servo rate; it only slows down, and only where the two differ).
 
 2. ``ServoResampler``: the guarded increments become positions at t = j * T. Between knots the
    motion has the constant velocity w_i = dX_i / dt_i; around knot i the velocity changes
@@ -90,56 +91,57 @@ class TimeLaw:
         return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
 
     def _nodes(self, p, closes):
-        """Time-law nodes (c, u, S) for a piece, and the knot times t_end of its increments."""
+        """Time-law nodes (c time, u speed, S path position) for a piece.
+
+        Each node sits at a fixed path position: the middle of a regular increment, the ends
+        of an exact one (pulled in by half a corner ramp), the stop. Between nodes the speed
+        changes linearly in time, which with fixed positions gives the duration
+        2 dS / (u_a + u_b) of each window (speed squared linear in path length): the law
+        passes exactly through the planned positions, with no drift however long the block.
+        """
         dt = p["dt"]
         n = len(dt)
         length = np.linalg.norm(p["dx"], axis=1)
         exact = p["exact"]
         kind = p["kind"]
+        s_end = p["s_end"]
+        s_start = s_end - length
         if self.carried is None:            # block start: at rest
-            c_list, u_list = [np.zeros(1)], [np.zeros(1)]
-            t0, s0, dt_prev, kind_prev = 0.0, p["s_end"][0] - length[0], 0.0, MEAN
+            c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, s_start[0], 0.0, MEAN
         else:
-            cc, uc, s0, t0, dt_prev, kind_prev = self.carried
-            c_list, u_list = [np.array([cc])], [np.array([uc])]
-        t_end = t0 + np.cumsum(dt)
-        t_start = t_end - dt
+            c0, u0, s0, dt_prev, kind_prev = self.carried
         u = length / dt
         kind_before = np.concatenate([[kind_prev], kind[:-1]])
         dt_before = np.concatenate([[dt_prev], dt[:-1]])
         dt_after = np.concatenate([dt[1:], [np.inf]])
         last = n if closes else n - 1        # increments whose right node is known
-        left = np.where(kind_before == RAMP, t_start + 0.5 * np.minimum(dt_before, dt), t_start)
-        right = np.where(kind == RAMP, t_end - 0.5 * np.minimum(dt, dt_after), t_end)
-        mid = t_start + 0.5 * dt
-        # Per increment: [left, right] for exact ones, [mid] for regular ones.
-        first = np.where(exact, left, mid)
-        second = np.where(exact, right, np.nan)
-        times = np.stack([first, second], axis=1)
-        speeds = np.stack([u, u], axis=1)
-        times[last:, 1] = np.nan                 # the last increment's right node waits
-        flat_t = times.ravel()
-        ok = ~np.isnan(flat_t)
+        left = np.where(kind_before == RAMP, 0.5 * np.minimum(dt_before, dt), 0.0) * u
+        right = np.where(kind == RAMP, 0.5 * np.minimum(dt, dt_after), 0.0) * u
+        first = np.where(exact, s_start + left, s_start + 0.5 * length)
+        second = np.where(exact, s_end - right, np.nan)
+        pos = np.stack([first, second], axis=1)
+        pos[last:, 1] = np.nan                   # the last increment's right node waits
+        flat = pos.ravel()
+        ok = ~np.isnan(flat)
         node_inc = np.repeat(np.arange(n), 2)[ok]
-        c_list.append(flat_t[ok])
-        u_list.append(speeds.ravel()[ok])
-        c = np.concatenate(c_list)
-        un = np.concatenate(u_list)
-        s_nodes = s0 + np.concatenate([[0.0], np.cumsum(0.5 * (un[:-1] + un[1:]) * np.diff(c))])
+        s_nodes = np.concatenate([[s0], flat[ok]])
+        un = np.concatenate([[u0], np.repeat(u, 2)[ok]])
         if closes:
-            room = p["s_end"][-1] - s_nodes[-1]
-            t_stop = c[-1] + 2.0 * room / un[-1] if room > 0 and un[-1] > 0 else t_end[-1]
-            c = np.append(c, max(t_stop, c[-1] + 1e-15))
+            s_nodes = np.append(s_nodes, s_end[-1])
             un = np.append(un, 0.0)
-            s_nodes = np.append(s_nodes, max(p["s_end"][-1], s_nodes[-1]))
-        self._node_inc = np.concatenate([[-1], node_inc])  # increment of each node
-        self._node_state = (dt, kind, t_end)
-        return c, un, s_nodes, t_start, t_end
+        ds = np.maximum(np.diff(s_nodes), 0.0)
+        both = un[:-1] + un[1:]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            width = np.where(both > 0, 2.0 * ds / both, 0.0)
+        c = c0 + np.concatenate([[0.0], np.cumsum(width)])
+        self._node_inc = np.concatenate([[-1], node_inc, [n] if closes else []]).astype(int)
+        self._node_state = (dt, kind)
+        return c, un, s_nodes
 
     def _carry(self, c, un, s_nodes, t_done):
         """After a piece that does not close its block: carry the last complete node at or
         before ``t_done`` (the last knot emitted) and keep the increments after it."""
-        dt, kind, t_end = self._node_state
+        dt, kind = self._node_state
         inc = self._node_inc
         j = int(np.searchsorted(c, t_done, side="right")) - 1
         p = inc[max(j, 0)]
@@ -149,7 +151,7 @@ class TimeLaw:
             self.keep_from = 0               # nothing complete yet: keep the carried state
             return
         last = np.flatnonzero(inc == p)[-1]
-        self.carried = (c[last], un[last], s_nodes[last], t_end[p], dt[p], kind[p])
+        self.carried = (c[last], un[last], s_nodes[last], dt[p], kind[p])
         self.keep_from = p + 1
 
     def _convert(self, p, closes):
@@ -160,7 +162,7 @@ class TimeLaw:
         s_end = p["s_end"]
         s_start = s_end - length
         exact = p["exact"]
-        c, un, s_nodes, t_start, t_end = self._nodes(p, closes)
+        c, un, s_nodes = self._nodes(p, closes)
         width = np.diff(c)
         with np.errstate(divide="ignore", invalid="ignore"):
             slope = np.where(width > 0, (un[1:] - un[:-1]) / width, 0.0)
