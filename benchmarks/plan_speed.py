@@ -4,8 +4,8 @@ program and the same program repeated 8 times.
 
     python benchmarks/plan_speed.py
 
-Each measurement runs in a fresh subprocess (peak RSS from getrusage), after one warm-up run
-that fills numba's cache. Program: samples/hsm_pocket.nc (grbl's high-speed pocketing test,
+Each measurement runs in a fresh subprocess (peak RSS from getrusage), best of three, after
+one warm-up run that fills numba's cache. Program: samples/hsm_pocket.nc (grbl's high-speed pocketing test,
 1733 short G1 moves) on samples/mill3.toml.
 """
 
@@ -74,7 +74,8 @@ def main():
         for prog in (short, long8):
             rows = {}
             for mode in ("nocsv", "csv"):
-                r = child(prog, machine, mode)
+                runs = [child(prog, machine, mode) for _ in range(3)]
+                r = min(runs, key=lambda x: x["wall_s"])       # best of three
                 rows[mode] = r
                 print(f"{prog.name:22s} {mode:8s} {r['motion_s']:9.2f} {r['samples']:9d} "
                       f"{r['wall_s']:7.2f} {r['samples'] / r['wall_s']:10.0f} "

@@ -375,7 +375,8 @@ class Interpreter:
             raise GCodeError(number, "feed move with a zero feed rate")
         start = self.pos.copy()
         self.pos = target
-        if np.allclose(start, target, atol=1e-12, rtol=0):
+        if max(abs(start[0] - target[0]), abs(start[1] - target[1]),
+               abs(start[2] - target[2])) <= 1e-12:
             return []
         return [Line(start[: self.n], target[: self.n], self.feed or 0.0, number, rapid=rapid)]
 

@@ -30,31 +30,50 @@ VEL_DECIMALS = 6
 ACC_DECIMALS = 3
 
 
+_PAIRS = np.array([ord(c) for i in range(100) for c in f"{i:02d}"], np.uint8)
+
+
 @njit(cache=True)
-def format_rows(vals, decimals, out):
+def format_rows(vals, decimals, out, pairs):
     """Write the int64 matrix ``vals`` (m, c) as CSV rows into the uint8 buffer ``out``; the
     value v in column j stands for v * 10**-decimals[j]. Trailing fraction zeros are dropped.
-    Returns the number of bytes written."""
+    Returns the number of bytes written. Digits come two at a time from ``pairs`` (the
+    200-byte table ``_PAIRS``: "00" to "99")."""
     m, c = vals.shape
     digits = np.empty(24, np.uint8)
     p = 0
     for i in range(m):
         for j in range(c):
             v = vals[i, j]
+            sep = 44 if j < c - 1 else 10
+            if v == 0:
+                out[p] = 48
+                out[p + 1] = sep
+                p += 2
+                continue
             d = decimals[j]
             if v < 0:
                 out[p] = 45            # '-'
                 p += 1
                 v = -v
-            k = 0
-            while True:
-                digits[k] = 48 + v % 10
-                v //= 10
+            k = 0                      # digits[0] is the least significant
+            while v >= 100:
+                r = (v % 100) * 2
+                v //= 100
+                digits[k] = pairs[r + 1]
+                digits[k + 1] = pairs[r]
+                k += 2
+            if v >= 10:
+                digits[k] = pairs[2 * v + 1]
+                digits[k + 1] = pairs[2 * v]
+                k += 2
+            else:
+                digits[k] = 48 + v
                 k += 1
-                if v == 0 and k > d:
-                    break
-            # the fraction digits are digits[0:d]; drop its trailing zeros
-            z = 0
+            while k <= d:              # at least one digit before the point
+                digits[k] = 48
+                k += 1
+            z = 0                      # trailing zeros of the fraction
             while z < d and digits[z] == 48:
                 z += 1
             for q in range(k - 1, d - 1, -1):
@@ -66,7 +85,7 @@ def format_rows(vals, decimals, out):
                 for q in range(d - 1, z - 1, -1):
                     out[p] = digits[q]
                     p += 1
-            out[p] = 44 if j < c - 1 else 10
+            out[p] = sep
             p += 1
     return p
 
@@ -148,7 +167,7 @@ class TrajectoryWriter:
             vals[:, 1 + 3 * n:1 + 4 * n] = np.rint(a * 10**ACC_DECIMALS)
             vals[:, -1] = line
             buf = np.empty(m * len(self.columns) * 24, np.uint8)
-            nbytes = format_rows(vals, self.decimals, buf)
+            nbytes = format_rows(vals, self.decimals, buf, _PAIRS)
             self.stream.write(buf[:nbytes].tobytes())
         self.j += m
         self.last = counts[-1].copy()

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from cncinterp.config import preset
-from cncinterp.output import TrajectoryWriter, atomic_output, format_rows, position_decimals
+from cncinterp.output import _PAIRS, TrajectoryWriter, atomic_output, format_rows, \
+    position_decimals
 
 
 def test_format_rows_matches_exact_decimal_text():
@@ -15,7 +16,7 @@ def test_format_rows_matches_exact_decimal_text():
     vals[20:40] = rng.integers(-20, 20, size=(20, 4))
     decimals = np.array([0, 3, 10, 12])
     buf = np.empty(vals.size * 24, np.uint8)
-    n = format_rows(vals, decimals, buf)
+    n = format_rows(vals, decimals, buf, _PAIRS)
     rows = buf[:n].tobytes().decode().splitlines()
     for row, ints in zip(rows, vals):
         for text, v, d in zip(row.split(","), ints, decimals):
