@@ -62,6 +62,10 @@ def _human_summary(s: dict) -> str:
                 f"{a} {v:.1f} mm/s^2 ({100 * s['acceleration_fraction_of_limit'][a]:.2f} %)"
                 for a, v in s["max_acceleration_mm_s2"].items()),
             f"stops         {s['stops']}"]
+    if s["corners_rounded"]:
+        rows.append(f"corners       {s['corners_rounded']} rounded ({s['smoother']}), tolerance "
+                    f"used {1000 * s['tolerance_used_mm']:.1f} um of "
+                    f"{1000 * s['tolerance_allowed_mm']:.1f} um")
     return "\n".join(rows)
 
 
@@ -82,8 +86,12 @@ def main():
               help="Built-in machine when no --machine is given.")
 @click.option("--summary", "summary_file", type=click.Path(dir_okay=False),
               help="Write the summary figures as JSON.")
+@click.option("--tolerance", default=0.0, show_default=True, type=click.FloatRange(min=0),
+              help="Corner tolerance (mm) where the program does not set one with G64 P.")
+@click.option("--smoother", default="arc", show_default=True, type=click.Choice(["arc"]),
+              help="How corners use the tolerance (chapter 5).")
 @click.option("-q", "--quiet", is_flag=True, help="No summary on stderr.")
-def plan(program, output, machine_file, preset_name, summary_file, quiet):
+def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""
     from .gcode import GCodeError
     from .output import atomic_output
@@ -99,11 +107,13 @@ def plan(program, output, machine_file, preset_name, summary_file, quiet):
         lines = _lines(stream, name, progress)
         if output == "-":
             out = sys.stdout.buffer
-            summary = plan_program(lines, machine, out)
+            summary = plan_program(lines, machine, out, tolerance=tolerance,
+                                   smoother=smoother)
             out.flush()
         else:
             with atomic_output(output) as out:
-                summary = plan_program(lines, machine, out)
+                summary = plan_program(lines, machine, out, tolerance=tolerance,
+                                       smoother=smoother)
     except GCodeError as exc:
         raise _Failure(f"{name}:{exc.line}: {exc.message}") from None
     except BrokenPipeError:

@@ -340,6 +340,10 @@ class Interpreter:
                 raise GCodeError(number, f"axis words without an active motion mode "
                                          f"({' '.join(sorted(params))})")
             items.extend(self._motion(number, self.motion, params, "G53" in by_name))
+        blend = self._blend_tolerance()
+        for item in items:
+            if not isinstance(item, Stop):
+                item.blend = blend
         if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
             items.append(Stop(number, reason="exact stop"))
         for name in names:
@@ -349,6 +353,13 @@ class Interpreter:
                 items.append(Stop(number, reason=name))
                 self.ended = True
         return items
+
+    def _blend_tolerance(self):
+        """Corner tolerance in force (mm): 0 in G61/G61.1, G64 P's value, or None for G64
+        without P (the command line's --tolerance then applies)."""
+        if self.path_mode in ("G61", "G61.1"):
+            return 0.0
+        return self.path_tolerance
 
     # -- moves -------------------------------------------------------------------------
     def _home(self, number, name, axes):

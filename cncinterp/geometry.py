@@ -33,6 +33,7 @@ class Segment:
     line: int
     rapid: bool = False
     curvature: float = 0.0
+    blend: float | None = None      # corner tolerance in force (mm); None: the default
 
     def points(self, s: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError

@@ -130,7 +130,7 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.
             continue
         margin = length if meet else d[-1] + 0.5 * step
         if end == 0:
-            drop |= (s > 0) & (s < margin) & ~ex
+            drop |= (s > 0) & (s < min(margin, length)) & ~ex   # the segment end stays
             added.append(d)
         else:
             drop |= (s < length) & (s > length - margin) & ~ex

@@ -114,7 +114,7 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
         if frozen1 is not None:
             for r in through_stage2(frozen1, final=False):
                 yield r
-            _forget_segments(registry, frozen1)
+            _forget_segments(registry, timelaw)
     if timelaw is None:
         return
     for r in through_stage2(stage1.finish(), final=True):
@@ -122,25 +122,34 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     stats.window_overflows = stage1.overflow + stage2.overflow
 
 
-def _forget_segments(registry, frozen):
-    """Drop segments that every later stage is done with (bounded memory)."""
-    if not len(frozen["seg"]):
+def _forget_segments(registry, timelaw):
+    """Drop the segments that the time law (the last stage that reads geometry) no longer
+    holds increments on (bounded memory)."""
+    if timelaw.buf is None or not len(timelaw.buf["seg"]):
         return
-    oldest_live = int(frozen["seg"][-1]) - 1
+    oldest_live = int(timelaw.buf["seg"][0])
     for sid in [s for s in registry if s < oldest_live]:
         del registry[sid]
 
 
-def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL) -> dict:
+def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
+                 tolerance: float = 0.0, smoother: str = "arc") -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
-    ``stream`` (None: figures only) and return the summary dict. Raises gcode.GCodeError."""
+    ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
+    default corner tolerance (G64 P in the program overrides it from its line on; G61 sets
+    it to 0); ``smoother`` names the chapter-5 method. Raises gcode.GCodeError."""
     from .gcode import Interpreter
     from .output import TrajectoryWriter
+    from .smooth import SMOOTHERS, CornerReport
 
+    if smoother not in SMOOTHERS:
+        raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
     interp = Interpreter(machine)
     writer = TrajectoryWriter(stream, machine)
     stats = PlanStats()
-    for pos, line in plan_positions(interp.run(lines), machine, corner_tol, stats):
+    corners = CornerReport()
+    items = SMOOTHERS[smoother](interp.run(lines), tolerance, corners)
+    for pos, line in plan_positions(items, machine, corner_tol, stats):
         writer.write(pos, line)
     if writer.j == 0:   # a program without motion: one row at the start position
         writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
@@ -149,6 +158,11 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL) -> dict
         events=[{"line": e.line, "word": e.word} for e in interp.events],
         exact_corner_tolerance_mm=corner_tol,
         program_path_tolerance_mm=interp.path_tolerance,
+        smoother=smoother,
+        tolerance_default_mm=tolerance,
+        corners_rounded=corners.rounded,
+        tolerance_allowed_mm=corners.max_allowed,
+        tolerance_used_mm=corners.max_deviation,
         nominal_increments=stats.nominal_increments,
         servo_increments=stats.servo_increments,
         guard_raised=stats.guard_raised,

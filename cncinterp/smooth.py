@@ -1,0 +1,143 @@
+"""Tolerance-bounded corners (thesis, chapter 5): the reference path may leave the programmed
+path by up to the tolerance, so corners are rounded and passed at speed.
+
+    items = blend_corners(items, tolerance_mm=0.05)   # segments and stops in, and out
+
+``arc`` smoother (section 5.3): each corner between two straight moves in the XY plane gets the
+arc tangent to both lines that passes at the tolerance from the corner (Fig. 5.1: the circle
+tangent to the tolerance circle), radius r = Tol cos(theta/2) / (1 - cos(theta/2)) for a turn
+of theta, shortened where the lines are too short to hold its tangent points (half of each
+line at most, so neighbouring corners never overlap). The arc lies inside the corner: its
+distance from the corner is r / cos(theta/2) - r <= Tol, and its distance from the two lines is
+smaller still. The speed on it is whatever the feedrate optimizer finds: the axis
+accelerations bound it, v = sqrt(a r) on a circle.
+
+No corner is rounded where a controller must not: at a stop (program start and end, M0/M1/M2/
+M30, G4), in G61/G61.1 (tolerance 0), on a rapid (G0) or between a rapid and a feed move, and
+where a move also travels along Z (a plunge or a ramp into the part). A reversal (a turn of
+pi) is left exact: no arc inside the band can round it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .geometry import Arc, Line, turn_angle
+from .interpolate import Stop
+
+#: What the arcs leave of the tolerance (mm): the planner follows a tangent arc within ~1 nm
+#: (its ramps cut the chords by at most a T^2 / 8), and the output is rounded to 1e-10 mm.
+TOLERANCE_MARGIN = 1e-5
+MIN_TURN = 1e-6
+
+
+def corner_radius(tolerance: float, theta: float) -> float:
+    """Radius (mm) of the arc tangent to both lines of a corner turning by ``theta`` (rad)
+    that passes at ``tolerance`` (mm) from the corner."""
+    c = math.cos(0.5 * theta)
+    return tolerance * c / (1.0 - c)
+
+
+def corner_deviation(radius: float, theta: float) -> float:
+    """Distance (mm) from the corner to the arc of ``radius`` rounding a turn of ``theta``."""
+    return radius / math.cos(0.5 * theta) - radius
+
+
+def _in_plane_line(seg) -> bool:
+    return isinstance(seg, Line) and not seg.rapid and (len(seg.start) < 3 or
+                                                         seg.start[2] == seg.end[2])
+
+
+def _tolerance(seg, default: float) -> float:
+    return default if seg.blend is None else seg.blend
+
+
+def _blends(seg, nxt, default: float) -> bool:
+    """Whether the corner between ``seg`` and the item after it will be rounded."""
+    if nxt is None or isinstance(nxt, Stop) or not (_in_plane_line(seg) and _in_plane_line(nxt)):
+        return False
+    if min(_tolerance(seg, default), _tolerance(nxt, default)) <= 0:
+        return False
+    theta = turn_angle(seg.delta / seg.length, nxt.delta / nxt.length)
+    return MIN_TURN <= theta <= math.pi - 1e-6
+
+
+class CornerReport:
+    """What the smoother did: corners rounded, and the largest distance from a corner to its
+    arc (mm), against the tolerance allowed."""
+
+    def __init__(self):
+        self.rounded = 0
+        self.max_deviation = 0.0
+        self.max_allowed = 0.0
+
+
+def blend_corners(items, tolerance_mm: float = 0.0, report: CornerReport | None = None):
+    """Yield ``items`` (segments and Stops) with the corners between straight XY feed moves
+    rounded by tangent arcs within the tolerance in force (a segment's ``blend``: G64 P, 0 in
+    G61; otherwise ``tolerance_mm``)."""
+    report = report if report is not None else CornerReport()
+    pending = None                     # the last line, possibly shortened at its start
+    items = iter(items)
+    ahead = next(items, None)
+    while ahead is not None:
+        item, ahead = ahead, next(items, None)
+        if isinstance(item, Stop) or pending is None or not _in_plane_line(pending) or \
+                not _in_plane_line(item):
+            if pending is not None:
+                yield pending
+                pending = None
+            if isinstance(item, Stop):
+                yield item
+            else:
+                pending = item
+            continue
+        tol = min(_tolerance(pending, tolerance_mm), _tolerance(item, tolerance_mm))
+        t_in = pending.delta / pending.length
+        t_out = item.delta / item.length
+        theta = turn_angle(t_in, t_out)
+        if tol <= 0 or theta < MIN_TURN or theta > math.pi - 1e-6:
+            yield pending
+            pending = item
+            continue
+        r = corner_radius(max(tol - TOLERANCE_MARGIN, 0.0), theta)
+        d = r * math.tan(0.5 * theta)            # tangent points' distance from the corner
+        # The incoming line is ours up to its (possibly trimmed) start; the outgoing one
+        # only half, unless no corner at its end will be rounded.
+        d_max = min(pending.length, item.length if not _blends(item, ahead, tolerance_mm)
+                    else 0.5 * item.length)
+        if d > d_max:
+            d = d_max
+            r = d / math.tan(0.5 * theta)
+        corner = pending.end
+        p_in = corner - d * t_in
+        p_out = corner + d * t_out
+        cross = t_in[0] * t_out[1] - t_in[1] * t_out[0]
+        normal = np.zeros_like(t_in)
+        normal[0], normal[1] = -t_in[1], t_in[0]
+        if cross < 0:
+            normal = -normal
+        centre = p_in + r * normal
+        sweep = theta if cross > 0 else -theta
+        feed = min(pending.feed, item.feed)
+        shortened = Line(pending.start, p_in, pending.feed, pending.line)
+        shortened.blend = pending.blend
+        if shortened.length > 0:
+            yield shortened
+        arc = Arc(p_in, p_out, (0, 1), centre[:2], sweep, feed, item.line)
+        arc.blend = item.blend
+        yield arc
+        report.rounded += 1
+        report.max_deviation = max(report.max_deviation, corner_deviation(r, theta))
+        report.max_allowed = max(report.max_allowed, tol)
+        rest = Line(p_out, item.end, item.feed, item.line)
+        rest.blend = item.blend
+        pending = rest if rest.length > 0 else None
+    if pending is not None:
+        yield pending
+
+
+#: Smoothers by name (``--smoother``).
+SMOOTHERS = {"arc": blend_corners}

@@ -1,0 +1,120 @@
+"""The tolerance smoother: hand-computed corners, where it must not round, and the band kept
+by the planned trajectory on random polylines."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cncinterp.config import preset
+from cncinterp.geometry import Arc, Line, Segment
+from cncinterp.smooth import TOLERANCE_MARGIN, CornerReport, blend_corners, corner_deviation, \
+    corner_radius
+
+from .conftest import lines_of, run_plan, segments
+from .guarantees import check_trajectory
+
+
+def smoothed(text, machine, tol):
+    from cncinterp.gcode import Interpreter
+    report = CornerReport()
+    items = list(blend_corners(Interpreter(machine).run(lines_of(text)), tol, report))
+    return [i for i in items if isinstance(i, Segment)], report
+
+
+def test_right_angle_corner_radius_by_hand(xy):
+    segs, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, 0.1)
+    assert [type(s) for s in segs] == [Line, Arc, Line]
+    r = (0.1 - TOLERANCE_MARGIN) / (math.sqrt(2) - 1)     # the circle tangent to both legs
+    assert segs[1].radius == pytest.approx(r)
+    assert segs[0].end == pytest.approx([2.5 - r, 0.0])
+    assert segs[2].start == pytest.approx([2.5, r])
+    assert report.max_deviation == pytest.approx(0.1 - TOLERANCE_MARGIN)
+    assert corner_deviation(corner_radius(0.1, math.pi / 2), math.pi / 2) == pytest.approx(0.1)
+
+
+def test_straight_line_and_reversal_left_alone(xy):
+    segs, report = smoothed("G1 X1 F600\nX2\nX0\nM2", xy, 0.1)
+    assert all(isinstance(s, Line) for s in segs) and report.rounded == 0
+
+
+@pytest.mark.parametrize("text", [
+    "G1 X1 F600\nG4 P0.1\nY1\nM2",          # dwell
+    "G1 X1 F600\nM0\nY1\nM2",               # pause
+    "G61 G1 X1 F600\nY1\nM2",               # exact path mode
+    "G61.1 G1 X1 F600\nY1\nM2",             # exact stop mode
+    "G0 X1\nG1 Y1 F600\nM2",                # rapid to feed
+    "G1 X1 F600\nG0 Y1\nM2",                # feed to rapid
+])
+def test_no_rounding_where_it_must_not(xy, text):
+    assert smoothed(text, xy, 0.1)[1].rounded == 0
+
+
+def test_no_rounding_of_a_plunge(xyz):
+    assert smoothed("G1 X1 F600\nZ-1\nX2\nM2", xyz, 0.1)[1].rounded == 0
+
+
+def test_g64_p_overrides_the_command_line(xy):
+    segs, report = smoothed("G64 P0.01 G1 X2 F600\nY2\nG64\nX0\nY0\nM2", xy, 0.2)
+    # a corner takes the smaller tolerance of its two moves; G64 without P: the default 0.2
+    devs = [corner_deviation(a.radius, abs(a.sweep)) for a in segs if isinstance(a, Arc)]
+    expected = [0.01, 0.01, 0.2]
+    assert devs == pytest.approx([e - TOLERANCE_MARGIN for e in expected], abs=1e-9)
+
+
+def test_short_legs_shrink_the_arc(xy):
+    segs, _ = smoothed("G1 X0.1 F600\nY0.1\nX0.2\nM2", xy, 0.5)
+    arcs = [s for s in segs if isinstance(s, Arc)]
+    assert len(arcs) == 2
+    for a in arcs:    # tangent points within the legs, neighbouring corners do not overlap
+        assert a.radius * math.tan(abs(a.sweep) / 2) <= 0.1 + 1e-12
+
+
+def test_faster_with_tolerance_and_inside_the_band(xy):
+    text = "G1 X2.5 F7200\nY2.5\nM2"
+    exact, _ = run_plan(text, xy)
+    for tol in (0.1, 0.4):
+        summary, cols = run_plan_tol(text, xy, tol)
+        assert summary["cycle_time_s"] < exact["cycle_time_s"]
+        check_trajectory(cols, xy, [s for s in segments(text, xy) if isinstance(s, Segment)],
+                         path_tol=tol, corner_tol=tol)
+        assert summary["tolerance_used_mm"] <= summary["tolerance_allowed_mm"] == tol
+
+
+def run_plan_tol(text, machine, tol):
+    import io
+    from cncinterp.planner import plan_program
+    buf = io.BytesIO()
+    s = plan_program(lines_of(text), machine, buf, tolerance=tol)
+    buf.seek(0)
+    header = buf.readline().decode().strip().split(",")
+    data = np.loadtxt(buf, delimiter=",", ndmin=2)
+    return s, {name: data[:, i] for i, name in enumerate(header)}
+
+
+@st.composite
+def polyline(draw):
+    n = draw(st.integers(2, 6))
+    pts = [(0.0, 0.0)]
+    for _ in range(n):
+        x, y = pts[-1]
+        pts.append((round(x + draw(st.floats(-3, 3)), 3), round(y + draw(st.floats(-3, 3)), 3)))
+    f = draw(st.sampled_from([600, 3000, 7200, 12000]))
+    tol = draw(st.sampled_from([0.005, 0.02, 0.1, 0.5]))
+    lines = [f"G1 X{pts[1][0]} Y{pts[1][1]} F{f}"] + [f"X{x} Y{y}" for x, y in pts[2:]] + ["M2"]
+    return "\n".join(lines), tol
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "40")), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(polyline())
+def test_random_polylines_stay_in_the_band(case):
+    text, tol = case
+    m = preset("table5.1")
+    programmed = [s for s in segments(text, m) if isinstance(s, Segment)]
+    summary, cols = run_plan_tol(text, m, tol)
+    check_trajectory(cols, m, programmed, {s.line: s.feed for s in programmed},
+                     path_tol=tol, corner_tol=tol)
