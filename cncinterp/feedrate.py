@@ -35,16 +35,6 @@ from numba import njit
 
 # Relative amount by which a sample time must grow to count as a change.
 _GROW = 1e-12
-_MAX_SWEEPS = 200
-
-
-@njit(cache=True)
-def _stable_root(p, c):
-    """Positive root of x^2 + p x - c = 0 for c >= 0, without cancellation."""
-    disc = np.sqrt(p * p + 4.0 * c)
-    if p >= 0.0:
-        return 2.0 * c / (p + disc) if c > 0.0 else 0.0
-    return 0.5 * (disc - p)
 
 
 # Window kinds: how long the velocity change at a knot may take, from a = dt_i, b = dt_{i+1}.

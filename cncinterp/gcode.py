@@ -80,6 +80,14 @@ _REFUSED_HINT = {
     "G5.2": "NURBS (G5.2/G5.3) is not supported",
     "G5.3": "NURBS (G5.2/G5.3) is not supported",
 }
+# Modal codes that set one attribute of the interpreter.
+_MODAL_SETTINGS = {
+    "G17": ("plane", (0, 1, 2)), "G18": ("plane", (2, 0, 1)), "G19": ("plane", (1, 2, 0)),
+    "G20": ("units", "inch"), "G21": ("units", "mm"),
+    "G61": ("path_mode", "G61"), "G61.1": ("path_mode", "G61.1"), "G64": ("path_mode", "G64"),
+    "G90": ("absolute", True), "G91": ("absolute", False),
+    "G90.1": ("arc_absolute", True), "G91.1": ("arc_absolute", False),
+}
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
 
 
@@ -272,13 +280,10 @@ class Interpreter:
             if p.value < 0:
                 raise GCodeError(number, "negative dwell time")
             items.append(Stop(number, hold=float(p.value), reason="dwell"))
-        for name, plane in (("G17", (0, 1, 2)), ("G18", (2, 0, 1)), ("G19", (1, 2, 0))):
-            if name in by_name:
-                self.plane = plane
-        if "G20" in by_name:
-            self.units = "inch"
-        if "G21" in by_name:
-            self.units = "mm"
+        for name in names:                # plane, units, path mode, distance modes
+            if name in _MODAL_SETTINGS:
+                attr, value = _MODAL_SETTINGS[name]
+                setattr(self, attr, value)
         if "G43" in by_name:
             h = by_name["G43"].params.get("H")
             tool = int(h.value) if h is not None else self.tool
@@ -288,22 +293,9 @@ class Interpreter:
         for code in WORK_OFFSET_CODES:
             if code in by_name:
                 self.work = code
-        if "G61" in by_name:
-            self.path_mode = "G61"
-        if "G61.1" in by_name:
-            self.path_mode = "G61.1"
         if "G64" in by_name:
-            self.path_mode = "G64"
             p = by_name["G64"].params.get("P")
             self.path_tolerance = p.value * self._scale() if p is not None else None
-        if "G90" in by_name:
-            self.absolute = True
-        if "G91" in by_name:
-            self.absolute = False
-        if "G90.1" in by_name:
-            self.arc_absolute = True
-        if "G91.1" in by_name:
-            self.arc_absolute = False
         axes = {k: v for k, v in params.items() if k in AXES}
         consumed = False
         if "G92" in by_name:

@@ -184,12 +184,12 @@ class TrajectoryWriter:
             "servo_period_s": self.period,
             "path_length_mm": self.length,
             "max_path_speed_mm_s": self.max_speed,
-            "max_velocity_mm_s": dict(zip(names, self.max_v.tolist())),
-            "max_acceleration_mm_s2": dict(zip(names, self.max_a.tolist())),
+            "max_velocity_mm_s": dict(zip(names, self.max_v.tolist(), strict=False)),
+            "max_acceleration_mm_s2": dict(zip(names, self.max_a.tolist(), strict=False)),
             "velocity_fraction_of_limit": dict(zip(names, (self.max_v / self.machine.vmax)
-                                                   .tolist())),
+                                                   .tolist(), strict=False)),
             "acceleration_fraction_of_limit": dict(zip(names, (self.max_a / self.machine.amax)
-                                                       .tolist())),
+                                                       .tolist(), strict=False)),
             "position_resolution_mm": self.q,
             "start_mm": None if self.start is None else self.start.tolist(),
             "end_mm": None if self.end is None else self.end.tolist(),

@@ -155,7 +155,6 @@ class TimeLaw:
         self.keep_from = p + 1
 
     def _convert(self, p, closes):
-        period = self.period
         dt = p["dt"]
         n = len(dt)
         length = np.linalg.norm(p["dx"], axis=1)

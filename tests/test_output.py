@@ -18,8 +18,8 @@ def test_format_rows_matches_exact_decimal_text():
     buf = np.empty(vals.size * 24, np.uint8)
     n = format_rows(vals, decimals, buf, _PAIRS)
     rows = buf[:n].tobytes().decode().splitlines()
-    for row, ints in zip(rows, vals):
-        for text, v, d in zip(row.split(","), ints, decimals):
+    for row, ints in zip(rows, vals, strict=False):
+        for text, v, d in zip(row.split(","), ints, decimals, strict=False):
             assert Decimal(text) == Decimal(int(v)).scaleb(-int(d))
             assert not (("." in text) and text.endswith("0"))     # no trailing zeros
 
@@ -44,7 +44,7 @@ def test_increments_sum_exactly_to_positions_over_a_long_run():
     x = [Decimal(r.split(",")[ix]) for r in rows[1:]]
     dx = [Decimal(r.split(",")[idx]) for r in rows[1:]]
     total = x[0]
-    for d, xi in zip(dx[1:], x[1:]):
+    for d, xi in zip(dx[1:], x[1:], strict=False):
         total += d
         assert total == xi
     assert w.summary()["samples"] == 50_000

@@ -4,7 +4,6 @@ pass, and the ramp construction keeps positions exact (no drift) and limits at t
 import numpy as np
 import pytest
 
-from cncinterp.config import preset
 from cncinterp.feedrate import RAMP, FeedrateOptimizer
 from cncinterp.interpolate import nominal_increments
 from cncinterp.planner import plan_positions
