@@ -256,3 +256,23 @@ def test_real_programs(xyz, name, ok):
             with pytest.raises(GCodeError) as info:
                 list(it.run(read_lines(f, name)))
             assert ok in info.value.message
+
+
+def test_g30_uses_its_own_home():
+    m = machine_from_dict({"servo_period": 1e-3, "home": [10.0, 20.0], "home_g30": [-5.0, 7.0],
+                           "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}})
+    segs = moves("G0 X1 Y1\nG30", m)
+    assert segs[-1].end.tolist() == [-5, 7]
+
+
+@pytest.mark.parametrize("code,ends", [("M1", False), ("M30", True), ("M2", True)])
+def test_program_stops(xy, code, ends):
+    items = segments(f"G1 X1 F60\n{code}\nG1 X2", xy)
+    assert any(isinstance(i, Stop) and i.reason == code for i in items)
+    assert (max(s.end[0] for s in items if not isinstance(s, Stop)) == 1) == ends
+
+
+def test_r_arc_in_g19(xyz):
+    a = moves("G19 G1 Y1 F60\nG2 Y0 Z-1 R1", xyz)[1]
+    assert isinstance(a, Arc) and a.radius == pytest.approx(1.0)
+    assert a.points(np.array([a.length / 2]))[0][0] == 0.0
