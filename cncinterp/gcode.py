@@ -80,6 +80,7 @@ _REFUSED_HINT = {
     "G5.2": "NURBS (G5.2/G5.3) is not supported",
     "G5.3": "NURBS (G5.2/G5.3) is not supported",
 }
+_ACCEPTED = _MOTION | _NO_OPS | _EVENTS_M | _STOP_M | _END_M
 # Modal codes that set one attribute of the interpreter.
 _MODAL_SETTINGS = {
     "G17": ("plane", (0, 1, 2)), "G18": ("plane", (2, 0, 1)), "G19": ("plane", (1, 2, 0)),
@@ -206,58 +207,51 @@ class Interpreter:
             raise GCodeError(number, "O-words (subroutines, loops) are not supported")
         return _PLUS.sub(r"\1", text)
 
-    def _execute(self, number, codes, loose):
-        items = []
-        seen_groups = {}
-        names = []
+    def _classify(self, number, codes, loose):
+        """Validate a block's words. Returns the G/M code names in order, the code objects by
+        name, the F/S/T values, and the address words no code owns (mm not yet applied)."""
+        names, by_name, other, groups = [], {}, {}, {}
         for gc in codes:
-            name = _code(gc.word)
-            if gc.word.letter in "GM":
-                names.append(name)
-            group = gc.modal_group
-            if group is not None and gc.word.letter in "GM":
-                if group in seen_groups:
-                    kind = "motion codes" if name in _MOTION or seen_groups[group] in _MOTION \
+            letter = gc.word.letter
+            if letter in "GM":
+                name = _code(gc.word)
+                group = gc.modal_group
+                if group is not None and group in groups:
+                    kind = "motion codes" if name in _MOTION or groups[group] in _MOTION \
                         else "codes of one modal group"
-                    raise GCodeError(number, f"two {kind} on one line "
-                                             f"({seen_groups[group]} and {name})")
-                seen_groups[group] = name
-        for w in loose:
-            if w.letter in "GM":
-                code = _code(w)
-                raise GCodeError(number, _unsupported(code))
-        for name in names:
-            if name in _MOTION or name in _NO_OPS or name in _EVENTS_M or name in _STOP_M \
-                    or name in _END_M:
-                continue
-            raise GCodeError(number, _unsupported(name))
+                    raise GCodeError(number, f"two {kind} on one line ({groups[group]} and "
+                                             f"{name})")
+                if name not in _ACCEPTED:
+                    raise GCodeError(number, _unsupported(name))
+                if group is not None:
+                    groups[group] = name
+                names.append(name)
+                by_name[name] = gc
+            elif letter != "N":
+                try:
+                    other[letter] = float(gc.word.value)
+                except ValueError:
+                    raise GCodeError(number, f"word {letter} has no number") from None
         params = {}
         for w in loose:
+            if w.letter in "GM":
+                raise GCodeError(number, _unsupported(_code(w)))
             if w.letter in params:
                 raise GCodeError(number, f"word {w.letter} appears twice")
             params[w.letter] = w.value
-        by_name = {}
-        other = {}
-        for gc in codes:
-            if gc.word.letter in "GM":
-                by_name[_code(gc.word)] = gc
-            elif gc.word.letter != "N":
-                try:
-                    other[gc.word.letter] = float(gc.word.value)
-                except ValueError:
-                    raise GCodeError(number, f"word {gc.word.letter} has no number") from None
-        for key, value in list(params.items()) + [(k, v) for k, v in other.items()]:
+        owned = [(k, w.value) for gc in codes for k, w in gc.params.items()]
+        for letter, value in [*params.items(), *other.items(), *owned]:
             if not math.isfinite(value):
-                raise GCodeError(number, f"word {key} has a non-finite value")
-        for gc in codes:
-            for letter, word in gc.params.items():
-                if not math.isfinite(word.value):
-                    raise GCodeError(number, f"word {letter} has a non-finite value")
-        for letter in set(params) | {k for gc in codes for k in gc.params}:
+                raise GCodeError(number, f"word {letter} has a non-finite value")
             if letter in "ABCUVW":
                 raise GCodeError(number, f"axis {letter} is not supported")
             if letter in "EL":
                 raise GCodeError(number, f"word {letter} is not supported")
+        return names, by_name, other, params
+
+    def _execute(self, number, codes, loose):
+        items = []
+        names, by_name, other, params = self._classify(number, codes, loose)
 
         # LinuxCNC order of execution.
         if "F" in other:
