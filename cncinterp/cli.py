@@ -13,6 +13,7 @@ import sys
 import click
 
 from . import config
+from .smooth import SMOOTHERS
 
 
 class _Failure(click.ClickException):
@@ -88,8 +89,8 @@ def main():
               help="Write the summary figures as JSON.")
 @click.option("--tolerance", default=0.0, show_default=True, type=click.FloatRange(min=0),
               help="Corner tolerance (mm) where the program does not set one with G64 P.")
-@click.option("--smoother", default="arc", show_default=True, type=click.Choice(["arc"]),
-              help="How corners use the tolerance (chapter 5).")
+@click.option("--smoother", default="adaptive", show_default=True,
+              type=click.Choice(list(SMOOTHERS)), help="How corners use the tolerance (chapter 5).")
 @click.option("-q", "--quiet", is_flag=True, help="No summary on stderr.")
 def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""

@@ -203,3 +203,4 @@ def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
     reversal."""
     c = float(np.clip(np.dot(t_in, t_out), -1.0, 1.0))
     return math.acos(c)
+

@@ -133,7 +133,7 @@ def _forget_segments(registry, timelaw):
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
-                 tolerance: float = 0.0, smoother: str = "arc") -> dict:
+                 tolerance: float = 0.0, smoother: str = "adaptive") -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
     default corner tolerance (G64 P in the program overrides it from its line on; G61 sets

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from .geometry import Arc, Line, turn_angle
+from .geometry import Arc, Bezier, Line, turn_angle
 from .interpolate import Stop
 
 #: What the arcs leave of the tolerance (mm): the planner follows a tangent arc within ~1 nm
@@ -139,5 +139,83 @@ def blend_corners(items, tolerance_mm: float = 0.0, report: CornerReport | None 
         yield pending
 
 
-#: Smoothers by name (``--smoother``).
-SMOOTHERS = {"arc": blend_corners}
+def parabola_deviation(half: float, theta: float) -> float:
+    """Distance (mm) from a corner turning by ``theta`` to the running-average blend of
+    half-length ``half`` (mm): |A + B - 2C| / 4 = half sin(theta/2) / 2."""
+    return 0.5 * half * math.sin(0.5 * theta)
+
+
+def _average_corners(items, tolerance_mm, report, adaptive):
+    """Running-average smoothers. A running average over a window of length 2D, slid along
+    two straight legs, leaves the legs themselves where the window holds one leg only, and
+    around the corner the parabola tangent to both legs at D from it: the quadratic Bezier
+    with the corner as control point (the limit of the thesis's N-sample filter, 5.4, as the
+    samples get dense). ``average``: the thesis's window length N v dT = 2 sqrt(2) Tol for two
+    axes (5.11 corrected; 4 Tol / sqrt(d) for d axes), D half of it. ``adaptive`` (6.4): each
+    corner takes the D that puts it exactly on the tolerance, 2 Tol / sin(theta/2). Both are
+    shortened to fit on the legs, and checked against the band."""
+    report = report if report is not None else CornerReport()
+    pending = None
+    items = iter(items)
+    ahead = next(items, None)
+    while ahead is not None:
+        item, ahead = ahead, next(items, None)
+        if isinstance(item, Stop) or pending is None or not _in_plane_line(pending) or \
+                not _in_plane_line(item):
+            if pending is not None:
+                yield pending
+                pending = None
+            if isinstance(item, Stop):
+                yield item
+            else:
+                pending = item
+            continue
+        tol = min(_tolerance(pending, tolerance_mm), _tolerance(item, tolerance_mm))
+        t_in = pending.delta / pending.length
+        t_out = item.delta / item.length
+        theta = turn_angle(t_in, t_out)
+        if tol <= 0 or theta < MIN_TURN or theta > math.pi - 1e-6:
+            yield pending
+            pending = item
+            continue
+        budget = max(tol - TOLERANCE_MARGIN, 0.0)
+        dims = len(t_in) if len(t_in) < 3 else 2        # the XY plane
+        half = budget / parabola_deviation(1.0, theta) if adaptive else 2.0 * budget / \
+            math.sqrt(dims)
+        half = min(half, pending.length, item.length if not _blends(item, ahead, tolerance_mm)
+                   else 0.5 * item.length)
+        if parabola_deviation(half, theta) > budget:    # the band is checked, not assumed
+            half = budget / parabola_deviation(1.0, theta)
+        corner = pending.end
+        p_in = corner - half * t_in
+        p_out = corner + half * t_out
+        shortened = Line(pending.start, p_in, pending.feed, pending.line)
+        shortened.blend = pending.blend
+        if shortened.length > 1e-12:
+            yield shortened
+        ctrl = np.array([p_in[:2], corner[:2], p_out[:2]])
+        blend = Bezier(p_in, p_out, (0, 1), ctrl, min(pending.feed, item.feed), item.line)
+        blend.blend = item.blend
+        yield blend
+        report.rounded += 1
+        report.max_deviation = max(report.max_deviation, parabola_deviation(half, theta))
+        report.max_allowed = max(report.max_allowed, tol)
+        rest = Line(p_out, item.end, item.feed, item.line)
+        rest.blend = item.blend
+        pending = rest if rest.length > 1e-12 else None
+    if pending is not None:
+        yield pending
+
+
+def average_corners(items, tolerance_mm=0.0, report=None):
+    """The thesis's running average (5.4), constant length from (5.11), shortened to the band."""
+    return _average_corners(items, tolerance_mm, report, adaptive=False)
+
+
+def adaptive_corners(items, tolerance_mm=0.0, report=None):
+    """Running average whose length each corner chooses: the longest inside the band (6.4)."""
+    return _average_corners(items, tolerance_mm, report, adaptive=True)
+
+
+#: Smoothers by name (``--smoother``); the first is the default.
+SMOOTHERS = {"adaptive": adaptive_corners, "average": average_corners, "arc": blend_corners}

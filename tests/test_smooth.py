@@ -11,17 +11,17 @@ from hypothesis import strategies as st
 
 from cncinterp.config import preset
 from cncinterp.geometry import Arc, Line, Segment
-from cncinterp.smooth import TOLERANCE_MARGIN, CornerReport, blend_corners, corner_deviation, \
-    corner_radius
+from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, blend_corners, \
+    corner_deviation, corner_radius, parabola_deviation
 
 from .conftest import lines_of, run_plan, segments
 from .guarantees import check_trajectory
 
 
-def smoothed(text, machine, tol):
+def smoothed(text, machine, tol, smoother="arc"):
     from cncinterp.gcode import Interpreter
     report = CornerReport()
-    items = list(blend_corners(Interpreter(machine).run(lines_of(text)), tol, report))
+    items = list(SMOOTHERS[smoother](Interpreter(machine).run(lines_of(text)), tol, report))
     return [i for i in items if isinstance(i, Segment)], report
 
 
@@ -49,12 +49,34 @@ def test_straight_line_and_reversal_left_alone(xy):
     "G0 X1\nG1 Y1 F600\nM2",                # rapid to feed
     "G1 X1 F600\nG0 Y1\nM2",                # feed to rapid
 ])
-def test_no_rounding_where_it_must_not(xy, text):
-    assert smoothed(text, xy, 0.1)[1].rounded == 0
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_no_rounding_where_it_must_not(xy, text, smoother):
+    assert smoothed(text, xy, 0.1, smoother)[1].rounded == 0
 
 
-def test_no_rounding_of_a_plunge(xyz):
-    assert smoothed("G1 X1 F600\nZ-1\nX2\nM2", xyz, 0.1)[1].rounded == 0
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_no_rounding_of_a_plunge(xyz, smoother):
+    assert smoothed("G1 X1 F600\nZ-1\nX2\nM2", xyz, 0.1, smoother)[1].rounded == 0
+
+
+def test_average_filter_length_from_5_11_and_adaptive_uses_the_band(xy):
+    from cncinterp.geometry import Bezier
+    tol = 0.1
+    segs, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, tol, "average")
+    blend = [s for s in segs if isinstance(s, Bezier)][0]
+    half = 2 * (tol - TOLERANCE_MARGIN) / math.sqrt(2)       # N v dT / 2, N from (5.11)
+    assert blend.ctrl == pytest.approx(np.array([[2.5 - half, 0], [2.5, 0], [2.5, half]]))
+    assert report.max_deviation == pytest.approx(parabola_deviation(half, math.pi / 2))
+    assert report.max_deviation == pytest.approx((tol - TOLERANCE_MARGIN) / 2)
+    _, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, tol, "adaptive")
+    assert report.max_deviation == pytest.approx(tol - TOLERANCE_MARGIN)
+
+
+def test_adaptive_is_the_default_and_no_slower_than_average_or_arc(xy):
+    text = "G1 X2.5 F7200\nY2.5\nX0 Y5\nX-1\nM2"
+    times = {sm: run_plan_tol(text, xy, 0.2, sm)[0]["cycle_time_s"] for sm in SMOOTHERS}
+    assert list(SMOOTHERS)[0] == "adaptive"
+    assert times["adaptive"] <= times["average"] and times["adaptive"] <= times["arc"]
 
 
 def test_g64_p_overrides_the_command_line(xy):
@@ -73,22 +95,23 @@ def test_short_legs_shrink_the_arc(xy):
         assert a.radius * math.tan(abs(a.sweep) / 2) <= 0.1 + 1e-12
 
 
-def test_faster_with_tolerance_and_inside_the_band(xy):
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_faster_with_tolerance_and_inside_the_band(xy, smoother):
     text = "G1 X2.5 F7200\nY2.5\nM2"
     exact, _ = run_plan(text, xy)
     for tol in (0.1, 0.4):
-        summary, cols = run_plan_tol(text, xy, tol)
+        summary, cols = run_plan_tol(text, xy, tol, smoother)
         assert summary["cycle_time_s"] < exact["cycle_time_s"]
         check_trajectory(cols, xy, [s for s in segments(text, xy) if isinstance(s, Segment)],
                          path_tol=tol, corner_tol=tol)
         assert summary["tolerance_used_mm"] <= summary["tolerance_allowed_mm"] == tol
 
 
-def run_plan_tol(text, machine, tol):
+def run_plan_tol(text, machine, tol, smoother="adaptive"):
     import io
     from cncinterp.planner import plan_program
     buf = io.BytesIO()
-    s = plan_program(lines_of(text), machine, buf, tolerance=tol)
+    s = plan_program(lines_of(text), machine, buf, tolerance=tol, smoother=smoother)
     buf.seek(0)
     header = buf.readline().decode().strip().split(",")
     data = np.loadtxt(buf, delimiter=",", ndmin=2)
@@ -104,17 +127,18 @@ def polyline(draw):
         pts.append((round(x + draw(st.floats(-3, 3)), 3), round(y + draw(st.floats(-3, 3)), 3)))
     f = draw(st.sampled_from([600, 3000, 7200, 12000]))
     tol = draw(st.sampled_from([0.005, 0.02, 0.1, 0.5]))
+    smoother = draw(st.sampled_from(list(SMOOTHERS)))
     lines = [f"G1 X{pts[1][0]} Y{pts[1][1]} F{f}"] + [f"X{x} Y{y}" for x, y in pts[2:]] + ["M2"]
-    return "\n".join(lines), tol
+    return "\n".join(lines), tol, smoother
 
 
 @settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "40")), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(polyline())
 def test_random_polylines_stay_in_the_band(case):
-    text, tol = case
+    text, tol, smoother = case
     m = preset("table5.1")
     programmed = [s for s in segments(text, m) if isinstance(s, Segment)]
-    summary, cols = run_plan_tol(text, m, tol)
+    summary, cols = run_plan_tol(text, m, tol, smoother)
     check_trajectory(cols, m, programmed, {s.line: s.feed for s in programmed},
                      path_tol=tol, corner_tol=tol)
