@@ -73,15 +73,16 @@ def main():
                   f"{1000 * s['tolerance_used_mm']:7.1f}/{1000 * s['tolerance_allowed_mm']:.0f}")
     mill = load_machine(ROOT / "samples" / "mill3.toml")
     prog = ROOT / "samples" / "hsm_pocket.nc"
-    out = {}
-    for tol in (0.0, 0.02):
+    with prog.open("rb") as f:
+        exact = plan_program(read_lines(f, prog.name), mill, None)["cycle_time_s"]
+    print(f"\n{prog.name} on mill3.toml: exact {exact:.3f} s")
+    for smoother in SMOOTHERS:
         with prog.open("rb") as f:
-            out[tol] = plan_program(read_lines(f, prog.name), mill, None, tolerance=tol)
-    exact, smooth = out[0.0]["cycle_time_s"], out[0.02]["cycle_time_s"]
-    print(f"\n{prog.name} on mill3.toml: exact {exact:.3f} s, tolerance 0.02 mm (arc) "
-          f"{smooth:.3f} s, ratio {smooth / exact:.3f}, {out[0.02]['corners_rounded']} corners "
-          f"rounded")
-
+            s = plan_program(read_lines(f, prog.name), mill, None, tolerance=0.02,
+                             smoother=smoother)
+        print(f"  tolerance 0.02 mm, {smoother:8s} {s['cycle_time_s']:.3f} s, ratio "
+              f"{s['cycle_time_s'] / exact:.3f}, {s['corners_rounded']} corners rounded, "
+              f"used {1000 * s['tolerance_used_mm']:.1f} um")
 
 if __name__ == "__main__":
     main()
