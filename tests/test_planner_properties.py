@@ -69,6 +69,30 @@ def test_random_programs_keep_every_guarantee(text):
     assert summary["window_overflows"] == 0
 
 
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(program(), st.sampled_from([0.005, 0.05, 0.3]), st.sampled_from(["adaptive", "average",
+                                                                        "arc"]))
+def test_random_line_arc_spline_chains_with_a_tolerance_stay_in_the_band(text, tol, smoother):
+    import io
+
+    import numpy as np
+
+    from cncinterp.planner import plan_program
+
+    from .conftest import lines_of
+    xy = preset("table5.1")
+    segs = [s for s in segments(text, xy) if isinstance(s, Segment)]
+    buf = io.BytesIO()
+    plan_program(lines_of(text), xy, buf, tolerance=tol, smoother=smoother)
+    buf.seek(0)
+    header = buf.readline().decode().strip().split(",")
+    data = np.loadtxt(buf, delimiter=",", ndmin=2)
+    cols = {name: data[:, i] for i, name in enumerate(header)}
+    check_trajectory(cols, xy, segs, {s.line: s.feed for s in segs}, path_tol=tol,
+                     corner_tol=tol)
+
+
 def test_sharp_reversal_and_corners(xy):
     text = "G1 X2 F7200\nX0\nY2\nX2 Y0\nM2"
     segs = [s for s in segments(text, xy) if isinstance(s, Segment)]

@@ -36,9 +36,29 @@ def test_right_angle_corner_radius_by_hand(xy):
     assert corner_deviation(corner_radius(0.1, math.pi / 2), math.pi / 2) == pytest.approx(0.1)
 
 
-def test_straight_line_and_reversal_left_alone(xy):
-    segs, report = smoothed("G1 X1 F600\nX2\nX0\nM2", xy, 0.1)
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_straight_line_and_reversal_left_alone(xy, smoother):
+    segs, report = smoothed("G1 X1 F600\nX2\nX0\nM2", xy, 0.1, smoother)
     assert all(isinstance(s, Line) for s in segs) and report.rounded == 0
+    assert [s.end.tolist() for s in segs] == [[1, 0], [2, 0], [0, 0]]
+
+
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_circle_as_cam_writes_it_is_pulled_inward_within_the_band(xy, smoother):
+    # a circle of radius 5 as a 72-gon: every vertex is a 5 degree corner
+    pts = [(5 * math.cos(2 * math.pi * k / 72), 5 * math.sin(2 * math.pi * k / 72))
+           for k in range(73)]
+    text = "\n".join([f"G0 X{pts[0][0]:.6f} Y{pts[0][1]:.6f}", f"G1 F3000 X{pts[1][0]:.6f} "
+                                                                  f"Y{pts[1][1]:.6f}"] +
+                     [f"X{x:.6f} Y{y:.6f}" for x, y in pts[2:]] + ["M2"])
+    tol = 0.01
+    segs, report = smoothed(text, xy, tol, smoother)
+    assert report.rounded == 71                 # every vertex but the start and end (stops)
+    r = np.concatenate([np.linalg.norm(s.points(np.linspace(0, s.length, 50)), axis=1)
+                        for s in segs if not isinstance(s, Line)])
+    r_vertex = 5.0
+    assert r.max() <= r_vertex + 1e-9           # inside: the filter shrinks the circle
+    assert r.min() >= r_vertex - tol            # but by no more than the band
 
 
 @pytest.mark.parametrize("text", [
