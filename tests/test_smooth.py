@@ -11,8 +11,7 @@ from hypothesis import strategies as st
 
 from cncinterp.config import preset
 from cncinterp.geometry import Arc, Line, Segment
-from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, blend_corners, \
-    corner_deviation, corner_radius, parabola_deviation
+from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation, corner_radius, parabola_deviation
 
 from .conftest import lines_of, run_plan, segments
 from .guarantees import check_trajectory
