@@ -11,6 +11,7 @@ import json
 import sys
 
 import click
+import numpy as np
 
 from . import config
 from .smooth import SMOOTHERS
@@ -76,26 +77,39 @@ def main():
     """cncinterp: time-optimal, limit-exact servo trajectories from G-code."""
 
 
+def _common_options(output_help):
+    """Options shared by ``plan`` and ``simulate``."""
+    options = [
+        click.option("-o", "--output", default="-",
+                     type=click.Path(dir_okay=False, allow_dash=True), help=output_help),
+        click.option("--machine", "machine_file", type=click.Path(dir_okay=False),
+                     help="Machine TOML file (servo period, axis limits, [plant]); see README."),
+        click.option("--preset", "preset_name", default=config.DEFAULT_PRESET,
+                     show_default=True, type=click.Choice(sorted(config.PRESETS)),
+                     help="Built-in machine when no --machine is given."),
+        click.option("--summary", "summary_file", type=click.Path(dir_okay=False),
+                     help="Write the summary figures as JSON."),
+        click.option("--tolerance", default=0.0, show_default=True,
+                     type=click.FloatRange(min=0),
+                     help="Corner tolerance (mm) where the program does not set one with G64 P."),
+        click.option("--smoother", default="adaptive", show_default=True,
+                     type=click.Choice(list(SMOOTHERS)),
+                     help="How corners use the tolerance (chapter 5)."),
+        click.option("-q", "--quiet", is_flag=True, help="No summary on stderr."),
+    ]
+
+    def decorate(f):
+        for option in reversed(options):
+            f = option(f)
+        return f
+    return decorate
+
+
 @main.command()
 @click.argument("program", type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("-o", "--output", default="-", type=click.Path(dir_okay=False, allow_dash=True),
-              help="Trajectory CSV (default: stdout).")
-@click.option("--machine", "machine_file", type=click.Path(dir_okay=False),
-              help="Machine TOML file (servo period, axis limits); see README.")
-@click.option("--preset", "preset_name", default=config.DEFAULT_PRESET, show_default=True,
-              type=click.Choice(sorted(config.PRESETS)),
-              help="Built-in machine when no --machine is given.")
-@click.option("--summary", "summary_file", type=click.Path(dir_okay=False),
-              help="Write the summary figures as JSON.")
-@click.option("--tolerance", default=0.0, show_default=True, type=click.FloatRange(min=0),
-              help="Corner tolerance (mm) where the program does not set one with G64 P.")
-@click.option("--smoother", default="adaptive", show_default=True,
-              type=click.Choice(list(SMOOTHERS)), help="How corners use the tolerance (chapter 5).")
-@click.option("-q", "--quiet", is_flag=True, help="No summary on stderr.")
+@_common_options("Trajectory CSV (default: stdout).")
 def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""
-    from .gcode import GCodeError
-    from .output import atomic_output
     from .planner import plan_program
 
     machine = _machine(machine_file, preset_name)
@@ -105,31 +119,142 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
         progress = click.progressbar(length=size, label="planning", file=sys.stderr)
         progress.__enter__()
     try:
-        lines = _lines(stream, name, progress)
-        if output == "-":
-            out = sys.stdout.buffer
-            summary = plan_program(lines, machine, out, tolerance=tolerance,
-                                   smoother=smoother)
-            out.flush()
-        else:
-            with atomic_output(output) as out:
-                summary = plan_program(lines, machine, out, tolerance=tolerance,
-                                       smoother=smoother)
-    except GCodeError as exc:
-        raise _Failure(f"{name}:{exc.line}: {exc.message}") from None
-    except BrokenPipeError:
-        sys.stderr.close()
-        sys.exit(0)
+        summary = _produce(output, lambda out: plan_program(
+            _lines(stream, name, progress), machine, out, tolerance=tolerance,
+            smoother=smoother), name)
     finally:
         if progress is not None:
             progress.__exit__(None, None, None)
         if stream is not sys.stdin.buffer:
             stream.close()
+    _report(summary, summary_file, None if quiet else _human_summary(summary))
+
+
+def _produce(output, work, name):
+    """Run ``work(binary stream)`` onto stdout or, atomically, the file ``output``; bad input
+    becomes one ``NAME:LINE: message`` line and exit code 2."""
+    from .gcode import GCodeError
+    from .output import TrajectoryFormatError, atomic_output
+
+    try:
+        if output == "-":
+            result = work(sys.stdout.buffer)
+            sys.stdout.buffer.flush()
+            return result
+        with atomic_output(output) as out:
+            return work(out)
+    except (GCodeError, TrajectoryFormatError) as exc:
+        raise _Failure(f"{name}:{exc.line}: {exc.message}") from None
+    except BrokenPipeError:
+        sys.stderr.close()
+        sys.exit(0)
+
+
+def _report(summary, summary_file, text):
+    from .output import atomic_output
+
     if summary_file:
         with atomic_output(summary_file) as f:
             f.write(json.dumps(summary, indent=2).encode())
-    if not quiet:
-        click.echo(_human_summary(summary), err=True)
+    if text:
+        click.echo(text, err=True)
+
+
+def _controller_help():
+    from .controllers import CONTROLLERS
+    return "Controller: " + ", ".join(CONTROLLERS) + "."
+
+
+@main.command()
+@click.argument("input_file", metavar="INPUT", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("--controller", "controller_name", required=True, help=_controller_help())
+@click.option("--settle", type=click.FloatRange(min=0), default=None,
+              help="Seconds simulated after the reference ends (default 10 / bandwidth).")
+@_common_options("Errors CSV (default: stdout).")
+def simulate(input_file, controller_name, settle, output, machine_file, preset_name,
+             summary_file, tolerance, smoother, quiet):
+    """Run INPUT through the table and a servo controller; write the errors per servo tick.
+
+    INPUT is a G-code program (planned first, with plan's options), a trajectory CSV written
+    by plan (recognised by its header), or - for stdin."""
+    from itertools import chain
+
+    from .controllers import get_controller
+    from .output import ErrorsWriter, is_trajectory_header, read_trajectory
+    from .plant import load_plant
+    from .planner import plan_program
+    from .simulate import Simulator
+
+    machine = _machine(machine_file, preset_name)
+    try:
+        plant = load_plant(machine)
+        controller = get_controller(controller_name)
+    except config.MachineError as exc:
+        raise _Failure(f"{exc}") from None
+    except KeyError as exc:
+        raise _Failure(exc.args[0]) from None
+    stream, name, _ = _open_input(input_file)
+    first = stream.readline()
+
+    def work(out):
+        sim = Simulator(plant, controller, ErrorsWriter(out, machine.servo_period), settle)
+        plan_summary = None
+        if is_trajectory_header(first):
+            row = 2
+            for t, xy in read_trajectory(stream, first):
+                _check_period(t, machine.servo_period, row, name)
+                sim.push(xy)
+                row += len(t)
+        else:
+            lines = _lines(chain([first], stream), name, None)
+            plan_summary = plan_program(lines, machine, None, tolerance=tolerance,
+                                        smoother=smoother, sink=sim.push)
+        summary = sim.finish()
+        summary["input"] = "trajectory CSV" if plan_summary is None else "G-code"
+        summary["simulated_axes"] = ["x", "y"]
+        if plan_summary is not None:
+            summary["plan"] = plan_summary
+        return summary
+
+    try:
+        summary = _produce(output, work, name)
+    finally:
+        if stream is not sys.stdin.buffer:
+            stream.close()
+    _report(summary, summary_file, None if quiet else _simulation_summary(summary))
+
+
+def _check_period(t, period, first_row, name):
+    from .output import TrajectoryFormatError
+
+    if len(t) < 2:
+        return
+    bad = np.nonzero(np.abs(np.diff(t) - period) > 1e-6 * period + 1e-12)[0]
+    if len(bad):
+        i = int(bad[0])
+        raise TrajectoryFormatError(
+            first_row + i + 1, f"t steps by {t[i + 1] - t[i]:.9g} s but the machine's servo "
+                               f"period is {period:.9g} s (give the machine it was planned for)")
+
+
+def _simulation_summary(s: dict) -> str:
+    i, u = s["peak_current_a"], s["peak_voltage_v"]
+    return "\n".join([
+        f"controller    {s['controller']} ({s['controller_description']}), bandwidth "
+        f"{s['bandwidth_rad_s']:g} rad/s",
+        f"samples       {s['samples']} ({s['duration_s']:.6f} s, {s['settle_s']:.4f} s of "
+        f"settling after the reference)",
+        f"contour error max {1000 * s['max_contour_error_mm']:.3f} um, rms "
+        f"{1000 * s['rms_contour_error_mm']:.3f} um",
+        "axis error    max " + "  ".join(f"{a} {1000 * v:.3f} um"
+                                         for a, v in s["max_axis_error_mm"].items()) +
+        f"  tangential {1000 * s['max_tangential_error_mm']:.3f} um",
+        "peak current  " + "  ".join(f"{a} {v:.3f} A of {s['current_limit_a'][a]:g}"
+                                     for a, v in i.items()),
+        "peak voltage  " + "  ".join(f"{a} {v:.2f} V of {s['voltage_limit_v'][a]:g}"
+                                     for a, v in u.items()),
+        f"saturated     {s['saturated_samples']} samples (" + ", ".join(
+            f"{a} {v}" for a, v in s["saturated_samples_per_axis"].items()) + ")"])
 
 
 if __name__ == "__main__":

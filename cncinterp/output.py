@@ -136,9 +136,11 @@ class TrajectoryWriter:
             stream.write((",".join(self.columns) + "\n").encode())
 
     def write(self, pos, line):
+        """Write positions (m, n_axes) mm for ``line`` (m,); returns them as written (rounded
+        to the resolution, the same doubles the CSV's text parses to)."""
         m = len(pos)
         if m == 0:
-            return
+            return np.asarray(pos, float)
         counts = np.rint(np.asarray(pos) / self.q).astype(np.int64)
         if self.last is None:
             self.last = counts[0].copy()
@@ -173,6 +175,7 @@ class TrajectoryWriter:
         self.last = counts[-1].copy()
         self.last_dx = dx[-1].copy()
         self.end = counts[-1] * self.q
+        return counts / 10.0**self.pdec
 
     def summary(self, **extra) -> dict:
         """Cycle time (s), path length (mm), samples, per-axis peak |v| and |a| as fractions
@@ -214,3 +217,103 @@ def atomic_output(path: str | Path):
         except FileNotFoundError:
             pass
         raise
+
+
+#: Columns of the errors CSV written by ``cncinterp simulate``.
+ERROR_COLUMNS = ("t", "x_ref", "y_ref", "x", "y", "e_x", "e_y", "e_contour", "e_tangential",
+                 "i_x", "i_y", "saturation")
+#: Decimals of lengths (mm) and currents (A) in the errors CSV: 0.1 nm and 1 uA.
+ERROR_MM_DECIMALS = 7
+CURRENT_DECIMALS = 6
+
+
+class ErrorsWriter:
+    """Streams the simulation's rows as CSV to the binary ``stream`` (None: nothing written).
+    Input columns are SI (m, A) as ``simulate.Simulator`` produces them; rows are mm, s, A."""
+
+    def __init__(self, stream, period):
+        self.stream = stream
+        self.tdec = _time_decimals(period)
+        self.period = period
+        d = [self.tdec] + [ERROR_MM_DECIMALS] * 8 + [CURRENT_DECIMALS] * 2 + [0]
+        self.decimals = np.array(d, np.int64)
+        self.rows = 0
+        if stream is not None:
+            stream.write((",".join(ERROR_COLUMNS) + "\n").encode())
+
+    def write(self, cols):
+        m = len(cols["t"])
+        self.rows += m
+        if self.stream is None or m == 0:
+            return
+        mm = 1e3 * 10.0**ERROR_MM_DECIMALS
+        vals = np.empty((m, len(ERROR_COLUMNS)), np.int64)
+        vals[:, 0] = np.rint(cols["t"] * 10.0**self.tdec)
+        vals[:, 1:3] = np.rint(cols["ref"] * mm)
+        vals[:, 3:5] = np.rint(cols["pos"] * mm)
+        vals[:, 5:7] = np.rint(cols["e"] * mm)
+        vals[:, 7] = np.rint(cols["e_contour"] * mm)
+        vals[:, 8] = np.rint(cols["e_tangential"] * mm)
+        vals[:, 9:11] = np.rint(cols["current"] * 10.0**CURRENT_DECIMALS)
+        vals[:, 11] = cols["sat"]
+        buf = np.empty(m * len(ERROR_COLUMNS) * 24, np.uint8)
+        nbytes = format_rows(vals, self.decimals, buf, _PAIRS)
+        self.stream.write(buf[:nbytes].tobytes())
+
+
+class TrajectoryFormatError(ValueError):
+    """A trajectory CSV that cannot be read; ``line`` is its 1-based line number."""
+
+    def __init__(self, line: int, message: str):
+        super().__init__(f"{line}: {message}")
+        self.line = line
+        self.message = message
+
+
+#: Rows parsed per block when reading a trajectory CSV.
+READ_BLOCK = 65536
+
+
+def is_trajectory_header(first_line: bytes) -> bool:
+    """Whether ``first_line`` is the header row ``plan`` writes (t, x, y, ...)."""
+    names = first_line.decode("ascii", "replace").strip().split(",")
+    return len(names) >= 3 and names[:3] == ["t", "x", "y"]
+
+
+def read_trajectory(lines, header: bytes):
+    """Yield (t s (m,), xy mm (m, 2)) blocks from the rows of a trajectory CSV (``lines``
+    iterates its rows as bytes after the ``header`` row). Raises TrajectoryFormatError naming
+    the line of a row that is not numbers or has the wrong number of fields."""
+    names = header.decode("ascii", "replace").strip().split(",")
+    cols = (names.index("t"), names.index("x"), names.index("y"))
+    block, first = [], 2
+    for raw in lines:
+        block.append(raw)
+        if len(block) == READ_BLOCK:
+            yield _parse_block(block, first, len(names), cols)
+            first += len(block)
+            block = []
+    if block:
+        yield _parse_block(block, first, len(names), cols)
+
+
+def _parse_block(block, first, n_fields, cols):
+    try:
+        data = np.loadtxt(block, delimiter=",", ndmin=2)
+        if data.shape[1] != n_fields or not np.all(np.isfinite(data[:, list(cols)])):
+            raise ValueError
+    except ValueError:
+        for i, raw in enumerate(block):
+            fields = raw.decode("ascii", "replace").strip().split(",")
+            try:
+                values = [float(f) for f in fields]
+            except ValueError:
+                raise TrajectoryFormatError(first + i, "expected numbers separated by commas")\
+                    from None
+            if len(values) != n_fields:
+                raise TrajectoryFormatError(first + i, f"expected {n_fields} fields, got "
+                                                       f"{len(values)}")
+            if not all(np.isfinite(values[c]) for c in cols):
+                raise TrajectoryFormatError(first + i, "non-finite number")
+        raise
+    return data[:, cols[0]], data[:, [cols[1], cols[2]]]

@@ -133,11 +133,13 @@ def _forget_segments(registry, timelaw):
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
-                 tolerance: float = 0.0, smoother: str = "adaptive") -> dict:
+                 tolerance: float = 0.0, smoother: str = "adaptive", sink=None) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
     default corner tolerance (G64 P in the program overrides it from its line on; G61 sets
-    it to 0); ``smoother`` names the chapter-5 method. Raises gcode.GCodeError."""
+    it to 0); ``smoother`` names the chapter-5 method; ``sink``, if given, is called with
+    each chunk of servo-rate positions (m, n_axes) mm as written to the CSV. Raises
+    gcode.GCodeError."""
     from .gcode import Interpreter
     from .output import TrajectoryWriter
     from .smooth import SMOOTHERS, CornerReport
@@ -150,9 +152,13 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     corners = CornerReport()
     items = SMOOTHERS[smoother](interp.run(lines), tolerance, corners)
     for pos, line in plan_positions(items, machine, corner_tol, stats):
-        writer.write(pos, line)
+        written = writer.write(pos, line)
+        if sink is not None:
+            sink(written)
     if writer.j == 0:   # a program without motion: one row at the start position
-        writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
+        written = writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
+        if sink is not None:
+            sink(written)
     return writer.summary(
         stops=stats.stops,
         events=[{"line": e.line, "word": e.word} for e in interp.events],
