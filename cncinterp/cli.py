@@ -257,5 +257,31 @@ def _simulation_summary(s: dict) -> str:
             f"{a} {v}" for a, v in s["saturated_samples_per_axis"].items()) + ")"])
 
 
+@main.command()
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Image file (PNG, SVG or PDF by its extension).")
+@click.option("--label", "labels", multiple=True,
+              help="Legend label of each file in order (default: the file names).")
+@click.option("--machine", "machine_file", type=click.Path(dir_okay=False),
+              help="Machine TOML file whose limits are drawn on a trajectory plot.")
+@click.option("--preset", "preset_name", default=config.DEFAULT_PRESET, show_default=True,
+              type=click.Choice(sorted(config.PRESETS)),
+              help="Built-in machine when no --machine is given.")
+def plot(files, output, labels, machine_file, preset_name):
+    """Plot trajectory CSVs (path, v and a per axis with the limits) or errors CSVs
+    (magnified errors on the path, contour error against time; several are overlaid)."""
+    from .output import atomic_output
+    from .plot import PlotError, plot_files
+
+    machine = _machine(machine_file, preset_name)
+    suffix = output.rsplit(".", 1)[-1] if "." in output else "png"
+    try:
+        with atomic_output(output) as out:
+            plot_files(list(files), out, machine, list(labels), image_format=suffix)
+    except PlotError as exc:
+        raise _Failure(str(exc)) from None
+
+
 if __name__ == "__main__":
     main()

@@ -47,7 +47,7 @@ def contour_errors(points, path):
     ab = path[seg + 1] - a
     ap = points[:, None, :] - a
     length2 = np.einsum("mkd,mkd->mk", ab, ab)
-    u = np.clip(np.einsum("mkd,mkd->mk", ap, ab) / length2, 0.0, 1.0)
+    u = np.clip(np.einsum("mkd,mkd->mk", ap, ab) / np.maximum(length2, 1e-300), 0.0, 1.0)
     foot = a + u[..., None] * ab
     off = points[:, None, :] - foot
     dist2 = np.einsum("mkd,mkd->mk", off, off)

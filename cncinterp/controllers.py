@@ -36,7 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+from scipy import linalg
 
 from .plant import AxisPlant, zoh_model
 
@@ -189,6 +189,18 @@ def closed_loop(axis: AxisPlant, regulator: Regulator, period: float):
     return A, B, C, np.zeros((1, 1))
 
 
+def transmission_zeros(A, B, C, D):
+    """Finite zeros of a single-input single-output state-space model: the generalised
+    eigenvalues of its Rosenbrock pencil (better conditioned than the roots of the transfer
+    function's numerator when poles cluster near z = 1, as they do at 25 kHz)."""
+    n = len(A)
+    M = np.block([[A, B], [C, D]])
+    N = np.zeros_like(M)
+    N[:n, :n] = np.eye(n)
+    z = linalg.eigvals(M, N)
+    return z[np.isfinite(z) & (np.abs(z) < 1e8)]
+
+
 @dataclass(frozen=True)
 class ZpetcFilter:
     """Tomizuka's zero-phase error tracking prefilter for one axis.
@@ -213,8 +225,8 @@ class ZpetcFilter:
 def zpetc_design(axis: AxisPlant, regulator: Regulator, period: float) -> ZpetcFilter:
     """The ZPETC prefilter of ``regulator`` on ``axis`` (see :class:`ZpetcFilter`)."""
     A, B, C, D = closed_loop(axis, regulator, period)
-    zeros, poles, _ = signal.ss2zpk(A, B, C, D)
-    zeros = zeros[np.isfinite(zeros)]
+    zeros = transmission_zeros(A, B, C, D)
+    poles = np.linalg.eigvals(A)
     delay = len(poles) - len(zeros)                # T = K z^-d Ba Bu / A in powers of z^-1
     poles = poles[np.abs(poles) > 1e-12]           # roots at 0 are a factor 1 there
     zeros_nz = zeros[np.abs(zeros) > 1e-12]

@@ -216,7 +216,7 @@ class Simulator:
         if len(pos) == 0:
             return
         if self.buf is None:
-            self._start(pos[0])
+            self.start(pos[0])
         self.buf = np.concatenate([self.buf, pos])
         self.n_ref += len(pos)
         while self.n_ref - self.ahead - self.done >= BLOCK:
@@ -233,13 +233,15 @@ class Simulator:
             self._run(min(end, self.done + BLOCK))
         return self.summary()
 
-    def _start(self, p0):
-        self.p0 = p0.copy()
+    def start(self, p0):
+        """Put the table at rest at ``p0`` (m) with the regulators at rest (done by the first
+        ``push``)."""
+        self.p0 = np.asarray(p0, float).copy()
         h = self.history
         self.buf = np.repeat(p0[None, :], h, axis=0)
         self.base = 0
         a = self.params
-        self.theta = p0 / a["pitch"]
+        self.theta = self.p0 / a["pitch"]
         self.omega = np.zeros(2)
         n_ch, n_s = self.reg_c.shape
         self.x_reg = np.zeros((n_ch, n_s))
@@ -287,16 +289,7 @@ class Simulator:
                 cmd[:, ax] = out + self.p0[ax]
         tangent, curvature = path_frame(ref_ext[:m + 2], T, self.tangent)
         self.tangent = tangent[-1].copy()
-        pos = np.empty((m, 2))
-        current = np.empty((m, 2))
-        voltage = np.empty((m, 2))
-        sat = np.empty(m, np.int64)
-        run_loop(np.ascontiguousarray(cmd), np.ascontiguousarray(ff), tangent, curvature,
-                 np.ascontiguousarray(ref), self.controller.frame, self.reg_a, self.reg_b,
-                 self.reg_c, self.reg_d, self.x_reg, self.theta, self.omega, a["inertia"],
-                 a["viscous"], a["coulomb"], a["kt"], a["back_emf"], a["resistance"],
-                 a["i_max"], a["u_max"], a["pitch"], a["encoder_step"],
-                 a["current_per_acceleration"], T, pos, current, voltage, sat)
+        pos, current, voltage, sat = self.loop(cmd, ff, tangent, curvature, ref)
         # contour error against the reference path around these ticks
         lo = max(0, k0 - self.horizon)
         hi = min(max(self.n_ref, 1), k1 + self.horizon)
@@ -313,6 +306,26 @@ class Simulator:
         if drop > BLOCK:
             self.buf = self.buf[drop:]
             self.base += drop
+
+    def loop(self, cmd, ff, tangent, curvature, ref):
+        """Run the closed loop over m ticks from the current state, with the position command
+        ``cmd`` (m, 2) m, feedforward acceleration ``ff`` (m, 2) m/s^2, the reference's unit
+        tangent (m, 2), curvature (m,) 1/m and position ``ref`` (m, 2) m. Returns the actual
+        positions (m), currents (A), voltages (V) and saturation bits of the m ticks."""
+        a = self.params
+        m = len(cmd)
+        pos = np.empty((m, 2))
+        current = np.empty((m, 2))
+        voltage = np.empty((m, 2))
+        sat = np.empty(m, np.int64)
+        c = np.ascontiguousarray
+        run_loop(c(cmd, float), c(ff, float), c(tangent, float), c(curvature, float),
+                 c(ref, float), self.controller.frame, self.reg_a, self.reg_b, self.reg_c,
+                 self.reg_d, self.x_reg, self.theta, self.omega, a["inertia"], a["viscous"],
+                 a["coulomb"], a["kt"], a["back_emf"], a["resistance"], a["i_max"],
+                 a["u_max"], a["pitch"], a["encoder_step"], a["current_per_acceleration"],
+                 self.T, pos, current, voltage, sat)
+        return pos, current, voltage, sat
 
     def summary(self) -> dict:
         """Figures of the run (see ``_Stats.summary``) with the controller and plant."""

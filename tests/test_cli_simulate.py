@@ -1,0 +1,129 @@
+"""The simulate and plot commands: inputs, pipeline, errors, figures."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+from click.testing import CliRunner
+
+from cncinterp.cli import main
+from cncinterp.output import ERROR_COLUMNS
+
+from .conftest import SAMPLES
+
+CIRCLE = str(SAMPLES / "thesis_circle.nc")
+
+
+def _invoke(args, **kw):
+    return CliRunner().invoke(main, args, **kw)
+
+
+def test_simulate_program_writes_errors_and_summary(tmp_path):
+    out, summ = tmp_path / "e.csv", tmp_path / "s.json"
+    r = _invoke(["simulate", CIRCLE, "--preset", "table3.2", "--controller", "tff-csc-pid",
+                 "-o", str(out), "--summary", str(summ)])
+    assert r.exit_code == 0, r.output
+    lines = out.read_text().splitlines()
+    assert tuple(lines[0].split(",")) == ERROR_COLUMNS
+    s = json.loads(summ.read_text())
+    assert s["controller"] == "tff-csc-pid" and s["input"] == "G-code"
+    assert s["samples"] == len(lines) - 1
+    assert 0 < s["max_contour_error_mm"] < 0.05
+    assert s["plan"]["cycle_time_s"] > 0.4
+    assert "contour error" in r.stderr and "peak current" in r.stderr
+
+
+def test_trajectory_csv_and_pipeline_give_the_program_result(tmp_path):
+    traj, e1, e2 = tmp_path / "t.csv", tmp_path / "e1.csv", tmp_path / "e2.csv"
+    assert _invoke(["plan", CIRCLE, "--preset", "table3.2", "-o", str(traj), "-q"]).exit_code == 0
+    r = _invoke(["simulate", str(traj), "--preset", "table3.2", "--controller", "csc-pid",
+                 "-o", str(e1), "-q"])
+    assert r.exit_code == 0, r.output
+    r = _invoke(["simulate", CIRCLE, "--preset", "table3.2", "--controller", "csc-pid",
+                 "-o", str(e2), "-q"])
+    assert e1.read_bytes() == e2.read_bytes()
+    # the shell pipeline of README, through real processes
+    cmd = (f"{sys.executable} -m cncinterp.cli plan {CIRCLE} --preset table3.2 -q | "
+           f"{sys.executable} -m cncinterp.cli simulate - --preset table3.2 "
+           f"--controller csc-pid -q")
+    piped = subprocess.run(cmd, shell=True, capture_output=True, check=True).stdout
+    assert piped == e1.read_bytes()
+
+
+def test_unknown_controller_is_one_line_listing_the_valid_ones(tmp_path):
+    out = tmp_path / "e.csv"
+    r = _invoke(["simulate", CIRCLE, "--controller", "pid", "-o", str(out)])
+    assert r.exit_code == 2
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert "tff-csc-pid" in r.stderr and "zpetc-csc-sf" in r.stderr
+    assert not out.exists()
+
+
+def test_bad_program_and_bad_csv_name_the_line(tmp_path):
+    prog = tmp_path / "bad.nc"
+    prog.write_text("G1 X1 F600\nG1 X2 Q\n")
+    out = tmp_path / "e.csv"
+    r = _invoke(["simulate", str(prog), "--controller", "csc-sf", "-o", str(out)])
+    assert r.exit_code == 2 and r.stderr.startswith(f"{prog}:2:")
+    assert not out.exists() and not list(tmp_path.glob(".e.csv*"))
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,x,y,dx,dy,vx,vy,ax,ay,line\n0,0,0,0,0,0,0,0,0,1\n"
+                   "0.00004,0.1,0,0,0,0,0,0,0,1\n0.00008,abc,0,0,0,0,0,0,0,1\n")
+    r = _invoke(["simulate", str(csv), "--controller", "csc-sf", "-o", str(out)])
+    assert r.exit_code == 2 and r.stderr.startswith(f"{csv}:4:"), r.stderr
+    assert not out.exists()
+
+
+def test_csv_planned_for_another_servo_period_is_refused(tmp_path):
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,x,y,dx,dy,vx,vy,ax,ay,line\n0,0,0,0,0,0,0,0,0,1\n"
+                   "0.0001,0,0,0,0,0,0,0,0,1\n")
+    r = _invoke(["simulate", str(csv), "--controller", "csc-sf"])
+    assert r.exit_code == 2 and "servo period" in r.stderr and f"{csv}:3:" in r.stderr
+
+
+def test_plant_key_errors_name_the_key(tmp_path):
+    machine = tmp_path / "m.toml"
+    machine.write_text('servo_period = 4e-5\n[axes.x]\nvmax = 100.0\namax = 1000.0\n'
+                       '[axes.y]\nvmax = 100.0\namax = 1000.0\n[plant.x]\nfriction = 0.1\n')
+    r = _invoke(["simulate", CIRCLE, "--machine", str(machine), "--controller", "csc-sf"])
+    assert r.exit_code == 2 and "plant.x.friction" in r.stderr
+
+
+def test_sample_machine_with_plant_and_tolerance(tmp_path):
+    out, summ = tmp_path / "e.csv", tmp_path / "s.json"
+    exact = None
+    for tol in ("0", "0.1"):
+        r = _invoke(["simulate", str(SAMPLES / "corner.nc"), "--machine",
+                     str(SAMPLES / "table3.2.toml"), "--controller", "tff-csc-pid",
+                     "--tolerance", tol, "-o", str(out), "--summary", str(summ), "-q"])
+        assert r.exit_code == 0, r.output
+        s = json.loads(summ.read_text())
+        data = np.loadtxt(out, delimiter=",", skiprows=1)
+        assert data.shape == (s["samples"], len(ERROR_COLUMNS))
+        if exact is None:
+            exact = s
+            assert s["plan"]["corners_rounded"] == 0
+        else:   # the rounded corner is planned, then simulated: a shorter cycle
+            assert s["plan"]["corners_rounded"] == 1
+            assert s["plan"]["cycle_time_s"] < exact["plan"]["cycle_time_s"]
+
+
+def test_plot_trajectory_errors_and_overlay(tmp_path):
+    traj = tmp_path / "t.csv"
+    _invoke(["plan", CIRCLE, "--preset", "table3.2", "-o", str(traj), "-q"])
+    errs = []
+    for c in ("csc-sf", "tff-csc-pid"):
+        errs.append(tmp_path / f"{c}.csv")
+        _invoke(["simulate", str(traj), "--preset", "table3.2", "--controller", c, "-o",
+                 str(errs[-1]), "-q"])
+    for files, name in (([traj], "t.png"), ([errs[0]], "e.png"), (errs, "both.svg")):
+        r = _invoke(["plot", *map(str, files), "-o", str(tmp_path / name), "--preset",
+                     "table3.2"])
+        assert r.exit_code == 0, r.output
+        assert (tmp_path / name).stat().st_size > 10000
+    svg = (tmp_path / "both.svg").read_text()
+    assert "csc-sf" in svg and "tff-csc-pid" in svg and "magnified" in svg
+    r = _invoke(["plot", str(traj), str(errs[0]), "-o", str(tmp_path / "mixed.png")])
+    assert r.exit_code == 2 and not (tmp_path / "mixed.png").exists()
