@@ -9,7 +9,10 @@ A controller is three choices, so a new one is one more entry in ``CONTROLLERS``
   ``AXES`` (CSC): one regulator per axis on the axis error E = r - x.
   ``TANGENT_NORMAL`` (TC, thesis 3.3): one regulator on the tangential error t.E and one on the
   contour error n.E, t the unit tangent of the reference and n = t turned +90 deg; their
-  outputs are turned back to the axes.
+  outputs are turned back to the axes. TC+PD and TC+PID use the named regulator in both
+  directions: that is what makes the thesis's TC+PD worse than CSC+PD on the circle (a PD
+  across the path has a steady error under the constant centripetal acceleration) and its
+  TC+PID as good as LCCC+SF.
   ``CROSS_COUPLED`` (CCC, Koren 1980, thesis (3.7)-(3.9)): the axis regulators plus a contour
   regulator on n.E (the linear-contour estimate), its output added along n.
   ``CROSS_COUPLED_CIRCLE`` (LCCC): as CCC, with the contour error measured to the osculating
@@ -147,14 +150,14 @@ _CONTROLLERS = [
                "axis SF + Koren's cross-coupled contour PID (linear contour)"),
     Controller("lccc-sf", CROSS_COUPLED_CIRCLE, (SF, SF, contour_pid), NO_FEEDFORWARD,
                "axis SF + cross-coupled contour PID on the osculating circle"),
-    Controller("tc-pd", TANGENT_NORMAL, (PD, PID), NO_FEEDFORWARD,
-               "tangential PD + normal PID"),
+    Controller("tc-pd", TANGENT_NORMAL, (PD, PD), NO_FEEDFORWARD,
+               "PD along and across the path"),
     Controller("tc-pid", TANGENT_NORMAL, (PID, PID), NO_FEEDFORWARD,
-               "tangential PID + normal PID"),
+               "PID along and across the path"),
     Controller("tff-csc-pd", AXES, (PD, PD), TFF, "torque feedforward + axis PD"),
     Controller("tff-csc-pid", AXES, (PID, PID), TFF, "torque feedforward + axis PID"),
     Controller("tff-tc-pid", TANGENT_NORMAL, (PID, PID), TFF,
-               "torque feedforward + tangential PID + normal PID"),
+               "torque feedforward + PID along and across the path"),
     Controller("zpetc-csc-sf", AXES, (SF, SF), ZPETC, "ZPETC prefilter + axis SF"),
     Controller("zpetc-csc-pd", AXES, (PD, PD), ZPETC, "ZPETC prefilter + axis PD"),
     Controller("zpetc-csc-pid", AXES, (PID, PID), ZPETC, "ZPETC prefilter + axis PID"),

@@ -295,7 +295,8 @@ class Simulator:
         hi = min(max(self.n_ref, 1), k1 + self.horizon)
         e = ref - pos
         cols = {"t": (np.arange(k0, k1)) * T, "ref": ref, "pos": pos, "e": e,
-                "e_contour": contour_errors(pos, self._window(lo, hi)),
+                "e_contour": contour_errors(pos, self._window(lo, hi),
+                                            np.arange(k0, k1) - lo, self.horizon),
                 "e_tangential": np.einsum("kd,kd->k", tangent, e),
                 "current": current, "sat": sat}
         self.stats.add(cols, voltage)

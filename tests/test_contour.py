@@ -52,6 +52,18 @@ def test_the_nearest_point_is_not_the_current_reference_point():
     assert contour_errors(lagging, path)[0] == pytest.approx(0.01, abs=1e-12)
 
 
+def test_horizon_limits_the_search_to_the_local_pass():
+    """A retraced line: the window around each point's own reference excludes the pass
+    that is nearer but far away in time."""
+    out_and_back = _dense([(0, 0), (10, 0), (10, 1), (0, 1)])
+    pts = np.array([[5.0, 0.4], [5.0, 0.6]])
+    whole = contour_errors(pts, out_and_back)
+    np.testing.assert_allclose(np.abs(whole), [0.4, 0.4], atol=1e-12)
+    first_pass = np.array([500, 500])                 # vertex index of (5, 0)
+    local = contour_errors(pts, out_and_back, first_pass, 400)
+    np.testing.assert_allclose(local, [0.4, 0.6], atol=1e-12)
+
+
 def test_path_at_rest_is_one_point():
     path = np.repeat([[1.0, 2.0]], 50, axis=0)
     assert contour_errors(np.array([[4.0, 6.0]]), path)[0] == pytest.approx(5.0)
@@ -81,7 +93,4 @@ def test_distance_equals_brute_force(vertices, points):
     pts = np.array(points, float)
     got = np.abs(contour_errors(pts, path))
     want = _brute(pts, path)
-    # exact unless a farther part of the path is as near as the candidates' segments: the
-    # worst case then costs half a segment
-    assert np.all(got >= want - 1e-12)
-    assert np.all(got <= want + 0.01 + 1e-12)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)

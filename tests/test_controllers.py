@@ -21,7 +21,7 @@ INPUTS = {
 #: Controller -> (T(s) along the path or axis, T(s) across it) by Table 3.1.
 ALONG_ACROSS = {
     "csc-sf": ("sf", "sf"), "csc-pd": ("pd", "pd"), "csc-pid": ("pid", "pid"),
-    "tc-pd": ("pd", "pid"), "tc-pid": ("pid", "pid"),
+    "tc-pd": ("pd", "pd"), "tc-pid": ("pid", "pid"),
     "ccc-sf": ("sf", "ccc"), "lccc-sf": ("sf", "ccc"),
 }
 
