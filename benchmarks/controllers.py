@@ -11,7 +11,8 @@ filter) in three variants: with an ideal sensor (the control laws alone), as giv
 unmodelled friction for what its feedforward controllers left). Prints, per controller, the maximum contour error, the
 steady-state contour error (the largest |error| while the reference has run at the
 programmed feed for at least 10 / bandwidth) and the samples in current or voltage saturation;
-then the feedforward controllers on a plan that keeps inside the Y motor's acceleration. With --figures, writes the overlays of the thesis's figures 3.14, 3.15 and 3.18.
+then the feedforward controllers on a plan that keeps inside the Y motor's acceleration, and
+the circle's maximum error against the derivative filter's cut-off. With --figures, writes the overlays of the thesis's figures 3.14, 3.15 and 3.18.
 """
 
 from __future__ import annotations
@@ -131,19 +132,19 @@ def main():
             for case, program in cases.items():
                 csv_dir = tmp if (args.figures and variant == "Table 3.2") else None
                 res[variant, case] = run(case, program, machine, plant, names, csv_dir)
-        head = " | ".join(f"{v} max / steady" for v in VARIANTS)
-        print(f"\nCircle, contour error in µm\n\n| controller | {head} | saturated |")
-        print("| --- |" + " --- |" * (len(VARIANTS) + 1))
+        head = " | ".join(f"{v}: max / steady (saturated)" for v in VARIANTS)
+        print(f"\nCircle, contour error in µm\n\n| controller | {head} |")
+        print("| --- |" + " --- |" * len(VARIANTS))
         for i, name in enumerate(names):
-            cells = " | ".join(f"{res[v, 'circle'][i][1]:.1f} / {res[v, 'circle'][i][2]:.1f}"
+            cells = " | ".join("{1:.1f} / {2:.1f} ({4})".format(*res[v, "circle"][i])
                                for v in VARIANTS)
-            print(f"| {name} | {cells} | {res['Table 3.2', 'circle'][i][4]} |")
-        head = " | ".join(f"{v} max" for v in VARIANTS)
-        print(f"\nCorners, contour error in µm\n\n| controller | {head} | saturated |")
-        print("| --- |" + " --- |" * (len(VARIANTS) + 1))
+            print(f"| {name} | {cells} |")
+        head = " | ".join(f"{v}: max (saturated)" for v in VARIANTS)
+        print(f"\nCorners, contour error in µm\n\n| controller | {head} |")
+        print("| --- |" + " --- |" * len(VARIANTS))
         for i, name in enumerate(names):
-            cells = " | ".join(f"{res[v, 'corners'][i][1]:.1f}" for v in VARIANTS)
-            print(f"| {name} | {cells} | {res['Table 3.2', 'corners'][i][4]} |")
+            cells = " | ".join("{1:.1f} ({4})".format(*res[v, "corners"][i]) for v in VARIANTS)
+            print(f"| {name} | {cells} |")
         # the Y motor reaches only Kt Imax pitch / Jy = 4.90 m/s^2: plan inside it
         slow = dataclasses.replace(machine, amax=np.full(2, 4800.0))
         plant = plant_variant(slow, {})
@@ -155,6 +156,19 @@ def main():
         k = run("corners", cases["corners"], slow, plant, ff)
         for a, b in zip(c, k, strict=True):
             print(f"| {a[0]} | {a[1]:.1f} / {a[2]:.1f} | {b[1]:.1f} | {a[4]} / {b[4]} |")
+        print("\nDerivative filter cut-off, circle max contour error µm (Table 3.2 plant)\n")
+        cutoffs = (0.0, 500.0, 1000.0, 2000.0, 3000.0, 6000.0)
+        print("| controller | sensor | " + " | ".join(f"{c:g} rad/s" for c in cutoffs) + " |")
+        print("| --- | --- |" + " --- |" * len(cutoffs))
+        for name in ("csc-sf", "tff-csc-pid"):
+            for sensor, counts in (("ideal", 0), ("1000 counts", 1000)):
+                cells = []
+                for c in cutoffs:
+                    table = {**machine.plant, "derivative_filter": c}
+                    plant = plant_variant(dataclasses.replace(machine, plant=table),
+                                          {"encoder_counts": counts})
+                    cells.append(run("circle", cases["circle"], machine, plant, [name])[0][1])
+                print(f"| {name} | {sensor} | " + " | ".join(f"{v:.1f}" for v in cells) + " |")
         if args.figures:
             from cncinterp.plot import plot_files
             args.figures.mkdir(parents=True, exist_ok=True)

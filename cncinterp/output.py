@@ -207,6 +207,9 @@ def atomic_output(path: str | Path):
     temporary file is removed and nothing is left behind."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)      # the mode an ordinary new file gets, not mkstemp's 0600
     try:
         with os.fdopen(fd, "wb", buffering=1 << 20) as f:
             yield f

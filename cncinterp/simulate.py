@@ -34,9 +34,12 @@ from .controllers import (CROSS_COUPLED, CROSS_COUPLED_CIRCLE, TANGENT_NORMAL, T
                           zpetc_design)
 from .plant import step_axis
 
-#: The nearest point of the reference path is searched within this time (s) either side of
-#: each tick: more than any servo lag, less than a pass of a pocket away.
-CONTOUR_HORIZON = 0.2
+#: The nearest point of the reference path is searched within this time (s) of the path
+#: either side of each tick: far more than any servo lag (2 / bandwidth), so that a table
+#: overshooting the end of a closed contour is measured against the contour's start, yet
+#: bounded, so that memory does not grow with the program and a pass of a pocket minutes
+#: away is not taken for the path being cut.
+CONTOUR_HORIZON = 0.5
 #: Ticks simulated per block (the unit of vectorised work).
 BLOCK = 32768
 #: Below this reference speed (m/s) the path direction of the last moving tick is kept.

@@ -60,3 +60,16 @@ def test_atomic_output_leaves_nothing_on_error(tmp_path):
     with atomic_output(target) as f:
         f.write(b"done")
     assert target.read_bytes() == b"done"
+
+
+def test_atomic_output_gets_an_ordinary_file_mode(tmp_path):
+    import os
+
+    from cncinterp.output import atomic_output
+    umask = os.umask(0o022)
+    try:
+        with atomic_output(tmp_path / "f.csv") as f:
+            f.write(b"x\n")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "f.csv").stat().st_mode & 0o777 == 0o644
