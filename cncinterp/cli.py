@@ -180,7 +180,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     from itertools import chain
 
     from .controllers import get_controller
-    from .output import ErrorsWriter, is_trajectory_header, read_trajectory
+    from .output import (ErrorsWriter, TrajectoryFormatError, is_trajectory_header,
+                         read_trajectory)
     from .plant import load_plant
     from .planner import plan_program
     from .simulate import Simulator
@@ -205,6 +206,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
                 _check_period(t, machine.servo_period, row, name)
                 sim.push(xy)
                 row += len(t)
+            if row == 2:
+                raise TrajectoryFormatError(2, "no rows after the header")
         else:
             lines = _lines(chain([first], stream), name, None)
             plan_summary = plan_program(lines, machine, None, tolerance=tolerance,

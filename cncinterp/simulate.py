@@ -301,8 +301,8 @@ class Simulator:
                 "e_contour": contour_errors(pos, self._window(lo, hi),
                                             np.arange(k0, k1) - lo, self.horizon),
                 "e_tangential": np.einsum("kd,kd->k", tangent, e),
-                "current": current, "sat": sat}
-        self.stats.add(cols, voltage)
+                "current": current, "voltage": voltage, "sat": sat}
+        self.stats.add(cols)
         self.writer.write(cols)
         self.done = k1
         # forget what no later block needs
@@ -357,7 +357,7 @@ class _Stats:
         self.sat = 0
         self.sat_axis = np.zeros(2, np.int64)
 
-    def add(self, cols, voltage):
+    def add(self, cols):
         self.n += len(cols["t"])
         c = cols["e_contour"]
         self.sum_c2 += float(np.sum(c * c))
@@ -365,7 +365,7 @@ class _Stats:
         self.max_t = max(self.max_t, float(np.max(np.abs(cols["e_tangential"]))))
         np.maximum(self.max_e, np.max(np.abs(cols["e"]), axis=0), out=self.max_e)
         np.maximum(self.max_i, np.max(np.abs(cols["current"]), axis=0), out=self.max_i)
-        np.maximum(self.max_u, np.max(np.abs(voltage), axis=0), out=self.max_u)
+        np.maximum(self.max_u, np.max(np.abs(cols["voltage"]), axis=0), out=self.max_u)
         self.sat += int(np.count_nonzero(cols["sat"]))
         self.sat_axis += [int(np.count_nonzero(cols["sat"] & SATURATED_X)),
                           int(np.count_nonzero(cols["sat"] & SATURATED_Y))]

@@ -127,3 +127,26 @@ def test_plot_trajectory_errors_and_overlay(tmp_path):
     assert "csc-sf" in svg and "tff-csc-pid" in svg and "magnified" in svg
     r = _invoke(["plot", str(traj), str(errs[0]), "-o", str(tmp_path / "mixed.png")])
     assert r.exit_code == 2 and not (tmp_path / "mixed.png").exists()
+
+
+def test_header_only_csv_and_motionless_program(tmp_path):
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,x,y,dx,dy,vx,vy,ax,ay,line\n")
+    r = _invoke(["simulate", str(csv), "--controller", "csc-sf"])
+    assert r.exit_code == 2 and r.stderr.strip() == f"{csv}:2: no rows after the header"
+    r = _invoke(["simulate", "-", "--controller", "csc-pid", "-q", "--settle", "0.01"],
+                input="G21\nM2\n")
+    assert r.exit_code == 0, r.output
+    data = np.loadtxt(r.stdout.splitlines()[1:], delimiter=",")
+    assert len(data) == 1 + 250 and not data[:, 1:].any()
+
+
+def test_three_axis_machine_simulates_x_and_y(tmp_path):
+    summ = tmp_path / "s.json"
+    r = _invoke(["simulate", "-", "--machine", str(SAMPLES / "mill3.toml"), "--controller",
+                 "tff-csc-pid", "-q", "--summary", str(summ)],
+                input="G1 X1 Y1 Z-1 F600\nM2\n")
+    assert r.exit_code == 0, r.output
+    s = json.loads(summ.read_text())
+    assert s["simulated_axes"] == ["x", "y"] and s["plan"]["end_mm"] == [1.0, 1.0, -1.0]
+    assert tuple(r.stdout.splitlines()[0].split(",")) == ERROR_COLUMNS

@@ -2,13 +2,16 @@
 saturation, and streaming."""
 
 import io
+import os
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import signal
 
 from cncinterp.config import preset
-from cncinterp.controllers import get_controller
+from cncinterp.controllers import CONTROLLERS, get_controller
 from cncinterp.output import ErrorsWriter
 from cncinterp.plant import plant_from_dict
 from cncinterp.planner import plan_program
@@ -150,3 +153,40 @@ def test_currents_follow_the_plant_inverse_under_feedforward(circle):
     got = rows["current"][1:-1, 0]
     mid = slice(len(want) // 3, 2 * len(want) // 3)
     np.testing.assert_allclose(got[mid], want[mid], atol=2e-3 * np.max(np.abs(want)))
+
+
+EXAMPLES = int(os.environ.get("CNCINTERP_EXAMPLES", "25"))
+_point = st.tuples(st.floats(-3, 3), st.floats(-3, 3))
+
+
+@settings(max_examples=EXAMPLES, deadline=None)
+@given(name=st.sampled_from(sorted(CONTROLLERS)),
+       vertices=st.lists(_point, min_size=1, max_size=4),
+       feed=st.floats(600, 12000),
+       coulomb=st.sampled_from([0.0, 0.01, 0.1]),
+       viscous=st.sampled_from([0.0, 1e-3]),
+       counts=st.sampled_from([0, 1000, 4000]),
+       i_max=st.floats(1.0, 6.0), u_max=st.floats(20.0, 110.0),
+       wf=st.sampled_from([0.0, 500.0, 1000.0]))
+def test_any_controller_on_any_table_keeps_the_physics(name, vertices, feed, coulomb, viscous,
+                                                       counts, i_max, u_max, wf):
+    axis = {"coulomb": coulomb, "viscous": viscous, "encoder_counts": counts,
+            "i_max": i_max, "u_max": u_max}
+    plant = plant_from_dict({"derivative_filter": wf, "x": axis, "y": dict(axis)}, T)
+    program = "".join(f"G1 X{x:.4f} Y{y:.4f} F{feed:.1f}\n" for x, y in vertices) + "M2\n"
+    ref = _planned(program)
+    rows, summary = simulate(plant, name, ref, settle=0.02)
+    cur, volt, sat = rows["current"], rows["voltage"], rows["sat"]
+    for col in ("pos", "e", "e_contour", "e_tangential", "current", "voltage"):
+        assert np.all(np.isfinite(rows[col]))
+    assert np.all(np.abs(cur) <= i_max * (1 + 1e-12))
+    assert np.all(np.abs(volt) <= u_max * (1 + 1e-9))
+    for a in range(2):
+        flagged = (sat & (1 << a)) > 0
+        at_limit = (np.abs(cur[:, a]) >= i_max * (1 - 1e-12)) | \
+            (np.abs(volt[:, a]) >= u_max * (1 - 1e-9))
+        assert np.all(at_limit[flagged])
+    np.testing.assert_array_equal(rows["e"], rows["ref"] - rows["pos"])
+    # the tick's own reference point lies on the path: the contour error is no larger
+    assert np.all(np.abs(rows["e_contour"]) <= np.hypot(*rows["e"].T) * (1 + 1e-9) + 1e-15)
+    assert summary["samples"] == len(ref) + round(0.02 / T)
