@@ -16,7 +16,7 @@ AMP = 1e-5                     # m: small inputs
 INPUTS = {
     "step": np.where(t > 0.01, AMP, 0.0),
     "ramp": np.where(t > 0.01, (t - 0.01) * 2e-3, 0.0),
-    "sinusoid": AMP * np.sin(2 * np.pi * 15.0 * t) * np.minimum(1.0, t / 0.02),
+    "sinusoid": AMP * np.sin(np.pi * 15.0 * t) ** 2,     # 15 Hz, starting at rest
 }
 #: Controller -> (T(s) along the path or axis, T(s) across it) by Table 3.1.
 ALONG_ACROSS = {
@@ -96,12 +96,20 @@ def test_zpetc_has_zero_phase_and_unit_dc_gain(regulator, wf):
 
 @pytest.mark.parametrize("name", ["tff-csc-pd", "tff-csc-pid", "tff-tc-pid", "zpetc-csc-sf",
                                   "zpetc-csc-pd", "zpetc-csc-pid"])
-def test_feedforward_follows_a_sinusoid_that_feedback_alone_lags(name):
+@pytest.mark.parametrize("kind", sorted(INPUTS))
+def test_feedforward_makes_the_loop_unity(name, kind):
+    """With feedforward the closed loop is 1: the table follows step, ramp and sinusoid
+    (after the step's own sample, and before the end, where these references stop dead),
+    while feedback alone lags by its T(s)."""
     from .servo import simulate
     plant = linear_plant(viscous=2e-4)
-    ref = np.column_stack([INPUTS["sinusoid"], 0.5 * INPUTS["sinusoid"]]) * 1e3 + 1.0
+    u = INPUTS[kind]
+    ref = np.column_stack([u, 0.5 * u]) * 1e3 + 1.0          # mm, along a sloping line
     rows, _ = simulate(plant, name, ref)
     fb, _ = simulate(plant, name.split("-", 1)[1], ref)
-    err = np.max(np.abs(rows["e"]))
-    assert err < 2e-3 * AMP
-    assert err < 0.01 * np.max(np.abs(fb["e"]))
+    inner = (t > 0.01 + 5 * T) & (t < t[-1] - 5 * T)
+    err = np.max(np.abs(rows["e"][:N][inner]))
+    # what remains is the feedforward's sampling of an acceleration step (the sinusoid's
+    # start): 1.3e-4 of the amplitude for TFF, decaying at the loop's own rate
+    assert err < 3e-4 * np.max(np.abs(u))
+    assert err < 1e-2 * np.max(np.abs(fb["e"][:N][inner]))
