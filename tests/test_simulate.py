@@ -190,3 +190,16 @@ def test_any_controller_on_any_table_keeps_the_physics(name, vertices, feed, cou
     # the tick's own reference point lies on the path: the contour error is no larger
     assert np.all(np.abs(rows["e_contour"]) <= np.hypot(*rows["e"].T) * (1 + 1e-9) + 1e-15)
     assert summary["samples"] == len(ref) + round(0.02 / T)
+
+
+def test_buffer_is_bounded_by_the_look_ahead_not_the_program():
+    from cncinterp.simulate import BLOCK
+    sim = Simulator(linear_plant(), get_controller("zpetc-csc-pid"), ErrorsWriter(None, T))
+    chunk = 5000
+    peak = 0
+    for i in range(60):                           # 300k ticks, 12 s at 25 kHz
+        s = np.arange(i * chunk, (i + 1) * chunk) * 4e-3      # mm, 100 mm/s along a line
+        sim.push(np.column_stack([s, 0.5 * s]))
+        peak = max(peak, len(sim.buf))
+    bound = sim.history + sim.ahead + 2 * BLOCK + chunk
+    assert peak <= bound < 60 * chunk / 3
