@@ -207,7 +207,6 @@ class Simulator:
         self.base = 0             # global tick of buf[history]
         self.n_ref = 0            # reference ticks received
         self.done = 0             # ticks simulated
-        self.final = False
         self.tangent = np.array([1.0, 0.0])
         self.stats = _Stats()
 
@@ -241,7 +240,7 @@ class Simulator:
         ``push``)."""
         self.p0 = np.asarray(p0, float).copy()
         h = self.history
-        self.buf = np.repeat(p0[None, :], h, axis=0)
+        self.buf = np.repeat(self.p0[None, :], h, axis=0)
         self.base = 0
         a = self.params
         self.theta = self.p0 / a["pitch"]
