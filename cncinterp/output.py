@@ -204,9 +204,15 @@ class TrajectoryWriter:
 @contextmanager
 def atomic_output(path: str | Path):
     """Binary file handle that replaces ``path`` only when the block succeeds; on an error the
-    temporary file is removed and nothing is left behind."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    temporary file is removed and nothing is left behind. A symbolic link is followed (its
+    target is replaced); a path that is not a regular file (/dev/null, a FIFO) is written to
+    directly, as there is nothing there to leave half-written."""
+    path = Path(os.path.realpath(path))
+    if path.exists() and not path.is_file():
+        with open(path, "wb") as f:
+            yield f
+        return
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)      # the mode an ordinary new file gets, not mkstemp's 0600

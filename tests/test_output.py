@@ -73,3 +73,19 @@ def test_atomic_output_gets_an_ordinary_file_mode(tmp_path):
     finally:
         os.umask(umask)
     assert (tmp_path / "f.csv").stat().st_mode & 0o777 == 0o644
+
+
+def test_atomic_output_writes_devices_in_place_and_follows_links(tmp_path):
+    import os
+
+    from cncinterp.output import atomic_output
+    with atomic_output("/dev/null") as f:
+        f.write(b"x\n")
+    assert not os.path.isfile("/dev/null")          # still the device, not a new file
+    target = tmp_path / "real.csv"
+    target.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    with atomic_output(link) as f:
+        f.write(b"new\n")
+    assert link.is_symlink() and target.read_text() == "new\n"
