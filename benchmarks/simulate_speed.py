@@ -15,9 +15,11 @@ after the reference ends.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,7 +70,19 @@ def main():
         traj = tmp / "hsm_pocket.csv"
         subprocess.run([sys.executable, "-m", "cncinterp.cli", "plan", str(short), "--machine",
                         str(machine), "-o", str(traj), "-q"], check=True, cwd=ROOT)
+        circle = ROOT / "samples" / "thesis_circle.nc"
+        cli = [sys.executable, "-m", "cncinterp.cli", "simulate", str(circle), "--controller",
+               "tff-csc-pid", "-q", "-o", str(tmp / "e.csv")]
+        t = time.perf_counter()
+        subprocess.run(cli, check=True, cwd=ROOT,
+                       env={**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cold")})
+        cold = time.perf_counter() - t
         child(short, machine, "gcode-csv", "tff-csc-pid")          # warm numba's cache
+        t = time.perf_counter()
+        subprocess.run(cli, check=True, cwd=ROOT)
+        warm = time.perf_counter() - t
+        print(f"`cncinterp simulate samples/thesis_circle.nc` (0.5 s of motion): {warm:.2f} s "
+              f"with numba's cache warm, {cold:.2f} s with it empty (compiling the kernels)")
         print(f"{'input':22s} {'controller':14s} {'mode':15s} {'motion s':>9s} {'ticks':>9s} "
               f"{'wall s':>7s} {'ticks/s':>9s} {'x real time':>11s} {'peak MB':>8s}")
         cases = [(short, "tff-csc-pid", "gcode-nocsv"), (short, "tff-csc-pid", "gcode-csv"),
