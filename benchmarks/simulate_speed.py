@@ -34,6 +34,18 @@ from cncinterp.plant import load_plant
 from cncinterp.planner import plan_program
 from cncinterp.simulate import Simulator
 program, machine_file, mode, name = sys.argv[1:5]
+spent = {"loop_s": 0.0, "contour_s": 0.0, "read_s": 0.0}
+if mode == "breakdown":                      # time the stages by wrapping them
+    import cncinterp.simulate as simulate_module
+    def timed(f, key):
+        def g(*a):
+            t = time.perf_counter()
+            out = f(*a)
+            spent[key] += time.perf_counter() - t
+            return out
+        return g
+    simulate_module.run_loop = timed(simulate_module.run_loop, "loop_s")
+    simulate_module.contour_errors = timed(simulate_module.contour_errors, "contour_s")
 machine = load_machine(machine_file)
 plant = load_plant(machine)
 t1 = time.perf_counter()
@@ -41,16 +53,23 @@ with open(os.devnull, "wb") as out:
     sim = Simulator(plant, get_controller(name),
                     ErrorsWriter(out if mode != "gcode-nocsv" else None, machine.servo_period))
     with open(program, "rb") as f:
-        if mode == "trajectory-csv":
+        if mode in ("trajectory-csv", "breakdown"):
             header = f.readline()
-            for _, xy in read_trajectory(f, header):
-                sim.push(xy)
+            blocks = read_trajectory(f, header)
+            while True:
+                t = time.perf_counter()
+                block = next(blocks, None)
+                spent["read_s"] += time.perf_counter() - t
+                if block is None:
+                    break
+                sim.push(block[1])
         else:
             plan_program(read_lines(f, "p"), machine, None, sink=sim.push)
     s = sim.finish()
 wall = time.perf_counter() - t1
 print(json.dumps({"wall_s": wall, "motion_s": s["duration_s"], "samples": s["samples"],
-                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  **spent}))
 """
 
 
@@ -98,6 +117,11 @@ def main():
             print(f"{prog.name:22s} {name:14s} {mode:15s} {r['motion_s']:9.2f} "
                   f"{r['samples']:9d} {r['wall_s']:7.2f} {r['samples'] / r['wall_s']:9.0f} "
                   f"{r['motion_s'] / r['wall_s']:11.1f} {r['peak_mb']:8.1f}")
+        r = child(traj, machine, "breakdown", "tff-csc-pid")
+        print(f"from the trajectory CSV, of {r['wall_s']:.2f} s: closed loop (run_loop) "
+              f"{r['loop_s']:.2f} s, contour search {r['contour_s']:.2f} s, reading the CSV "
+              f"{r['read_s']:.2f} s, the rest (feedforward, frames, errors CSV) "
+              f"{r['wall_s'] - r['loop_s'] - r['contour_s'] - r['read_s']:.2f} s")
         share = 1 - walls[short, "tff-csc-pid", "gcode-nocsv"] / \
             walls[short, "tff-csc-pid", "gcode-csv"]
         print(f"errors CSV formatting and writing: {100 * share:.0f} % of the wall time "
