@@ -308,8 +308,11 @@ def read_trajectory(lines, header: bytes):
 
 def _parse_block(block, first, n_fields, cols):
     try:
-        data = np.loadtxt(block, delimiter=",", ndmin=2)
-        if data.shape[1] != n_fields or not np.all(np.isfinite(data[:, list(cols)])):
+        # every row has n_fields fields (counted at C speed), then only t, x, y are parsed
+        if b"".join(block).count(b",") != len(block) * (n_fields - 1):
+            raise ValueError
+        data = np.loadtxt(block, delimiter=",", ndmin=2, usecols=cols)
+        if not np.all(np.isfinite(data)):
             raise ValueError
     except ValueError:
         for i, raw in enumerate(block):
@@ -325,4 +328,4 @@ def _parse_block(block, first, n_fields, cols):
             if not all(np.isfinite(values[c]) for c in cols):
                 raise TrajectoryFormatError(first + i, "non-finite number")
         raise
-    return data[:, cols[0]], data[:, [cols[1], cols[2]]]
+    return data[:, 0], data[:, 1:3]

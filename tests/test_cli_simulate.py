@@ -73,6 +73,10 @@ def test_bad_program_and_bad_csv_name_the_line(tmp_path):
     r = _invoke(["simulate", str(csv), "--controller", "csc-sf", "-o", str(out)])
     assert r.exit_code == 2 and r.stderr.startswith(f"{csv}:4:"), r.stderr
     assert not out.exists()
+    csv.write_text("t,x,y,dx,dy,vx,vy,ax,ay,line\n0,0,0,0,0,0,0,0,0,1\n"
+                   "0.00004,0.1,0,0,0,0,0,0,0,1,7\n")
+    r = _invoke(["simulate", str(csv), "--controller", "csc-sf", "-o", str(out)])
+    assert r.exit_code == 2 and r.stderr.strip() == f"{csv}:3: expected 10 fields, got 11"
 
 
 def test_csv_planned_for_another_servo_period_is_refused(tmp_path):
