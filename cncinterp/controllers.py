@@ -72,15 +72,6 @@ class Regulator:
         x, *_ = np.linalg.lstsq(np.eye(n) - self.A, self.B @ np.asarray(w0, float), rcond=None)
         return x
 
-    def step_response(self, w):
-        """Outputs for the input sequence ``w`` (m, 2) from the state at rest with w[0]."""
-        x = self.initial_state(w[0])
-        out = np.empty(len(w))
-        for k, wk in enumerate(w):
-            out[k] = self.C @ x + self.D @ wk
-            x = self.A @ x + self.B @ wk
-        return out
-
 
 def pid_family(name, kp, kd, ki, period, filter_cutoff, derivative_of_measurement=False):
     """u = kp e + ki sum(T e) + kd d, d the filtered backward difference of e (or of -x when

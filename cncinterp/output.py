@@ -90,6 +90,13 @@ def format_rows(vals, decimals, out, pairs):
     return p
 
 
+def write_rows(stream, vals, decimals):
+    """Format the int64 matrix ``vals`` with ``format_rows`` and write it to ``stream``."""
+    buf = np.empty(vals.size * 24, np.uint8)      # 24 bytes hold any int64 and its separator
+    nbytes = format_rows(vals, decimals, buf, _PAIRS)
+    stream.write(buf[:nbytes].tobytes())
+
+
 def position_decimals(machine) -> int:
     """Decimals of the position resolution: 2 q / T^2 <= 1e-4 * min(amax)."""
     q = 0.5e-4 * float(np.min(machine.amax)) * machine.servo_period**2
@@ -168,9 +175,7 @@ class TrajectoryWriter:
             vals[:, 1 + 2 * n:1 + 3 * n] = np.rint(v * 10**VEL_DECIMALS)
             vals[:, 1 + 3 * n:1 + 4 * n] = np.rint(a * 10**ACC_DECIMALS)
             vals[:, -1] = line
-            buf = np.empty(m * len(self.columns) * 24, np.uint8)
-            nbytes = format_rows(vals, self.decimals, buf, _PAIRS)
-            self.stream.write(buf[:nbytes].tobytes())
+            write_rows(self.stream, vals, self.decimals)
         self.j += m
         self.last = counts[-1].copy()
         self.last_dx = dx[-1].copy()
@@ -265,9 +270,7 @@ class ErrorsWriter:
         vals[:, 8] = np.rint(cols["e_tangential"] * mm)
         vals[:, 9:11] = np.rint(cols["current"] * 10.0**CURRENT_DECIMALS)
         vals[:, 11] = cols["sat"]
-        buf = np.empty(m * len(ERROR_COLUMNS) * 24, np.uint8)
-        nbytes = format_rows(vals, self.decimals, buf, _PAIRS)
-        self.stream.write(buf[:nbytes].tobytes())
+        write_rows(self.stream, vals, self.decimals)
 
 
 class TrajectoryFormatError(ValueError):

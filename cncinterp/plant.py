@@ -161,6 +161,15 @@ def zoh_model(axis: AxisPlant, period: float):
 
 
 @njit(cache=True)
+def encoder_angle(theta, step):
+    """The motor angle (rad) the encoder reports: ``theta`` rounded to the count ``step``
+    (rad; 0 = ideal sensor)."""
+    if step > 0.0:
+        return step * math.floor(theta / step + 0.5)
+    return theta
+
+
+@njit(cache=True)
 def _phi(a, t):
     """phi1 = (1 - e^{-a t}) / a and phi2 = (t - phi1) / a, with their limits as a -> 0."""
     x = a * t

@@ -32,7 +32,7 @@ from scipy import signal
 from .contour import contour_errors
 from .controllers import (CROSS_COUPLED, CROSS_COUPLED_CIRCLE, TANGENT_NORMAL, TFF, ZPETC,
                           zpetc_design)
-from .plant import step_axis
+from .plant import encoder_angle, step_axis
 
 #: The nearest point of the reference path is searched within this time (s) of the path
 #: either side of each tick: far more than any servo lag (2 / bandwidth), so that a table
@@ -62,16 +62,14 @@ def run_loop(cmd, ff, tangent, curvature, ref, frame, reg_a, reg_b, reg_c, reg_d
     e = np.zeros(n_ch)
     y = np.zeros(n_ch)
     u_ch = np.zeros(n_ch)
+    new = np.zeros(n_s)                # the next regulator state, scratch
     meas = np.zeros(2)
     err = np.zeros(2)
     gx = 0.0
     gy = 0.0
     for k in range(cmd.shape[0]):
         for a in range(2):
-            th = theta[a]
-            if enc_step[a] > 0.0:
-                th = enc_step[a] * math.floor(th / enc_step[a] + 0.5)
-            meas[a] = th * pitch[a]
+            meas[a] = encoder_angle(theta[a], enc_step[a]) * pitch[a]
             out_pos[k, a] = theta[a] * pitch[a]
             err[a] = cmd[k, a] - meas[a]
         tx = tangent[k, 0]
@@ -111,7 +109,6 @@ def run_loop(cmd, ff, tangent, curvature, ref, frame, reg_a, reg_b, reg_c, reg_d
             for i in range(n_s):
                 u += reg_c[c, i] * x_reg[c, i]
             u_ch[c] = u
-            new = np.zeros(n_s)
             for i in range(n_s):
                 v = reg_b[c, i, 0] * e[c] + reg_b[c, i, 1] * y[c]
                 for j in range(n_s):
@@ -247,18 +244,13 @@ class Simulator:
         self.omega = np.zeros(2)
         n_ch, n_s = self.reg_c.shape
         self.x_reg = np.zeros((n_ch, n_s))
-        meas = self._measured(self.theta)
-        y0 = [meas[0], meas[1], 0.0]
+        y0 = [encoder_angle(th, step) * p for th, step, p in
+              zip(self.theta, a["encoder_step"], a["pitch"], strict=True)] + [0.0]
         for c, r in enumerate(self.regulators):
             self.x_reg[c, :len(r.A)] = r.initial_state([0.0, y0[c]])
         if self.zpetc is not None:
             self.zi = [np.zeros(max(len(f.numerator), len(f.denominator)) - 1)
                        for f in self.zpetc]
-
-    def _measured(self, theta):
-        step = self.params["encoder_step"]
-        q = np.where(step > 0, step * np.floor(theta / np.where(step > 0, step, 1) + 0.5), theta)
-        return q * self.params["pitch"]
 
     def _window(self, k0, k1):
         """Reference (m) for global ticks k0 .. k1 - 1 (padded past the end by finish)."""
@@ -293,12 +285,13 @@ class Simulator:
         self.tangent = tangent[-1].copy()
         pos, current, voltage, sat = self.loop(cmd, ff, tangent, curvature, ref)
         # contour error against the reference path around these ticks
+        ticks = np.arange(k0, k1)
         lo = max(0, k0 - self.horizon)
-        hi = min(max(self.n_ref, 1), k1 + self.horizon)
+        hi = min(self.n_ref, k1 + self.horizon)
         e = ref - pos
-        cols = {"t": (np.arange(k0, k1)) * T, "ref": ref, "pos": pos, "e": e,
-                "e_contour": contour_errors(pos, self._window(lo, hi),
-                                            np.arange(k0, k1) - lo, self.horizon),
+        cols = {"t": ticks * T, "ref": ref, "pos": pos, "e": e,
+                "e_contour": contour_errors(pos, self._window(lo, hi), ticks - lo,
+                                            self.horizon),
                 "e_tangential": np.einsum("kd,kd->k", tangent, e),
                 "current": current, "voltage": voltage, "sat": sat}
         self.stats.add(cols)
