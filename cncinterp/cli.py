@@ -180,8 +180,7 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     from itertools import chain
 
     from .controllers import get_controller
-    from .output import (ErrorsWriter, TrajectoryFormatError, is_trajectory_header,
-                         read_trajectory)
+    from .output import ErrorsWriter, is_trajectory_header, read_trajectory
     from .plant import load_plant
     from .planner import plan_program
     from .simulate import Simulator
@@ -201,13 +200,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         sim = Simulator(plant, controller, ErrorsWriter(out, machine.servo_period), settle)
         plan_summary = None
         if is_trajectory_header(first):
-            row = 2
-            for t, xy in read_trajectory(stream, first):
-                _check_period(t, machine.servo_period, row, name)
+            for _, xy in read_trajectory(stream, first, machine.servo_period):
                 sim.push(xy)
-                row += len(t)
-            if row == 2:
-                raise TrajectoryFormatError(2, "no rows after the header")
         else:
             lines = _lines(chain([first], stream), name, None)
             plan_summary = plan_program(lines, machine, None, tolerance=tolerance,
@@ -225,19 +219,6 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         if stream is not sys.stdin.buffer:
             stream.close()
     _report(summary, summary_file, None if quiet else _simulation_summary(summary))
-
-
-def _check_period(t, period, first_row, name):
-    from .output import TrajectoryFormatError
-
-    if len(t) < 2:
-        return
-    bad = np.nonzero(np.abs(np.diff(t) - period) > 1e-6 * period + 1e-12)[0]
-    if len(bad):
-        i = int(bad[0])
-        raise TrajectoryFormatError(
-            first_row + i + 1, f"t steps by {t[i + 1] - t[i]:.9g} s but the machine's servo "
-                               f"period is {period:.9g} s (give the machine it was planned for)")
 
 
 def _simulation_summary(s: dict) -> str:

@@ -292,21 +292,43 @@ def is_trajectory_header(first_line: bytes) -> bool:
     return len(names) >= 3 and names[:3] == ["t", "x", "y"]
 
 
-def read_trajectory(lines, header: bytes):
+def read_trajectory(lines, header: bytes, period: float | None = None):
     """Yield (t s (m,), xy mm (m, 2)) blocks from the rows of a trajectory CSV (``lines``
     iterates its rows as bytes after the ``header`` row). Raises TrajectoryFormatError naming
-    the line of a row that is not numbers or has the wrong number of fields."""
+    the line of a row that is not numbers or has the wrong number of fields, of a time step
+    other than ``period`` (s; when given), or the header's line when no row follows."""
     names = header.decode("ascii", "replace").strip().split(",")
     cols = (names.index("t"), names.index("x"), names.index("y"))
-    block, first = [], 2
+    block, first, last_t = [], 2, None
+
+    def parsed():
+        t, xy = _parse_block(block, first, len(names), cols)
+        if period is not None:
+            _check_steps(t if last_t is None else np.r_[last_t, t], period,
+                         first if last_t is None else first - 1)
+        return t, xy
+
     for raw in lines:
         block.append(raw)
         if len(block) == READ_BLOCK:
-            yield _parse_block(block, first, len(names), cols)
-            first += len(block)
-            block = []
+            t, xy = parsed()
+            yield t, xy
+            first, last_t, block = first + len(block), t[-1], []
     if block:
-        yield _parse_block(block, first, len(names), cols)
+        yield parsed()
+    elif last_t is None:
+        raise TrajectoryFormatError(2, "no rows after the header")
+
+
+def _check_steps(t, period, first_row):
+    """Raise on the first row of ``t`` (the first at line ``first_row``) that does not follow
+    its predecessor by one servo ``period``."""
+    bad = np.nonzero(np.abs(np.diff(t) - period) > 1e-6 * period + 1e-12)[0]
+    if len(bad):
+        i = int(bad[0])
+        raise TrajectoryFormatError(
+            first_row + i + 1, f"t steps by {t[i + 1] - t[i]:.9g} s but the machine's servo "
+                               f"period is {period:.9g} s (give the machine it was planned for)")
 
 
 def _parse_block(block, first, n_fields, cols):

@@ -154,3 +154,13 @@ def test_three_axis_machine_simulates_x_and_y(tmp_path):
     s = json.loads(summ.read_text())
     assert s["simulated_axes"] == ["x", "y"] and s["plan"]["end_mm"] == [1.0, 1.0, -1.0]
     assert tuple(r.stdout.splitlines()[0].split(",")) == ERROR_COLUMNS
+
+
+def test_period_is_checked_across_read_blocks(tmp_path, monkeypatch):
+    import cncinterp.output as output
+    monkeypatch.setattr(output, "READ_BLOCK", 2)
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,x,y,dx,dy,vx,vy,ax,ay,line\n0,0,0,0,0,0,0,0,0,1\n"
+                   "0.00004,0,0,0,0,0,0,0,0,1\n0.0004,0,0,0,0,0,0,0,0,1\n")
+    r = _invoke(["simulate", str(csv), "--controller", "csc-sf"])
+    assert r.exit_code == 2 and r.stderr.startswith(f"{csv}:4:"), r.stderr
