@@ -272,6 +272,8 @@ def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
         if k + 1 > front:
             front = k + 1
         if a_grew and k > 0 and not rest_after[k - 1]:
+            if b_grew:
+                front = k + 1            # knot k+1 was solved with the old dt_{k+1}
             k -= 1                       # 3x: dt_k rose, so knot k-1 must be checked again
         elif b_grew:
             k += 1                       # dt_{k+1} rose: knot k+1 must be checked again

@@ -18,8 +18,8 @@ speed needs, and to half of each leg. Those flanking increments are marked ``exa
 stages keep them as they are.
 
 ``items`` yields ``Segment`` objects and ``Stop`` markers (come to rest, optionally dwell).
-Chunks carry, per increment: dx (mm), pos (mm, the knot at its end), s_end (mm of path from the
-program start), seg (segment id in ``registry``), line, feed (mm/s), exact, rest_after, hold
+Chunks carry, per increment: dx (mm), pos (mm, the knot at its end), s_start and s_end (mm of
+path from the program start, at its two ends), seg (segment id in ``registry``), line, feed (mm/s), exact, rest_after, hold
 (s of dwell after a stop), fixed (the knot at its end must stay a knot: a change of feed), kind (window kind of the knot at its end, see feedrate.py).
 """
 
@@ -37,6 +37,10 @@ from .geometry import Segment, turn_angle
 CHORD_TOL = 5e-5
 #: Largest distance (mm) from a programmed corner that the exact-mode corner blend may take.
 CORNER_TOL = 5e-4
+#: Largest sag (mm) of the chord a servo period spans on a curve (path speed is capped to it).
+SERVO_SAG = 9e-4
+#: The same for the samples on an exact-mode corner's blend (which itself takes CORNER_TOL).
+CORNER_SAG = 4e-4
 #: Turns smaller than this (rad) are treated as smooth joins.
 SMOOTH_TURN = 1e-7
 CHUNK = 8192
@@ -52,32 +56,53 @@ class Stop:
 
 
 def _path_speed(seg: Segment, machine) -> float:
-    """Nominal path speed (mm/s): the feed, or for G0 the fastest speed the rapid limits allow."""
+    """Nominal path speed (mm/s): the feed, or for G0 the fastest speed the rapid limits allow,
+    capped on a curved segment so that a servo period's chord sags by at most ``SERVO_SAG``."""
     if not seg.rapid:
-        return seg.feed
-    t = np.abs(seg.tangent(0.0))
-    with np.errstate(divide="ignore"):
-        limits = np.where(t > 1e-12, machine.rapid / np.maximum(t, 1e-300), np.inf)
-    return float(np.min(limits))
+        speed = seg.feed
+    else:
+        t = np.abs(seg.tangent(0.0))
+        with np.errstate(divide="ignore"):
+            limits = np.where(t > 1e-12, machine.rapid / np.maximum(t, 1e-300), np.inf)
+        speed = float(np.min(limits))
+    if seg.curvature > 0:
+        speed = min(speed, sag_speed(seg.curvature, machine.servo_period))
+    return speed
 
 
-def _flank_length(seg_in, seg_out, machine, corner_tol) -> float:
-    """Length (mm) of the increments that flank a corner between ``seg_in`` and ``seg_out``."""
+def sag_speed(curvature: float, period: float, sag: float = None) -> float:
+    """Path speed (mm/s) at which one servo period's chord of a curve of ``curvature`` (1/mm)
+    sags by ``sag`` (mm; default ``SERVO_SAG``): l^2 curvature / 8. The servo samples, and
+    the ramps between them, then stay within it of the curve."""
+    return math.sqrt(8.0 * (SERVO_SAG if sag is None else sag) / curvature) / period
+
+
+def _flank_length(seg_in, seg_out, machine, corner_tol):
+    """Length (mm) of the increments that flank a corner between ``seg_in`` and ``seg_out``,
+    and the highest path speed (mm/s) at which the servo samples pass the corner's blend
+    within the tolerance (inf for a smooth join)."""
     t_in, t_out = seg_in.tangent(seg_in.length), seg_out.tangent(0.0)
     theta = turn_angle(t_in, t_out)
     if theta < SMOOTH_TURN:
-        return 0.0
+        return 0.0, np.inf
+    period = machine.servo_period
     flank = 4.0 * corner_tol / math.sin(0.5 * theta)
-    # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W).
+    # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W),
+    # but at least a servo period at the feed, so that the blend spans a servo sample.
     v = min(_path_speed(seg_in, machine), _path_speed(seg_out, machine))
     need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax))
-    flank = min(flank, max(need, 1e-9))
+    flank = min(flank, max(need, v * period, 1e-9))
     for seg in (seg_in, seg_out):
         flank = min(flank, 0.5 * seg.length)
         if seg.curvature > 0:
             flank = min(flank, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
     # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
-    return flank if flank > 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3 else 0.0
+    if flank <= 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3:
+        return 0.0, np.inf
+    # The blend (a ramp of the flanks' duration) must last a servo period, and the chords
+    # between samples on it (curvature 2 sin(theta/2) / flank) must sag by CORNER_SAG at most.
+    bend = 2.0 * math.sin(0.5 * theta) / flank
+    return flank, min(flank / period, sag_speed(bend, period, CORNER_SAG))
 
 
 def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.0)):
@@ -163,8 +188,11 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
     start_at_rest = True
     prev_speed = np.inf
 
-    def emit_segment(seg, flank_end, rest_after, hold, next_speed=np.inf):
+    pending_speed = np.inf          # corner speed of the flank that starts the next segment
+
+    def emit_segment(seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf):
         nonlocal s_total, carry, pending_flank, seg_id, n_buf, start_at_rest, prev_speed
+        nonlocal pending_speed
         speed = _path_speed(seg, machine)
         step = speed * period
         if seg.curvature > 0:
@@ -208,16 +236,22 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
         # of a join run at no more than the lower of the two feeds (for a corner: its flanks).
         feed[0] = min(speed, prev_speed)
         feed[-1] = min(feed[-1], next_speed)
+        if pending_flank > 0:
+            feed[0] = min(feed[0], pending_speed)
+        if flank_end > 0:
+            feed[-1] = min(feed[-1], corner_speed)
         # Where the feed changes the join is a fixed knot: no ramp may straddle it.
         fixed = np.zeros(m, bool)
         fixed[-1] = not rest_after and np.isfinite(next_speed) and next_speed != speed
-        buf.append(dict(dx=dx, pos=pos, s_end=s_total + s, seg=np.full(m, seg_id),
+        buf.append(dict(dx=dx, pos=pos, s_start=s_total + np.concatenate([[0.0], s[:-1]]),
+                        s_end=s_total + s, seg=np.full(m, seg_id),
                         line=np.full(m, seg.line), feed=feed, exact=exact, fixed=fixed,
                         rest_after=rest, hold=holds, kind=kind))
         n_buf += m
         s_total += seg.length
         seg_id += 1
         pending_flank = 0.0
+        pending_speed = corner_speed
         start_at_rest = rest_after
         prev_speed = np.inf if rest_after else speed
 
@@ -244,8 +278,8 @@ def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNE
         if item.length <= 0.0:
             continue
         if prev is not None:
-            flank = _flank_length(prev, item, machine, corner_tol)
-            emit_segment(prev, flank, False, 0.0, _path_speed(item, machine))
+            flank, corner_speed = _flank_length(prev, item, machine, corner_tol)
+            emit_segment(prev, flank, False, 0.0, _path_speed(item, machine), corner_speed)
             pending_flank = flank
         prev = item
         if n_buf >= CHUNK:

@@ -14,12 +14,14 @@ Each stage keeps only its look-ahead window, so memory does not grow with the pr
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .feedrate import RAMP, FeedrateOptimizer
 from .interpolate import CORNER_TOL, nominal_increments
+from .output import position_decimals
 from .resample import ServoResampler, TimeLaw
 
 #: Relative head-room of the first (thesis) pass under the limits, so that the servo-rate
@@ -51,6 +53,11 @@ def _velocity_times(dx, length, feed, vmax, dt_floor=None):
     return dt
 
 
+def _slowed(feed, slack):
+    """The feed (mm/s) less the rounding ``slack`` (mm/s), never below a hundredth of it."""
+    return np.maximum(feed * (1.0 - 1e-7) - slack, 0.01 * feed)
+
+
 def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None):
     """Yield (pos (m, d) mm, line (m,)) for consecutive servo ticks, t = j * servo_period.
 
@@ -61,8 +68,12 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     stats = stats if stats is not None else PlanStats()
     period = machine.servo_period
     window = 1.5 * machine.stopping_distance + 1e-3
-    v1 = machine.vmax * (1.0 - 1e-4)
-    v2 = machine.vmax * (1.0 - 1e-7)
+    # Rounding the written positions to their resolution q changes an increment by up to q
+    # per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
+    slack = 10.0 ** -position_decimals(machine) / period
+    v1 = machine.vmax * (1.0 - 1e-4) - slack
+    v2 = machine.vmax * (1.0 - 1e-7) - slack
+    feed_slack = slack * math.sqrt(machine.n_axes)
     stage1 = FeedrateOptimizer(machine.amax * (1.0 - STAGE1_MARGIN), window)
     stage2 = FeedrateOptimizer(machine.amax * (1.0 - STAGE2_MARGIN), window)
     registry: dict = {}
@@ -73,7 +84,8 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
         out = timelaw.push(frozen1, final=final)
         if out is not None and len(out["dt_nom"]):
             length = np.linalg.norm(out["dx"], axis=1)
-            dt0 = _velocity_times(out["dx"], length, out["feed"], v2, out["dt_nom"])
+            dt0 = _velocity_times(out["dx"], length, _slowed(out["feed"], feed_slack), v2,
+                                  out["dt_nom"])
             frozen2 = stage2.push(out["dx"], dt0, out["rest_after"],
                                   np.full(len(dt0), RAMP), pos=out["pos"],
                                   line=out["line"], hold=out["hold"], dt_nom=dt0.copy())
@@ -104,11 +116,11 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
             timelaw = TimeLaw(period, registry, start)
             resampler = ServoResampler(period, start, lead_hold)
         length = np.linalg.norm(chunk["dx"], axis=1)
-        dt0 = _velocity_times(chunk["dx"], length, chunk["feed"], v1)
+        dt0 = _velocity_times(chunk["dx"], length, _slowed(chunk["feed"], feed_slack), v1)
         stats.nominal_increments += len(dt0)
         stats.stops += int(np.sum(chunk["rest_after"]))
-        payload = {k: chunk[k] for k in ("pos", "s_end", "seg", "line", "feed", "exact", "fixed",
-                                         "hold", "kind")}
+        payload = {k: chunk[k] for k in ("pos", "s_start", "s_end", "seg", "line", "feed",
+                                         "exact", "fixed", "hold", "kind")}
         frozen1 = stage1.push(chunk["dx"], dt0, chunk["rest_after"], chunk["kind"], **payload)
         stats.peak_buffer = max(stats.peak_buffer, len(stage1.buf["dt"]) if stage1.buf else 0)
         if frozen1 is not None:

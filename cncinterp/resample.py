@@ -46,7 +46,7 @@ class TimeLaw:
     """Stage-1 increments (with sample times) in, stage-2 knots at the servo period out.
 
     ``push(chunk)`` takes a frozen chunk from the stage-1 optimizer (keys dx, dt, rest_after,
-    pos, s_end, seg, line, feed, exact, fixed, hold, kind) and returns stage-2 knots: ``pos`` (m, d)
+    pos, s_start, s_end, seg, line, feed, exact, fixed, hold, kind) and returns stage-2 knots: ``pos`` (m, d)
     knot positions (mm), ``dx`` (m, d), ``dt_nom`` (m,) nominal sample times (s), and per
     increment ``line``, ``feed``, ``rest_after``, ``hold``. Geometry comes from ``registry``
     (segment id -> (segment, path position of its start)).
@@ -105,7 +105,7 @@ class TimeLaw:
         exact = p["exact"]
         kind = p["kind"]
         s_end = p["s_end"]
-        s_start = s_end - length
+        s_start = p["s_start"]
         if self.carried is None:            # block start: at rest
             c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, s_start[0], 0.0, MEAN
         else:
@@ -117,7 +117,7 @@ class TimeLaw:
         last = n if closes else n - 1        # increments whose right node is known
         left = np.where(kind_before == RAMP, 0.5 * np.minimum(dt_before, dt), 0.0) * u
         right = np.where(kind == RAMP, 0.5 * np.minimum(dt, dt_after), 0.0) * u
-        first = np.where(exact, s_start + left, s_start + 0.5 * length)
+        first = np.where(exact, s_start + left, 0.5 * (s_start + s_end))
         second = np.where(exact, s_end - right, np.nan)
         pos = np.stack([first, second], axis=1)
         pos[last:, 1] = np.nan                   # the last increment's right node waits
@@ -159,7 +159,7 @@ class TimeLaw:
         n = len(dt)
         length = np.linalg.norm(p["dx"], axis=1)
         s_end = p["s_end"]
-        s_start = s_end - length
+        s_start = p["s_start"]
         exact = p["exact"]
         c, un, s_nodes = self._nodes(p, closes)
         width = np.diff(c)

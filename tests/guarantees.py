@@ -50,9 +50,10 @@ def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corn
     assert np.array_equal(pos[0], motion[0].start) or np.allclose(pos[0], motion[0].start,
                                                                   atol=1e-9)
     assert np.allclose(pos[-1], motion[-1].end, atol=1e-9)
-    # starts and ends at rest
-    assert np.allclose(pos[1] - pos[0], 0, atol=1e-5) and np.allclose(pos[-1] - pos[-2], 0,
-                                                                      atol=1e-5)
+    # starts and ends at rest: the first and last steps are reached from rest within amax
+    rest_step = machine.amax * T**2 * (1 + 1e-3)
+    assert np.all(np.abs(pos[1] - pos[0]) <= rest_step)
+    assert np.all(np.abs(pos[-1] - pos[-2]) <= rest_step)
     if feed_by_line is not None:
         speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / T
         line = cols["line"].astype(int)
