@@ -1,0 +1,297 @@
+"""Where the cycle time goes: a streaming split of the planned trajectory's time.
+
+    tl = TimeLoss(machine)
+    items = tl.watch(items)          # segments and Stops on their way to the planner
+    for pos_mm, line in ...:         # the servo ticks as written (m, n_axes) mm, (m,)
+        tl.add(pos_mm, line)
+    tl.summary()                     # dict of seconds, see ``TimeLoss.summary``
+
+Units: mm, s, mm/s. Suffixes: _d distance (mm), _v speed (mm/s), _t time (s), _r ratio.
+
+Each servo interval j (from tick j-1 to tick j, T seconds, on the line of tick j) has the
+speed v = |p_j - p_{j-1}| / T and a reference speed v_ref: the programmed feed of its segment
+(a rapid: the fastest speed the rapid limits allow along it), capped by the axis velocity
+limits in the interval's direction of motion (min_i vmax_i / |u_i|). Its segment is found by
+the path length travelled since its line began. Every interval falls into exactly one part,
+so the parts add up to the cycle time:
+
+- ``at_feed``: v >= (1 - AT_FEED) v_ref.
+- ``stops_dwells``: at rest (v = 0): dwells (G4), the rest at M0/M1/program start and end.
+- ``joins_corners``: below the reference speed and within a join's neighbourhood. A join is
+  the boundary between two consecutive segments without a Stop between them (a corner, a
+  tangent join, the ends of a blend the smoother inserted). Its neighbourhood is the path
+  within NEIGHBOURHOOD x the braking distance v_ref^2 / (2 a_path) on either side, a_path =
+  min_i amax_i / |u_i| the acceleration limit along the motion; the nearest segment end
+  decides, so a ramp out of a stop that reaches a join belongs to whichever is nearer.
+- ``accel_curves``: every other interval below the reference speed: ramps away from and to
+  rest, the speed held down by curvature on arcs and splines, and changes of feed.
+
+Per source line the time spent on it is compared with the time at the reference speed over
+the distance it covers (sum of d_j / v_ref_j, i.e. length / feed); the difference is the time
+it lost. Dwell intervals count on the line of their Stop (the G4 or M0 line). Memory is flat:
+the segment table holds only the segments ahead of the ticks, and the per-line figures are
+pruned to the worst lines whenever they exceed ``KEEP_LINES`` entries.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections import deque
+
+import numpy as np
+
+from .interpolate import Stop
+
+#: Relative shortfall of the speed under the reference still counted as at the feed: the
+#: planner keeps the speed 1e-4 below the axis limits, and the servo resampler's ramps
+#: around knots move it by less than this.
+AT_FEED = 1e-3
+#: A join's neighbourhood is this many braking distances (from the reference speed) long on
+#: each side: a ramp into a corner is one braking distance at the acceleration limit, longer
+#: where the optimizer's windows or the curvature take part of the acceleration.
+NEIGHBOURHOOD = 1.5
+#: Lines whose figures are kept before pruning to the worst ones.
+KEEP_LINES = 4096
+#: Lines listed by ``summary``.
+TOP_LINES = 10
+STOP, JOIN = 0, 1
+PARTS = ("at_feed_s", "accel_curves_s", "joins_corners_s", "stops_dwells_s")
+
+
+class TimeLoss:
+    """Streaming accumulator of the cycle-time split (see the module docstring)."""
+
+    def __init__(self, machine):
+        self.T = machine.servo_period
+        self.vmax = np.asarray(machine.vmax, float)
+        self.amax = np.asarray(machine.amax, float)
+        self.rapid = np.asarray(machine.rapid, float)
+        # segment table: (s0, s1, v_ref, event at start, at end, stop line at start, at end)
+        self.segs: deque = deque()
+        self.base = 0                 # absolute index of segs[0]
+        self.n_segs = 0
+        self.s_table = 0.0            # path length (mm) of the segments so far
+        self.lines_at: dict = {}      # line -> [first, last] absolute segment index
+        self.line_order: deque = deque()
+        self.last_stop_line = None    # line of a Stop that the next segment starts from
+        self.start_event = STOP
+        self.prev = None              # last tick position (mm)
+        self.cur_line = None          # line of the last interval
+        self.offset = 0.0             # table s - tick s on the current line
+        self.s_tick = 0.0             # path length of the ticks (mm)
+        self.parts = dict.fromkeys(PARTS, 0.0)
+        self.lost = dict.fromkeys(PARTS, 0.0)
+        self.ideal_t = 0.0
+        self.per_line: dict = {}      # line -> [time s, ideal s, length mm, v_ref mm/s]
+        self.texts: dict = {}
+
+    # -- what the program asks for -------------------------------------------------------
+
+    def watch(self, items):
+        """Pass ``items`` (segments and Stops) through, recording each segment's extent and
+        reference speed and which ends are joins."""
+        for item in items:
+            if isinstance(item, Stop):
+                if self.segs and self.segs[-1][4] == JOIN:
+                    s0, s1, v, e0, _, l0, _ = self.segs[-1]
+                    self.segs[-1] = (s0, s1, v, e0, STOP, l0, item.line)
+                self.start_event, self.last_stop_line = STOP, item.line
+            elif item.length > 0.0:
+                self._append(item)
+            yield item
+
+    def _append(self, seg):
+        v_ref = seg.feed if not seg.rapid else self._rapid_speed(seg)
+        s0 = self.s_table
+        self.s_table += seg.length
+        self.segs.append((s0, self.s_table, v_ref, self.start_event, JOIN,
+                          self.last_stop_line, None))
+        idx = self.n_segs
+        self.n_segs += 1
+        if seg.line in self.lines_at and self.lines_at[seg.line][1] == idx - 1:
+            self.lines_at[seg.line][1] = idx
+        else:
+            self.lines_at[seg.line] = [idx, idx]
+            self.line_order.append(seg.line)
+        self.start_event = JOIN
+
+    def _rapid_speed(self, seg):
+        t = np.abs(seg.tangent(0.0))
+        moving = t > 1e-12
+        return float(np.min(self.rapid[moving] / t[moving])) if moving.any() else np.inf
+
+    def note_text(self, number, text):
+        """Remember the source text of line ``number`` (pruned with the per-line figures)."""
+        self.texts[number] = text.strip()
+
+    def lines(self, lines):
+        """Pass (number, text) pairs through, noting their text."""
+        for number, text in lines:
+            self.note_text(number, text)
+            yield number, text
+
+    # -- what the planner made of it -----------------------------------------------------
+
+    def add(self, pos, line):
+        """Account for the servo ticks ``pos`` (m, n_axes) mm on source ``line`` (m,), as
+        written; returns v / v_ref of the interval ending at each tick (m,; 0 at rest, 1 for
+        the program's first tick)."""
+        pos = np.asarray(pos, float)
+        line = np.asarray(line, np.int64)
+        lead = np.empty(0)
+        if self.prev is None and len(pos):
+            self.prev, pos, line, lead = pos[0].copy(), pos[1:], line[1:], np.ones(1)
+        if not len(pos):
+            return lead
+        dx = np.diff(np.vstack([self.prev[None, :], pos]), axis=0)
+        self.prev = pos[-1].copy()
+        d = np.sqrt(np.sum(dx * dx, axis=1))
+        cum = self.s_tick + np.cumsum(d)
+        self.s_tick = float(cum[-1])
+        k, s_tab = self._locate(line, cum - d, cum - 0.5 * d)
+        tab = self._table()
+        ratio, part, ideal, eff_line, vref = self._classify(dx, d, k, s_tab, line, tab)
+        for p, name in enumerate(PARTS):
+            sel = part == p
+            self.parts[name] += self.T * int(sel.sum())
+            self.lost[name] += self.T * int(sel.sum()) - float(ideal[sel].sum())
+        self.ideal_t += float(ideal.sum())
+        self._per_line(eff_line, ideal, d, vref)
+        last = int(k[-1])
+        if last >= 0:
+            self._prune_segments(last + self.base)
+        return np.concatenate([lead, ratio])
+
+    def _table(self):
+        """The live segment table as arrays: s0, s1, v_ref, events, stop lines."""
+        cols = list(zip(*self.segs)) if self.segs else [()] * 7
+        s0, s1, v, e0, e1 = (np.asarray(c, float) for c in cols[:5])
+        l0 = np.array([-1 if x is None else x for x in cols[5]], np.int64)
+        l1 = np.array([-1 if x is None else x for x in cols[6]], np.int64)
+        return s0, s1, v, e0, e1, l0, l1
+
+    def _locate(self, line, s_before, s_mid):
+        """Segment (index into the live table, -1: none) and table path position (mm) of each
+        interval; the tick path is re-aligned with the table where each line begins."""
+        m = len(line)
+        starts = np.flatnonzero(np.r_[True, line[1:] != line[:-1]])
+        ends = np.r_[starts[1:], m]
+        k = np.full(m, -1, np.int64)
+        s_tab = np.zeros(m)
+        s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
+        for a, b in zip(starts, ends, strict=True):
+            number = int(line[a])
+            span = self.lines_at.get(number)
+            if a > 0 or number != self.cur_line:
+                self.cur_line = number
+                self.offset = (self.segs[span[0] - self.base][0] - s_before[a]
+                               if span and span[0] >= self.base else np.nan)
+            if span is None or not np.isfinite(self.offset):
+                continue
+            s_tab[a:b] = s_mid[a:b] + self.offset
+            lo, hi = max(span[0] - self.base, 0), span[1] - self.base
+            k[a:b] = np.clip(np.searchsorted(s1, s_tab[a:b]), lo, hi)
+        return k, s_tab
+
+    def _classify(self, dx, d, k, s_tab, line, tab):
+        """Per interval: v / v_ref, part (index into PARTS), ideal time d / v_ref (s), the
+        line it counts on, and v_ref (mm/s)."""
+        s0, s1, v_seg, e0, e1, l0, l1 = tab
+        known = k >= 0
+        kk = np.where(known, k, 0)
+        moving = d > 0.0
+        adx = np.abs(dx)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # min_i vmax_i / |u_i| with u = dx / d, and the same for amax
+            cap = d / np.max(adx / self.vmax, axis=1)
+            a_path = d / np.max(adx / self.amax, axis=1)
+        vref = np.minimum(v_seg[kk], cap) if len(v_seg) else cap
+        vref = np.where(known, vref, cap)
+        ratio = np.where(moving, d / self.T / np.where(moving, vref, 1.0), 0.0)
+        ideal = np.where(moving, d / np.where(moving, vref, 1.0), 0.0)
+        part = np.full(len(d), 1, np.int64)            # accel_curves
+        part[ratio >= 1.0 - AT_FEED] = 0
+        part[~moving] = 3
+        eff_line = line.copy()
+        if len(v_seg):
+            back = np.maximum(s_tab - s0[kk], 0.0)
+            ahead = np.maximum(s1[kk] - s_tab, 0.0)
+            event = np.where(back <= ahead, e0[kk], e1[kk])
+            near = np.minimum(back, ahead)
+            with np.errstate(invalid="ignore"):
+                radius = NEIGHBOURHOOD * vref**2 / (2.0 * a_path)
+            join = known & moving & (part == 1) & (event == JOIN) & (near <= radius)
+            part[join] = 2
+            stop_line = np.where(back <= ahead, l0[kk], l1[kk])
+            dwell = known & ~moving & (stop_line >= 0)
+            eff_line[dwell] = stop_line[dwell]
+        return ratio, part, ideal, eff_line, np.where(moving, vref, 0.0)
+
+    def _per_line(self, eff_line, ideal, d, vref):
+        numbers, inverse = np.unique(eff_line, return_inverse=True)
+        count = np.bincount(inverse)
+        ideal_l = np.bincount(inverse, ideal)
+        length = np.bincount(inverse, d)
+        v = np.zeros(len(numbers))
+        np.maximum.at(v, inverse, vref)
+        for i, number in enumerate(numbers.tolist()):
+            rec = self.per_line.setdefault(number, [0.0, 0.0, 0.0, 0.0])
+            rec[0] += self.T * int(count[i])
+            rec[1] += float(ideal_l[i])
+            rec[2] += float(length[i])
+            rec[3] = max(rec[3], float(v[i]))
+        if len(self.per_line) > KEEP_LINES or len(self.texts) > KEEP_LINES:
+            self._prune_lines(set(numbers.tolist()))
+
+    def _worst(self, n):
+        return heapq.nlargest(n, self.per_line, key=lambda x: self.per_line[x][0] -
+                              self.per_line[x][1])
+
+    def _prune_lines(self, live):
+        """Keep the worst lines, those of the last chunk and the texts of lines ahead."""
+        keep = set(self._worst(TOP_LINES)) | live
+        self.per_line = {n: r for n, r in self.per_line.items() if n in keep}
+        ahead = max(live)
+        self.texts = {n: t for n, t in self.texts.items() if n in keep or n >= ahead}
+
+    def _prune_segments(self, current):
+        """Forget the segments (and their lines) that lie wholly behind the ticks."""
+        while self.base < current and self.segs:
+            self.segs.popleft()
+            self.base += 1
+        while self.line_order and (self.lines_at.get(self.line_order[0]) is None or
+                                   self.lines_at[self.line_order[0]][1] < self.base):
+            self.lines_at.pop(self.line_order.popleft(), None)
+
+    def summary(self) -> dict:
+        """The split of the cycle time (s, see the module docstring), the time lost in each
+        part against the reference speed (s), and the ``TOP_LINES`` lines that lose most."""
+        cycle = sum(self.parts.values())
+        worst = []
+        for number in self._worst(TOP_LINES):
+            time_t, ideal_t, length_d, v = self.per_line[number]
+            worst.append({"line": number, "text": self.texts.get(number), "time_s": time_t,
+                          "reference_time_s": ideal_t, "lost_s": time_t - ideal_t,
+                          "length_mm": length_d, "feed_mm_s": v})
+        return {"cycle_time_s": cycle, **self.parts,
+                "lost_s": {k: v for k, v in self.lost.items()},
+                "reference_time_s": self.ideal_t, "total_lost_s": cycle - self.ideal_t,
+                "worst_lines": worst}
+
+
+#: Short names of the parts, for people.
+LABELS = {"at_feed_s": "at feed", "accel_curves_s": "accel/decel",
+          "joins_corners_s": "joins/corners", "stops_dwells_s": "stops/dwells"}
+
+
+def describe(split: dict, n_lines: int = 3) -> list[str]:
+    """Rows of text for a ``TimeLoss.summary`` dict: the split, what each part lost, and the
+    ``n_lines`` worst lines."""
+    rows = ["time split    " + "  ".join(f"{LABELS[p]} {split[p]:.4f} s" for p in PARTS),
+            f"time lost     {split['total_lost_s']:.4f} s against length / feed: " +
+            "  ".join(f"{LABELS[p]} {split['lost_s'][p]:.4f} s" for p in PARTS[1:])]
+    worst = split["worst_lines"][:n_lines]
+    if worst:
+        rows.append("worst lines   " + "  ".join(f"{w['line']} (+{w['lost_s']:.4f} s)"
+                                                 for w in worst))
+    return rows
