@@ -4,7 +4,8 @@
     python benchmarks/optimality.py
 
 Paths (all from the origin, at rest at both ends): the thesis's corner (2.5 mm legs, 120 mm/s,
-Table 5.1 limits), a teardrop of two G5 splines (Table 4.1 limits), a circle of radius 2 mm
+Table 5.1 limits), the same corner turned by 45 degrees so that both axes move on both legs,
+a teardrop of two G5 splines (Table 4.1 limits), a circle of radius 2 mm
 and a five-pointed star (Table 5.1). TOPP-RA gets the exact programmed geometry, split at the
 sharp corners into rest-to-rest pieces (following a corner exactly needs a stop there), with
 the axis velocity and acceleration limits and the feed (a velocity limit on a third path
@@ -37,8 +38,15 @@ def star_program():
     return "\n".join(lines + ["M2"])
 
 
+def rotated_corner_program(leg=2.5):
+    """The thesis's 90-degree corner turned by 45 degrees: legs along (1, 1) and (-1, 1)."""
+    h = leg / math.sqrt(2.0)
+    return f"G21 G90 G1 X{h:.6f} Y{h:.6f} F7200\nX0 Y{2 * h:.6f}\nM2"
+
+
 CASES = [
     ("corner 2.5 mm", "table5.1", "G21 G90 G1 X2.5 F7200\nY2.5\nM2"),
+    ("corner at 45 deg", "table5.1", rotated_corner_program()),
     ("teardrop G5", "table4.1",
      "G21 G90 G17\nG5 X-20 Y0 I-10 J8 P0 Q8 F7200\nG5 X0 Y0 P-10 Q-8\nM2"),
     ("circle r=2", "table5.1", "G21 G90 G17\nG3 X0 Y0 I2 J0 F7200\nM2"),
