@@ -71,13 +71,13 @@ class TimeLoss:
         self.base = 0                 # absolute index of segs[0]
         self.n_segs = 0
         self.s_table = 0.0            # path length (mm) of the segments so far
-        self.lines_at: dict = {}      # line -> [first, last] absolute segment index
-        self.line_order: deque = deque()
+        self.spans: deque = deque()   # [line, first, last absolute segment index], in order
         self.last_stop_line = None    # line of a Stop that the next segment starts from
         self.start_event = STOP
         self.prev = None              # last tick position (mm)
         self.cur_line = None          # line of the last interval
         self.offset = 0.0             # table s - tick s on the current line
+        self.span = None              # its span of segments
         self.s_tick = 0.0             # path length of the ticks (mm)
         self.parts = dict.fromkeys(PARTS, 0.0)
         self.lost = dict.fromkeys(PARTS, 0.0)
@@ -108,11 +108,10 @@ class TimeLoss:
                           self.last_stop_line, None))
         idx = self.n_segs
         self.n_segs += 1
-        if seg.line in self.lines_at and self.lines_at[seg.line][1] == idx - 1:
-            self.lines_at[seg.line][1] = idx
+        if self.spans and self.spans[-1][0] == seg.line and self.spans[-1][2] == idx - 1:
+            self.spans[-1][2] = idx
         else:
-            self.lines_at[seg.line] = [idx, idx]
-            self.line_order.append(seg.line)
+            self.spans.append([seg.line, idx, idx])
         self.start_event = JOIN
 
     def _rapid_speed(self, seg):
@@ -181,15 +180,15 @@ class TimeLoss:
         s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
         for a, b in zip(starts, ends, strict=True):
             number = int(line[a])
-            span = self.lines_at.get(number)
             if a > 0 or number != self.cur_line:
                 self.cur_line = number
-                self.offset = (self.segs[span[0] - self.base][0] - s_before[a]
-                               if span and span[0] >= self.base else np.nan)
-            if span is None or not np.isfinite(self.offset):
+                self.span = self._next_span(number)
+                self.offset = (self.segs[self.span[1] - self.base][0] - s_before[a]
+                               if self.span else np.nan)
+            if self.span is None or not np.isfinite(self.offset):
                 continue
             s_tab[a:b] = s_mid[a:b] + self.offset
-            lo, hi = max(span[0] - self.base, 0), span[1] - self.base
+            lo, hi = max(self.span[1] - self.base, 0), self.span[2] - self.base
             k[a:b] = np.clip(np.searchsorted(s1, s_tab[a:b]), lo, hi)
         return k, s_tab
 
@@ -259,9 +258,18 @@ class TimeLoss:
         while self.base < current and self.segs:
             self.segs.popleft()
             self.base += 1
-        while self.line_order and (self.lines_at.get(self.line_order[0]) is None or
-                                   self.lines_at[self.line_order[0]][1] < self.base):
-            self.lines_at.pop(self.line_order.popleft(), None)
+        while self.spans and self.spans[0][2] < self.base:
+            self.spans.popleft()
+
+    def _next_span(self, number):
+        """The first live span of segments on line ``number`` (a line met again, as in an
+        O-word loop, is a new span); the spans before it have been passed."""
+        for i, span in enumerate(self.spans):
+            if span[0] == number and span[2] >= self.base:
+                for _ in range(i):
+                    self.spans.popleft()
+                return span
+        return None
 
     def summary(self) -> dict:
         """The split of the cycle time (s, see the module docstring), the time lost in each

@@ -141,5 +141,19 @@ def test_memory_is_bounded_and_pruning_keeps_the_worst(xy, monkeypatch):
     assert [w["line"] for w in pruned["worst_lines"]] == \
         [w["line"] for w in whole["worst_lines"]]
     assert all(w["text"] for w in pruned["worst_lines"])
-    assert len(tl.per_line) <= 50 and len(tl.segs) <= 5 and len(tl.lines_at) <= 5
+    assert len(tl.per_line) <= 50 and len(tl.segs) <= 5 and len(tl.spans) <= 5
     assert len(tl.texts) <= 60
+
+
+def test_a_line_met_again_is_located_like_a_new_one(xy):
+    # an O-word loop runs the same source lines again: 40 short moves on lines 1 and 2, the
+    # planner's look-ahead holding many of them at once
+    moves = [f"G1 X{0.2 * (i + 1):.1f} Y{0.1 * (i % 2):.1f} F3000" for i in range(40)]
+    unique = plan_program(list(enumerate(moves, 1)), xy, None)["time_lost"]
+    looped = plan_program([(1 + i % 2, t) for i, t in enumerate(moves)], xy, None)["time_lost"]
+    for p in PARTS:
+        assert looped[p] == pytest.approx(unique[p], abs=1e-12)
+    assert unique["joins_corners_s"] > 0.5 * unique["cycle_time_s"]
+    assert {w["line"] for w in looped["worst_lines"]} == {1, 2}
+    assert sum(w["lost_s"] for w in looped["worst_lines"]) == \
+        pytest.approx(looped["total_lost_s"], abs=1e-9)
