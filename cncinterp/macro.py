@@ -952,10 +952,11 @@ class _Expander:
         main = self.main
         start = main.pos
         main.hold(start)
+        refused = None
         try:
             while key not in self.subs:
                 item = main.next()
-                if item is None:
+                if item is None or (self.percent and item[1].lstrip().startswith("%")):
                     break
                 line = self._oword_line(item[1])
                 if line is None or line.keyword not in ("sub", ""):
@@ -963,12 +964,16 @@ class _Expander:
                 kind, k = ("sub" if line.keyword else "fanuc"), self._okey(line)
                 try:
                     self._register(k, self._record(main, k, item[0], kind), None, kind)
-                except GCodeError:
+                except GCodeError as exc:
                     if kind == "sub":
-                        raise       # a bare O-word may be a program title, not a subprogram
+                        raise
+                    if k == key:    # else a bare O-word may be a program title
+                        refused = exc
         finally:
             main.seek(start)
             main.release(start)
+        if key not in self.subs and refused is not None:
+            raise refused
         if key not in self.subs and key.startswith("<"):
             self._load_file(key)
         if key not in self.subs:
