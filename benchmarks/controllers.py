@@ -5,8 +5,8 @@
 
 Both programs are planned with Table 3.2's limits (200 mm/s, 5000 mm/s^2) at 100 mm/s, half
 the axis speed; the circle's 3.175 mm radius makes that 31.5 rad/s, a quarter of the 126 rad/s
-bandwidth. The table is samples/table3.2.toml (1000-count encoders, the default derivative
-filter) in three variants: with an ideal sensor (the control laws alone), as given, and with
+bandwidth. The table is samples/table3.2.toml (1000-line encoders, 4000 counts in quadrature, the
+default derivative filter) in three variants: with an ideal sensor (the control laws alone), as given, and with
 0.2 N m of Coulomb friction on both motors (9 % of the peak torque; the thesis blames
 unmodelled friction for what its feedforward controllers left). Prints, per controller, the maximum contour error, the
 steady-state contour error (the largest |error| while the reference has run at the
@@ -113,7 +113,10 @@ VARIANTS = {
 def plant_variant(machine, overrides):
     table = dict(machine.plant)
     for axis in ("x", "y"):
-        table[axis] = {**table.get(axis, {}), **overrides}
+        keep = {k: v for k, v in table.get(axis, {}).items()
+                if not (k.startswith("encoder_") and any(o.startswith("encoder_")
+                                                        for o in overrides))}
+        table[axis] = {**keep, **overrides}
     return load_plant(dataclasses.replace(machine, plant=table))
 
 
@@ -161,7 +164,7 @@ def main():
         print("| controller | sensor | " + " | ".join(f"{c:g} rad/s" for c in cutoffs) + " |")
         print("| --- | --- |" + " --- |" * len(cutoffs))
         for name in ("csc-sf", "tff-csc-pid"):
-            for sensor, counts in (("ideal", 0), ("1000 counts", 1000)):
+            for sensor, counts in (("ideal", 0), ("4000 counts", 4000), ("1000 counts", 1000)):
                 cells = []
                 for c in cutoffs:
                     table = {**machine.plant, "derivative_filter": c}

@@ -15,7 +15,10 @@ stop and stick, so there is no Euler step at any servo rate. The amplifier deliv
 commanded current clipped to +-i_max and to what the supply voltage allows against the back-EMF,
 |R i + Ke theta'| <= u_max (evaluated at the sample instant; the amplifier's own current loop
 is taken as ideal, as in the thesis). The position the controller sees is the encoder's count,
-rounded to 2 pi / encoder_counts rad.
+rounded to 2 pi / encoder_counts rad. Table 3.2's "1000 line encoders" have 1000 lines (slots)
+per revolution; decoded in quadrature (every edge of both channels, as the dSPACE 1103's
+encoder interface does) that is 4000 counts, the default. A ``[plant]`` file gives either
+``encoder_lines`` (x 4) or ``encoder_counts``.
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ class AxisPlant:
     u_max: float = 110.0             # V, supply voltage
     coulomb: float = 0.0             # N m, Coulomb (and breakaway) friction torque
     viscous: float = 0.0             # N m s/rad, viscous friction b of (3.2a)
-    encoder_counts: int = 1000       # counts per motor revolution; 0 = ideal sensor
+    encoder_counts: int = 4 * 1000   # counts per motor revolution (1000 lines, x4); 0 = ideal
 
     @property
     def encoder_step(self) -> float:
@@ -91,7 +94,9 @@ class Plant:
         return out
 
 
-_AXIS_KEYS = {f.name for f in fields(AxisPlant)}
+#: Counts per line of a quadrature-decoded incremental encoder (both edges of both channels).
+QUADRATURE = 4
+_AXIS_KEYS = {f.name for f in fields(AxisPlant)} | {"encoder_lines"}
 _TOP_KEYS = {"bandwidth", "derivative_filter", "x", "y"}
 
 
@@ -107,7 +112,7 @@ def _value(table, key, where, default):
 
 
 #: Keys that may be zero: no friction, an ideal encoder, no derivative filter.
-_NONNEGATIVE = {"coulomb", "viscous", "encoder_counts", "derivative_filter"}
+_NONNEGATIVE = {"coulomb", "viscous", "encoder_counts", "encoder_lines", "derivative_filter"}
 
 
 def plant_from_dict(table: dict, period: float, source: str = "machine") -> Plant:
@@ -127,21 +132,28 @@ def plant_from_dict(table: dict, period: float, source: str = "machine") -> Plan
         if unknown:
             raise MachineError(f"{source}: unknown key 'plant.{name}.{sorted(unknown)[0]}'")
         defaults = AxisPlant(**TABLE_3_2[name])
-        values = {}
-        for f in fields(AxisPlant):
-            v = _value(sub, f.name, f"{source}: plant.{name}.{f.name}",
-                       getattr(defaults, f.name))
-            if f.name == "encoder_counts":
-                if v != int(v):
-                    raise MachineError(f"{source}: plant.{name}.encoder_counts must be a whole "
-                                       f"number, got {v!r}")
-                v = int(v)
-            values[f.name] = v
+        values = {f.name: _value(sub, f.name, f"{source}: plant.{name}.{f.name}",
+                                 getattr(defaults, f.name))
+                  for f in fields(AxisPlant) if f.name != "encoder_counts"}
+        values["encoder_counts"] = _encoder_counts(sub, f"{source}: plant.{name}",
+                                                   defaults.encoder_counts)
         axes.append(AxisPlant(**values))
     bandwidth = _value(table, "bandwidth", f"{source}: plant.bandwidth", DEFAULT_BANDWIDTH)
     filt = _value(table, "derivative_filter", f"{source}: plant.derivative_filter",
                   DEFAULT_DERIVATIVE_FILTER)
     return Plant((axes[0], axes[1]), float(bandwidth), float(filt), float(period))
+
+
+def _encoder_counts(table, where, default) -> int:
+    """Counts per revolution from ``encoder_counts`` or ``encoder_lines`` (x ``QUADRATURE``),
+    whichever ``table`` gives (not both)."""
+    if "encoder_counts" in table and "encoder_lines" in table:
+        raise MachineError(f"{where}: give encoder_lines or encoder_counts, not both")
+    key = "encoder_lines" if "encoder_lines" in table else "encoder_counts"
+    v = _value(table, key, f"{where}.{key}", default)
+    if v != int(v):
+        raise MachineError(f"{where}.{key} must be a whole number, got {v!r}")
+    return int(v) * (QUADRATURE if key == "encoder_lines" else 1)
 
 
 def load_plant(machine) -> Plant:

@@ -32,6 +32,7 @@ from scipy import signal
 from .contour import contour_errors
 from .controllers import (CROSS_COUPLED, CROSS_COUPLED_CIRCLE, TANGENT_NORMAL, TFF, ZPETC,
                           zpetc_design)
+from .output import position_resolution
 from .plant import encoder_angle, step_axis
 
 #: The nearest point of the reference path is searched within this time (s) of the path
@@ -46,6 +47,12 @@ BLOCK = 32768
 REST_SPEED = 1e-9
 #: Below this curvature (1/m) the osculating circle of LCCC is taken as a straight line.
 FLAT_CURVATURE = 1e-3
+#: The curvature is taken from the reference only where the rounding of its positions (q)
+#: can move it by less than this (1/m): the second difference's rounding error 2 q / T^2 over
+#: v^2 (3 % of the 315 1/m of the thesis's 3.175 mm circle). Slower, the last such tick's
+#: curvature is kept: as the reference comes to rest on a circle its last ticks move one axis
+#: only (the other's step is below q), and their curvature reads 0.
+CURVATURE_NOISE = 10.0
 #: Saturation flag bits of the errors CSV.
 SATURATED_X, SATURATED_Y = 1, 2
 
@@ -146,10 +153,13 @@ def run_loop(cmd, ff, tangent, curvature, ref, frame, reg_a, reg_b, reg_c, reg_d
         out_sat[k] = sat
 
 
-def path_frame(ref, period, last_tangent):
+def path_frame(ref, period, last_tangent, last_curvature=0.0, resolution=0.0):
     """Unit tangent (k, 2) and signed curvature (k,) (1/m, + turning left) at the inner ticks
-    of ``ref`` (k + 2, 2), from central differences; where the reference is at rest the
-    tangent of the last moving tick is kept (``last_tangent`` before the first)."""
+    of ``ref`` (k + 2, 2) m, from central differences. Where the reference is at rest the
+    tangent of the last moving tick is kept (``last_tangent`` before the first); where it is
+    too slow for its position ``resolution`` (m) to give the curvature (``CURVATURE_NOISE``),
+    the curvature of the last tick that gave it (``last_curvature`` before the first), so that
+    LCCC keeps measuring to the last osculating circle while the table settles."""
     v = (ref[2:] - ref[:-2]) / (2.0 * period)
     acc = (ref[2:] - 2.0 * ref[1:-1] + ref[:-2]) / period**2
     speed = np.hypot(v[:, 0], v[:, 1])
@@ -161,10 +171,22 @@ def path_frame(ref, period, last_tangent):
     held = idx < 0
     tangent[~moving & ~held] = tangent[idx[~moving & ~held]]
     tangent[held] = last_tangent
-    curvature = np.zeros(len(v))
+    return tangent, _curvature(v, acc, speed, period, last_curvature, resolution)
+
+
+def _curvature(v, acc, speed, period, last_curvature, resolution):
+    """Signed curvature (1/m) from velocity and acceleration, held where ``speed`` (m/s) is
+    too low for the position ``resolution`` (m) (see ``path_frame``)."""
+    slowest = max(REST_SPEED, math.sqrt(2.0 * resolution / (period**2 * CURVATURE_NOISE)))
+    known = speed > slowest
+    curvature = np.empty(len(v))
     cross = v[:, 0] * acc[:, 1] - v[:, 1] * acc[:, 0]
-    curvature[moving] = cross[moving] / speed[moving] ** 3
-    return tangent, curvature
+    curvature[known] = cross[known] / speed[known] ** 3
+    idx = np.where(known, np.arange(len(v)), -1)
+    np.maximum.accumulate(idx, out=idx)
+    curvature[idx >= 0] = curvature[idx[idx >= 0]]
+    curvature[idx < 0] = last_curvature
+    return curvature
 
 
 class Simulator:
@@ -205,6 +227,9 @@ class Simulator:
         self.n_ref = 0            # reference ticks received
         self.done = 0             # ticks simulated
         self.tangent = np.array([1.0, 0.0])
+        self.curvature = 0.0
+        self.resolution = None    # of the reference positions (mm), once they move
+        self.head = np.empty((0, 2))  # the first horizon + 1 reference ticks (m)
         self.stats = _Stats()
 
     # -- streaming --------------------------------------------------------------------------
@@ -217,6 +242,8 @@ class Simulator:
         if self.buf is None:
             self.start(pos[0])
         self.buf = np.concatenate([self.buf, pos])
+        if len(self.head) <= self.horizon:
+            self.head = np.concatenate([self.head, pos[:self.horizon + 1 - len(self.head)]])
         self.n_ref += len(pos)
         while self.n_ref - self.ahead - self.done >= BLOCK:
             self._run(self.done + BLOCK)
@@ -281,8 +308,11 @@ class Simulator:
                 out, self.zi[ax] = signal.lfilter(f.numerator, f.denominator, adv,
                                                   zi=self.zi[ax])
                 cmd[:, ax] = out + self.p0[ax]
-        tangent, curvature = path_frame(ref_ext[:m + 2], T, self.tangent)
-        self.tangent = tangent[-1].copy()
+        if self.resolution is None:
+            self.resolution = position_resolution(1e3 * ref_ext)
+        tangent, curvature = path_frame(ref_ext[:m + 2], T, self.tangent, self.curvature,
+                                        1e-3 * (self.resolution or 0.0))
+        self.tangent, self.curvature = tangent[-1].copy(), float(curvature[-1])
         pos, current, voltage, sat = self.loop(cmd, ff, tangent, curvature, ref)
         # contour error against the reference path around these ticks
         ticks = np.arange(k0, k1)
@@ -290,8 +320,7 @@ class Simulator:
         hi = min(self.n_ref, k1 + self.horizon)
         e = ref - pos
         cols = {"t": ticks * T, "ref": ref, "pos": pos, "e": e,
-                "e_contour": contour_errors(pos, self._window(lo, hi), ticks - lo,
-                                            self.horizon),
+                "e_contour": self._contour(pos, ticks, lo, hi),
                 "e_tangential": np.einsum("kd,kd->k", tangent, e),
                 "current": current, "voltage": voltage, "sat": sat}
         self.stats.add(cols)
@@ -302,6 +331,20 @@ class Simulator:
         if drop > BLOCK:
             self.buf = self.buf[drop:]
             self.base += drop
+
+    def _contour(self, pos, ticks, lo, hi):
+        """Contour errors (m) of the actual positions ``pos`` at ``ticks`` against the
+        reference path from tick lo to hi - 1. Where a tick's horizon reaches past the
+        reference's end, the path's start (its first ``horizon`` ticks) is searched too: a
+        closed contour goes on there, and the table settling at its end point may be nearer
+        to its first segment than to its last."""
+        out = contour_errors(pos, self._window(lo, hi), ticks - lo, self.horizon)
+        near_end = ticks + self.horizon >= self.n_ref
+        if near_end.any() and len(self.head) > 1:
+            start = contour_errors(pos[near_end], self.head)
+            out[near_end] = np.where(np.abs(start) < np.abs(out[near_end]), start,
+                                     out[near_end])
+        return out
 
     def loop(self, cmd, ff, tangent, curvature, ref):
         """Run the closed loop over m ticks from the current state, with the position command

@@ -164,3 +164,24 @@ def test_period_is_checked_across_read_blocks(tmp_path, monkeypatch):
                    "0.00004,0,0,0,0,0,0,0,0,1\n0.0004,0,0,0,0,0,0,0,0,1\n")
     r = _invoke(["simulate", str(csv), "--controller", "csc-sf"])
     assert r.exit_code == 2 and r.stderr.startswith(f"{csv}:4:"), r.stderr
+
+
+def test_coarsely_rounded_trajectory_csv_is_refused_with_its_line(tmp_path):
+    """Issue 8.16: a CSV rounded to 6 decimals (lccc-sf 95.7 -> 290 um, and 4 decimals took
+    tff-csc-pid from 12 um to 6.4 mm) is refused, not simulated."""
+    traj, coarse = tmp_path / "t.csv", tmp_path / "c.csv"
+    assert _invoke(["plan", CIRCLE, "--preset", "table3.2", "-o", str(traj), "-q"]).exit_code == 0
+    lines = traj.read_text().splitlines()
+    rows = [lines[0]]
+    for row in lines[1:]:
+        f = row.split(",")
+        f[1:3] = [f"{float(v):.6f}" for v in f[1:3]]
+        rows.append(",".join(f))
+    coarse.write_text("\n".join(rows) + "\n")
+    moved = next(i for i, r in enumerate(rows[2:], 3) if r.split(",")[1:3] != ["0.000000"] * 2)
+    r = _invoke(["simulate", str(coarse), "--preset", "table3.2", "--controller", "lccc-sf"])
+    assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert r.stderr.startswith(f"{coarse}:{moved}: positions are rounded to 1e-06 mm"), r.stderr
+    r = _invoke(["simulate", str(traj), "--preset", "table3.2", "--controller", "lccc-sf",
+                 "-o", str(tmp_path / "e.csv"), "-q"])
+    assert r.exit_code == 0, r.output

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from cncinterp.config import preset
-from cncinterp.output import _PAIRS, TrajectoryWriter, atomic_output, format_rows, \
-    position_decimals
+from cncinterp.output import _PAIRS, TrajectoryFormatError, TrajectoryWriter, atomic_output, \
+    coarsest_resolution, format_rows, position_decimals, position_resolution, read_trajectory
 
 
 def test_format_rows_matches_exact_decimal_text():
@@ -89,3 +89,34 @@ def test_atomic_output_writes_devices_in_place_and_follows_links(tmp_path):
     with atomic_output(link) as f:
         f.write(b"new\n")
     assert link.is_symlink() and target.read_text() == "new\n"
+
+
+def test_position_resolution_finds_the_rounding_step():
+    rng = np.random.default_rng(3)
+    pos = np.cumsum(rng.normal(0.0, 0.01, (200, 2)), axis=0) + 100.0
+    for q, d in ((1e-6, 6), (1e-10, 10), (5e-4, 4)):
+        got = position_resolution(np.round(pos / q) * q)
+        assert got == pytest.approx(q, rel=1e-9)
+    assert position_resolution(np.zeros((5, 2))) is None
+    assert position_resolution(np.full((5, 2), 2.5)) is None
+
+
+def _csv_rows(xy, period=4e-5):
+    return [f"{i * period:.5f},{x},{y},0,0,0,0,0,0,1\n".encode() for i, (x, y) in
+            enumerate(xy)]
+
+
+def test_reader_refuses_coarse_positions_at_the_first_move(monkeypatch):
+    import cncinterp.output as output
+    monkeypatch.setattr(output, "READ_BLOCK", 4)
+    header = b"t,x,y,dx,dy,vx,vy,ax,ay,line\n"
+    still = [(0.0, 0.0)] * 6
+    coarse = still + [(round(1e-3 * i**2 + 1e-6 * i, 6), 0.0) for i in range(1, 30)]
+    with pytest.raises(TrajectoryFormatError) as err:
+        list(read_trajectory(_csv_rows(coarse), header, 4e-5, 1e-8))
+    assert err.value.line == 8 and "rounded to 1e-06 mm" in err.value.message
+    assert "1e-08 mm or finer" in err.value.message
+    fine = still + [(round(1e-3 * i**2 + 1e-8 * i, 8), 0.0) for i in range(1, 30)]
+    assert len(np.concatenate([xy for _, xy in read_trajectory(_csv_rows(fine), header,
+                                                               4e-5, 1e-8)])) == 35
+    assert coarsest_resolution(preset("table3.2")) == pytest.approx(1e-8)

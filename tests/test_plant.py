@@ -18,7 +18,7 @@ def test_defaults_are_table_3_2():
     assert (x.inertia, y.inertia) == (4.4205e-4, 4.7736e-4)
     for a in (x, y):
         assert (a.pitch, a.kt, a.resistance, a.i_max, a.u_max) == (1.01e-3, 0.463, 4.5, 5, 110)
-        assert (a.coulomb, a.viscous, a.encoder_counts) == (0.0, 0.0, 1000)
+        assert (a.coulomb, a.viscous, a.encoder_counts) == (0.0, 0.0, 4000)   # 1000 lines
     assert plant.bandwidth == 126.0
     # NOTES.md: Kt Imax pitch / Jx = 5.29 m/s^2
     assert x.peak_acceleration == pytest.approx(5.29, abs=0.005)
@@ -39,6 +39,15 @@ def test_every_key_is_settable_and_zero_where_it_means_off():
     assert y.encoder_step == pytest.approx(2 * math.pi / 4000)
 
 
+def test_encoder_lines_are_decoded_in_quadrature():
+    """Issue 8.18: Table 3.2's "1000 line encoders" give 4000 counts per revolution."""
+    plant = plant_from_dict({"x": {"encoder_lines": 1000}, "y": {"encoder_counts": 1000}}, T)
+    x, y = plant.axes
+    assert (x.encoder_counts, y.encoder_counts) == (4000, 1000)
+    assert x.encoder_step == pytest.approx(2 * math.pi / 4000)
+    assert plant_from_dict({"x": {"encoder_lines": 0}}, T).axes[0].encoder_step == 0.0
+
+
 @pytest.mark.parametrize("table, message", [
     ({"gain": 1}, "plant.gain"),
     ({"x": {"mass": 1}}, "plant.x.mass"),
@@ -46,6 +55,9 @@ def test_every_key_is_settable_and_zero_where_it_means_off():
     ({"x": {"inertia": 0.0}}, "plant.x.inertia"),
     ({"y": {"coulomb": -1.0}}, "plant.y.coulomb"),
     ({"x": {"encoder_counts": 10.5}}, "plant.x.encoder_counts"),
+    ({"x": {"encoder_lines": 10.5}}, "plant.x.encoder_lines"),
+    ({"y": {"encoder_lines": -1}}, "plant.y.encoder_lines"),
+    ({"x": {"encoder_lines": 1000, "encoder_counts": 4000}}, "not both"),
     ({"x": {"kt": "big"}}, "plant.x.kt"),
     ({"bandwidth": -3.0}, "plant.bandwidth"),
 ])

@@ -11,11 +11,12 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from cncinterp.config import preset
+from cncinterp.contour import contour_errors
 from cncinterp.controllers import CONTROLLERS, get_controller
 from cncinterp.output import ErrorsWriter
 from cncinterp.plant import plant_from_dict
 from cncinterp.planner import plan_program
-from cncinterp.simulate import Simulator
+from cncinterp.simulate import Simulator, path_frame
 
 from .conftest import SAMPLES, lines_of
 from .servo import JX, KT, T, WC, linear_plant, simulate, table_3_1
@@ -203,3 +204,39 @@ def test_buffer_is_bounded_by_the_look_ahead_not_the_program():
         peak = max(peak, len(sim.buf))
     bound = sim.history + sim.ahead + 2 * BLOCK + chunk
     assert peak <= bound < 60 * chunk / 3
+
+
+@pytest.fixture(scope="module")
+def corners():
+    return _planned((SAMPLES / "thesis_corners.nc").read_text())
+
+
+def test_lccc_keeps_the_last_osculating_circle_after_the_reference_stops(circle):
+    """Issue 8.15: the reference's last ticks on the circle move in Y only (X's step is below
+    the resolution), so their curvature reads 0; the circle of the ticks before is kept."""
+    rows, summary = simulate(plant_from_dict({}, T), "lccc-sf", circle, settle=0.08)
+    after = np.abs(rows["e_contour"][len(circle):])
+    assert summary["max_contour_error_mm"] < 0.065            # 95.7 um with a straight line
+    assert np.max(after) < 0.065e-3
+
+
+def test_path_frame_holds_the_curvature_where_the_resolution_hides_it(circle):
+    ref = np.vstack([circle[:1], circle, circle[-1:]]) * 1e-3
+    _, kappa = path_frame(ref, T, np.array([1.0, 0.0]), 0.0, 1e-13)
+    assert np.all(np.abs(kappa[len(circle) // 10:] * R_MM * 1e-3 - 1.0) < 0.03)
+    _, bare = path_frame(ref, T, np.array([1.0, 0.0]), 0.0, 0.0)
+    assert bare[-1] == 0.0                    # the last moving tick alone says: straight
+
+
+def test_contour_error_after_a_closed_contour_includes_its_start(corners):
+    """Issue 8.17: settling at the end point of the square, the table is measured against
+    the first side too (with 1000-count encoders, 3.1 um at t = 0.5024 s where the end point
+    is 7.4 um away)."""
+    rows, _ = simulate(plant_from_dict({}, T), "tff-csc-pid", corners, settle=0.08)
+    n = len(corners)
+    pos = rows["pos"][n - 1000:]
+    whole = contour_errors(pos, corners * 1e-3)
+    np.testing.assert_allclose(np.abs(rows["e_contour"][n - 1000:]), np.abs(whole),
+                               rtol=1e-9, atol=1e-15)
+    to_end = np.hypot(*(pos - corners[-1] * 1e-3).T)
+    assert np.count_nonzero(np.abs(whole) < 0.5 * to_end) > 100   # the start side is nearer
