@@ -180,7 +180,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     from itertools import chain
 
     from .controllers import get_controller
-    from .output import ErrorsWriter, is_trajectory_header, read_trajectory
+    from .output import (ErrorsWriter, coarsest_resolution, is_trajectory_header,
+                         read_trajectory)
     from .plant import load_plant
     from .planner import plan_program
     from .simulate import Simulator
@@ -200,7 +201,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         sim = Simulator(plant, controller, ErrorsWriter(out, machine.servo_period), settle)
         plan_summary = None
         if is_trajectory_header(first):
-            for _, xy in read_trajectory(stream, first, machine.servo_period):
+            for _, xy in read_trajectory(stream, first, machine.servo_period,
+                                         coarsest_resolution(machine)):
                 sim.push(xy)
         else:
             lines = _lines(chain([first], stream), name, None)
