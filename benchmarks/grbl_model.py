@@ -145,11 +145,11 @@ def plan_run(points, speed_v, dev_d, rapid, machine):
     junction_v2 = np.where(cos > COS_LIMIT, 0.0, np.where(cos < -COS_LIMIT, np.inf, junction_v2))
     max_entry = np.zeros(len(length_d))
     max_entry[1:] = np.minimum(junction_v2, np.minimum(nom_v[1:], nom_v[:-1]) ** 2)
-    entry = _passes(max_entry.tolist(), (2.0 * acc_a * length_d).tolist())
+    entry = look_ahead(max_entry.tolist(), (2.0 * acc_a * length_d).tolist())
     return np.array(entry), nom_v, acc_a, length_d
 
 
-def _passes(max_entry, two_a_d):
+def look_ahead(max_entry, two_a_d):
     """grbl's backward pass (from rest at the end) then forward pass (from rest at the start)."""
     n = len(max_entry)
     entry = [0.0] * n

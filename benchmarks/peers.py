@@ -1,4 +1,4 @@
-"""Cycle time of `cncinterp plan` against a model of grbl 1.1's planner (benchmarks/grbl_model.py).
+"""Cycle time of `cncinterp plan` against models of grbl 1.1's and LinuxCNC's planners.
 
     python benchmarks/peers.py            # all cases, about 5 minutes
     python benchmarks/peers.py --quick    # programs under 5000 lines, stellabee1's first 3000
@@ -6,7 +6,8 @@
 Machine: the 1 kHz router of issue 10 (x/y 100 mm/s, 1000 mm/s^2; z 50 mm/s, 500 mm/s^2).
 Tolerances 0.01, 0.1, 0.8 mm: cncinterp's ``--tolerance`` and grbl's junction deviation (a
 G64 P in a program overrides both, from its line on); grbl's arcs are chords of 0.002 mm
-sagitta. Cases: a square, a star, the zig-zag of issue 10, a contour of lines and tangent
+sagitta. The LinuxCNC column (benchmarks/linuxcnc_model.py: G64 P<tol> with Q = P, naive-CAM
+merge and circular blend arcs) is given for programs of straight moves only. Cases: a square, a star, the zig-zag of issue 10, a contour of lines and tangent
 fillet arcs (benchmarks/cases.py), samples/hsm_pocket.nc and the programs in
 ../shared/gcode that both can run (grbl_HSM_test.nc is hsm_pocket.nc; grbl '$' command lines
 are dropped; LinuxCNC_stellabee1.ngc is cut to its first 20000 lines). grbl lets the axis
@@ -27,6 +28,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import cases  # noqa: E402
 from grbl_model import Unsupported, grbl_cycle_time, router  # noqa: E402
+from linuxcnc_model import linuxcnc_cycle_time  # noqa: E402
 
 from cncinterp.gcode import GCodeError  # noqa: E402
 from cncinterp.planner import plan_program  # noqa: E402
@@ -71,14 +73,19 @@ def all_cases(quick: bool):
 
 
 def compare(name, lines, machine, tol):
-    """(cncinterp s, grbl s), or None with the reason printed when either cannot run it."""
+    """(cncinterp s, grbl s, LinuxCNC s or None), or None with the reason printed when
+    cncinterp or the grbl model cannot run the program."""
     try:
         grbl = grbl_cycle_time(lines, machine, tol)
         ours = plan_program(lines, machine, None, tolerance=tol)["cycle_time_s"]
     except (GCodeError, Unsupported) as exc:
         print(f"{name}: skipped: {exc}", file=sys.stderr)
         return None
-    return ours, grbl
+    try:
+        lcnc = linuxcnc_cycle_time(lines, machine, tol)
+    except Unsupported:
+        lcnc = None
+    return ours, grbl, lcnc
 
 
 def zigzag_vs_straight(machine):
@@ -104,25 +111,30 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="short programs only")
     args = parser.parse_args(argv)
     machine = router()
-    print("| case | tolerance mm | cncinterp s | grbl s | ratio |")
-    print("| --- | --- | --- | --- | --- |")
+    print("| case | tolerance mm | cncinterp s | grbl s | ratio | LinuxCNC s | ratio |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     ratios = {tol: [] for tol in TOLERANCES}
+    ratios_lcnc = {tol: [] for tol in TOLERANCES}
     for name, lines in all_cases(args.quick):
         t0 = time.perf_counter()
         for tol in TOLERANCES:
             res = compare(name, lines, machine, tol)
             if res is None:
                 break
-            ours, grbl = res
+            ours, grbl, lcnc = res
             ratios[tol].append(ours / grbl)
-            print(f"| {name} | {tol:g} | {ours:.3f} | {grbl:.3f} | {ours / grbl:.3f} |",
+            lc = "n/a (arcs) | " if lcnc is None else f"{lcnc:.3f} | {ours / lcnc:.3f}"
+            if lcnc is not None:
+                ratios_lcnc[tol].append(ours / lcnc)
+            print(f"| {name} | {tol:g} | {ours:.3f} | {grbl:.3f} | {ours / grbl:.3f} | {lc} |",
                   flush=True)
         print(f"{name}: {time.perf_counter() - t0:.1f} s wall", file=sys.stderr)
-    for tol, r in ratios.items():
-        if r:
-            gm = math.exp(sum(map(math.log, r)) / len(r))
-            print(f"tolerance {tol:g} mm: cncinterp / grbl geometric mean {gm:.3f} over "
-                  f"{len(r)} cases, slower on {sum(x > 1 for x in r)}")
+    for peer, table in (("grbl", ratios), ("LinuxCNC", ratios_lcnc)):
+        for tol, r in table.items():
+            if r:
+                gm = math.exp(sum(map(math.log, r)) / len(r))
+                print(f"tolerance {tol:g} mm: cncinterp / {peer} geometric mean {gm:.3f} over "
+                      f"{len(r)} cases, slower on {sum(x > 1 for x in r)}")
     zigzag_vs_straight(machine)
 
 
