@@ -41,7 +41,8 @@ from cncinterp.interpolate import Stop  # noqa: E402
 ARC_TOLERANCE_D = 0.002          # grbl $12 default (mm)
 MINIMUM_FEED_V = 1.0 / 60.0      # grbl MINIMUM_FEED_RATE, 1 mm/min
 COS_LIMIT = 0.999999             # grbl's reversal / straight-join thresholds
-SYNC_WORDS = ("M3", "M4", "M5", "M7", "M8", "M9")
+SPINDLE_WORDS = ("M3", "M4", "M5")
+COOLANT_WORDS = {"M7": {"mist"}, "M8": {"flood"}}
 
 
 class Unsupported(ValueError):
@@ -104,26 +105,45 @@ class Runs:
                 self.pos = p
 
 
-def grbl_runs(lines, machine, junction_deviation, arc_tolerance=ARC_TOLERANCE_D):
-    """Parse (number, text) ``lines`` and cut them into grbl blocks: (runs, dwell time s)."""
+def _changes(state: dict, word: str) -> bool:
+    """Update the spindle / coolant ``state`` with an event word; True if it changed (grbl
+    synchronises its buffer on such changes)."""
+    if word in SPINDLE_WORDS or word[0] == "S":
+        key, value = ("spindle", word) if word[0] == "M" else ("speed", word)
+    elif word in COOLANT_WORDS or word == "M9":
+        key = "coolant"
+        value = frozenset() if word == "M9" else state.get(key, frozenset()) | COOLANT_WORDS[word]
+    else:
+        return False
+    changed = state.get(key, None if key != "coolant" else frozenset()) != value
+    state[key] = value
+    return changed
+
+
+def program_items(lines, machine):
+    """Segments and stops of a program of (number, text) ``lines``, with a Stop before the
+    motion of a line that changes the spindle or coolant state (grbl synchronises its
+    buffer there; LinuxCNC's task waits for motion to end)."""
     interp = Interpreter(machine)
-    runs = Runs(np.zeros(machine.n_axes), junction_deviation, arc_tolerance)
     state = {}
     for number, text in lines:
         if interp.ended:
             break
         n_events = len(interp.events)
         items = list(interp.line(number, text))
-        for ev in interp.events[n_events:]:
-            key = ev.word[0] if ev.word[0] == "S" else ev.word in SYNC_WORDS and "M"
-            if key and state.get(key) != ev.word:
-                state[key] = ev.word
-                runs.sync()
-        for item in items:
-            if isinstance(item, Stop):
-                runs.sync(item.hold)
-            else:
-                runs.add(item)
+        if any([_changes(state, ev.word) for ev in interp.events[n_events:]]):
+            yield Stop(number, reason="sync")
+        yield from items
+
+
+def grbl_runs(lines, machine, junction_deviation, arc_tolerance=ARC_TOLERANCE_D):
+    """Parse (number, text) ``lines`` and cut them into grbl blocks: (runs, dwell time s)."""
+    runs = Runs(np.zeros(machine.n_axes), junction_deviation, arc_tolerance)
+    for item in program_items(lines, machine):
+        if isinstance(item, Stop):
+            runs.sync(item.hold)
+        else:
+            runs.add(item)
     runs.sync()
     return runs.runs, runs.holds_t
 
@@ -215,6 +235,8 @@ def self_check():
                    157 * 2 * 10 * math.sin(math.pi / 157) / 10
                    + 10 / (a / math.cos(math.pi / 157))))
     checks.append(("G0 10 mm + dwell 0.5 s", "G0 X10\nG4 P0.5", 0.0, rest(10, v, a) + 0.5))
+    checks.append(("coolant on between lines", "G1 X10 F6000\nM8\nX20", 0.01, 2 * rest(10, v, a)))
+    checks.append(("coolant already on", "M8\nG1 X10 F6000\nM8\nX20", 0.01, rest(20, v, a)))
     for name, text, d, want in checks:
         got = grbl_cycle_time(_program("G21 G90 G17\n" + text + "\nM2"), m, d)
         status = "ok" if abs(got - want) <= 1e-9 * max(1.0, want) else "MISMATCH"

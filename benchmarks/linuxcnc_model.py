@@ -18,6 +18,8 @@ blendComputeParameters), not its code. Units: mm, s; _v mm/s, _a mm/s^2, _d mm.
   the plane of the join), radius widened as far as the parabolic-equivalent rule allows.
   A move left shorter than 4 servo periods at the blend speed is consumed into the arc.
   Straight joins (within 1e-6 rad) pass without an arc; reversals stop.
+- The path comes to rest at dwells, M0/M1/M2 and spindle or coolant changes (the task waits
+  for motion to end before it runs them).
 - Lines accelerate at the axis-limited acceleration along them, blend arcs at a_max / 2
   (the tangential share); every segment's speed is at most its length over 1.02 servo
   periods; full look-ahead with trapezoids (as benchmarks/grbl_model.py).
@@ -38,7 +40,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from grbl_model import Unsupported, axis_limited, look_ahead, trapezoid_time  # noqa: E402
+from grbl_model import (Unsupported, axis_limited, look_ahead, program_items,  # noqa: E402
+                        trapezoid_time)
 
 from cncinterp.gcode import Interpreter  # noqa: E402
 from cncinterp.geometry import Line  # noqa: E402
@@ -216,8 +219,7 @@ def run_time(run, machine):
 
 def linuxcnc_cycle_time(lines, machine, tolerance):
     """Cycle time (s) of a program of straight moves under the model, dwells included."""
-    interp = Interpreter(machine)
-    items = list(interp.run(lines))
+    items = list(program_items(lines, machine))
     total = sum(i.hold for i in items if isinstance(i, Stop))
     return total + sum(run_time(r, machine) for r in merged_moves(items, tolerance))
 
