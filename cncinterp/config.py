@@ -29,7 +29,7 @@ PRESETS = {
 DEFAULT_PRESET = "table5.1"
 
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "plant"}
-_AXIS_KEYS = {"vmax", "amax", "rapid"}
+_AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
 
 class MachineError(ValueError):
@@ -44,6 +44,8 @@ class Machine:
     are the G28/G30 positions in machine coordinates (mm); ``work_offsets`` maps "G54".."G59.3"
     to offsets (mm); ``tool_lengths`` maps a tool number H to its length (mm, applied to the
     last axis by G43). ``plant`` keeps the raw ``[plant]`` table for the simulator.
+    ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
+    (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
     """
 
     servo_period: float
@@ -56,6 +58,14 @@ class Machine:
     work_offsets: dict = field(default_factory=dict)
     tool_lengths: dict = field(default_factory=dict)
     plant: dict = field(default_factory=dict)
+    travel_min: np.ndarray = None
+    travel_max: np.ndarray = None
+
+    def __post_init__(self):
+        n = len(self.axes)
+        for name, default in (("travel_min", -math.inf), ("travel_max", math.inf)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(n, default))
 
     @property
     def n_axes(self) -> int:
@@ -100,7 +110,7 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         if required not in axes_table:
             raise MachineError(f"{source}: missing table [axes.{required}]")
     names = tuple(a for a in AXIS_NAMES if a in axes_table)
-    vmax, amax, rapid = [], [], []
+    vmax, amax, rapid, lo, hi = [], [], [], [], []
     for name in names:
         table = axes_table[name]
         if not isinstance(table, dict):
@@ -118,6 +128,13 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         if r > v:
             raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})")
         rapid.append(r)
+        lo.append(_number(table["min"], f"{source}: axes.{name}.min", positive=False)
+                  if "min" in table else -math.inf)
+        hi.append(_number(table["max"], f"{source}: axes.{name}.max", positive=False)
+                  if "max" in table else math.inf)
+        if lo[-1] >= hi[-1]:
+            raise MachineError(f"{source}: axes.{name}.min ({lo[-1]}) must be below "
+                               f"axes.{name}.max ({hi[-1]})")
     n = len(names)
     home = _vector(data["home"], f"{source}: home", n) if "home" in data else np.zeros(n)
     home30 = _vector(data["home_g30"], f"{source}: home_g30", n) if "home_g30" in data else home
@@ -133,10 +150,11 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
             raise MachineError(f"{source}: tool_lengths key {key!r} is not a tool number")
         tools[int(key)] = _number(value, f"{source}: tool_lengths.{key}", positive=False)
     plant = data.get("plant", {})
-    if not isinstance(plant, dict):
-        raise MachineError(f"{source}: plant must be a table")
+    if "plant" in data:
+        from .plant import plant_from_dict      # plant imports this module: load it late
+        plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
-                   offsets, tools, plant)
+                   offsets, tools, plant, np.array(lo), np.array(hi))
 
 
 WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")

@@ -4,48 +4,41 @@
     for item in interp.run(lines):      # lines: iterable of (line number, text)
         ...                             # geometry.Segment or interpolate.Stop
 
-pygcode (the only module that imports it) tokenises each block and groups its words into codes
-with their parameters; this module keeps the modal state (units, distance modes, plane, feed,
-offsets, path mode) and turns motion into Line, Arc and Bezier segments. Inch programs (G20)
-are converted to mm here. What a real controller refuses is refused, with its line:
-:class:`GCodeError` carries the line number and a one-line message.
+:mod:`cncinterp.words` reads each block into its words (LinuxCNC's syntax and modal groups);
+this module keeps the modal state (units, distance modes, plane, feed, offsets, path mode)
+and turns motion into Line, Arc and Bezier segments. Inch programs (G20) are converted to mm
+here. What a real controller refuses is refused, with its line: :class:`GCodeError` carries
+the line number and a one-line message.
+
+Sanity bounds, without travel limits in the machine file: no coordinate, offset or arc word
+beyond ``COORDINATE_LIMIT`` (1e6 mm = 1 km), no feed beyond ``FEED_LIMIT`` (1e6 mm/min).
 """
 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 
 import numpy as np
-from pygcode.exceptions import GCodeBlockFormatError, GCodeParameterError, GCodeWordStrError
-from pygcode.gcodes import words2gcodes
-from pygcode.words import text2words
 
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .interpolate import Stop
+from .words import MOTION_CODES, GCodeError, read_block
+
+__all__ = ["Event", "GCodeError", "Interpreter", "read_lines"]
 
 INCH = 25.4
 AXES = "XYZ"
+#: Largest coordinate, offset, radius or arc-centre distance accepted (mm).
+COORDINATE_LIMIT = 1.0e6
+#: Largest feed accepted (mm/min), 16.7 m/s.
+FEED_LIMIT = 1.0e6
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
 # of a centre-format arc (absolute, in program units, and relative).
 RADIUS_TOLERANCE = {"mm": 0.00127, "inch": 0.00005}
 SPIRAL_TOLERANCE = {"mm": 0.02 * math.sqrt(2.0), "inch": 0.002 * math.sqrt(2.0)}
 SPIRAL_RELATIVE = 0.001
-
-_ALLOWED = re.compile(r"[A-Za-z0-9.+\-\s]*")
-_PLUS = re.compile(r"([A-Za-z])\s*\+")
-_COMMENT = re.compile(r"\([^()]*\)")
-
-
-class GCodeError(ValueError):
-    """A program line that cannot be run: ``line`` (1-based) and ``message``."""
-
-    def __init__(self, line: int, message: str):
-        super().__init__(message)
-        self.line = line
-        self.message = message
 
 
 @dataclass
@@ -54,12 +47,6 @@ class Event:
 
     line: int
     word: str
-
-
-def _code(word) -> str:
-    value = float(word.value)
-    text = f"{value:g}" if value != int(value) else str(int(value))
-    return f"{word.letter}{text}"
 
 
 # Codes accepted; everything else with a G or M letter is refused.
@@ -90,6 +77,12 @@ _MODAL_SETTINGS = {
     "G90.1": ("arc_absolute", True), "G91.1": ("arc_absolute", False),
 }
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
+# Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
+_LENGTH_WORDS = set("XYZIJKR")
+# Words that codes other than motion take from their block.
+_CONSUMES = {"G4": "P", "G64": "PQ", "G43": "H"}
+# Words only some codes use; elsewhere they are refused.
+_OWNED_WORDS = {"E": "word E is not supported", "L": "word L is not supported"}
 
 
 class Interpreter:
@@ -149,7 +142,21 @@ class Interpreter:
                                        f"(add [axes.{letter.lower()}] to the machine file)")
             v = value * self._scale()
             target[i] = v + off[i] if (self.absolute or machine_coords) else self.pos[i] + v
+        self._check_travel(line, target[None, :])
         return target
+
+    def _check_travel(self, line: int, points: np.ndarray):
+        """Refuse points (mm, shape (m, 3)) outside the machine's travel or the sanity bound."""
+        lo, hi = self.machine.travel_min, self.machine.travel_max
+        for i in range(self.n):
+            a, b = float(points[:, i].min()), float(points[:, i].max())
+            if a < lo[i] - 1e-9 or b > hi[i] + 1e-9:
+                v = a if a < lo[i] - 1e-9 else b
+                raise GCodeError(line, f"axis {AXES[i]} would move to {v:.10g} mm, outside its "
+                                       f"travel [{lo[i]:g}, {hi[i]:g}] mm")
+            if max(-a, b) > COORDINATE_LIMIT:
+                raise GCodeError(line, f"axis {AXES[i]} would move to {max(-a, b):.10g} mm, "
+                                       f"beyond the sanity bound of {COORDINATE_LIMIT:g} mm")
 
     # -- one line ----------------------------------------------------------------------
     def run(self, lines):
@@ -163,136 +170,113 @@ class Interpreter:
         yield Stop(line=number, reason="end")
 
     def line(self, number: int, text: str):
-        block = self._clean(number, text)
+        """Segments and stops of one program line (mm)."""
+        block = read_block(number, text)
         if block is None:
             return []
-        try:
-            words = list(text2words(block))
-            codes, loose = words2gcodes(words)
-        except (GCodeWordStrError, GCodeBlockFormatError) as exc:
-            raise GCodeError(number, _word_message(str(exc))) from None
-        except GCodeParameterError as exc:
-            raise GCodeError(number, str(exc)) from None
-        return self._execute(number, codes, loose)
+        if block.delete:
+            raise GCodeError(number, "block delete (/) is not supported")
+        self._check_words(block)
+        return self._execute(block)
 
-    def _clean(self, number, text):
-        if "\x00" in text:
-            raise GCodeError(number, "line contains a NUL byte: not a G-code program")
-        stripped = text.strip()
-        if stripped.startswith("%"):
-            return None
-        if "(" in text or ")" in text:
-            body = _COMMENT.sub(" ", text.split(";", 1)[0])
-            if "(" in body or ")" in body:
-                raise GCodeError(number, "unbalanced parenthesis in comment")
-            text = body
-        else:
-            text = text.split(";", 1)[0]
-        if not text.strip():
-            return None
-        bad = _ALLOWED.fullmatch(text) is None
-        if bad:
-            ch = next(c for c in text if _ALLOWED.fullmatch(c) is None)
-            what = {"#": "parameters (#) are not supported",
-                    "[": "expressions ([...]) are not supported",
-                    "]": "expressions ([...]) are not supported",
-                    "$": "grbl '$' settings lines are not G-code",
-                    "/": "block delete (/) is not supported"}.get(ch)
-            if what is None:
-                what = f"character {ch!r} is not valid G-code" if ch.isprintable() and \
-                    ord(ch) < 128 else f"byte {ord(ch):#04x} is not valid G-code"
-            raise GCodeError(number, what)
-        first = text.lstrip()[:1].upper()
-        if first == "O" or re.search(r"(^|[^A-Za-z])[Oo]\s*\d", text):
-            raise GCodeError(number, "O-words (subroutines, loops) are not supported")
-        return _PLUS.sub(r"\1", text)
-
-    def _classify(self, number, codes, loose):
-        """Validate a block's words. Returns the G/M code names in order, the code objects by
-        name, the F/S/T values, and the address words no code owns (mm not yet applied)."""
-        names, by_name, other, groups = [], {}, {}, {}
-        for gc in codes:
-            letter = gc.word.letter
-            if letter in "GM":
-                name = _code(gc.word)
-                group = gc.modal_group
-                if group is not None and group in groups:
-                    kind = "motion codes" if name in _MOTION or groups[group] in _MOTION \
-                        else "codes of one modal group"
-                    raise GCodeError(number, f"two {kind} on one line ({groups[group]} and "
-                                             f"{name})")
-                if name not in _ACCEPTED:
-                    raise GCodeError(number, _unsupported(name))
-                if group is not None:
-                    groups[group] = name
-                names.append(name)
-                by_name[name] = gc
-            elif letter != "N":
-                try:
-                    other[letter] = float(gc.word.value)
-                except ValueError:
-                    raise GCodeError(number, f"word {letter} has no number") from None
-        params = {}
-        for w in loose:
-            if w.letter in "GM":
-                raise GCodeError(number, _unsupported(_code(w)))
-            if w.letter in params:
-                raise GCodeError(number, f"word {w.letter} appears twice")
-            params[w.letter] = w.value
-        owned = [(k, w.value) for gc in codes for k, w in gc.params.items()]
-        for letter, value in [*params.items(), *other.items(), *owned]:
+    def _check_words(self, block):
+        """Refuse codes and words this interpreter does not run, and values out of bounds."""
+        number = block.line
+        for name in [*block.g, *block.m]:
+            if name not in _ACCEPTED:
+                raise GCodeError(number, _unsupported(name))
+        scale = self._scale() if "G20" not in block.g and "G21" not in block.g \
+            else (INCH if "G20" in block.g else 1.0)
+        for letter, value in block.words.items():
             if not math.isfinite(value):
                 raise GCodeError(number, f"word {letter} has a non-finite value")
             if letter in "ABCUVW":
                 raise GCodeError(number, f"axis {letter} is not supported")
-            if letter in "EL":
-                raise GCodeError(number, f"word {letter} is not supported")
-        return names, by_name, other, params
+            if letter in _OWNED_WORDS:
+                raise GCodeError(number, _OWNED_WORDS[letter])
+            if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT:
+                raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound "
+                                         f"of {COORDINATE_LIMIT:g} mm")
+        f = block.words.get("F")
+        if f is not None and f * scale > FEED_LIMIT:
+            raise GCodeError(number, f"feed F{f:g} is beyond the sanity bound of "
+                                     f"{FEED_LIMIT:g} mm/min")
 
-    def _execute(self, number, codes, loose):
+    def _execute(self, block):
+        number, names, words = block.line, [*block.g, *block.m], block.words
         items = []
-        names, by_name, other, params = self._classify(number, codes, loose)
-
-        # LinuxCNC order of execution.
-        if "F" in other:
-            f = other["F"]
-            if f < 0:
-                raise GCodeError(number, f"negative feed F{f:g}")
-            self.feed_word = f
-        for letter in "ST":
-            if letter in other:
-                if letter == "T":
-                    self.tool = int(other["T"])
-                self.events.append(Event(number, f"{letter}{other[letter]:g}"))
-        for name in names:
-            if name in _EVENTS_M:
-                self.events.append(Event(number, name))
-        if "G4" in by_name:
-            p = by_name["G4"].params.get("P")
+        self._settings(block)
+        if "G4" in names:
+            p = words.get("P")
             if p is None:
                 raise GCodeError(number, "G4 dwell needs P (seconds)")
-            if p.value < 0:
+            if p < 0:
                 raise GCodeError(number, "negative dwell time")
-            items.append(Stop(number, hold=float(p.value), reason="dwell"))
+            items.append(Stop(number, hold=float(p), reason="dwell"))
         for name in names:                # plane, units, path mode, distance modes
             if name in _MODAL_SETTINGS:
                 attr, value = _MODAL_SETTINGS[name]
                 setattr(self, attr, value)
-        if "G43" in by_name:
-            h = by_name["G43"].params.get("H")
-            tool = int(h.value) if h is not None else self.tool
-            self.tool_offset = self.machine.tool_lengths.get(tool, 0.0)
-        if "G49" in by_name:
-            self.tool_offset = 0.0
+        self._tool_length(block)
         for code in WORK_OFFSET_CODES:
-            if code in by_name:
+            if code in names:
                 self.work = code
-        if "G64" in by_name:
-            p = by_name["G64"].params.get("P")
-            self.path_tolerance = p.value * self._scale() if p is not None else None
-        axes = {k: v for k, v in params.items() if k in AXES}
+        if "G64" in names and "P" in words:
+            if words["P"] < 0:
+                raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
+                                         f"P{words['P']:g}")
+            self.path_tolerance = words["P"] * self._scale()
+        elif "G64" in names:
+            self.path_tolerance = None
+        axes = {k: v for k, v in words.items() if k in AXES}
+        consumed = self._axis_codes(block, axes, items)
+        self._moves(block, consumed, items)
+        blend = self._blend_tolerance()
+        for item in items:
+            if not isinstance(item, Stop):
+                item.blend = blend
+        if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
+            items.append(Stop(number, reason="exact stop"))
+        for name in names:
+            if name in _STOP_M or name in _END_M:
+                items.append(Stop(number, reason=name))
+            self.ended = self.ended or name in _END_M
+        return items
+
+    def _settings(self, block):
+        """F, S, T and the event M codes, in LinuxCNC's order of execution."""
+        number, words = block.line, block.words
+        if "F" in words:
+            f = words["F"]
+            if f < 0:
+                raise GCodeError(number, f"negative feed F{f:g}")
+            self.feed_word = f
+        for letter in "ST":
+            if letter in words:
+                if letter == "T":
+                    if words["T"] < 0 or words["T"] != int(words["T"]):
+                        raise GCodeError(number, f"tool number T{words['T']:g} must be a "
+                                                 f"whole number >= 0")
+                    self.tool = int(words["T"])
+                self.events.append(Event(number, f"{letter}{words[letter]:g}"))
+        for name in block.m:
+            if name in _EVENTS_M:
+                self.events.append(Event(number, name))
+
+    def _tool_length(self, block):
+        if "G43" in block.g:
+            h = block.words.get("H")
+            tool = int(h) if h is not None else self.tool
+            self.tool_offset = self.machine.tool_lengths.get(tool, 0.0)
+        if "G49" in block.g:
+            self.tool_offset = 0.0
+
+    def _axis_codes(self, block, axes, items) -> bool:
+        """G92, G92.1, G28, G30: the codes other than motion that use axis words. Returns
+        True when one of them took this block's axis words."""
+        number, names = block.line, block.g
         consumed = False
-        if "G92" in by_name:
+        if "G92" in names:
             if not axes:
                 raise GCodeError(number, "G92 needs at least one axis word")
             for letter, value in axes.items():
@@ -303,42 +287,36 @@ class Interpreter:
                 base = self._offset()[i] - self.g92[i]
                 self.g92[i] = self.pos[i] - base - value * self._scale()
             consumed = True
-        if "G92.1" in by_name:
+        if "G92.1" in names:
             self.g92[:] = 0.0
         for name in ("G28", "G30"):
-            if name in by_name:
+            if name in names:
                 items.extend(self._home(number, name, axes))
                 consumed = True
-        motion_code = next((n for n in names if n in _MOTION), None)
+        return consumed
+
+    def _moves(self, block, consumed, items):
+        number, words = block.line, block.words
+        g53 = "G53" in block.g
+        motion_code = next((n for n in block.g if n in MOTION_CODES), None)
+        taken = set("FSTN").union(*(_CONSUMES.get(n, "") for n in block.g + block.m))
+        args = {k: v for k, v in words.items() if k not in taken}
+        if motion_code == "G80":
+            self.motion = None            # cancels the modal motion (and a canned cycle)
+            motion_code = None
         if motion_code is not None:
+            if consumed:
+                raise GCodeError(number, f"{motion_code} and another code both use the axis "
+                                         f"words")
             self.motion = motion_code
-            gc = by_name[motion_code]
-            args = {k: w.value for k, w in gc.params.items()}
-            for k, v in params.items():
-                if k in args:
-                    raise GCodeError(number, f"word {k} appears twice")
-                args[k] = v
-            items.extend(self._motion(number, motion_code, args, "G53" in by_name))
-        elif params and not consumed:
-            if "G53" in by_name and self.motion not in ("G0", "G1"):
+            items.extend(self._motion(number, motion_code, args, g53))
+        elif args and not consumed:
+            if g53 and self.motion not in ("G0", "G1"):
                 raise GCodeError(number, "G53 needs G0 or G1")
             if self.motion is None:
                 raise GCodeError(number, f"axis words without an active motion mode "
-                                         f"({' '.join(sorted(params))})")
-            items.extend(self._motion(number, self.motion, params, "G53" in by_name))
-        blend = self._blend_tolerance()
-        for item in items:
-            if not isinstance(item, Stop):
-                item.blend = blend
-        if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
-            items.append(Stop(number, reason="exact stop"))
-        for name in names:
-            if name in _STOP_M:
-                items.append(Stop(number, reason=name))
-            if name in _END_M:
-                items.append(Stop(number, reason=name))
-                self.ended = True
-        return items
+                                         f"({' '.join(sorted(args))})")
+            items.extend(self._motion(number, self.motion, args, g53))
 
     def _blend_tolerance(self):
         """Corner tolerance in force (mm): 0 in G61/G61.1, G64 P's value, or None for G64
@@ -467,6 +445,7 @@ class Interpreter:
             if "R" in args:
                 raise GCodeError(number, "R-format arc cannot be a full circle")
         sweep += (turns - 1) * (2 * math.pi if ccw else -2 * math.pi)
+        self._check_travel(number, _arc_extremes(start, end, self.plane, (ca, cb), t0, sweep))
         self.pos = end
         plane2 = (i0, i1)
         seg = Arc(start[: self.n], end[: self.n], plane2, (ca, cb), sweep, self.feed, number)
@@ -512,14 +491,21 @@ class Interpreter:
         return [Bezier(start[: self.n], end[: self.n], (0, 1), ctrl, self.feed, number)]
 
 
-def _word_message(text: str) -> str:
-    m = re.search(r"word '(\w)' value invalid", text)
-    if m:
-        return f"word {m.group(1)} has no number"
-    m = re.search(r"block code remaining '(.*)'", text)
-    if m:
-        return f"cannot read {m.group(1).strip()!r}"
-    return text
+def _arc_extremes(start, end, plane, center, t0, sweep):
+    """Start, end and the points where an arc (angles in rad) is extreme along its plane's
+    axes: the arc's bounding box (mm), shape (m, 3)."""
+    i0, i1, _ = plane
+    r = math.hypot(start[i0] - center[0], start[i1] - center[1])
+    lo, hi = sorted((t0, t0 + sweep))
+    points = [start, end]
+    for k in range(math.ceil(lo / (math.pi / 2)), math.floor(hi / (math.pi / 2)) + 1):
+        p = start.copy()
+        p[i0] = center[0] + r * math.cos(k * math.pi / 2)
+        p[i1] = center[1] + r * math.sin(k * math.pi / 2)
+        points.append(p)
+        if len(points) > 6:
+            break
+    return np.array(points)
 
 
 def _unsupported(code: str) -> str:
@@ -531,11 +517,12 @@ def _unsupported(code: str) -> str:
 
 
 def read_lines(stream, name: str):
-    """Yield (line number, text) from a binary stream; refuses bytes that are not ASCII."""
+    """Yield (line number, text) from a binary stream of UTF-8 (or ASCII) lines.
+
+    A byte-order mark at the start is dropped. Bytes that are not UTF-8 are kept as
+    surrogates (``surrogateescape``): inside a comment they are text like any other, outside
+    one the block reader refuses them by their byte value."""
     for number, raw in enumerate(stream, start=1):
-        try:
-            text = raw.decode("ascii")
-        except UnicodeDecodeError as exc:
-            raise GCodeError(number, f"byte {raw[exc.start]:#04x} is not valid G-code") \
-                from None
-        yield number, text.rstrip("\r\n")
+        if number == 1 and raw.startswith(b"\xef\xbb\xbf"):
+            raw = raw[3:]
+        yield number, raw.decode("utf-8", errors="surrogateescape").rstrip("\r\n")

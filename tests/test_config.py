@@ -60,3 +60,25 @@ def test_bad_toml_file(tmp_path):
     f.write_text("servo_period = \n")
     with pytest.raises(MachineError, match="bad.toml"):
         load_machine(f)
+
+
+def _xy(**extra):
+    return {"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1, **extra},
+                                           "y": {"vmax": 1, "amax": 1}}}
+
+
+def test_plant_table_is_checked_when_the_machine_is_loaded():
+    with pytest.raises(MachineError, match=r"plant\.foo"):
+        machine_from_dict({**_xy(), "plant": {"foo": 1}})
+    with pytest.raises(MachineError, match=r"plant\.x\.inertia"):
+        machine_from_dict({**_xy(), "plant": {"x": {"inertia": -1}}})
+    assert machine_from_dict({**_xy(), "plant": {"bandwidth": 300}}).plant == {"bandwidth": 300}
+
+
+def test_travel_limits_default_to_none():
+    m = machine_from_dict({**_xy(min=-5, max=200)})
+    assert m.travel_min.tolist() == [-5, -np.inf] and m.travel_max.tolist() == [200, np.inf]
+    with pytest.raises(MachineError, match=r"axes\.x\.min \(3.0\) must be below"):
+        machine_from_dict(_xy(min=3, max=2))
+    with pytest.raises(MachineError, match=r"axes\.x\.max"):
+        machine_from_dict(_xy(max="far"))

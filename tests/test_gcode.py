@@ -215,7 +215,7 @@ def test_no_op_codes(xy):
     ("G1 X1 @ F60", "'@'"),
     ("G4", "G4 dwell needs P"),
     ("G1 X1 Y0 F60\nG3 X1 Y0 R1", "R-format arc with start equal to end"),
-    ("G1 X1 X2 F60", "parameter defined twice"),
+    ("G1 X1 X2 F60", "word X appears twice"),
     ("G5.2 X1 Y1", "NURBS"),
     ("G5 X1 Y1 P0 Q1 F60", "G5 needs I and J"),
     ("G18 G5 X1 Y1 I0 J1 P0 Q1 F60", "XY plane"),
@@ -226,9 +226,9 @@ def test_errors(xy, text, needle):
     assert exc.line == len(text.splitlines())
 
 
-def test_bytes_that_are_not_gcode():
+def test_bytes_that_are_not_gcode(xy):
     with pytest.raises(GCodeError) as info:
-        list(read_lines([b"G1 X1\n", b"G1 \xff\x00\n"], "f"))
+        list(Interpreter(xy).run(read_lines([b"G1 X1 F60\n", b"G1 \xff X2\n"], "f")))
     assert info.value.line == 2 and "0xff" in info.value.message
 
 
@@ -276,3 +276,103 @@ def test_r_arc_in_g19(xyz):
     a = moves("G19 G1 Y1 F60\nG2 Y0 Z-1 R1", xyz)[1]
     assert isinstance(a, Arc) and a.radius == pytest.approx(1.0)
     assert a.points(np.array([a.length / 2]))[0][0] == 0.0
+
+
+# -- issue 8: tracebacks, malformed input, valid input refused -----------------------------
+
+@pytest.mark.parametrize("text", ["M6 T1", "M06 T15", "M6T1", "G0 Z5 M6 T1"])
+def test_m6_before_t_selects_the_tool(xyz, text):
+    it = Interpreter(xyz)
+    list(it.run(lines_of(text)))
+    assert it.tool == int(text.split("T")[-1])
+    assert {e.word for e in it.events} >= {"M6", f"T{it.tool}"}
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G1 X1000000000 F100", "sanity bound"),
+    ("G1 X1e12 F100", "word E"),
+    ("G1 X" + "9" * 300 + " F100", "sanity bound"),
+    ("G1 X1 F100000000", "feed F1e+08 is beyond the sanity bound"),
+    ("G20 G1 X50000 F60", "sanity bound"),
+    ("G92 X-999999\nG1 X999999 F100", "axis X would move to 1999998 mm"),
+])
+def test_huge_coordinates_and_feeds_refused(xy, text, needle):
+    exc = error(text, xy)
+    assert needle in exc.message and exc.line == len(text.splitlines())
+
+
+def limited():
+    return machine_from_dict({"servo_period": 1e-3, "axes": {
+        "x": {"vmax": 1, "amax": 1, "min": -10.0, "max": 100.0},
+        "y": {"vmax": 1, "amax": 1, "max": 50.0}}})
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G1 X100.5 F60", "axis X would move to 100.5 mm, outside its travel [-10, 100] mm"),
+    ("G0 Y51", "axis Y would move to 51 mm, outside its travel [-inf, 50] mm"),
+    ("G0 X-11", "axis X would move to -11 mm"),
+    ("G0 X95\nG2 X95 Y0 I3 J0 F60", "axis X would move to 101 mm"),     # the arc's bulge
+])
+def test_travel_limits(text, needle):
+    exc = error(text, limited())
+    assert needle in exc.message
+    assert exc.line == len(text.splitlines())
+
+
+def test_inside_the_travel_limits_runs():
+    segs = moves("G0 X100 Y50\nG1 X-10 F60", limited())
+    assert segs[-1].end.tolist() == [-10, 50]
+
+
+def test_a_six_megabyte_line_is_refused_at_once(xy):
+    import time
+    text = "G1" + " X1" * 2_000_000
+    t0 = time.perf_counter()
+    exc = error(text, xy)
+    assert time.perf_counter() - t0 < 2.0
+    assert "line too long" in exc.message and exc.line == 1
+
+
+def test_repeated_words_refused_in_linear_time(xy):
+    exc = error("G1" + "X1" * 1000 + " F60", xy)
+    assert exc.message == "word X appears twice"
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G1 X1..2 F60", "malformed number 'X1..2'"),
+    ("G1 X1.2.3 F60", "malformed number 'X1.2.3'"),
+    ("G1 X+-1 F60", "malformed number 'X+-1'"),
+    ("G64 P-1", "must not be negative"),
+    ("G1 X1 F60 M3 M8 M48 M0 M6", "more than four M codes"),
+    ("G1 X1 F60 (a (nested) comment)", "nested comment"),
+])
+def test_malformed_words_refused(xy, text, needle):
+    exc = error(text, xy)
+    assert needle in exc.message and exc.line == 1
+
+
+@pytest.mark.parametrize("comment", ["( Piece #1, position [0;0] )",
+                                     "(tool 1: 3 mm flat; carbide)"])
+def test_semicolon_inside_a_parenthesised_comment(xy, comment):
+    segs = moves(f"{comment}\nG1 X1 F60 {comment} Y2", xy)
+    assert segs[0].end.tolist() == [1, 2]
+
+
+def test_bom_and_non_ascii_comments(xy):
+    raw = "\ufeffG21 (Ø 3 mm fräser)\nG1 X1 F60 ; Öl\n".encode()
+    it = Interpreter(xy)
+    items = list(it.run(read_lines(raw.splitlines(keepends=True), "f")))
+    assert items[0].end.tolist() == [1, 0]
+    latin1 = [b"(\xd8 3 mm)\n", b"G1 X1 F60\n"]
+    assert len(list(Interpreter(xy).run(read_lines(latin1, "f")))) == 2
+
+
+@pytest.mark.parametrize("raw,needle", [
+    ("G1 X1 F60 Ø".encode(), "character 'Ø' (U+00D8) is not valid G-code outside a comment"),
+    (b"G1 X1 \xd8 F60", "byte 0xd8 is not valid G-code"),
+    ("\ufeff\ufeffG1 X1".encode(), "U+FEFF"),
+])
+def test_non_gcode_bytes_outside_comments_stay_errors(xy, raw, needle):
+    with pytest.raises(GCodeError) as info:
+        list(Interpreter(xy).run(read_lines([raw], "f")))
+    assert needle in info.value.message and info.value.line == 1
