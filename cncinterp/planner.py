@@ -145,16 +145,19 @@ def _forget_segments(registry, timelaw):
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
-                 tolerance: float = 0.0, smoother: str = "adaptive", sink=None) -> dict:
+                 tolerance: float = 0.0, smoother: str = "adaptive", sink=None,
+                 timeloss=None) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
     default corner tolerance (G64 P in the program overrides it from its line on; G61 sets
     it to 0); ``smoother`` names the chapter-5 method; ``sink``, if given, is called with
-    each chunk of servo-rate positions (m, n_axes) mm as written to the CSV. Raises
-    gcode.GCodeError."""
+    each chunk of servo-rate positions (m, n_axes) mm as written to the CSV; ``timeloss``
+    (a ``timeloss.TimeLoss``, default a new one) splits the cycle time, reported under
+    "time_lost". Raises gcode.GCodeError."""
     from .gcode import Interpreter
     from .output import TrajectoryWriter
     from .smooth import SMOOTHERS, CornerReport
+    from .timeloss import TimeLoss
 
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
@@ -162,9 +165,11 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     writer = TrajectoryWriter(stream, machine)
     stats = PlanStats()
     corners = CornerReport()
-    items = SMOOTHERS[smoother](interp.run(lines), tolerance, corners)
+    tl = timeloss if timeloss is not None else TimeLoss(machine)
+    items = tl.watch(SMOOTHERS[smoother](interp.run(tl.lines(lines)), tolerance, corners))
     for pos, line in plan_positions(items, machine, corner_tol, stats):
         written = writer.write(pos, line)
+        tl.add(written, line)
         if sink is not None:
             sink(written)
     if writer.j == 0:   # a program without motion: one row at the start position
@@ -185,4 +190,5 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         servo_increments=stats.servo_increments,
         guard_raised=stats.guard_raised,
         window_overflows=stats.window_overflows,
+        time_lost=tl.summary(),
     )
