@@ -393,7 +393,7 @@ def write_png(data: ReportData, stream, dpi: int = 100):
     views = _views(data)
     n = len(views)
     mosaic = [[f"v{i}" for i in range(n)], ["split"] * n, ["lines"] * n]
-    heights = [5.0, 1.2, 3.2]
+    heights = [5.0, 1.2, 2.3]
     if data.errors is not None:
         mosaic.append(["err"] * (n - 1 or 1) + ["hist"] if n > 1 else ["err"])
         heights.append(4.5)
