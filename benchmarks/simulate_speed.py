@@ -27,16 +27,17 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, os, resource, sys, time
 from cncinterp.config import load_machine
-from cncinterp.controllers import get_controller
+from cncinterp.simulate.controllers import get_controller
 from cncinterp.gcode import read_lines
 from cncinterp.output import ErrorsWriter, read_trajectory
-from cncinterp.plant import load_plant
+from cncinterp.simulate.plant import load_plant
 from cncinterp.planner import plan_program
 from cncinterp.simulate import Simulator
 program, machine_file, mode, name = sys.argv[1:5]
 spent = {"loop_s": 0.0, "contour_s": 0.0, "read_s": 0.0}
 if mode == "breakdown":                      # time the stages by wrapping them
-    import cncinterp.simulate as simulate_module
+    import cncinterp.simulate.loop as loop_module
+    import cncinterp.simulate.simulator as simulate_module
     def timed(f, key):
         def g(*a):
             t = time.perf_counter()
@@ -44,7 +45,7 @@ if mode == "breakdown":                      # time the stages by wrapping them
             spent[key] += time.perf_counter() - t
             return out
         return g
-    simulate_module.run_loop = timed(simulate_module.run_loop, "loop_s")
+    loop_module.run_loop = timed(loop_module.run_loop, "loop_s")
     simulate_module.contour_errors = timed(simulate_module.contour_errors, "contour_s")
 machine = load_machine(machine_file)
 plant = load_plant(machine)

@@ -160,14 +160,31 @@ def _report(summary, summary_file, text):
         click.echo(text, err=True)
 
 
+class _Controller(click.Choice):
+    """A controller name from the simulator's table; an unknown one is one line listing the
+    valid ones (exit code 2)."""
+
+    def __init__(self):
+        from .simulate import CONTROLLERS
+        super().__init__(list(CONTROLLERS))
+
+    def convert(self, value, param, ctx):
+        try:
+            return super().convert(value, param, ctx)
+        except click.BadParameter:
+            raise _Failure(f"unknown controller {value!r}; choose one of "
+                           f"{', '.join(self.choices)}") from None
+
+
 def _controller_help():
-    from .controllers import CONTROLLERS
+    from .simulate import CONTROLLERS
     return "Controller: " + ", ".join(CONTROLLERS) + "."
 
 
 @main.command()
 @click.argument("input_file", metavar="INPUT", type=click.Path(dir_okay=False, allow_dash=True))
-@click.option("--controller", "controller_name", required=True, help=_controller_help())
+@click.option("--controller", "controller_name", required=True, type=_Controller(),
+              help=_controller_help())
 @click.option("--settle", type=click.FloatRange(min=0), default=None,
               help="Seconds simulated after the reference ends (default 10 / bandwidth).")
 @_common_options("Errors CSV (default: stdout).")
@@ -179,12 +196,10 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     by plan (recognised by its header), or - for stdin."""
     from itertools import chain
 
-    from .controllers import get_controller
     from .output import (ErrorsWriter, coarsest_resolution, is_trajectory_header,
                          read_trajectory)
-    from .plant import load_plant
     from .planner import plan_program
-    from .simulate import Simulator
+    from .simulate import Simulator, get_controller, load_plant
 
     machine = _machine(machine_file, preset_name)
     try:
@@ -192,8 +207,6 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         controller = get_controller(controller_name)
     except config.MachineError as exc:
         raise _Failure(f"{exc}") from None
-    except KeyError as exc:
-        raise _Failure(exc.args[0]) from None
     stream, name, _ = _open_input(input_file)
     first = stream.readline()
 

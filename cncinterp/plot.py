@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .output import ERROR_COLUMNS, is_trajectory_header
-from .simulate import path_frame
+from .simulate.frames import path_frame
 
 
 class PlotError(ValueError):

@@ -3,8 +3,8 @@
 import numpy as np
 from scipy import signal
 
-from cncinterp.controllers import get_controller
-from cncinterp.plant import plant_from_dict
+from cncinterp.simulate.controllers import get_controller
+from cncinterp.simulate.plant import plant_from_dict
 from cncinterp.simulate import Simulator
 
 T = 4e-5

@@ -185,3 +185,15 @@ def test_coarsely_rounded_trajectory_csv_is_refused_with_its_line(tmp_path):
     r = _invoke(["simulate", str(traj), "--preset", "table3.2", "--controller", "lccc-sf",
                  "-o", str(tmp_path / "e.csv"), "-q"])
     assert r.exit_code == 0, r.output
+
+
+def test_unknown_controller_and_plant_error_are_told_apart(tmp_path):
+    """Issue 9.4: --controller is a choice, so a bad name and a bad [plant] key each give
+    their own one line (they once shared one ``except KeyError``)."""
+    machine = tmp_path / "m.toml"
+    machine.write_text('servo_period = 4e-5\n[axes.x]\nvmax = 100.0\namax = 1000.0\n'
+                       '[axes.y]\nvmax = 100.0\namax = 1000.0\n[plant.y]\nencoder_lines = 1.5\n')
+    r = _invoke(["simulate", CIRCLE, "--machine", str(machine), "--controller", "csc-sf"])
+    assert r.exit_code == 2 and "plant.y.encoder_lines" in r.stderr
+    r = _invoke(["simulate", CIRCLE, "--controller", "nope"])
+    assert r.exit_code == 2 and r.stderr.startswith("unknown controller 'nope'; choose one of")

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cncinterp.contour import contour_errors
+from cncinterp.simulate.contour import contour_errors
 
 EXAMPLES = int(os.environ.get("CNCINTERP_EXAMPLES", "60"))
 

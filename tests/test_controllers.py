@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cncinterp.controllers import (CONTROLLERS, PD, PID, SF, closed_loop, get_controller,
-                                   zpetc_design)
-from cncinterp.plant import AxisPlant
+from cncinterp.simulate.controllers import CONTROLLERS, get_controller
+from cncinterp.simulate.feedforwards import zpetc_design
+from cncinterp.simulate.regulators import PD, PID, SF, closed_loop
+from cncinterp.simulate.plant import AxisPlant
 
 from .servo import T, WC, continuous_response, linear_plant, run_frame, table_3_1
 

@@ -31,7 +31,7 @@ def test_position_resolution_is_fine_enough_for_the_acceleration_limit():
 
 
 def test_increments_sum_exactly_to_positions_over_a_long_run():
-    m = preset()
+    m = preset("table5.1")
     buf = io.BytesIO()
     w = TrajectoryWriter(buf, m)
     rng = np.random.default_rng(2)

@@ -7,7 +7,7 @@ import pytest
 from scipy import integrate, signal
 
 from cncinterp.config import MachineError, machine_from_dict
-from cncinterp.plant import AxisPlant, load_plant, plant_from_dict, step_axis, zoh_model
+from cncinterp.simulate.plant import AxisPlant, load_plant, plant_from_dict, step_axis, zoh_model
 
 T = 4e-5
 

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from cncinterp.config import preset
-from cncinterp.contour import contour_errors
-from cncinterp.controllers import CONTROLLERS, get_controller
+from cncinterp.simulate.contour import contour_errors
+from cncinterp.simulate.controllers import CONTROLLERS, get_controller
 from cncinterp.output import ErrorsWriter
-from cncinterp.plant import plant_from_dict
+from cncinterp.simulate.plant import plant_from_dict
 from cncinterp.planner import plan_program
 from cncinterp.simulate import Simulator, path_frame
 
