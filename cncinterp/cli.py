@@ -2,12 +2,17 @@
 
 The only module that knows about paths, '-', stderr and exit codes: data goes to stdout or the
 output file, every human message to stderr, and a bad program ends with one line
-``FILE:LINE: message`` and exit code 2, leaving no output file behind.
+``FILE:LINE: message`` and exit code 2, leaving no output file behind. Exit codes: 0 done,
+2 bad input or an output that cannot be written (one line on stderr), 130 interrupted
+(SIGINT), 143 terminated (SIGTERM); an interrupted run leaves no output file behind either.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import signal
 import sys
 
 import click
@@ -22,6 +27,72 @@ class _Failure(click.ClickException):
 
     def show(self, file=None):
         click.echo(self.message, err=True)
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised where the program is so that output files are cleaned up as on
+    SIGINT."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+class _Cli(click.Group):
+    """The command group; turns signals into the shell's exit codes (130, 143)."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, False, **extra)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        try:
+            rc = super().main(args, prog_name, complete_var, False, **extra)
+        except click.ClickException as exc:
+            exc.show()
+            sys.exit(exc.exit_code)
+        except (click.Abort, KeyboardInterrupt):
+            sys.exit(130)
+        except _Terminated:
+            sys.exit(143)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+        sys.exit(rc if isinstance(rc, int) else 0)
+
+
+class _Tolerance(click.ParamType):
+    """A tolerance in mm: a finite number >= 0 (one-line error otherwise)."""
+
+    name = "MM"
+
+    def convert(self, value, param, ctx):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = math.nan
+        if not math.isfinite(v) or v < 0:
+            raise _Failure(f"--{param.name}: expected a finite number >= 0 (mm), got "
+                           f"{value!r}")
+        return v
+
+
+def _check_outputs(*paths):
+    """Refuse, before any work, an output path that cannot be written: one line each."""
+    for path in paths:
+        if path is None or path == "-":
+            continue
+        if os.path.isdir(path):
+            raise _Failure(f"{path}: is a directory")
+        if os.path.exists(path):
+            if os.path.isfile(path) and not os.access(path, os.W_OK):
+                raise _Failure(f"{path}: permission denied")
+            if not os.path.isfile(path):
+                continue                     # a device or a pipe: written in place
+        parent = os.path.dirname(os.path.realpath(path)) or "."
+        if not os.path.isdir(parent):
+            raise _Failure(f"{path}: no such directory {os.path.dirname(path)!r}")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise _Failure(f"{path}: permission denied (directory {parent!r})")
 
 
 def _machine(machine_file, preset_name):
@@ -45,11 +116,12 @@ def _lines(stream, name, progress):
 def _open_input(path):
     if path == "-":
         return sys.stdin.buffer, "<stdin>", None
+    if os.path.isdir(path):
+        raise _Failure(f"{path}: is a directory, not a program")
     try:
         f = open(path, "rb")
     except OSError as exc:
         raise _Failure(f"{path}: {exc.strerror}") from None
-    import os
     return f, path, os.fstat(f.fileno()).st_size
 
 
@@ -68,10 +140,13 @@ def _human_summary(s: dict) -> str:
         rows.append(f"corners       {s['corners_rounded']} rounded ({s['smoother']}), tolerance "
                     f"used {1000 * s['tolerance_used_mm']:.1f} um of "
                     f"{1000 * s['tolerance_allowed_mm']:.1f} um")
+    if "time_lost" in s:
+        from .timeloss import describe
+        rows += describe(s["time_lost"])
     return "\n".join(rows)
 
 
-@click.group()
+@click.group(cls=_Cli, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="cncinterp")
 def main():
     """cncinterp: time-optimal, limit-exact servo trajectories from G-code."""
@@ -81,16 +156,16 @@ def _common_options(output_help):
     """Options shared by ``plan`` and ``simulate``."""
     options = [
         click.option("-o", "--output", default="-",
-                     type=click.Path(dir_okay=False, allow_dash=True), help=output_help),
-        click.option("--machine", "machine_file", type=click.Path(dir_okay=False),
+                     help=output_help),
+        click.option("--machine", "machine_file",
                      help="Machine TOML file (servo period, axis limits, [plant]); see README."),
         click.option("--preset", "preset_name", default=config.DEFAULT_PRESET,
                      show_default=True, type=click.Choice(sorted(config.PRESETS)),
                      help="Built-in machine when no --machine is given."),
-        click.option("--summary", "summary_file", type=click.Path(dir_okay=False),
-                     help="Write the summary figures as JSON."),
-        click.option("--tolerance", default=0.0, show_default=True,
-                     type=click.FloatRange(min=0),
+        click.option("--summary", "summary_file",
+                     help="Write the summary figures as JSON (- for stdout, when -o is a "
+                          "file)."),
+        click.option("--tolerance", default=0.0, show_default=True, type=_Tolerance(),
                      help="Corner tolerance (mm) where the program does not set one with G64 P."),
         click.option("--smoother", default="adaptive", show_default=True,
                      type=click.Choice(list(SMOOTHERS)),
@@ -106,12 +181,14 @@ def _common_options(output_help):
 
 
 @main.command()
-@click.argument("program", type=click.Path(dir_okay=False, allow_dash=True))
+@click.argument("program")
 @_common_options("Trajectory CSV (default: stdout).")
 def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""
     from .planner import plan_program
 
+    _check_outputs(output, summary_file)
+    _check_summary_target(output, summary_file)
     machine = _machine(machine_file, preset_name)
     stream, name, size = _open_input(program)
     progress = None
@@ -121,41 +198,70 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     try:
         summary = _produce(output, lambda out: plan_program(
             _lines(stream, name, progress), machine, out, tolerance=tolerance,
-            smoother=smoother), name)
+            smoother=smoother), name, summary_file)
     finally:
         if progress is not None:
             progress.__exit__(None, None, None)
         if stream is not sys.stdin.buffer:
             stream.close()
-    _report(summary, summary_file, None if quiet else _human_summary(summary))
+    _report(summary, name, None if quiet else _human_summary(summary))
 
 
-def _produce(output, work, name):
-    """Run ``work(binary stream)`` onto stdout or, atomically, the file ``output``; bad input
-    becomes one ``NAME:LINE: message`` line and exit code 2."""
+def _check_summary_target(output, summary_file):
+    if summary_file == "-" and output == "-":
+        raise _Failure("--summary -: stdout already carries the output; give -o FILE")
+
+
+def _produce(output, work, name, summary_file=None):
+    """Run ``work(binary stream)`` onto stdout or, atomically, the file ``output``, and write
+    the summary it returns to ``summary_file`` (a file, - for stdout, or None) before the
+    output file is put in place, so that either both land or neither. Bad input becomes one
+    ``NAME:LINE: message`` line and exit code 2, an OS error one ``PATH: reason`` line."""
     from .gcode import GCodeError
     from .output import TrajectoryFormatError, atomic_output
 
+    target = output
     try:
         if output == "-":
             result = work(sys.stdout.buffer)
             sys.stdout.buffer.flush()
+            target = summary_file
+            _write_summary(result, summary_file)
             return result
         with atomic_output(output) as out:
-            return work(out)
+            result = work(out)
+            target = summary_file
+            _write_summary(result, summary_file)
+            target = output
+        return result
     except (GCodeError, TrajectoryFormatError) as exc:
         raise _Failure(f"{name}:{exc.line}: {exc.message}") from None
     except BrokenPipeError:
         sys.stderr.close()
         sys.exit(0)
+    except OSError as exc:
+        where = exc.filename if exc.filename and target in (None, "-") else target
+        raise _Failure(f"{where}: {exc.strerror or exc}") from None
 
 
-def _report(summary, summary_file, text):
+def _write_summary(summary, summary_file):
     from .output import atomic_output
 
-    if summary_file:
-        with atomic_output(summary_file) as f:
-            f.write(json.dumps(summary, indent=2).encode())
+    if not summary_file:
+        return
+    text = (json.dumps(summary, indent=2) + "\n").encode()
+    if summary_file == "-":
+        sys.stdout.buffer.write(text)
+        sys.stdout.buffer.flush()
+        return
+    with atomic_output(summary_file) as f:
+        f.write(text)
+
+
+def _report(summary, name, text):
+    """The human summary on stderr, after one ``NAME: warning: ...`` line per warning."""
+    for warning in summary.get("warnings", []):
+        click.echo(f"{name}: warning: {warning}", err=True)
     if text:
         click.echo(text, err=True)
 
@@ -182,7 +288,7 @@ def _controller_help():
 
 
 @main.command()
-@click.argument("input_file", metavar="INPUT", type=click.Path(dir_okay=False, allow_dash=True))
+@click.argument("input_file", metavar="INPUT")
 @click.option("--controller", "controller_name", required=True, type=_Controller(),
               help=_controller_help())
 @click.option("--settle", type=click.FloatRange(min=0), default=None,
@@ -201,6 +307,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     from .planner import plan_program
     from .simulate import Simulator, get_controller, load_plant
 
+    _check_outputs(output, summary_file)
+    _check_summary_target(output, summary_file)
     machine = _machine(machine_file, preset_name)
     try:
         plant = load_plant(machine)
@@ -229,11 +337,11 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         return summary
 
     try:
-        summary = _produce(output, work, name)
+        summary = _produce(output, work, name, summary_file)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()
-    _report(summary, summary_file, None if quiet else _simulation_summary(summary))
+    _report(summary, name, None if quiet else _simulation_summary(summary))
 
 
 def _simulation_summary(s: dict) -> str:
@@ -258,11 +366,11 @@ def _simulation_summary(s: dict) -> str:
 
 @main.command()
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+@click.option("-o", "--output", required=True,
               help="Image file (PNG, SVG or PDF by its extension).")
 @click.option("--label", "labels", multiple=True,
               help="Legend label of each file in order (default: the file names).")
-@click.option("--machine", "machine_file", type=click.Path(dir_okay=False),
+@click.option("--machine", "machine_file",
               help="Machine TOML file whose limits are drawn on a trajectory plot.")
 @click.option("--preset", "preset_name", default=config.DEFAULT_PRESET, show_default=True,
               type=click.Choice(sorted(config.PRESETS)),
@@ -273,6 +381,7 @@ def plot(files, output, labels, machine_file, preset_name):
     from .output import atomic_output
     from .plot import PlotError, plot_files
 
+    _check_outputs(output)
     machine = _machine(machine_file, preset_name)
     suffix = output.rsplit(".", 1)[-1] if "." in output else "png"
     try:
@@ -280,6 +389,70 @@ def plot(files, output, labels, machine_file, preset_name):
             plot_files(list(files), out, machine, list(labels), image_format=suffix)
     except PlotError as exc:
         raise _Failure(str(exc)) from None
+    except OSError as exc:
+        raise _Failure(f"{exc.filename or output}: {exc.strerror or exc}") from None
+
+
+
+def _report_kind(output):
+    """"png" or "html" by the output's extension (- is HTML on stdout)."""
+    low = output.lower()
+    if low.endswith(".png"):
+        return "png"
+    if output == "-" or low.endswith((".html", ".htm")):
+        return "html"
+    raise _Failure(f"{output}: a report is written as .html (one page) or .png (one figure)")
+
+
+@main.command()
+@click.argument("program")
+@click.option("--controller", "controller_name", default=None,
+              help="Also simulate with this controller and show the contour error. " +
+              _controller_help())
+@_common_options("Report file: .html, one self-contained page (- for stdout), or .png.")
+def report(program, controller_name, output, machine_file, preset_name, summary_file,
+           tolerance, smoother, quiet):
+    """Report on PROGRAM: the cycle time and where it goes, the path coloured by speed over
+    the programmed feed, the lines that lose the most time and, with --controller, the
+    contour error."""
+    from .report import collect, write_html, write_png
+
+    _check_outputs(output, summary_file)
+    _check_summary_target(output, summary_file)
+    kind = _report_kind(output)
+    machine = _machine(machine_file, preset_name)
+    controller = plant = None
+    if controller_name:
+        from .simulate import get_controller, load_plant
+        try:
+            plant, controller = load_plant(machine), get_controller(controller_name)
+        except config.MachineError as exc:
+            raise _Failure(f"{exc}") from None
+        except KeyError as exc:
+            raise _Failure(exc.args[0]) from None
+    stream, name, _ = _open_input(program)
+    options = {"program": name, "machine": machine_file or f"preset {preset_name}",
+               "tolerance": f"{tolerance:g} mm", "smoother": smoother,
+               "controller": controller_name or "none"}
+
+    def work(out):
+        data = collect(_lines(stream, name, None), machine, options, tolerance, smoother,
+                       controller, plant)
+        (write_png if kind == "png" else write_html)(data, out)
+        return data.summary
+
+    try:
+        summary = _produce(output, work, name, summary_file)
+    finally:
+        if stream is not sys.stdin.buffer:
+            stream.close()
+    _report(summary, name, None if quiet else _human_summary(summary))
+
+
+@main.command()
+def presets():
+    """List the built-in machines (--preset NAME) and their limits."""
+    click.echo(config.preset_table())
 
 
 if __name__ == "__main__":

@@ -172,11 +172,14 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         tl.add(written, line)
         if sink is not None:
             sink(written)
+    warnings = []
     if writer.j == 0:   # a program without motion: one row at the start position
         written = writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
         if sink is not None:
             sink(written)
+        warnings.append("the program has no motion: the trajectory is one row at the start")
     return writer.summary(
+        warnings=warnings,
         stops=stats.stops,
         events=[{"line": e.line, "word": e.word} for e in interp.events],
         exact_corner_tolerance_mm=corner_tol,

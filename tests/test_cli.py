@@ -18,9 +18,9 @@ def test_plan_sample_to_file_with_summary(tmp_path):
                                   "--summary", str(summ)])
     assert r.exit_code == 0, r.output
     header = out.read_text().splitlines()[0]
-    assert header == "t,x,y,dx,dy,vx,vy,ax,ay,line"
+    assert header == "t,x,y,z,dx,dy,dz,vx,vy,vz,ax,ay,az,line"     # default machine: XYZ
     s = json.loads(summ.read_text())
-    assert s["end_mm"] == [2.5, 2.5] and s["samples"] > 2000
+    assert s["end_mm"] == [2.5, 2.5, 0.0] and s["samples"] > 2000
     assert s["acceleration_fraction_of_limit"]["x"] <= 1.0
     assert "cycle time" in r.stderr
 
@@ -75,3 +75,104 @@ def test_first_rows_arrive_before_the_program_ends():
     assert got.startswith(b"t,x,y"), proc.stderr.read()
     assert still_open
     assert proc.returncode == 0 and rest
+
+
+# -- bad input, output paths and signals (issue 8) ---------------------------------------------
+
+def _run(args, **kw):
+    return CliRunner().invoke(main, args, **kw)
+
+
+def test_unwritable_outputs_are_refused_before_any_work(tmp_path):
+    prog = str(SAMPLES / "corner.nc")
+    out = tmp_path / "t.csv"
+    cases = [["plan", prog, "-o", str(tmp_path / "nodir" / "x.csv")],
+             ["plan", prog, "-o", str(out), "--summary", str(tmp_path / "nodir" / "s.json")],
+             ["plot", prog, "-o", str(tmp_path / "nodir" / "x.png")],
+             ["simulate", prog, "--controller", "csc-sf", "-o",
+              str(tmp_path / "nodir" / "e.csv")],
+             ["plan", prog, "-o", str(tmp_path)]]
+    for args in cases:
+        r = _run(args)
+        assert r.exit_code == 2, (args, r.output)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+        assert not out.exists()
+
+
+def test_full_device_is_one_line():
+    if not os.path.exists("/dev/full"):
+        return
+    r = _run(["plan", str(SAMPLES / "corner.nc"), "-o", "/dev/full", "-q"])
+    assert r.exit_code == 2
+    assert r.stderr.strip() == "/dev/full: No space left on device"
+
+
+def test_dev_stdout_into_a_pipe():
+    proc = subprocess.run([sys.executable, "-m", "cncinterp.cli", "plan", "-", "-q", "-o",
+                           "/dev/stdout"], input=b"G1 X1 F600\nM2\n", capture_output=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(b"t,x,y")
+
+
+def test_bad_option_values_are_one_line(tmp_path):
+    prog = str(SAMPLES / "corner.nc")
+    for value in ("nan", "inf", "-1", "abc"):
+        r = _run(["plan", prog, "--tolerance", value])
+        assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    for args in (["plan", str(tmp_path)], ["plan", prog, "--machine", str(tmp_path)]):
+        r = _run(args)
+        assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_summary_to_stdout_ends_with_a_newline(tmp_path):
+    r = _run(["plan", str(SAMPLES / "corner.nc"), "-o", str(tmp_path / "t.csv"), "-q",
+              "--summary", "-"])
+    assert r.exit_code == 0 and r.stdout.endswith("}\n")
+    assert json.loads(r.stdout)["samples"] > 2000
+    r = _run(["plan", str(SAMPLES / "corner.nc"), "--summary", "-"])
+    assert r.exit_code == 2
+
+
+def test_help_short_option():
+    r = _run(["plan", "-h"])
+    assert r.exit_code == 0 and "Usage" in r.output
+
+
+def test_program_without_motion_writes_one_row_and_warns(tmp_path):
+    prog = tmp_path / "empty.nc"
+    prog.write_text("(only a comment)\n")
+    out = tmp_path / "t.csv"
+    r = _run(["plan", str(prog), "-o", str(out), "-q"])
+    assert r.exit_code == 0
+    assert r.stderr.strip() == f"{prog}: warning: the program has no motion: the trajectory " \
+                               f"is one row at the start"
+    assert len(out.read_text().splitlines()) == 2
+
+
+def _long_program(path):
+    path.write_text("G21 G90 G1 F6000\n" + "".join(f"X{(i % 2) * 20} Y{i * 0.01:.2f}\n"
+                                                   for i in range(1, 20000)) + "M2\n")
+
+
+def test_signals_exit_with_the_shell_codes_and_leave_no_file(tmp_path):
+    import signal
+    import time
+
+    prog = tmp_path / "long.nc"
+    _long_program(prog)
+    for sig, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
+        out = tmp_path / "t.csv"
+        # a shell's background job inherits SIGINT ignored: give the child the default
+        proc = subprocess.Popen([sys.executable, "-m", "cncinterp.cli", "plan", str(prog), "-o",
+                                 str(out), "-q"], stderr=subprocess.PIPE,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        deadline = time.time() + 60
+        while time.time() < deadline and not any(p.name.startswith(".t.csv.")
+                                                 for p in tmp_path.iterdir()):
+            time.sleep(0.05)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == code, err
+        assert b"Traceback" not in err
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["long.nc"]
