@@ -39,6 +39,7 @@ import heapq
 from collections import deque
 
 import numpy as np
+from numba import njit
 
 from .interpolate import Stop
 
@@ -150,10 +151,11 @@ class TimeLoss:
         k, s_tab = self._locate(line, cum - d, cum - 0.5 * d)
         tab = self._table()
         ratio, part, ideal, eff_line, vref = self._classify(dx, d, k, s_tab, line, tab)
+        count = np.bincount(part, minlength=len(PARTS))
+        ideal_p = np.bincount(part, ideal, minlength=len(PARTS))
         for p, name in enumerate(PARTS):
-            sel = part == p
-            self.parts[name] += self.T * int(sel.sum())
-            self.lost[name] += self.T * int(sel.sum()) - float(ideal[sel].sum())
+            self.parts[name] += self.T * int(count[p])
+            self.lost[name] += self.T * int(count[p]) - float(ideal_p[p])
         self.ideal_t += float(ideal.sum())
         self._per_line(eff_line, ideal, d, vref)
         last = int(k[-1])
@@ -174,73 +176,57 @@ class TimeLoss:
         interval; the tick path is re-aligned with the table where each line begins."""
         m = len(line)
         starts = np.flatnonzero(np.r_[True, line[1:] != line[:-1]])
-        ends = np.r_[starts[1:], m]
-        k = np.full(m, -1, np.int64)
-        s_tab = np.zeros(m)
-        s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
-        for a, b in zip(starts, ends, strict=True):
-            number = int(line[a])
+        offset = np.full(len(starts), np.nan)
+        lo = np.zeros(len(starts), np.int64)
+        hi = np.zeros(len(starts), np.int64)
+        numbers = line[starts].tolist()
+        for r, (a, number) in enumerate(zip(starts.tolist(), numbers, strict=True)):
             if a > 0 or number != self.cur_line:
                 self.cur_line = number
                 self.span = self._next_span(number)
                 self.offset = (self.segs[self.span[1] - self.base][0] - s_before[a]
                                if self.span else np.nan)
-            if self.span is None or not np.isfinite(self.offset):
-                continue
-            s_tab[a:b] = s_mid[a:b] + self.offset
-            lo, hi = max(self.span[1] - self.base, 0), self.span[2] - self.base
-            k[a:b] = np.clip(np.searchsorted(s1, s_tab[a:b]), lo, hi)
-        return k, s_tab
+            if self.span is not None:
+                offset[r] = self.offset
+                lo[r], hi[r] = max(self.span[1] - self.base, 0), self.span[2] - self.base
+        reps = np.diff(np.r_[starts, m])
+        s_tab = s_mid + np.repeat(offset, reps)
+        s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
+        known = np.isfinite(s_tab)
+        k = np.clip(np.searchsorted(s1, np.where(known, s_tab, 0.0)), np.repeat(lo, reps),
+                    np.repeat(hi, reps))
+        k[~known] = -1
+        return k, np.where(known, s_tab, 0.0)
 
     def _classify(self, dx, d, k, s_tab, line, tab):
         """Per interval: v / v_ref, part (index into PARTS), ideal time d / v_ref (s), the
-        line it counts on, and v_ref (mm/s)."""
+        line it counts on, and v_ref (mm/s; 0 at rest)."""
+        m = len(d)
+        ratio, ideal, vref = np.empty(m), np.empty(m), np.empty(m)
+        part, eff_line = np.empty(m, np.int64), np.empty(m, np.int64)
         s0, s1, v_seg, e0, e1, l0, l1 = tab
-        known = k >= 0
-        kk = np.where(known, k, 0)
-        moving = d > 0.0
-        adx = np.abs(dx)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # min_i vmax_i / |u_i| with u = dx / d, and the same for amax
-            cap = d / np.max(adx / self.vmax, axis=1)
-            a_path = d / np.max(adx / self.amax, axis=1)
-        vref = np.minimum(v_seg[kk], cap) if len(v_seg) else cap
-        vref = np.where(known, vref, cap)
-        ratio = np.where(moving, d / self.T / np.where(moving, vref, 1.0), 0.0)
-        ideal = np.where(moving, d / np.where(moving, vref, 1.0), 0.0)
-        part = np.full(len(d), 1, np.int64)            # accel_curves
-        part[ratio >= 1.0 - AT_FEED] = 0
-        part[~moving] = 3
-        eff_line = line.copy()
-        if len(v_seg):
-            back = np.maximum(s_tab - s0[kk], 0.0)
-            ahead = np.maximum(s1[kk] - s_tab, 0.0)
-            event = np.where(back <= ahead, e0[kk], e1[kk])
-            near = np.minimum(back, ahead)
-            with np.errstate(invalid="ignore"):
-                radius = NEIGHBOURHOOD * vref**2 / (2.0 * a_path)
-            join = known & moving & (part == 1) & (event == JOIN) & (near <= radius)
-            part[join] = 2
-            stop_line = np.where(back <= ahead, l0[kk], l1[kk])
-            dwell = known & ~moving & (stop_line >= 0)
-            eff_line[dwell] = stop_line[dwell]
-        return ratio, part, ideal, eff_line, np.where(moving, vref, 0.0)
+        classify_intervals(np.ascontiguousarray(dx), d, k, s_tab, line, s0, s1, v_seg,
+                           e0.astype(np.int64), e1.astype(np.int64), l0, l1, self.vmax,
+                           self.amax, self.T, ratio, part, ideal, eff_line, vref)
+        return ratio, part, ideal, eff_line, vref
 
     def _per_line(self, eff_line, ideal, d, vref):
-        numbers, inverse = np.unique(eff_line, return_inverse=True)
-        count = np.bincount(inverse)
-        ideal_l = np.bincount(inverse, ideal)
-        length = np.bincount(inverse, d)
-        v = np.zeros(len(numbers))
-        np.maximum.at(v, inverse, vref)
-        for i, number in enumerate(numbers.tolist()):
+        """Add time, ideal time, length and the reference speed to each line's figures, run
+        by run of intervals on one line."""
+        starts = np.flatnonzero(np.r_[True, eff_line[1:] != eff_line[:-1]])
+        count = np.diff(np.r_[starts, len(eff_line)])
+        ideal_l = np.add.reduceat(ideal, starts)
+        length = np.add.reduceat(d, starts)
+        v = np.maximum.reduceat(vref, starts)
+        numbers = eff_line[starts].tolist()
+        for i, number in enumerate(numbers):
             rec = self.per_line.setdefault(number, [0.0, 0.0, 0.0, 0.0])
             rec[0] += self.T * int(count[i])
             rec[1] += float(ideal_l[i])
             rec[2] += float(length[i])
             rec[3] = max(rec[3], float(v[i]))
         if len(self.per_line) > KEEP_LINES or len(self.texts) > KEEP_LINES:
-            self._prune_lines(set(numbers.tolist()))
+            self._prune_lines(set(numbers))
 
     def _worst(self, n):
         return heapq.nlargest(n, self.per_line, key=lambda x: self.per_line[x][0] -
@@ -285,6 +271,50 @@ class TimeLoss:
                 "lost_s": {k: v for k, v in self.lost.items()},
                 "reference_time_s": self.ideal_t, "total_lost_s": cycle - self.ideal_t,
                 "worst_lines": worst}
+
+
+@njit(cache=True)
+def classify_intervals(dx, d, k, s_tab, line, s0, s1, v_seg, e0, e1, l0, l1, vmax, amax,
+                       period, ratio, part, ideal, eff_line, vref):
+    """The module docstring's rules, interval by interval: increments dx (m, n) mm of length
+    d (m,) mm, segment k (m,; -1: none) in the table (s0, s1 mm, v_seg mm/s, end events e0,
+    e1, stop lines l0, l1), table path position s_tab (m,) mm, source line (m,). Fills
+    ratio = v / v_ref, part (index into PARTS), ideal = d / v_ref (s), eff_line (the line
+    the interval counts on) and vref (mm/s, 0 at rest)."""
+    for j in range(len(d)):
+        kj = k[j]
+        eff_line[j] = line[j]
+        back = ahead = 0.0
+        if kj >= 0:
+            back = max(s_tab[j] - s0[kj], 0.0)
+            ahead = max(s1[kj] - s_tab[j], 0.0)
+        if d[j] <= 0.0:
+            ratio[j], part[j], ideal[j], vref[j] = 0.0, 3, 0.0, 0.0
+            if kj >= 0:
+                stop_line = l0[kj] if back <= ahead else l1[kj]
+                if stop_line >= 0:
+                    eff_line[j] = stop_line
+            continue
+        v_inv = 0.0       # max_i |dx_i| / vmax_i: the axis speed limit is d / v_inv
+        a_inv = 0.0
+        for i in range(dx.shape[1]):
+            v_inv = max(v_inv, abs(dx[j, i]) / vmax[i])
+            a_inv = max(a_inv, abs(dx[j, i]) / amax[i])
+        v = d[j] / v_inv
+        if kj >= 0:
+            v = min(v, v_seg[kj])
+        vref[j] = v
+        ratio[j] = d[j] / period / v
+        ideal[j] = d[j] / v
+        if ratio[j] >= 1.0 - AT_FEED:
+            part[j] = 0
+            continue
+        part[j] = 1
+        if kj >= 0:
+            event = e0[kj] if back <= ahead else e1[kj]
+            radius = NEIGHBOURHOOD * v * v / (2.0 * d[j] / a_inv)
+            if event == JOIN and min(back, ahead) <= radius:
+                part[j] = 2
 
 
 #: Short names of the parts, for people.
