@@ -5,8 +5,13 @@ Units: mm and s everywhere (``vmax`` in mm/s, ``amax`` in mm/s^2, ``servo_period
     machine = load_machine("mill.toml")        # or preset("table5.1")
     machine.vmax                                # np.ndarray, shape (n_axes,), mm/s
 
-The built-in presets are the experimental biaxial table of the thesis with the limits of its
-Tables 3.2, 4.1 and 5.1, all at a 25 kHz servo rate.
+The built-in presets (``PRESETS``; ``cncinterp presets`` prints them): the default
+``table5.1-xyz`` is the thesis's table with Table 5.1's limits in X and Y and a Z axis of
+60 mm/s, 2000 mm/s^2 (a ball-screw Z of the table's class: half its XY speed and under half its
+acceleration, carrying the spindle); the thesis's biaxial tables with the limits of its
+Tables 3.2, 4.1 and 5.1, all at a 25 kHz servo rate; a 1 kHz hobby router (issue 8's
+test machine) and a 1 kHz industrial mill (catalogue figures of a small vertical machining
+centre: 24 m/min rapids and about 0.4 g on X and Y, 0.3 g on Z).
 """
 
 from __future__ import annotations
@@ -20,13 +25,22 @@ import numpy as np
 
 AXIS_NAMES = ("x", "y", "z")
 
-#: Preset name -> (vmax mm/s, amax mm/s^2) for both table axes, 25 kHz.
+#: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2)}, description).
 PRESETS = {
-    "table3.2": (200.0, 5000.0),
-    "table4.1": (120.0, 3680.0),
-    "table5.1": (120.0, 5000.0),
+    "table5.1-xyz": (4.0e-5, {"x": (120.0, 5000.0), "y": (120.0, 5000.0), "z": (60.0, 2000.0)},
+                     "thesis table, Table 5.1 limits in XY, with a Z axis"),
+    "table3.2": (4.0e-5, {"x": (200.0, 5000.0), "y": (200.0, 5000.0)},
+                 "thesis biaxial table, Table 3.2 limits"),
+    "table4.1": (4.0e-5, {"x": (120.0, 3680.0), "y": (120.0, 3680.0)},
+                 "thesis biaxial table, Table 4.1 limits"),
+    "table5.1": (4.0e-5, {"x": (120.0, 5000.0), "y": (120.0, 5000.0)},
+                 "thesis biaxial table, Table 5.1 limits"),
+    "router1k": (1.0e-3, {"x": (100.0, 1000.0), "y": (100.0, 1000.0), "z": (50.0, 500.0)},
+                 "hobby router, 1 kHz servo"),
+    "mill1k": (1.0e-3, {"x": (400.0, 4000.0), "y": (400.0, 4000.0), "z": (400.0, 3000.0)},
+               "industrial vertical mill, 1 kHz servo (24 m/min rapids)"),
 }
-DEFAULT_PRESET = "table5.1"
+DEFAULT_PRESET = "table5.1-xyz"
 
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "plant"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
@@ -161,13 +175,22 @@ WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2",
 
 
 def preset(name: str = DEFAULT_PRESET) -> Machine:
-    """The thesis's biaxial table with the limits of one of its tables (see ``PRESETS``)."""
+    """A built-in machine by name (see ``PRESETS``)."""
     if name not in PRESETS:
         raise MachineError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
-    v, a = PRESETS[name]
-    return machine_from_dict({"servo_period": 4.0e-5,
-                              "axes": {"x": {"vmax": v, "amax": a}, "y": {"vmax": v, "amax": a}}},
-                             source=name)
+    period, axes, _ = PRESETS[name]
+    return machine_from_dict({"servo_period": period, "axes": {
+        axis: {"vmax": v, "amax": a} for axis, (v, a) in axes.items()}}, source=name)
+
+
+def preset_table() -> str:
+    """Every preset and its values, one line each (mm/s, mm/s^2, servo rate in Hz)."""
+    rows = []
+    for name, (period, axes, description) in PRESETS.items():
+        limits = "  ".join(f"{axis} {v:g} mm/s {a:g} mm/s^2" for axis, (v, a) in axes.items())
+        mark = " (default)" if name == DEFAULT_PRESET else ""
+        rows.append(f"{name:<13} {1.0 / period:>6.0f} Hz  {limits}  {description}{mark}")
+    return "\n".join(rows)
 
 
 def load_machine(path: str | Path) -> Machine:

@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 MAX_BLOCK = 4096
 
 _COMMENT = re.compile(r"\([^()]*\)|[();]")
-_SPACE = re.compile(r"\s+")
 _ALLOWED = re.compile(r"[A-Za-z0-9.+\-]*")
 _WORD = re.compile(r"([A-Za-z])([+-]?(?:\d+(?:\.\d*)?|\.\d+))")
 _NUMBER_START = set("+-.0123456789")
@@ -127,7 +126,7 @@ def read_block(number: int, text: str) -> Block | None:
     if stripped.startswith("%"):
         return None
     delete = stripped.startswith("/")
-    compact = _SPACE.sub("", strip_comments(number, stripped[1:] if delete else stripped))
+    compact = "".join(strip_comments(number, stripped[1:] if delete else stripped).split())
     if not compact:
         return None
     if len(compact) > MAX_BLOCK:

@@ -1,22 +1,34 @@
 import numpy as np
 import pytest
 
-from cncinterp.config import MachineError, PRESETS, load_machine, machine_from_dict, preset
+from cncinterp.config import (MachineError, PRESETS, load_machine, machine_from_dict, preset,
+                              preset_table)
 
 
-def test_default_preset_is_table_5_1_at_25_khz():
+def test_default_preset_is_table_5_1_with_z_at_25_khz():
     m = preset()
     assert m.servo_period == pytest.approx(4e-5)
-    assert m.axes == ("x", "y")
-    assert np.all(m.vmax == 120.0) and np.all(m.amax == 5000.0)
+    assert m.axes == ("x", "y", "z")
+    assert m.vmax.tolist() == [120, 120, 60] and m.amax.tolist() == [5000, 5000, 2000]
 
 
-@pytest.mark.parametrize("name,v,a", [("table3.2", 200, 5000), ("table4.1", 120, 3680),
-                                      ("table5.1", 120, 5000)])
-def test_presets(name, v, a):
+@pytest.mark.parametrize("name,period,v,a", [
+    ("table3.2", 4e-5, [200, 200], [5000, 5000]), ("table4.1", 4e-5, [120, 120], [3680, 3680]),
+    ("table5.1", 4e-5, [120, 120], [5000, 5000]),
+    ("router1k", 1e-3, [100, 100, 50], [1000, 1000, 500]),
+    ("mill1k", 1e-3, [400, 400, 400], [4000, 4000, 3000])])
+def test_presets(name, period, v, a):
     m = preset(name)
-    assert np.all(m.vmax == v) and np.all(m.amax == a)
+    assert m.servo_period == period and m.vmax.tolist() == v and m.amax.tolist() == a
     assert name in PRESETS
+
+
+def test_preset_table_lists_every_preset_and_its_values():
+    rows = preset_table().splitlines()
+    assert [r.split()[0] for r in rows] == list(PRESETS)
+    router = next(r for r in rows if r.startswith("router1k"))
+    assert "1000 Hz" in router and "z 50 mm/s 500 mm/s^2" in router
+    assert "(default)" in rows[0] and rows[0].startswith("table5.1-xyz")
 
 
 def test_unknown_preset():
