@@ -157,7 +157,7 @@ def test_three_axis_machine_simulates_x_and_y(tmp_path):
 
 
 def test_period_is_checked_across_read_blocks(tmp_path, monkeypatch):
-    import cncinterp.output as output
+    import cncinterp.output.reader as output
     monkeypatch.setattr(output, "READ_BLOCK", 2)
     csv = tmp_path / "t.csv"
     csv.write_text("t,x,y,dx,dy,vx,vy,ax,ay,line\n0,0,0,0,0,0,0,0,0,1\n"

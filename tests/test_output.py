@@ -107,7 +107,7 @@ def _csv_rows(xy, period=4e-5):
 
 
 def test_reader_refuses_coarse_positions_at_the_first_move(monkeypatch):
-    import cncinterp.output as output
+    import cncinterp.output.reader as output
     monkeypatch.setattr(output, "READ_BLOCK", 4)
     header = b"t,x,y,dx,dy,vx,vy,ax,ay,line\n"
     still = [(0.0, 0.0)] * 6

@@ -1,0 +1,41 @@
+"""Output files that appear whole or not at all.
+
+    with atomic_output("traj.csv") as f:   # binary handle; the file is replaced on success
+        f.write(data)
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+
+@contextmanager
+def atomic_output(path: str | Path):
+    """Binary file handle that replaces ``path`` only when the block succeeds; on an error the
+    temporary file is removed and nothing is left behind. A symbolic link is followed (its
+    target is replaced); a path that is not a regular file (/dev/null, a FIFO) is written to
+    directly, as there is nothing there to leave half-written."""
+    if os.path.exists(path) and not os.path.isfile(path):
+        # /dev/stdout into a pipe resolves to a name that is not in the file system: open
+        # the path as given
+        with open(path, "wb") as f:
+            yield f
+        return
+    path = Path(os.path.realpath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)      # the mode an ordinary new file gets, not mkstemp's 0600
+    try:
+        with os.fdopen(fd, "wb", buffering=1 << 20) as f:
+            yield f
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise

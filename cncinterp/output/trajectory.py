@@ -1,0 +1,128 @@
+"""The trajectory CSV writer.
+
+    writer = TrajectoryWriter(stream, machine)
+    written = writer.write(pos_mm, line)   # chunks of consecutive servo ticks, (m, n) mm
+    summary = writer.summary()             # dict of figures (see ``TrajectoryWriter.summary``)
+
+Positions are rounded to a fixed resolution (``10**-decimals`` mm, fine enough that rounding
+moves a servo-rate acceleration by at most 1e-4 of the smallest amax) and the increments are
+the differences of the rounded positions, so summing the written increments gives the written
+positions exactly, over any length of program.
+
+Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
+(mm/s^2), line. v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
+the written positions (T the servo period), with the machine at rest before the first row.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .rows import time_decimals, write_rows
+
+VEL_DECIMALS = 6
+ACC_DECIMALS = 3
+
+
+def position_decimals(machine) -> int:
+    """Decimals of the position resolution: 2 q / T^2 <= 1e-4 * min(amax)."""
+    q = 0.5e-4 * float(np.min(machine.amax)) * machine.servo_period**2
+    return int(min(12, max(6, math.ceil(-math.log10(q)))))
+
+
+class TrajectoryWriter:
+    """Streams servo-rate positions as CSV rows to the binary ``stream`` (None: no CSV, only
+    the figures) and keeps the figures of the summary."""
+
+    def __init__(self, stream, machine, write_header=True):
+        self.stream = stream
+        self.machine = machine
+        self.period = machine.servo_period
+        self.pdec = position_decimals(machine)
+        self.q = 10.0 ** -self.pdec
+        self.tdec = time_decimals(self.period)
+        self.t_unit = round(self.period * 10**self.tdec)
+        self.exact_t = abs(self.t_unit - self.period * 10**self.tdec) < 1e-6
+        self.n = machine.n_axes
+        names = machine.axes
+        self.columns = (["t"] + list(names) + [f"d{a}" for a in names] +
+                        [f"v{a}" for a in names] + [f"a{a}" for a in names] + ["line"])
+        self.decimals = np.array([self.tdec] + [self.pdec] * (2 * self.n) +
+                                 [VEL_DECIMALS] * self.n + [ACC_DECIMALS] * self.n + [0],
+                                 np.int64)
+        self.j = 0
+        self.last = None               # last position counts
+        self.last_dx = np.zeros(self.n, np.int64)
+        self.max_v = np.zeros(self.n)
+        self.max_a = np.zeros(self.n)
+        self.max_speed = 0.0
+        self.length = 0.0
+        self.start = None
+        self.end = None
+        if stream is not None and write_header:
+            stream.write((",".join(self.columns) + "\n").encode())
+
+    def write(self, pos, line):
+        """Write positions (m, n_axes) mm for ``line`` (m,); returns them as written (rounded
+        to the resolution, the same doubles the CSV's text parses to)."""
+        m = len(pos)
+        if m == 0:
+            return np.asarray(pos, float)
+        counts = np.rint(np.asarray(pos) / self.q).astype(np.int64)
+        if self.last is None:
+            self.last = counts[0].copy()
+            self.start = counts[0] * self.q
+        prev = np.vstack([self.last[None, :], counts[:-1]])
+        dx = counts - prev
+        prev_dx = np.vstack([self.last_dx[None, :], dx[:-1]])
+        ddx = dx - prev_dx
+        v = dx * (self.q / self.period)
+        a = ddx * (self.q / self.period**2)
+        np.maximum(self.max_v, np.max(np.abs(v), axis=0), out=self.max_v)
+        np.maximum(self.max_a, np.max(np.abs(a), axis=0), out=self.max_a)
+        step = np.sqrt(np.sum((dx * self.q) ** 2, axis=1))
+        self.length += float(step.sum())
+        self.max_speed = max(self.max_speed, float(step.max()) / self.period)
+        if self.stream is not None:
+            j = np.arange(self.j, self.j + m, dtype=np.int64)
+            t = j * self.t_unit if self.exact_t else \
+                np.rint(j * self.period * 10**self.tdec).astype(np.int64)
+            vals = np.empty((m, len(self.columns)), np.int64)
+            vals[:, 0] = t
+            n = self.n
+            vals[:, 1:1 + n] = counts
+            vals[:, 1 + n:1 + 2 * n] = dx
+            vals[:, 1 + 2 * n:1 + 3 * n] = np.rint(v * 10**VEL_DECIMALS)
+            vals[:, 1 + 3 * n:1 + 4 * n] = np.rint(a * 10**ACC_DECIMALS)
+            vals[:, -1] = line
+            write_rows(self.stream, vals, self.decimals)
+        self.j += m
+        self.last = counts[-1].copy()
+        self.last_dx = dx[-1].copy()
+        self.end = counts[-1] * self.q
+        return counts / 10.0**self.pdec
+
+    def summary(self, **extra) -> dict:
+        """Cycle time (s), path length (mm), samples, per-axis peak |v| and |a| as fractions
+        of the limits, start and end positions (mm), and anything in ``extra``."""
+        names = self.machine.axes
+        out = {
+            "cycle_time_s": (self.j - 1) * self.period if self.j else 0.0,
+            "samples": self.j,
+            "servo_period_s": self.period,
+            "path_length_mm": self.length,
+            "max_path_speed_mm_s": self.max_speed,
+            "max_velocity_mm_s": dict(zip(names, self.max_v.tolist(), strict=False)),
+            "max_acceleration_mm_s2": dict(zip(names, self.max_a.tolist(), strict=False)),
+            "velocity_fraction_of_limit": dict(zip(names, (self.max_v / self.machine.vmax)
+                                                   .tolist(), strict=False)),
+            "acceleration_fraction_of_limit": dict(zip(names, (self.max_a / self.machine.amax)
+                                                       .tolist(), strict=False)),
+            "position_resolution_mm": self.q,
+            "start_mm": None if self.start is None else self.start.tolist(),
+            "end_mm": None if self.end is None else self.end.tolist(),
+        }
+        out.update(extra)
+        return out
