@@ -1,17 +1,20 @@
 """Cycle time of `cncinterp plan` against models of grbl 1.1's and LinuxCNC's planners.
 
-    python benchmarks/peers.py            # all cases, about 5 minutes
-    python benchmarks/peers.py --quick    # programs under 5000 lines, stellabee1's first 3000
+    python benchmarks/peers.py            # all cases, about 4 minutes of CPU
+    python benchmarks/peers.py --quick    # the two long programs cut to 3000 lines
 
 Machine: the 1 kHz router of issue 10 (x/y 100 mm/s, 1000 mm/s^2; z 50 mm/s, 500 mm/s^2).
 Tolerances 0.01, 0.1, 0.8 mm: cncinterp's ``--tolerance`` and grbl's junction deviation (a
 G64 P in a program overrides both, from its line on); grbl's arcs are chords of 0.002 mm
-sagitta. The LinuxCNC column (benchmarks/linuxcnc_model.py: G64 P<tol> with Q = P, naive-CAM
-merge and circular blend arcs) is given for programs of straight moves only. Cases: a square, a star, the zig-zag of issue 10, a contour of lines and tangent
-fillet arcs (benchmarks/cases.py), samples/hsm_pocket.nc and the programs in
-../shared/gcode that both can run (grbl_HSM_test.nc is hsm_pocket.nc; grbl '$' command lines
-are dropped; LinuxCNC_stellabee1.ngc is cut to its first 20000 lines). grbl lets the axis
-velocities jump at every junction; cncinterp keeps every axis within its acceleration limit.
+sagitta. The LinuxCNC column (benchmarks/linuxcnc_model.py: G64 P<tol>, Q = P, naive-CAM
+merge and circular blend arcs) is given for programs of straight moves only.
+
+Cases: a square, a star, the zig-zag of issue 10, a contour of lines and tangent fillet arcs
+(benchmarks/cases.py), samples/hsm_pocket.nc and the programs in ../shared/gcode that both
+can run (grbl_HSM_test.nc is hsm_pocket.nc; grbl '$' command lines are dropped;
+LinuxCNC_stellabee1.ngc is cut to its first 20000 of 169220 lines, cncjs_tball-pocket.gcode
+to 10000 of 40306). grbl lets the axis velocities jump at every junction; cncinterp keeps
+every axis within its acceleration limit.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from cncinterp.planner import plan_program  # noqa: E402
 TOLERANCES = (0.01, 0.1, 0.8)
 SHARED = ROOT.parent / "shared" / "gcode"
 SAME_AS_SAMPLE = {"grbl_HSM_test.nc"}          # identical to samples/hsm_pocket.nc
-PREFIX_LINES = {"LinuxCNC_stellabee1.ngc": 20000}
+PREFIX_LINES = {"LinuxCNC_stellabee1.ngc": 20000, "cncjs_tball-pocket.gcode": 10000}
 QUICK_MAX_LINES, QUICK_PREFIX = 5000, 3000
 
 
