@@ -614,7 +614,14 @@ class _Exit(Exception):
     """Top-level M99 or a second '%': the program ends here."""
 
 
-_FAST = re.compile(r"[#\[oO%]|^\s*/|[mM]\s*0*9\s*[89]")
+_M98_M99 = re.compile(r"[mM]\s*0*9\s*[89]")
+
+
+def _is_plain(text: str) -> bool:
+    """True for a line the macro layer passes unchanged: no '#', '[', O, '%', '/', M98/M99
+    (substring tests, about 0.1 us a line)."""
+    return not ("#" in text or "[" in text or "o" in text or "O" in text or "%" in text
+                or "/" in text or (("M" in text or "m" in text) and _M98_M99.search(text)))
 _OLINE = re.compile(r"\s*/?\s*(?:[nN]\s*[0-9.]+\s*)?[oO]")
 _LOOP_END = {"while": "endwhile", "do": "while", "repeat": "endrepeat"}
 
@@ -640,8 +647,7 @@ class _Expander:
         self.idle = 0
 
     def run(self):
-        frames, fast = self.frames, _FAST.search
-        main = frames[0]
+        frames = self.frames
         while frames:
             f = frames[-1]
             item = f.cur.next()
@@ -650,7 +656,7 @@ class _Expander:
                 continue
             n, text = item
             deep = len(frames) > 1 or f.blocks
-            if not deep and fast(text) is None:
+            if not deep and _is_plain(text):
                 yield item
                 continue
             try:
@@ -675,7 +681,6 @@ class _Expander:
                                      "loops or subroutines without an axis word: endless loop")
             if out:
                 yield (f.line if f.origin else n), out
-        del main
 
     def _where(self, f, n):
         if f.origin is None:
@@ -924,7 +929,7 @@ class _Expander:
                         return lines
                     self._record_error(origin, m, "Fanuc 'O....' subroutine definition must "
                                        "end with 'M99'")
-            elif "9" in text and _FAST.search(text):
+            elif _M98_M99.search(text):
                 try:
                     m99 = compile_line(text.lstrip().lstrip("/")).m99
                 except MacroSyntaxError:

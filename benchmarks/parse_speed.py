@@ -1,0 +1,148 @@
+"""Parse speed: source lines per second through the macro layer (cncinterp.macro.expand) and
+the G-code interpreter, with and without the macro stage, for plain CAM programs and
+macro-heavy ones; and the macro layer's cost as a share of `plan`'s wall time.
+
+    python benchmarks/parse_speed.py            # everything (about a minute)
+    python benchmarks/parse_speed.py --quick    # fewer repeats, a 100 000-iteration loop
+
+Plain programs: samples/hsm_pocket.nc and ../shared/gcode/grbl_HSM_test.nc (1758 lines each;
+expanded 10 times over for the lines/s figure, best of 3). Macro-heavy: the shared
+pete-restall_Enclosure.nc (O-word subroutines), a generated spiral (a subroutine of SIN/COS
+expressions called in a while loop) and a while loop of a million
+iterations (two lines each: a G1 with an expression and a parameter assignment), whose peak
+memory is taken from getrusage before and after.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "gcode"
+PLAIN = [ROOT / "samples" / "hsm_pocket.nc", SHARED / "grbl_HSM_test.nc"]
+SUBS = SHARED / "pete-restall_Enclosure.nc"     # a CAM program with O-word subroutines
+
+SPIRAL = """G21 G90 G17 F1200
+#<turns> = {turns}
+#<pitch> = 0.5
+o<point> sub
+  #<r> = [#1 * #<_pitch> / 360]
+  G1 X[#<r> * COS[#1]] Y[#<r> * SIN[#1]]
+o<point> endsub
+#<_pitch> = #<pitch>
+#<a> = 0
+o10 while [#<a> LT [#<turns> * 360]]
+  o<point> call [#<a>]
+  #<a> = [#<a> + 3]
+o10 endwhile
+M2
+"""
+
+LOOP = "#1=0\no1 while [#1 LT {n}]\nG1 X[#1 MOD 100] F600\n#1=[#1+1]\no1 endwhile\nM2\n"
+
+
+def _lines(text):
+    return list(enumerate(text.splitlines(), start=1))
+
+
+def _best(fn, repeats):
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _drain(items):
+    n = 0
+    for _ in items:
+        n += 1
+    return n
+
+
+def plain_table(machine, repeats):
+    """Lines/s of reading, macro expansion and interpretation for plain CAM programs."""
+    from cncinterp.gcode import GCodeError, Interpreter
+    from cncinterp.macro import Parameters, expand
+    from cncinterp.planner import plan_program
+
+    print("plain programs (expand: the program 10 times over; interpreter and plan: once)")
+    print(f"{'program':28s} {'lines':>6s} {'expand l/s':>11s} {'interp l/s':>11s} "
+          f"{'+macro l/s':>11s} {'plan s':>7s} {'macro s':>8s} {'share':>6s}")
+    for path in PLAIN:
+        if not path.exists():
+            continue
+        lines = _lines(path.read_text(errors="replace"))
+        many = lines * 10
+        try:
+            t_interp = _best(lambda: _drain(Interpreter(machine).run(lines)), repeats)
+        except GCodeError as exc:
+            print(f"{path.name:28s} refused by the interpreter: {exc.line}: {exc.message}")
+            continue
+        t_expand = _best(lambda: _drain(expand(many, Parameters())), repeats)
+        t_base = _best(lambda: _drain(iter(many)), repeats)
+        t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()))),
+                       repeats)
+        t_plan = _best(lambda: plan_program(lines, machine, None), 1)
+        macro_s = (t_expand - t_base) / 10
+        n = len(lines)
+        print(f"{path.name:28s} {n:6d} {10 * n / t_expand:11.0f} {n / t_interp:11.0f} "
+              f"{n / t_both:11.0f} {t_plan:7.3f} {macro_s:8.5f} {100 * macro_s / t_plan:5.2f}%")
+
+
+def macro_table(machine, repeats, loop_n):
+    """Lines/s for macro-heavy programs; time and peak memory of a long while loop."""
+    from cncinterp.gcode import Interpreter
+    from cncinterp.macro import Parameters, expand
+
+    print("\nmacro-heavy programs")
+    if SUBS.exists():
+        lines = _lines(SUBS.read_text(errors="replace"))
+        n_out = _drain(expand(lines, Parameters()))
+        t_expand = _best(lambda: _drain(expand(lines, Parameters())), repeats)
+        t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()))),
+                       repeats)
+        print(f"{SUBS.name} ({len(lines)} lines, {n_out} out): expand {len(lines) / t_expand:.0f}"
+              f" lines/s, through the interpreter {len(lines) / t_both:.0f} lines/s")
+    spiral = _lines(SPIRAL.format(turns=40))
+    n_out = _drain(expand(spiral, Parameters()))
+    t_expand = _best(lambda: _drain(expand(spiral, Parameters())), repeats)
+    t_both = _best(lambda: _drain(Interpreter(machine).run(expand(spiral, Parameters()))),
+                   repeats)
+    print(f"spiral sub in a while loop: {n_out} lines out, expand {n_out / t_expand:.0f} "
+          f"lines/s, through the interpreter {n_out / t_both:.0f} lines/s")
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    first = None
+    count = 0
+    for _ in expand(_lines(LOOP.format(n=loop_n)), Parameters()):
+        if first is None:
+            first = time.perf_counter() - t0
+        count += 1
+    t_loop = time.perf_counter() - t0
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    executed = 2 * loop_n + 2 * (loop_n + 1)       # G1 + assignment, while + endwhile
+    print(f"while loop of {loop_n} iterations: {t_loop:.2f} s ({executed / t_loop:.0f} "
+          f"source lines/s executed, {count / t_loop:.0f} lines/s out), first line after "
+          f"{1000 * first:.2f} ms, peak RSS grew {(rss1 - rss0) / 1024:.1f} MB")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    from cncinterp.config import load_machine
+
+    machine = load_machine(str(ROOT / "samples" / "mill3.toml"))
+    repeats = 1 if args.quick else 3
+    plain_table(machine, repeats)
+    macro_table(machine, repeats, 100_000 if args.quick else 1_000_000)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
