@@ -420,3 +420,24 @@ def test_linuxcnc_bad_programs_refused_with_their_message(name):
     with pytest.raises(GCodeError) as info:
         run(text)
     assert info.value.message.lower().startswith(expected.lower()[:20])
+
+
+def test_cli_plans_a_macro_program_with_a_subroutine_folder(tmp_path):
+    from click.testing import CliRunner
+
+    from cncinterp.cli import main
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "side.ngc").write_text("o<side> sub\nG1 X[#1] F600\no<side> endsub\n")
+    prog = tmp_path / "part.ngc"
+    prog.write_text("G21 G90\no1 repeat [2]\no<side> call [5]\nG1 X0\no1 endrepeat\nM2\n")
+    args = ["plan", str(prog), "--preset", "table5.1", "-o", str(tmp_path / "t.csv"), "-q",
+            "--summary", str(tmp_path / "s.json")]
+    refused = CliRunner().invoke(main, args)
+    assert refused.exit_code == 2 and "part.ngc:3: Unknown subroutine O<side>" in refused.output
+    ok = CliRunner().invoke(main, args + ["--subroutine-path", str(lib)])
+    assert ok.exit_code == 0, ok.output
+    import json
+    assert json.loads((tmp_path / "s.json").read_text())["path_length_mm"] == \
+        pytest.approx(20.0, abs=0.01)      # 4 strokes of 5 mm
