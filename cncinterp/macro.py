@@ -48,16 +48,24 @@ class ParameterError(LookupError):
         self.message = message
 
 
+# LinuxCNC's predefined named parameters that are numbered ones under another name
+ALIASES = {"_x": 5420, "_y": 5421, "_z": 5422, "_a": 5423, "_b": 5424, "_c": 5425,
+           "_u": 5426, "_v": 5427, "_w": 5428, "_current_tool": 5400}
+
+
 class Parameters:
     """RS274NGC parameters: ``params[5221]`` numbered (1..5602, unset reads 0.0),
     ``params["name"]`` named (case and spaces ignored; a leading ``_`` makes it global, else it
     is local to the current subroutine call). Reading an unset named parameter raises
     :class:`ParameterError`; ``key in params`` is EXISTS. Values are floats in program units.
+    Predefined: ``#<_value>``, ``#<_value_returned>``, ``#<_call_level>``, ``#<_line>`` (the
+    source line being expanded) and :data:`ALIASES` (``#<_x>`` is #5420, ...).
     """
 
     def __init__(self):
         self.numbered = [0.0] * (MAX_PARAMETER + 1)
-        self.globals = {"_value": 0.0, "_value_returned": 0.0}
+        self.globals = {"_value": 0.0, "_value_returned": 0.0, "_call_level": 0.0,
+                        "_line": 0.0}
         self.locals: dict[str, float] = {}
         self._saved: list = []
 
@@ -79,7 +87,7 @@ class Parameters:
     def __contains__(self, key) -> bool:
         if isinstance(key, str):
             name = self._name(key)
-            return name in (self.globals if name.startswith("_") else self.locals)
+            return self.exists_named(name) == 1.0
         return 1 <= key <= MAX_PARAMETER
 
     @staticmethod
@@ -101,6 +109,8 @@ class Parameters:
         try:
             return table[name]
         except KeyError:
+            if name in ALIASES:
+                return self.numbered[ALIASES[name]]
             raise ParameterError(f"Named parameter #<{name}> not defined") from None
 
     def set_named(self, name: str, value: float):
@@ -111,7 +121,8 @@ class Parameters:
         return 1.0 if 1 <= round(key) <= MAX_PARAMETER else 0.0
 
     def exists_named(self, name: str) -> float:
-        return 1.0 if name in (self.globals if name.startswith("_") else self.locals) else 0.0
+        table = self.globals if name.startswith("_") else self.locals
+        return 1.0 if name in table or name in ALIASES else 0.0
 
     @property
     def depth(self) -> int:
@@ -127,6 +138,7 @@ class Parameters:
         values = [float(a) for a in args]
         self.numbered[1:SUB_PARAMS + 1] = values + [0.0] * (SUB_PARAMS - len(values))
         self.locals = {}
+        self.globals["_call_level"] = float(len(self._saved))
 
     def pop(self, value=None):
         """Leave a call: restore the caller's #1-#30 and locals; set #<_value> to ``value``
@@ -135,6 +147,7 @@ class Parameters:
         self.numbered[1:SUB_PARAMS + 1] = saved
         self.globals["_value"] = 0.0 if value is None else float(value)
         self.globals["_value_returned"] = 0.0 if value is None else 1.0
+        self.globals["_call_level"] = float(len(self._saved))
 
 
 def format_number(value: float) -> str:
@@ -713,6 +726,7 @@ class _Expander:
         line = compile_line(text)
         if line.plain is not None:
             return line.plain, line.motion
+        self.p.globals["_line"] = float(n)
         if line.keyword is not None:
             self._oword(f, n, line)
             return None, False

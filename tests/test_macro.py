@@ -441,3 +441,21 @@ def test_cli_plans_a_macro_program_with_a_subroutine_folder(tmp_path):
     import json
     assert json.loads((tmp_path / "s.json").read_text())["path_length_mm"] == \
         pytest.approx(20.0, abs=0.01)      # 4 strokes of 5 mm
+
+
+def test_predefined_named_parameters():
+    p = Parameters()
+    p[5420], p[5422], p[5400] = 1.5, -2.0, 3.0
+    prog = "o1 sub\nG1 X#<_call_level>\no1 endsub\nG1 X#<_x> Z#<_Z> F#<_current_tool>\n" \
+           "o1 call\nG1 X#<_call_level> Y#<_line>"
+    assert texts(prog, params=p) == ["g1 x1.5 z-2.0 f3.0", "g1 x1.0", "g1 x0.0 y6.0"]
+    assert "_x" in p and "_nothing" not in p
+
+
+def test_nine_nested_calls_allowed_the_tenth_refused():
+    def prog(depth):
+        return f"o1 sub\no2 if [#1 LT {depth}]\no1 call [#1 + 1]\no2 endif\nG1 X#1\n" \
+               "o1 endsub\no1 call [1]"
+    assert texts(prog(9))[0] == "g1 x9.0"
+    err = error(prog(10))
+    assert err.line == 3 and err.message.startswith("Too many nested subroutine calls")
