@@ -74,7 +74,8 @@ class Decimator:
         nb = (len(val) - i) // self.k
         if nb:
             j = i + nb * self.k
-            self._emit(pos[i:j:self.k], self._reduce(val[i:j].reshape(nb, self.k)))
+            # copies: a view would keep the whole chunk alive
+            self._emit(pos[i:j:self.k].copy(), self._reduce(val[i:j].reshape(nb, self.k)))
             i = j
         if i < len(val):
             self.open = (pos[i].copy(), self._reduce(val[None, i:])[0], len(val) - i)
@@ -97,7 +98,8 @@ class Decimator:
                 last = (last[0], self._combine(last[1], self.k, self.open[1], self.open[2]),
                         self.k + self.open[2])
             self.open = last
-        self.pos, self.val = [p[::2]], [self._reduce(v.reshape(-1, 2))] if len(v) else []
+        self.pos = [p[::2].copy()]
+        self.val = [self._reduce(v.reshape(-1, 2))] if len(v) else []
         self.n, self.k = len(v) // 2, 2 * self.k
 
     def arrays(self):

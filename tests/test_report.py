@@ -39,6 +39,7 @@ def test_decimator_blocks_and_bound(mode):
     dec = Decimator(mode, points=300)
     for part in np.array_split(np.arange(10_000), np.sort(rng.integers(0, 10_000, 40))):
         dec.push(pos[part], val[part])
+    assert not any(np.shares_memory(p, pos) for p in dec.pos)   # the chunks can be freed
     kept_pos, kept = dec.arrays()
     k = dec.k
     assert len(kept) <= 2 * 300 + 1 and k == 32
