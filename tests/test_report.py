@@ -37,8 +37,9 @@ def test_decimator_blocks_and_bound(mode):
     val = rng.normal(size=10_000)
     pos = np.column_stack([np.arange(10_000.0), val])
     dec = Decimator(mode, points=300)
-    for part in np.array_split(np.arange(10_000), np.sort(rng.integers(0, 10_000, 40))):
-        dec.push(pos[part], val[part])
+    cuts = np.sort(rng.integers(0, 10_000, 40))
+    for p, v in zip(np.split(pos, cuts), np.split(val, cuts), strict=True):   # views
+        dec.push(p, v)
     assert not any(np.shares_memory(p, pos) for p in dec.pos)   # the chunks can be freed
     kept_pos, kept = dec.arrays()
     k = dec.k
