@@ -71,7 +71,7 @@ def plain_table(machine, repeats):
     from cncinterp.macro import Parameters, expand
     from cncinterp.planner import plan_program
 
-    print("plain programs (expand: the program 10 times over; interpreter and plan: once)")
+    print("plain programs (expand: the program 10 times over; plan: best of 2, no CSV)")
     print(f"{'program':28s} {'lines':>6s} {'expand l/s':>11s} {'interp l/s':>11s} "
           f"{'+macro l/s':>11s} {'plan s':>7s} {'macro s':>8s} {'share':>6s}")
     for path in PLAIN:
@@ -88,7 +88,7 @@ def plain_table(machine, repeats):
         t_base = _best(lambda: _drain(iter(many)), repeats)
         t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()))),
                        repeats)
-        t_plan = _best(lambda: plan_program(lines, machine, None), 1)
+        t_plan = _best(lambda: plan_program(lines, machine, None), 2)    # first: warm-up
         macro_s = (t_expand - t_base) / 10
         n = len(lines)
         print(f"{path.name:28s} {n:6d} {10 * n / t_expand:11.0f} {n / t_interp:11.0f} "

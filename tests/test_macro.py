@@ -394,11 +394,12 @@ def _expected_points(case):
 
 
 def _expanded_points(case):
+    """End points of the G0/G1 lines the expansion writes (modal X Y Z, program units)."""
     program = INTERP / case / "test.ngc"
     pos, points = [0.0, 0.0, 0.0], []
-    for _, t in expand(lines_of(program.read_text()), Parameters(), program_dir=str(program.parent)):
-        words = dict(re.findall(r"([a-z])\s*([-+.0-9]+)", t.lower().split("(")[0].split(";")[0]))
-        if "g0" in t.lower().replace(" ", "")[:2] or "g1" in t.lower()[:2]:
+    for _, t in expand(lines_of(program.read_text()), Parameters(), str(program.parent)):
+        words = dict(re.findall(r"([a-z])([-+.0-9]+)", t.lower().split("(")[0].split(";")[0]))
+        if float(words.get("g", -1)) in (0.0, 1.0):
             pos = [float(words.get(a, pos[i])) for i, a in enumerate("xyz")]
             points.append(list(pos))
     return points
