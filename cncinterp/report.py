@@ -184,9 +184,10 @@ class ReportData:
 
 
 def collect(lines, machine, options: dict, tolerance: float = 0.0, smoother: str = "adaptive",
-            controller=None, plant=None) -> ReportData:
+            controller=None, plant=None, **plan_options) -> ReportData:
     """Plan ``lines`` ((number, text) pairs) on ``machine`` without writing samples and, with
-    a ``controller`` (controllers.Controller) and ``plant``, simulate it. Raises
+    a ``controller`` (simulate.Controller) and ``plant``, simulate it. ``plan_options`` go to
+    planner.plan_program (the macro layer's program_dir, subroutine_path). Raises
     gcode.GCodeError."""
     from .planner import plan_program
 
@@ -197,7 +198,8 @@ def collect(lines, machine, options: dict, tolerance: float = 0.0, smoother: str
         errors = _ErrorRecorder()
         sim = Simulator(plant, controller, errors)
     summary = plan_program(lines, machine, None, tolerance=tolerance, smoother=smoother,
-                           sink=None if sim is None else sim.push, timeloss=rec)
+                           sink=None if sim is None else sim.push, timeloss=rec,
+                           **plan_options)
     simulation = sim.finish() if sim is not None else None
     return ReportData(summary, rec.path, machine, options, simulation, errors)
 

@@ -6,7 +6,7 @@
         tl.add(pos_mm, line)
     tl.summary()                     # dict of seconds, see ``TimeLoss.summary``
 
-Units: mm, s, mm/s. Suffixes: _d distance (mm), _v speed (mm/s), _t time (s), _r ratio.
+Units: mm, s and mm/s throughout; the summary's keys end in _s (seconds) or _mm.
 
 Each servo interval j (from tick j-1 to tick j, T seconds, on the line of tick j) has the
 speed v = |p_j - p_{j-1}| / T and a reference speed v_ref: the programmed feed of its segment

@@ -212,3 +212,15 @@ def test_controller_adds_the_contour_error(xy):
     assert np.max(np.abs(e_um)) == pytest.approx(1000 * sim["max_contour_error_mm"], rel=1e-9)
     words = " ".join(page.text)
     assert f"{1000 * sim['max_contour_error_mm']:.3f} um" in words
+
+
+def test_cli_report_unknown_controller_is_one_line(tmp_path):
+    from cncinterp.cli import main
+
+    prog = tmp_path / "p.nc"
+    prog.write_text("G1 X1 F600\nM2\n")
+    res = CliRunner().invoke(main, ["report", str(prog), "--controller", "nope", "-o",
+                                    str(tmp_path / "r.html")])
+    assert res.exit_code == 2 and res.stderr.count("\n") == 1
+    assert "nope" in res.stderr and "tff-csc-pid" in res.stderr
+    assert not (tmp_path / "r.html").exists()
