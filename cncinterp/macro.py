@@ -113,6 +113,13 @@ class Parameters:
                 return self.numbered[ALIASES[name]]
             raise ParameterError(f"Named parameter #<{name}> not defined") from None
 
+    def printed(self, name: str) -> str:
+        """A named parameter as (DEBUG,...) prints it: 6 decimals, "######" when unset."""
+        try:
+            return "%f" % self.named(name)
+        except ParameterError:
+            return "######"
+
     def set_named(self, name: str, value: float):
         (self.globals if name.startswith("_") else self.locals)[name] = float(value)
 
@@ -447,7 +454,8 @@ def compile_line(text: str) -> _Line:
     line.m98 = any(_is_m(w, 98) for w in words)
     line.m99 = any(_is_m(w, 99) for w in words)
     line.motion = any(w[0] in _MOTION_LETTERS for w in words)
-    if not (dynamic or assigns or line.m98 or line.m99):
+    printed = any(_PRINTED.match(c) and "#" in c for c in comments)
+    if not (dynamic or assigns or line.m98 or line.m99 or printed):
         line.plain = text
         return line
     if line.m98:
@@ -459,10 +467,33 @@ def compile_line(text: str) -> _Line:
     pieces = [repr(w[0] + w[2]) if w[2] is not None else f"{w[0]!r} + _fmt({w[1]})"
               for w in words]
     out = " + ' ' + ".join(pieces) if pieces else "''"
-    if comments:
-        out = f"{out} + {(' ' + ' '.join(comments))!r}"
+    for comment in comments:
+        out = f"{out} + ' ' + {_comment_source(comment)}"
     line.fn = _function("pass", f"({out}, ({''.join(a + ', ' for a in assigns)}))")
     return line
+
+
+_PRINTED = re.compile(r"\(\s*(debug|print)\s*,", re.IGNORECASE)
+_REFERENCE = re.compile(r"#<([^>]*)>|#([0-9]+)")
+
+
+def _comment_source(comment: str) -> str:
+    """Source of a comment's text: in (DEBUG,...) and (PRINT,...) comments, as LinuxCNC,
+    #n and #<name> become their values with 6 decimals ("######" for an unset name)."""
+    if not _PRINTED.match(comment):
+        return repr(comment)
+    pieces, last = [], 0
+    for m in _REFERENCE.finditer(comment):
+        pieces.append(repr(comment[last:m.start()]))
+        if m.group(1) is not None:
+            pieces.append(f"P.printed({''.join(m.group(1).split()).lower()!r})")
+        elif 1 <= int(m.group(2)) <= MAX_PARAMETER:
+            pieces.append(f"'%f' % N[{int(m.group(2))}]")
+        else:
+            pieces.append(repr(m.group()))
+        last = m.end()
+    pieces.append(repr(comment[last:]))
+    return "(" + " + ".join(pieces) + ")"
 
 
 def _is_m(word, number: int) -> bool:

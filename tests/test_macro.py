@@ -460,3 +460,41 @@ def test_nine_nested_calls_allowed_the_tenth_refused():
     assert texts(prog(9))[0] == "g1 x9.0"
     err = error(prog(10))
     assert err.line == 3 and err.message.startswith("Too many nested subroutine calls")
+
+
+_SAID = re.compile(r"\(\s*(debug|print)\s*,([^)]*)\)", re.IGNORECASE)
+
+
+def _said(case, program="test.ngc"):
+    """What the expansion's (DEBUG,...) and (PRINT,...) comments say, as rs274 | awk prints
+    them: a DEBUG text whole, a PRINT text without its first word (awk drops a field)."""
+    folder = INTERP / case
+    subs = [str(folder / "subs")] if (folder / "subs").is_dir() else []
+    said = []
+    for _, t in run((folder / program).read_text(), program_dir=str(folder), search_path=subs):
+        for kind, text in _SAID.findall(t):
+            words = text.split()
+            said.append(" ".join(words if kind.lower() == "debug" else words[1:]))
+    return said
+
+
+def _expected_said(case):
+    said = []
+    for row in (INTERP / case / "expected").read_text().splitlines():
+        m = re.search(r'MESSAGE\("(.*)"\)', row)
+        if m:
+            said.append(" ".join(m.group(1).split()))
+        elif row.strip() and "N....." not in row:
+            said.append(" ".join(row.split()))
+    return said
+
+
+@pytest.mark.skipif(not INTERP.is_dir(), reason="LinuxCNC interp tests not present")
+@pytest.mark.parametrize("case", [
+    "do-while-break", "oword-bug315", "return-value", "sub-call-from-sub", "subs-follow-main",
+    "m98m99/02-variables", "m98m99/05-M98-loops", "m98m99/07-nested-subs",
+    "m98m99/08-sub-follows-main", "m98m99/10-M98-P001"])
+def test_linuxcnc_messages(case):
+    """The order and values of LinuxCNC's DEBUG/PRINT output: control flow, call scopes,
+    return values and M98 loops, checked through what the program prints."""
+    assert _said(case) == _expected_said(case)
