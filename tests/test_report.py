@@ -224,3 +224,21 @@ def test_cli_report_unknown_controller_is_one_line(tmp_path):
     assert res.exit_code == 2 and res.stderr.count("\n") == 1
     assert "nope" in res.stderr and "tff-csc-pid" in res.stderr
     assert not (tmp_path / "r.html").exists()
+
+
+def test_cli_report_to_stdout_with_summary(tmp_path):
+    import json
+
+    from cncinterp.cli import main
+
+    prog = tmp_path / "p.nc"
+    prog.write_text(PROGRAM)
+    summary = tmp_path / "s.json"
+    res = CliRunner().invoke(main, ["report", str(prog), "--machine",
+                                    str(SAMPLES / "mill3.toml"), "--summary", str(summary),
+                                    "-q"])
+    assert res.exit_code == 0 and res.stderr == ""
+    assert res.stdout.startswith("<!DOCTYPE html>") and res.stdout.endswith("</html>\n")
+    split = json.loads(summary.read_text())["time_lost"]
+    assert split["worst_lines"][0]["text"] == "G4 P0.05"
+    assert sum(split[p] for p in report.PARTS) == pytest.approx(split["cycle_time_s"])
