@@ -42,7 +42,9 @@ PRESETS = {
 }
 DEFAULT_PRESET = "table5.1-xyz"
 
-_TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "plant"}
+_TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "tools",
+             "plant"}
+_TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
 
@@ -58,6 +60,8 @@ class Machine:
     are the G28/G30 positions in machine coordinates (mm); ``work_offsets`` maps "G54".."G59.3"
     to offsets (mm); ``tool_lengths`` maps a tool number H to its length (mm, applied to the
     last axis by G43). ``plant`` keeps the raw ``[plant]`` table for the simulator.
+    ``tools`` maps a tool number to ``{"length": mm, "diameter": mm}`` (the ``[tools]``
+    table; ``[tool_lengths]`` is its older form with lengths only).
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
     """
@@ -74,6 +78,7 @@ class Machine:
     plant: dict = field(default_factory=dict)
     travel_min: np.ndarray = None
     travel_max: np.ndarray = None
+    tools: dict = field(default_factory=dict)
 
     def __post_init__(self):
         n = len(self.axes)
@@ -164,11 +169,37 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
             raise MachineError(f"{source}: tool_lengths key {key!r} is not a tool number")
         tools[int(key)] = _number(value, f"{source}: tool_lengths.{key}", positive=False)
     plant = data.get("plant", {})
+    tool_table = _tools(data.get("tools") or {}, source)
+    both = set(tools) & set(tool_table)
+    if both:
+        raise MachineError(f"{source}: tool {min(both)} is in both [tool_lengths] and [tools] "
+                           f"(give its length as tools.{min(both)}.length)")
     if "plant" in data:
         from .plant import plant_from_dict      # plant imports this module: load it late
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
-                   offsets, tools, plant, np.array(lo), np.array(hi))
+                   offsets, tools, plant, np.array(lo), np.array(hi), tool_table)
+
+
+def _tools(table: dict, source: str) -> dict:
+    """The ``[tools]`` table: tool number -> {"length": mm, "diameter": mm}."""
+    out = {}
+    for key, entry in table.items():
+        if not str(key).isdigit():
+            raise MachineError(f"{source}: tools key {key!r} is not a tool number")
+        if not isinstance(entry, dict):
+            raise MachineError(f"{source}: tools.{key} must be a table (length, diameter)")
+        unknown = set(entry) - _TOOL_KEYS
+        if unknown:
+            raise MachineError(f"{source}: unknown key 'tools.{key}.{sorted(unknown)[0]}'")
+        length = _number(entry.get("length", 0.0), f"{source}: tools.{key}.length",
+                         positive=False)
+        diameter = _number(entry.get("diameter", 0.0), f"{source}: tools.{key}.diameter",
+                           positive=False)
+        if diameter < 0:
+            raise MachineError(f"{source}: tools.{key}.diameter must not be negative")
+        out[int(key)] = {"length": length, "diameter": diameter}
+    return out
 
 
 WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")

@@ -24,6 +24,8 @@ import numpy as np
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .interpolate import Stop
+from .cycles import run_cycle
+from .offsets import OffsetCodes
 from .words import MOTION_CODES, GCodeError, read_block
 
 __all__ = ["Event", "GCodeError", "Interpreter", "read_lines"]
@@ -51,10 +53,14 @@ class Event:
 
 # Codes accepted; everything else with a G or M letter is refused.
 _MOTION = {"G0", "G1", "G2", "G3", "G5", "G5.1"}
-_NO_OPS = {"G40", "G49", "G80", "G94", "G98", "G99", "G17", "G18", "G19", "G20", "G21",
-           "G90", "G91", "G90.1", "G91.1", "G61", "G61.1", "G64", "G43", "G53", "G28", "G30",
-           "G92", "G92.1", "G4"} | set(WORK_OFFSET_CODES)
-_EVENTS_M = {"M3", "M4", "M5", "M6", "M7", "M8", "M9", "M48", "M49"}
+_CYCLES = {"G73", "G81", "G82", "G83", "G85", "G86", "G89"}
+_NO_OPS = {"G40", "G49", "G80", "G93", "G94", "G95", "G98", "G99", "G17", "G18", "G19",
+           "G20", "G21", "G90", "G91", "G90.1", "G91.1", "G61", "G61.1", "G64", "G43",
+           "G43.1", "G53", "G28", "G30", "G28.1", "G30.1", "G92", "G92.1", "G92.2", "G92.3",
+           "G52", "G10", "G4", "G96", "G97"} | set(WORK_OFFSET_CODES)
+_EVENTS_M = ({"M3", "M4", "M5", "M6", "M7", "M8", "M9", "M48", "M49", "M50", "M51", "M52",
+              "M53", "M61", "M62", "M63", "M64", "M65", "M66", "M67", "M68"}
+             | {f"M{n}" for n in range(100, 200)})
 _STOP_M = {"M0", "M1", "M60"}
 _END_M = {"M2", "M30"}
 _REFUSED_HINT = {
@@ -62,12 +68,19 @@ _REFUSED_HINT = {
     "G42": "cutter radius compensation (G41/G42) is not supported",
     "G41.1": "cutter radius compensation (G41/G42) is not supported",
     "G42.1": "cutter radius compensation (G41/G42) is not supported",
-    "G93": "inverse time feed (G93) is not supported",
-    "G95": "feed per revolution (G95) is not supported",
     "G5.2": "NURBS (G5.2/G5.3) is not supported",
     "G5.3": "NURBS (G5.2/G5.3) is not supported",
+    "G33": "spindle-synchronised motion (G33) needs a spindle encoder: not supported",
+    "G33.1": "rigid tapping (G33.1) needs a spindle encoder: not supported",
+    "G84": "tapping cycle G84 is spindle-synchronised: not supported",
+    "G74": "tapping cycle G74 is spindle-synchronised: not supported",
+    "G76": "threading cycle G76 is spindle-synchronised: not supported",
+    "G7": "lathe diameter mode (G7) is not supported: this is an XYZ mill planner",
+    "M19": "spindle orientation (M19) is not supported",
+    **{f"G38.{k}": "probing (G38.x) needs a machine with a probe: not supported"
+       for k in (2, 3, 4, 5)},
 }
-_ACCEPTED = _MOTION | _NO_OPS | _EVENTS_M | _STOP_M | _END_M
+_ACCEPTED = _MOTION | _CYCLES | _NO_OPS | _EVENTS_M | _STOP_M | _END_M
 # Modal codes that set one attribute of the interpreter.
 _MODAL_SETTINGS = {
     "G17": ("plane", (0, 1, 2)), "G18": ("plane", (2, 0, 1)), "G19": ("plane", (1, 2, 0)),
@@ -75,59 +88,77 @@ _MODAL_SETTINGS = {
     "G61": ("path_mode", "G61"), "G61.1": ("path_mode", "G61.1"), "G64": ("path_mode", "G64"),
     "G90": ("absolute", True), "G91": ("absolute", False),
     "G90.1": ("arc_absolute", True), "G91.1": ("arc_absolute", False),
+    "G93": ("feed_mode", "G93"), "G94": ("feed_mode", "G94"), "G95": ("feed_mode", "G95"),
+    "G98": ("retract_mode", "G98"), "G99": ("retract_mode", "G99"),
 }
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
 # Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
 _LENGTH_WORDS = set("XYZIJKR")
-# Words that codes other than motion take from their block.
-_CONSUMES = {"G4": "P", "G64": "PQ", "G43": "H"}
-# Words only some codes use; elsewhere they are refused.
-_OWNED_WORDS = {"E": "word E is not supported", "L": "word L is not supported"}
+# Words that codes other than motion take from their block (event M codes keep theirs).
+_CONSUMES = {"G4": "P", "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
+             "M62": "P", "M63": "P", "M64": "P", "M65": "P", "M66": "PELQ", "M67": "EQ",
+             "M68": "EQ", "M50": "P", "M51": "P", "M52": "P", "M53": "P",
+             **{f"M{n}": "PQ" for n in range(100, 200)}}
+# Codes other than motion that use the axis words.
+_AXIS_USERS = ("G10", "G28", "G30", "G52", "G92", "G43.1")
 
 
-class Interpreter:
+class Interpreter(OffsetCodes):
     """Modal G-code interpreter for a machine (config.Machine).
 
     Positions are kept in machine coordinates (mm) for X, Y, Z; the machine's own axes are
     the first ``machine.n_axes`` of them. ``events`` collects non-motion words,
     ``path_tolerance`` the last G64 P value (mm; None when not given).
+
+    The program first passes through the macro layer (:func:`macro.expand`: parameters,
+    expressions, O-words) with ``params`` (a :class:`macro.Parameters`, new when None), in
+    which LinuxCNC's system parameters are kept current after each block (see
+    :mod:`cncinterp.offsets`). ``program_dir`` and ``search_path`` are where ``O<name> call``
+    looks for ``name.ngc``; with ``block_delete`` lines starting with ``/`` are skipped.
     """
 
-    def __init__(self, machine):
+    def __init__(self, machine, params=None, program_dir=None, search_path=(),
+                 block_delete=False):
         self.machine = machine
         self.n = machine.n_axes
+        self.params = params
+        self.program_dir, self.search_path = program_dir, tuple(search_path)
+        self.block_delete = block_delete
         self.pos = np.zeros(3)          # programs start at the machine origin
         self.units = "mm"
         self.absolute = True
         self.arc_absolute = False
         self.plane = (0, 1, 2)          # G17: (first, second, normal) axis indices
         self.feed_word = None           # F as programmed (program units per minute)
+        self.feed_mode = "G94"
+        self.spindle_word = None        # S (rev/min)
+        self.spindle = "M5"
         self.motion = "G0"             # as grbl; LinuxCNC starts in G80
-        self.work = "G54"
-        self.g92 = np.zeros(3)
-        self.tool_offset = 0.0
-        self.tool = 0
+        self.retract_mode = "G98"
+        self.cycle = {}                 # sticky canned-cycle words (program units)
+        self.tool = 0                   # in the spindle (#5400)
+        self.selected_tool = 0          # by the last T
         self.path_mode = "G64"
         self.path_tolerance = None
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
         self.events: list[Event] = []
         self.ended = False
+        self._offsets_changed = True
+        self._unbounded = bool(np.all(np.isinf(machine.travel_min)) and
+                               np.all(np.isinf(machine.travel_max)))
+        self._init_offsets(machine)
 
     @property
     def feed(self):
-        """Feed (mm/s) in the units now in force, as LinuxCNC reads F; None before any F."""
-        return None if self.feed_word is None else self.feed_word * self._scale() / 60.0
+        """Feed (mm/s) in the units now in force, as LinuxCNC reads F; None before any F.
+        In G95 F is per spindle revolution (times S); in G93 each move's own feed is set
+        from its length once it is built (see ``_inverse_time``)."""
+        if self.feed_word is None:
+            return None
+        f = self.feed_word * self._scale() / 60.0
+        return f * self.spindle_word if self.feed_mode == "G95" else f
 
     # -- coordinates -------------------------------------------------------------------
-    def _offset(self) -> np.ndarray:
-        off = np.zeros(3)
-        wo = self.machine.work_offsets.get(self.work)
-        if wo is not None:
-            off[: self.n] += wo
-        off += self.g92
-        off[2] += self.tool_offset       # tool length along Z
-        return off
-
     def _scale(self) -> float:
         return INCH if self.units == "inch" else 1.0
 
@@ -136,10 +167,7 @@ class Interpreter:
         target = self.pos.copy()
         off = np.zeros(3) if machine_coords else self._offset()
         for letter, value in axes.items():
-            i = AXES.index(letter)
-            if i >= self.n:
-                raise GCodeError(line, f"axis {letter} is not on this machine "
-                                       f"(add [axes.{letter.lower()}] to the machine file)")
+            i = self._axis(line, letter)
             v = value * self._scale()
             target[i] = v + off[i] if (self.absolute or machine_coords) else self.pos[i] + v
         self._check_travel(line, target[None, :])
@@ -148,6 +176,8 @@ class Interpreter:
     def _check_travel(self, line: int, points: np.ndarray):
         """Refuse points (mm, shape (m, 3)) outside the machine's travel or the sanity bound."""
         lo, hi = self.machine.travel_min, self.machine.travel_max
+        if self._unbounded and float(np.abs(points).max()) <= COORDINATE_LIMIT:
+            return
         for i in range(self.n):
             a, b = float(points[:, i].min()), float(points[:, i].max())
             if a < lo[i] - 1e-9 or b > hi[i] + 1e-9:
@@ -159,9 +189,19 @@ class Interpreter:
                                        f"beyond the sanity bound of {COORDINATE_LIMIT:g} mm")
 
     # -- one line ----------------------------------------------------------------------
-    def run(self, lines):
-        """Yield segments and stops for ``lines`` (iterable of (number, text)); a final Stop
-        closes the program."""
+    def run(self, lines, expanded=False):
+        """Yield segments and stops for ``lines`` (iterable of (number, text)), expanded by
+        the macro layer one line at a time (unless ``expanded``: the caller ran
+        ``macro.expand`` with this interpreter's ``params`` itself); a final Stop closes
+        the program."""
+        from .macro import Parameters, expand
+
+        if self.params is None:
+            self.params = Parameters()
+        self._write_parameters(everything=True)
+        if not expanded:
+            lines = expand(lines, self.params, self.program_dir, self.search_path,
+                           self.block_delete)
         number = 0
         for number, text in lines:
             if self.ended:
@@ -170,14 +210,14 @@ class Interpreter:
         yield Stop(line=number, reason="end")
 
     def line(self, number: int, text: str):
-        """Segments and stops of one program line (mm)."""
+        """Segments and stops of one program line (mm), its macros already expanded."""
         block = read_block(number, text)
-        if block is None:
+        if block is None or (block.delete and self.block_delete):
             return []
-        if block.delete:
-            raise GCodeError(number, "block delete (/) is not supported")
         self._check_words(block)
-        return self._execute(block)
+        items = self._execute(block)
+        self._write_parameters()
+        return items
 
     def _check_words(self, block):
         """Refuse codes and words this interpreter does not run, and values out of bounds."""
@@ -185,15 +225,16 @@ class Interpreter:
         for name in [*block.g, *block.m]:
             if name not in _ACCEPTED:
                 raise GCodeError(number, _unsupported(name))
-        scale = self._scale() if "G20" not in block.g and "G21" not in block.g \
-            else (INCH if "G20" in block.g else 1.0)
+        scale = INCH if "G20" in block.g else 1.0 if "G21" in block.g else self._scale()
+        takes_e = {"M66", "M67", "M68"} & set(block.m)
         for letter, value in block.words.items():
             if not math.isfinite(value):
                 raise GCodeError(number, f"word {letter} has a non-finite value")
             if letter in "ABCUVW":
-                raise GCodeError(number, f"axis {letter} is not supported")
-            if letter in _OWNED_WORDS:
-                raise GCodeError(number, _OWNED_WORDS[letter])
+                raise GCodeError(number, f"axis {letter} is not supported (this is an XYZ "
+                                         f"planner)")
+            if letter == "E" and not takes_e:
+                raise GCodeError(number, "word E is not supported")
             if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT:
                 raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound "
                                          f"of {COORDINATE_LIMIT:g} mm")
@@ -203,35 +244,28 @@ class Interpreter:
                                      f"{FEED_LIMIT:g} mm/min")
 
     def _execute(self, block):
+        """One block in LinuxCNC's order of execution; returns its segments and stops."""
         number, names, words = block.line, [*block.g, *block.m], block.words
         items = []
+        for name in names:                # feed mode first: F is read in it
+            if name in ("G93", "G94", "G95"):
+                self.feed_mode = name
         self._settings(block)
         if "G4" in names:
-            p = words.get("P")
-            if p is None:
-                raise GCodeError(number, "G4 dwell needs P (seconds)")
-            if p < 0:
-                raise GCodeError(number, "negative dwell time")
-            items.append(Stop(number, hold=float(p), reason="dwell"))
+            items.append(self._dwell(number, words))
         for name in names:                # plane, units, path mode, distance modes
             if name in _MODAL_SETTINGS:
                 attr, value = _MODAL_SETTINGS[name]
                 setattr(self, attr, value)
-        self._tool_length(block)
+        axes = {k: v for k, v in words.items() if k in AXES}
+        self._tool_length(number, block.g, words, axes if "G43.1" in block.g else {})
         for code in WORK_OFFSET_CODES:
             if code in names:
-                self.work = code
-        if "G64" in names and "P" in words:
-            if words["P"] < 0:
-                raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
-                                         f"P{words['P']:g}")
-            self.path_tolerance = words["P"] * self._scale()
-        elif "G64" in names:
-            self.path_tolerance = None
-        axes = {k: v for k, v in words.items() if k in AXES}
+                self._select_work(code)
+        self._path_control(number, names, words)
         consumed = self._axis_codes(block, axes, items)
         self._moves(block, consumed, items)
-        blend = self._blend_tolerance()
+        blend = 0.0 if self.motion in _CYCLES else self._blend_tolerance()
         for item in items:
             if not isinstance(item, Stop):
                 item.blend = blend
@@ -243,57 +277,75 @@ class Interpreter:
             self.ended = self.ended or name in _END_M
         return items
 
+    def _dwell(self, number, words):
+        p = words.get("P")
+        if p is None:
+            raise GCodeError(number, "G4 dwell needs P (seconds)")
+        if p < 0:
+            raise GCodeError(number, "negative dwell time")
+        return Stop(number, hold=float(p), reason="dwell")
+
+    def _path_control(self, number, names, words):
+        if "G64" in names and "P" in words:
+            if words["P"] < 0:
+                raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
+                                         f"P{words['P']:g}")
+            self.path_tolerance = words["P"] * self._scale()
+        elif "G64" in names:
+            self.path_tolerance = None
+
     def _settings(self, block):
-        """F, S, T and the event M codes, in LinuxCNC's order of execution."""
+        """F, S, T and the event codes, in LinuxCNC's order of execution."""
         number, words = block.line, block.words
         if "F" in words:
             f = words["F"]
             if f < 0:
                 raise GCodeError(number, f"negative feed F{f:g}")
             self.feed_word = f
-        for letter in "ST":
-            if letter in words:
-                if letter == "T":
-                    if words["T"] < 0 or words["T"] != int(words["T"]):
-                        raise GCodeError(number, f"tool number T{words['T']:g} must be a "
-                                                 f"whole number >= 0")
-                    self.tool = int(words["T"])
-                self.events.append(Event(number, f"{letter}{words[letter]:g}"))
-        for name in block.m:
-            if name in _EVENTS_M:
-                self.events.append(Event(number, name))
-
-    def _tool_length(self, block):
-        if "G43" in block.g:
-            h = block.words.get("H")
-            tool = int(h) if h is not None else self.tool
-            self.tool_offset = self.machine.tool_lengths.get(tool, 0.0)
-        if "G49" in block.g:
-            self.tool_offset = 0.0
+        if "S" in words:
+            if words["S"] < 0:
+                raise GCodeError(number, f"negative spindle speed S{words['S']:g}")
+            self.spindle_word = words["S"]
+            self.events.append(Event(number, f"S{words['S']:g}"))
+        if "T" in words:
+            t = words["T"]
+            if t < 0 or t != int(t):
+                raise GCodeError(number, f"tool number T{t:g} must be a whole number >= 0")
+            self.events.append(Event(number, f"T{t:g}"))
+        for name in block.g + block.m:
+            if name in ("G96", "G97") or name in _EVENTS_M:
+                self.events.append(Event(number, _event_text(name, words)))
+            if name in ("M3", "M4", "M5"):
+                self.spindle = name
+        if "T" in words:                  # T selects, M6 (after it on any line) changes
+            self.selected_tool = int(words["T"])
+        if "M6" in block.m:
+            self.tool = self.selected_tool
+        if "M61" in block.m:
+            q = words.get("Q")
+            if q is None or q < 0 or q != int(q):
+                raise GCodeError(number, "M61 needs Q, a whole tool number >= 0")
+            self.tool = int(q)
 
     def _axis_codes(self, block, axes, items) -> bool:
-        """G92, G92.1, G28, G30: the codes other than motion that use axis words. Returns
-        True when one of them took this block's axis words."""
+        """The codes other than motion that use axis words (G10, G28, G30, G52, G92,
+        G43.1) and the offset codes without them. Returns True when one of them took this
+        block's axis words."""
         number, names = block.line, block.g
-        consumed = False
-        if "G92" in names:
-            if not axes:
-                raise GCodeError(number, "G92 needs at least one axis word")
-            for letter, value in axes.items():
-                i = AXES.index(letter)
-                if i >= self.n:
-                    raise GCodeError(number, f"axis {letter} is not on this machine")
-                # program position = machine - offset: choose g92 so it reads `value`
-                base = self._offset()[i] - self.g92[i]
-                self.g92[i] = self.pos[i] - base - value * self._scale()
-            consumed = True
-        if "G92.1" in names:
-            self.g92[:] = 0.0
+        users = [n for n in _AXIS_USERS if n in names]
+        motion = [n for n in names if n in MOTION_CODES and n != "G80"]
+        if len(users) + len(motion) > 1:
+            both = (users + motion)[:2]
+            raise GCodeError(number, f"{both[0]} and {both[1]} both use the axis words")
+        if "G10" in names:
+            self._g10(number, block.words, axes)
+        if {"G92", "G52", "G92.1", "G92.2", "G92.3"} & set(names):
+            self._g92_family(number, names, axes)
+        self._store_home(names)
         for name in ("G28", "G30"):
             if name in names:
                 items.extend(self._home(number, name, axes))
-                consumed = True
-        return consumed
+        return bool(users)
 
     def _moves(self, block, consumed, items):
         number, words = block.line, block.words
@@ -301,22 +353,35 @@ class Interpreter:
         motion_code = next((n for n in block.g if n in MOTION_CODES), None)
         taken = set("FSTN").union(*(_CONSUMES.get(n, "") for n in block.g + block.m))
         args = {k: v for k, v in words.items() if k not in taken}
+        if consumed:
+            args = {k: v for k, v in args.items() if k not in AXES}
         if motion_code == "G80":
             self.motion = None            # cancels the modal motion (and a canned cycle)
             motion_code = None
         if motion_code is not None:
-            if consumed:
-                raise GCodeError(number, f"{motion_code} and another code both use the axis "
-                                         f"words")
+            if self.motion != motion_code:
+                self.cycle = {}
             self.motion = motion_code
             items.extend(self._motion(number, motion_code, args, g53))
-        elif args and not consumed:
+        elif args:
             if g53 and self.motion not in ("G0", "G1"):
                 raise GCodeError(number, "G53 needs G0 or G1")
             if self.motion is None:
                 raise GCodeError(number, f"axis words without an active motion mode "
                                          f"({' '.join(sorted(args))})")
             items.extend(self._motion(number, self.motion, args, g53))
+        if self.feed_mode == "G93":
+            self._inverse_time(number, words, items)
+
+    def _inverse_time(self, number, words, items):
+        """G93: each feed move of the block takes 1/F minutes (F needed on its line)."""
+        feeds = [i for i in items if not isinstance(i, Stop) and not i.rapid]
+        if feeds and "F" not in words:
+            raise GCodeError(number, "inverse time feed (G93) needs F on every feed move")
+        if feeds and words["F"] == 0:
+            raise GCodeError(number, "inverse time feed (G93) with F0")
+        for seg in feeds:
+            seg.feed = seg.length * words["F"] / 60.0
 
     def _blend_tolerance(self):
         """Corner tolerance in force (mm): 0 in G61/G61.1, G64 P's value, or None for G64
@@ -328,9 +393,7 @@ class Interpreter:
     # -- moves -------------------------------------------------------------------------
     def _home(self, number, name, axes):
         """G28/G30: rapid through the optional intermediate point to the home position."""
-        home = np.zeros(3)
-        source = self.machine.home if name == "G28" else self.machine.home_g30
-        home[: self.n] = source
+        home = (self.home if name == "G28" else self.home_g30).copy()
         items = []
         if axes:
             mid = self._target(axes, number)
@@ -343,11 +406,17 @@ class Interpreter:
         items.extend(self._line(number, end, rapid=True))
         return items
 
-    def _line(self, number, target, rapid):
-        if not rapid and self.feed is None:
+    def _check_feed(self, number):
+        if self.feed_mode == "G95" and not self.spindle_word:
+            raise GCodeError(number, "feed per revolution (G95) needs a spindle speed S")
+        if self.feed_word is None:
             raise GCodeError(number, "feed move with no feed rate set (F)")
-        if not rapid and self.feed == 0:
+        if self.feed == 0 and self.feed_mode != "G93":
             raise GCodeError(number, "feed move with a zero feed rate")
+
+    def _line(self, number, target, rapid):
+        if not rapid:
+            self._check_feed(number)
         start = self.pos.copy()
         self.pos = target
         if max(abs(start[0] - target[0]), abs(start[1] - target[1]),
@@ -356,6 +425,10 @@ class Interpreter:
         return [Line(start[: self.n], target[: self.n], self.feed or 0.0, number, rapid=rapid)]
 
     def _motion(self, number, code, args, machine_coords):
+        if code in _CYCLES:
+            if machine_coords:
+                raise GCodeError(number, "G53 needs G0 or G1")
+            return run_cycle(self, number, code, args)
         axes = {k: v for k, v in args.items() if k in AXES}
         if machine_coords and code not in ("G0", "G1"):
             raise GCodeError(number, "G53 needs G0 or G1")
@@ -367,10 +440,7 @@ class Interpreter:
                 raise GCodeError(number, f"word {sorted(extra)[0]} has no meaning with {code}")
             target = self._target(axes, number, machine_coords)
             return self._line(number, target, rapid=(code == "G0"))
-        if self.feed is None:
-            raise GCodeError(number, "feed move with no feed rate set (F)")
-        if self.feed == 0:
-            raise GCodeError(number, "feed move with a zero feed rate")
+        self._check_feed(number)
         if code in ("G2", "G3"):
             return self._arc(number, code, args)
         return self._spline(number, code, args)
@@ -489,6 +559,15 @@ class Interpreter:
         if np.allclose(ctrl, ctrl[0], atol=1e-12, rtol=0):
             return []
         return [Bezier(start[: self.n], end[: self.n], (0, 1), ctrl, self.feed, number)]
+
+
+def _event_text(name, words):
+    """An event code with the words it owns: ``M62 P1``, ``M66 P0 L3 Q5``, ``G96 D2000``."""
+    letters = _CONSUMES.get(name, "")
+    if name == "G96":
+        letters = "SD"
+    own = " ".join(f"{k}{words[k]:g}" for k in sorted(letters) if k in words)
+    return f"{name} {own}" if own else name
 
 
 def _arc_extremes(start, end, plane, center, t0, sweep):

@@ -94,3 +94,13 @@ def test_travel_limits_default_to_none():
         machine_from_dict(_xy(min=3, max=2))
     with pytest.raises(MachineError, match=r"axes\.x\.max"):
         machine_from_dict(_xy(max="far"))
+
+
+def test_tools_table_and_tool_lengths():
+    m = machine_from_dict({**_xy(), "tool_lengths": {"1": 3.0},
+                           "tools": {"2": {"length": 5.0, "diameter": 6.0}}})
+    assert m.tool_lengths == {1: 3.0} and m.tools == {2: {"length": 5.0, "diameter": 6.0}}
+    with pytest.raises(MachineError, match=r"tools\.2\.length"):
+        machine_from_dict({**_xy(), "tool_lengths": {"2": 3.0}, "tools": {"2": {}}})
+    with pytest.raises(MachineError, match=r"tools\.2\.radius"):
+        machine_from_dict({**_xy(), "tools": {"2": {"radius": 3.0}}})

@@ -200,17 +200,19 @@ def test_no_op_codes(xy):
     ("G1 X F60", "word X has no number"),
     ("G1 X1e999 F60", "word E is not supported"),
     ("G1 X" + "9" * 400 + " F60", "non-finite"),
-    ("G1 X#1 F60", "parameters (#)"),
-    ("G1 X[1+2] F60", "expressions"),
-    ("O100 sub", "O-words"),
-    ("G93 G1 X1 F1", "inverse time"),
-    ("G81 X1 Y1 Z-1 R1 F60", "canned cycle G81"),
+    ("G1 X#1 F60\nG1 X#<_nope> F60", "#<_nope> not defined"),
+    ("G1 X[1/0] F60", "divide by zero"),
+    ("O100 call", "O100"),
+    ("G93 G1 X1 F1\nG1 X2", "inverse time feed (G93) needs F on every feed move"),
+    ("G87 X1 Y1 Z-1 R1 F60", "canned cycle G87"),
+    ("G38.2 Z-1 F60", "probing"),
+    ("G84 X1 Z-1 R1 F60", "spindle-synchronised"),
     ("G41 G1 X1 F60", "cutter radius compensation"),
     ("G2.2 X1", "G2.2 is not supported"),
-    ("M100", "M100 is not supported"),
+    ("M200", "M200 is not supported"),
     ("G1 X1 A5 F60", "axis A"),
     ("G1 Z1 F60", "axis Z is not on this machine"),
-    ("G1 X1 F60 (open comment", "unbalanced parenthesis"),
+    ("G1 X1 F60 (open comment", "Unclosed comment"),
     ("$H", "grbl '$'"),
     ("G1 X1 @ F60", "'@'"),
     ("G4", "G4 dwell needs P"),
@@ -239,7 +241,7 @@ def test_bytes_that_are_not_gcode(xy):
     ("cncjs_tball-pocket.gcode", True),
     ("cncjs_helical-thread-milling.gcode", "cutter radius compensation"),
     ("marcio-pessoa_Escriba_calibration.gcode", "grbl '$'"),
-    ("pete-restall_Enclosure.nc", "O-words"),
+    ("pete-restall_Enclosure.nc", True),
     ("cncjs_Circle_Diamond_Square_Calibration.gcode", "radius to end of arc"),
     ("grbl_braid_cut2d.nc", "no feed rate"),
 ])
@@ -344,7 +346,7 @@ def test_repeated_words_refused_in_linear_time(xy):
     ("G1 X+-1 F60", "malformed number 'X+-1'"),
     ("G64 P-1", "must not be negative"),
     ("G1 X1 F60 M3 M8 M48 M0 M6", "more than four M codes"),
-    ("G1 X1 F60 (a (nested) comment)", "nested comment"),
+    ("G1 X1 F60 (a (nested) comment)", "Nested comment"),
 ])
 def test_malformed_words_refused(xy, text, needle):
     exc = error(text, xy)
@@ -376,3 +378,101 @@ def test_non_gcode_bytes_outside_comments_stay_errors(xy, raw, needle):
     with pytest.raises(GCodeError) as info:
         list(Interpreter(xy).run(read_lines([raw], "f")))
     assert needle in info.value.message and info.value.line == 1
+
+
+# -- issue 11: events, block delete, offsets and tools, feed modes, canned cycles ---------
+
+def ends(text, machine, **kw):
+    it = Interpreter(machine, **kw)
+    return [s.end.tolist() for s in it.run(lines_of(text)) if not isinstance(s, Stop)], it
+
+
+def test_non_motion_words_are_events(xyz):
+    _, it = ends("M62 P1\nM66 P0 L3 Q5\nM68 E0 Q2.5\nM100 P1 Q2\nM52 P1\nG96 S200 D3000\n"
+                 "G97 S1000\nM7\nM50 P0\nM61 Q4\nG1 X1 F60", xyz)
+    assert [e.word for e in it.events] == [
+        "M62 P1", "M66 L3 P0 Q5", "M68 E0 Q2.5", "M100 P1 Q2", "M52 P1", "S200",
+        "G96 D3000 S200", "S1000", "G97", "M7", "M50 P0", "M61 Q4"]
+    assert it.tool == 4
+
+
+def test_block_delete_runs_unless_switched_on(xy):
+    text = "G1 X1 F60\n/G1 X5\nG1 Y1"
+    assert ends(text, xy)[0] == [[1, 0], [5, 0], [5, 1]]
+    assert ends(text, xy, block_delete=True)[0] == [[1, 0], [1, 1]]
+
+
+def test_system_parameters_follow_each_block(xyz):
+    params = {}
+    it = Interpreter(xyz, params=params)
+    seen = []
+    for item in it.run(lines_of("G20 G0 X1 Y2 Z3\nG10 L2 P2 X1\nT5 M6\nG92 X0\nG28.1")):
+        seen.append(params[5420])
+    assert params[5420] == pytest.approx(0.0) and params[5421] == pytest.approx(2.0)
+    assert params[5241] == pytest.approx(1.0)         # G55 X, in inch
+    assert params[5211] == pytest.approx(1.0) and params[5210] == 1.0
+    assert params[5400] == 5.0
+    assert params[5161] == pytest.approx(1.0) and params[5163] == pytest.approx(3.0)
+
+
+def test_a_macro_program_equals_its_plain_program(xy):
+    macro = "#1 = 2\nG1 X[#1 * 3] F60\no100 repeat [2]\nG91 G1 Y#1\no100 endrepeat\nG90"
+    assert ends(macro, xy)[0] == ends("G1 X6 F60\nG91 G1 Y2\nY2\nG90", xy)[0]
+
+
+def test_g10_l2_l20_work_offsets_and_g52(xyz):
+    got, it = ends("G10 L2 P1 X10 Y5\nG0 X1 Y1\nG10 L20 P1 X0 Y0\nG0 X1\n"
+                   "G52 X2\nG0 X0\nG52 X0\nG0 X0", xyz)
+    # G10 L20 makes (11, 6) read (0, 0): X1 is then 12; G52 X2 shifts by 2 more
+    assert got == [[11, 6, 0], [12, 6, 0], [13, 6, 0], [11, 6, 0]]
+
+
+def test_g10_l1_l10_tool_table_and_g43_1(xyz):
+    got, it = ends("G10 L1 P3 Z2.5\nT3 M6 G43\nG0 Z0\nG43.1 Z-1\nG0 Z0\nG49\nG0 Z0\n"
+                   "G0 Z4\nG10 L10 P3 Z1\nG43 H3\nG0 Z1", xyz)
+    # L10: Z4 (machine) must read Z1 with the tool: offset 3
+    assert [p[2] for p in got] == [2.5, -1.0, 0.0, 4.0]
+    assert it.tools[3].offset[2] == pytest.approx(3.0)
+
+
+def test_tool_lengths_and_tools_table_in_the_machine_file():
+    m = machine_from_dict({"servo_period": 1e-3, "tools": {"2": {"length": 5.0,
+                                                                 "diameter": 6.0}},
+                           "axes": {a: {"vmax": 1, "amax": 1} for a in "xyz"}})
+    got, it = ends("G43 H2 G0 Z1", m)
+    assert got == [[0, 0, 6]] and it.tools[2].diameter == 6.0
+
+
+def test_inverse_time_and_feed_per_revolution(xy):
+    segs = moves("G93 G1 X3 Y4 F2\nG1 X3 Y0 F6", xy)
+    assert segs[0].feed == pytest.approx(5 * 2 / 60) and segs[1].feed == pytest.approx(4 * 6 / 60)
+    segs = moves("G95 S600 G1 X1 F0.1", xy)
+    assert segs[0].feed == pytest.approx(0.1 * 600 / 60)
+    assert "needs a spindle speed S" in error("G95 G1 X1 F0.1", xy).message
+
+
+def test_canned_cycles_by_hand(xyz):
+    got, _ = ends("G0 X0 Y0 Z5\nG99 G83 X1 Y1 Z-2 R1 Q1.5 F60", xyz)
+    # R plane 1, pecks to -0.5 and -2 with the rapid re-entry 0.254 mm above the last peck
+    assert got == [[0, 0, 5], [1, 1, 5], [1, 1, 1], [1, 1, -0.5], [1, 1, 1],
+                   [1, 1, -0.246], [1, 1, -2], [1, 1, 1]]
+    items = segments("G0 Z5\nG82 X2 Z-1 R2 P0.5 F60\nX4\nG80", xyz)
+    dwells = [i.hold for i in items if isinstance(i, Stop) and i.reason == "dwell"]
+    assert dwells == [0.5, 0.5]
+    got, _ = ends("G0 Z5\nG91 G98 G81 X2 Z-3 R-2 L3 F60", xyz)
+    assert [p[0] for p in got if p[2] == 0] == [2, 4, 6]
+    assert got[-1] == [6, 0, 5]
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G0 Z0\nG81 X1 Z1 R0.5 F60", "R value less than Z value"),
+    ("G0 Z5\nG81 X1 Z-1 F60", "G81 needs R"),
+    ("G0 Z5\nG83 X1 Z-1 R1 Q0 F60", "negative or zero Q"),
+    ("G0 Z5\nG86 X1 Z-1 R1 P1 F60", "spindle not turning in G86"),
+    ("G0 Z5\nG82 X1 Z-1 R1 F60", "G82 needs P"),
+    ("G0 G92 X0", "G92 and G0 both use the axis words"),
+    ("G10 L2 P1 X1 R30", "rotation"),
+])
+def test_cycle_and_offset_errors(xyz, text, needle):
+    exc = error(text, xyz)
+    assert needle in exc.message and exc.line == len(text.splitlines())
