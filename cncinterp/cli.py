@@ -9,6 +9,7 @@ output file, every human message to stderr, and a bad program ends with one line
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -113,6 +114,23 @@ def _lines(stream, name, progress):
         yield number, text
 
 
+def _progress(size, quiet, label):
+    """A progress bar on stderr over ``size`` bytes of input when stderr is a terminal (and
+    not ``quiet``); otherwise a context that gives None."""
+    from contextlib import nullcontext
+
+    if size and sys.stderr.isatty() and not quiet:
+        return click.progressbar(length=size, label=label, file=sys.stderr)
+    return nullcontext()
+
+
+def _counted(lines, progress):
+    """The byte lines of ``lines``, their lengths added to ``progress``."""
+    for line in lines:
+        progress.update(len(line))
+        yield line
+
+
 def _open_input(path):
     if path == "-":
         return sys.stdin.buffer, "<stdin>", None
@@ -191,17 +209,12 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     _check_summary_target(output, summary_file)
     machine = _machine(machine_file, preset_name)
     stream, name, size = _open_input(program)
-    progress = None
-    if size and sys.stderr.isatty() and not quiet:
-        progress = click.progressbar(length=size, label="planning", file=sys.stderr)
-        progress.__enter__()
     try:
-        summary = _produce(output, lambda out: plan_program(
-            _lines(stream, name, progress), machine, out, tolerance=tolerance,
-            smoother=smoother), name, summary_file)
+        with _progress(size, quiet, "planning") as progress:
+            summary = _produce(output, lambda out: plan_program(
+                _lines(stream, name, progress), machine, out, tolerance=tolerance,
+                smoother=smoother), name, summary_file)
     finally:
-        if progress is not None:
-            progress.__exit__(None, None, None)
         if stream is not sys.stdin.buffer:
             stream.close()
     _report(summary, name, None if quiet else _human_summary(summary))
@@ -302,38 +315,41 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     by plan (recognised by its header), or - for stdin."""
     from itertools import chain
 
-    from .output import (ErrorsWriter, coarsest_resolution, is_trajectory_header,
-                         read_trajectory)
+    from .output import ErrorsWriter, coarsest_resolution, is_trajectory_header, read_trajectory
     from .planner import plan_program
     from .simulate import Simulator, get_controller, load_plant
 
     _check_outputs(output, summary_file)
     _check_summary_target(output, summary_file)
     machine = _machine(machine_file, preset_name)
+    stream, name, size = _open_input(input_file)
+    first = stream.readline()
+    info, rows, machine, warnings = _file_machine(first, stream, name, machine, machine_file)
     try:
         plant = load_plant(machine)
         controller = get_controller(controller_name)
     except config.MachineError as exc:
         raise _Failure(f"{exc}") from None
-    stream, name, _ = _open_input(input_file)
-    first = stream.readline()
 
     def work(out):
         sim = Simulator(plant, controller, ErrorsWriter(out, machine.servo_period), settle)
         plan_summary = None
-        if is_trajectory_header(first):
-            for _, xy in read_trajectory(stream, first, machine.servo_period,
-                                         coarsest_resolution(machine)):
-                sim.push(xy)
-        else:
-            lines = _lines(chain([first], stream), name, None)
-            plan_summary = plan_program(lines, machine, None, tolerance=tolerance,
-                                        smoother=smoother, sink=sim.push)
-        summary = sim.finish()
+        with _progress(size, quiet, "simulating") as progress:
+            if is_trajectory_header(first):
+                counted = rows if progress is None else _counted(rows, progress)
+                for _, xy in read_trajectory(counted, first, machine.servo_period,
+                                             coarsest_resolution(info or machine)):
+                    sim.push(xy)
+            else:
+                lines = _lines(chain([first], stream), name, progress)
+                plan_summary = plan_program(lines, machine, None, tolerance=tolerance,
+                                            smoother=smoother, sink=sim.push)
+            summary = sim.finish()
         summary["input"] = "trajectory CSV" if plan_summary is None else "G-code"
         summary["simulated_axes"] = ["x", "y"]
         if plan_summary is not None:
             summary["plan"] = plan_summary
+        summary["warnings"] = warnings + (plan_summary or {}).get("warnings", [])
         return summary
 
     try:
@@ -342,6 +358,26 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         if stream is not sys.stdin.buffer:
             stream.close()
     _report(summary, name, None if quiet else _simulation_summary(summary))
+
+
+def _file_machine(first, stream, name, machine, machine_file):
+    """For a trajectory CSV (``first`` its header) with a ``#`` line: its ``TrajectoryInfo``,
+    its rows, ``machine`` at the file's servo period, and a warning when ``--machine``
+    disagrees with the file. Otherwise (None, ``stream``, ``machine``, [])."""
+    from .output import TrajectoryFormatError, is_trajectory_header, read_metadata
+
+    if not is_trajectory_header(first):
+        return None, stream, machine, []
+    try:
+        info, rows = read_metadata(stream)
+    except TrajectoryFormatError as exc:
+        raise _Failure(f"{name}:{exc.line}: {exc.message}") from None
+    if info is None:                 # an older file: the machine's values
+        return None, rows, machine, []
+    differs = info.disagreements(machine)
+    warnings = [f"the file was planned for {', '.join(differs)} (--machine); simulating at "
+                f"the file's servo period"] if machine_file and differs else []
+    return info, rows, dataclasses.replace(machine, servo_period=info.servo_period), warnings
 
 
 def _simulation_summary(s: dict) -> str:

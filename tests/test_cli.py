@@ -147,7 +147,7 @@ def test_program_without_motion_writes_one_row_and_warns(tmp_path):
     assert r.exit_code == 0
     assert r.stderr.strip() == f"{prog}: warning: the program has no motion: the trajectory " \
                                f"is one row at the start"
-    assert len(out.read_text().splitlines()) == 2
+    assert len([r for r in out.read_text().splitlines() if not r.startswith("#")]) == 2
 
 
 def _long_program(path):

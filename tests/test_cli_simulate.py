@@ -175,7 +175,8 @@ def test_coarsely_rounded_trajectory_csv_is_refused_with_its_line(tmp_path):
     rows = [lines[0]]
     for row in lines[1:]:
         f = row.split(",")
-        f[1:3] = [f"{float(v):.6f}" for v in f[1:3]]
+        if not row.startswith("#"):
+            f[1:3] = [f"{float(v):.6f}" for v in f[1:3]]
         rows.append(",".join(f))
     coarse.write_text("\n".join(rows) + "\n")
     moved = next(i for i, r in enumerate(rows[2:], 3) if r.split(",")[1:3] != ["0.000000"] * 2)
@@ -197,3 +198,57 @@ def test_unknown_controller_and_plant_error_are_told_apart(tmp_path):
     assert r.exit_code == 2 and "plant.y.encoder_lines" in r.stderr
     r = _invoke(["simulate", CIRCLE, "--controller", "nope"])
     assert r.exit_code == 2 and r.stderr.startswith("unknown controller 'nope'; choose one of")
+
+
+def test_simulate_takes_the_files_servo_period_and_reads_old_files(tmp_path):
+    """Issue 12: the trajectory's # line gives the servo period; a --machine that disagrees
+    is warned about, and a file without the line (older plans) is read as before."""
+    traj, old = tmp_path / "t.csv", tmp_path / "old.csv"
+    assert _invoke(["plan", CIRCLE, "--preset", "table3.2", "-o", str(traj), "-q"]).exit_code == 0
+    text = traj.read_text().splitlines(keepends=True)
+    assert text[1].startswith("# servo_period=4e-05 axes=x,y ")
+    old.write_text(text[0] + "".join(text[2:]))
+    slow = tmp_path / "m.toml"
+    slow.write_text((SAMPLES / "table3.2.toml").read_text().replace(
+        "servo_period = 4.0e-5", "servo_period = 1.0e-4"))
+    outs = []
+    for src, machine in ((traj, slow), (old, SAMPLES / "table3.2.toml"),
+                         (traj, SAMPLES / "table3.2.toml")):
+        out = tmp_path / f"e{len(outs)}.csv"
+        r = _invoke(["simulate", str(src), "--machine", str(machine), "--controller", "csc-pid",
+                     "-o", str(out), "-q"])
+        assert r.exit_code == 0, r.output
+        outs.append((out.read_bytes(), r.stderr))
+    assert outs[0][0] == outs[1][0] == outs[2][0]
+    assert outs[0][1].strip() == (f"{traj}: warning: the file was planned for servo period "
+                                  f"4e-05 s, not 0.0001 s (--machine); simulating at the "
+                                  f"file's servo period")
+    assert outs[1][1] == outs[2][1] == ""
+    r = _invoke(["simulate", str(old), "--machine", str(slow), "--controller", "csc-pid"])
+    assert r.exit_code == 2 and "servo period" in r.stderr
+
+
+def test_simulate_shows_a_progress_bar_on_a_terminal(tmp_path):
+    """Issue 12: as plan does, on stderr when it is a terminal, and not otherwise."""
+    import os
+    import pty
+
+    for program, label in ((CIRCLE, "simulating"), (CIRCLE, "planning")):
+        master, slave = pty.openpty()
+        cmd = "simulate" if label == "simulating" else "plan"
+        extra = ["--controller", "csc-sf"] if cmd == "simulate" else []
+        proc = subprocess.run([sys.executable, "-m", "cncinterp.cli", cmd, program,
+                               "--preset", "table3.2", *extra, "-o", os.devnull],
+                              stderr=slave, stdout=subprocess.DEVNULL, timeout=120)
+        os.close(slave)
+        seen = b""
+        try:
+            while chunk := os.read(master, 65536):
+                seen += chunk
+        except OSError:
+            pass
+        os.close(master)
+        assert proc.returncode == 0 and label.encode() in seen
+    r = _invoke(["simulate", CIRCLE, "--preset", "table3.2", "--controller", "csc-sf", "-o",
+                 str(tmp_path / "e.csv")])
+    assert "simulating" not in r.stderr

@@ -6,7 +6,8 @@ import pytest
 
 from cncinterp.config import preset
 from cncinterp.output import _PAIRS, TrajectoryFormatError, TrajectoryWriter, atomic_output, \
-    coarsest_resolution, format_rows, position_decimals, position_resolution, read_trajectory
+    coarsest_resolution, format_rows, parse_metadata, position_decimals, position_resolution, \
+    read_metadata, read_trajectory
 
 
 def test_format_rows_matches_exact_decimal_text():
@@ -41,8 +42,9 @@ def test_increments_sum_exactly_to_positions_over_a_long_run():
     rows = buf.getvalue().decode().splitlines()
     header = rows[0].split(",")
     ix, idx = header.index("x"), header.index("dx")
-    x = [Decimal(r.split(",")[ix]) for r in rows[1:]]
-    dx = [Decimal(r.split(",")[idx]) for r in rows[1:]]
+    assert rows[1].startswith("# servo_period=")
+    x = [Decimal(r.split(",")[ix]) for r in rows[2:]]
+    dx = [Decimal(r.split(",")[idx]) for r in rows[2:]]
     total = x[0]
     for d, xi in zip(dx[1:], x[1:], strict=False):
         total += d
@@ -120,3 +122,31 @@ def test_reader_refuses_coarse_positions_at_the_first_move(monkeypatch):
     assert len(np.concatenate([xy for _, xy in read_trajectory(_csv_rows(fine), header,
                                                                4e-5, 1e-8)])) == 35
     assert coarsest_resolution(preset("table3.2")) == pytest.approx(1e-8)
+
+
+def test_trajectory_csv_records_what_it_was_planned_for():
+    """Issue 12: a ``# key=value`` line after the header, read back exactly; the rows are
+    read with or without it, and their line numbers count it."""
+    m = preset("table3.2")
+    buf = io.BytesIO()
+    w = TrajectoryWriter(buf, m)
+    w.write(np.column_stack([np.arange(5) * 1e-3, np.zeros(5)]), np.ones(5, np.int64))
+    header, second, *rows = buf.getvalue().splitlines(keepends=True)
+    info = parse_metadata(second)
+    assert info.servo_period == m.servo_period and info.axes == m.axes
+    assert np.array_equal(info.vmax, m.vmax) and np.array_equal(info.amax, m.amax)
+    assert info.resolution == 10.0 ** -position_decimals(m)
+    assert info.disagreements(m) == []
+    assert info.disagreements(preset("table5.1"))[0].startswith("x vmax 200 mm/s, not")
+    got, rest = read_metadata([second, *rows])
+    assert got.disagreements(m) == [] and got.resolution == info.resolution
+    with_line = np.concatenate([xy for _, xy in read_trajectory(rest, header, 4e-5)])
+    without = np.concatenate([xy for _, xy in read_trajectory(rows, header, 4e-5)])
+    assert np.array_equal(with_line, without) and len(without) == 5
+    assert read_metadata(rows)[0] is None
+    bad = rows[:2] + [b"0.00008,abc,0,0,0,0,0,0,0\n"]
+    with pytest.raises(TrajectoryFormatError) as err:
+        list(read_trajectory([second, *bad], header, 4e-5))
+    assert err.value.line == 5
+    with pytest.raises(TrajectoryFormatError, match="servo_period"):
+        parse_metadata(b"# axes=x,y vmax=1,1 amax=1,1 resolution=1e-6\n")

@@ -1,11 +1,16 @@
-"""The trajectory CSV reader: blocks of (t, xy), with the file's line on every error.
+"""The trajectory CSV reader: what the file was planned for, then blocks of (t, xy), with the
+file's line on every error.
 
     if is_trajectory_header(first_line):
-        for t_s, xy_mm in read_trajectory(lines, first_line, period, coarsest):
+        info, rows = read_metadata(lines)        # info None for a file without the # line
+        for t_s, xy_mm in read_trajectory(rows, first_line, period, coarsest):
             ...
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -31,6 +36,65 @@ def is_trajectory_header(first_line: bytes) -> bool:
     return len(names) >= 3 and names[:3] == ["t", "x", "y"]
 
 
+@dataclass(frozen=True)
+class TrajectoryInfo:
+    """What a trajectory CSV's ``#`` line says it was planned for: servo period (s), axis
+    names, per-axis vmax (mm/s) and amax (mm/s^2), position resolution (mm)."""
+
+    servo_period: float
+    axes: tuple
+    vmax: np.ndarray
+    amax: np.ndarray
+    resolution: float
+
+    def disagreements(self, machine) -> list:
+        """What ``machine`` says otherwise, as phrases ("servo period 4e-05 s, not 0.001 s")."""
+        out = []
+        if not np.isclose(machine.servo_period, self.servo_period, rtol=1e-9, atol=0.0):
+            out.append(f"servo period {self.servo_period:g} s, not {machine.servo_period:g} s")
+        for i, a in enumerate(self.axes):
+            if a not in machine.axes:
+                out.append(f"axis {a}, which the machine does not have")
+                continue
+            j = machine.axes.index(a)
+            for key, unit in (("vmax", "mm/s"), ("amax", "mm/s^2")):
+                mine, theirs = getattr(self, key)[i], getattr(machine, key)[j]
+                if not np.isclose(mine, theirs, rtol=1e-9, atol=0.0):
+                    out.append(f"{a} {key} {mine:g} {unit}, not {theirs:g}")
+        return out
+
+
+def read_metadata(lines):
+    """The ``TrajectoryInfo`` of the line after the header when it is a ``#`` line (None
+    otherwise), and the rows (an iterator of the remaining lines, that line included when it
+    is a row). Raises TrajectoryFormatError on line 2 when a key is missing or malformed."""
+    lines = iter(lines)
+    second = next(lines, None)
+    if second is None:
+        return None, iter(())
+    if not second.startswith(b"#"):
+        return None, chain([second], lines)
+    return parse_metadata(second), chain([second], lines)
+
+
+def parse_metadata(line: bytes) -> TrajectoryInfo:
+    """The ``TrajectoryInfo`` of a ``# key=value ...`` line (keys beyond the five ignored)."""
+    pairs = dict(p.split("=", 1) for p in line.decode("ascii", "replace").lstrip("#").split()
+                 if "=" in p)
+    try:
+        axes = tuple(pairs["axes"].split(","))
+        vmax, amax = (np.array([float(v) for v in pairs[k].split(",")]) for k in ("vmax", "amax"))
+        info = TrajectoryInfo(float(pairs["servo_period"]), axes, vmax, amax,
+                              float(pairs["resolution"]))
+    except (KeyError, ValueError) as exc:
+        raise TrajectoryFormatError(2, f"the # line needs servo_period, axes, vmax, amax and "
+                                       f"resolution as key=value ({exc})") from None
+    if len(vmax) != len(axes) or len(amax) != len(axes) or not info.servo_period > 0:
+        raise TrajectoryFormatError(2, "the # line's vmax and amax need one value per axis, "
+                                       "and its servo period must be positive")
+    return info
+
+
 def coarsest_resolution(machine) -> float:
     """The coarsest position resolution (mm) ``simulate`` accepts in a trajectory CSV for
     ``machine``: 100 times what ``plan`` writes, so that the rounding moves the reference's
@@ -42,15 +106,21 @@ def coarsest_resolution(machine) -> float:
 def read_trajectory(lines, header: bytes, period: float | None = None,
                     coarsest: float | None = None):
     """Yield (t s (m,), xy mm (m, 2)) blocks from the rows of a trajectory CSV (``lines``
-    iterates its rows as bytes after the ``header`` row). Raises TrajectoryFormatError naming
-    the line of a row that is not numbers or has the wrong number of fields, of a time step
-    other than ``period`` (s; when given), of the first move when the positions are rounded
-    coarser than ``coarsest`` (mm; when given; see ``position_resolution``), or the header's
-    line when no row follows."""
+    iterates its lines as bytes after the ``header`` row; a ``#`` line first is skipped).
+    Raises TrajectoryFormatError naming the line of a row that is not numbers or has the wrong
+    number of fields, of a time step other than ``period`` (s; when given), of the first move
+    when the positions are rounded coarser than ``coarsest`` (mm; when given; see
+    ``position_resolution``), or the header's line when no row follows."""
     names = header.decode("ascii", "replace").strip().split(",")
     cols = (names.index("t"), names.index("x"), names.index("y"))
     block, first, last_t = [], 2, None
     resolution = _ResolutionCheck(coarsest, period)
+    lines = iter(lines)
+    second = next(lines, None)
+    if second is not None and second.startswith(b"#"):
+        first = 3                       # the metadata line (see ``read_metadata``)
+    elif second is not None:
+        lines = chain([second], lines)
 
     def parsed():
         t, xy = _parse_block(block, first, len(names), cols)
@@ -69,7 +139,7 @@ def read_trajectory(lines, header: bytes, period: float | None = None,
     if block:
         yield parsed()
     elif last_t is None:
-        raise TrajectoryFormatError(2, "no rows after the header")
+        raise TrajectoryFormatError(first, "no rows after the header")
 
 
 def position_resolution(pos, max_decimals=15):

@@ -9,7 +9,10 @@ moves a servo-rate acceleration by at most 1e-4 of the smallest amax) and the in
 the differences of the rounded positions, so summing the written increments gives the written
 positions exactly, over any length of program.
 
-Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
+The second line records what the file was planned for, as ``# key=value`` pairs:
+``# servo_period=4e-05 axes=x,y vmax=200.0,200.0 amax=5000.0,5000.0 resolution=1e-10`` (s,
+axis names, mm/s, mm/s^2 per axis, mm); readers that skip ``#`` comments read the rows as
+before. Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
 (mm/s^2), line. v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
 the written positions (T the servo period), with the machine at rest before the first row.
 """
@@ -30,6 +33,16 @@ def position_decimals(machine) -> int:
     """Decimals of the position resolution: 2 q / T^2 <= 1e-4 * min(amax)."""
     q = 0.5e-4 * float(np.min(machine.amax)) * machine.servo_period**2
     return int(min(12, max(6, math.ceil(-math.log10(q)))))
+
+
+def metadata_line(machine, resolution) -> str:
+    """The ``# key=value`` line of a trajectory CSV planned for ``machine`` at the position
+    ``resolution`` (mm)."""
+    def floats(values):
+        return ",".join(repr(float(v)) for v in values)
+    return (f"# servo_period={float(machine.servo_period)!r} axes={','.join(machine.axes)} "
+            f"vmax={floats(machine.vmax)} amax={floats(machine.amax)} "
+            f"resolution={float(resolution)!r}\n")
 
 
 class TrajectoryWriter:
@@ -62,7 +75,8 @@ class TrajectoryWriter:
         self.start = None
         self.end = None
         if stream is not None and write_header:
-            stream.write((",".join(self.columns) + "\n").encode())
+            stream.write((",".join(self.columns) + "\n" + metadata_line(machine, self.q))
+                         .encode())
 
     def write(self, pos, line):
         """Write positions (m, n_axes) mm for ``line`` (m,); returns them as written (rounded
