@@ -6,11 +6,12 @@ macro-heavy ones; and the macro layer's cost as a share of `plan`'s wall time.
     python benchmarks/parse_speed.py --quick    # fewer repeats, a 100 000-iteration loop
 
 Plain programs: samples/hsm_pocket.nc and ../shared/gcode/grbl_HSM_test.nc (1758 lines each;
-expanded 10 times over for the lines/s figure, best of 3). Macro-heavy: the shared
-pete-restall_Enclosure.nc (O-word subroutines), a generated spiral (a subroutine of SIN/COS
-expressions called in a while loop) and a while loop of a million
-iterations (two lines each: a G1 with an expression and a parameter assignment), whose peak
-memory is taken from getrusage before and after.
+expanded 50 times over for the lines/s figure, best of 5; the macro cost is that time less a
+bare iteration of the same lines). Macro-heavy: the shared pete-restall_Enclosure.nc (O-word
+subroutines), a generated spiral (a subroutine of SIN/COS expressions called in a while loop),
+20 000 distinct expression lines (each compiled once: they share one shape), and a while loop
+of a million iterations (two lines each: a G1 with an expression and a parameter assignment),
+whose peak memory is taken from getrusage before and after.
 """
 
 from __future__ import annotations
@@ -71,27 +72,28 @@ def plain_table(machine, repeats):
     from cncinterp.macro import Parameters, expand
     from cncinterp.planner import plan_program
 
-    print("plain programs (expand: the program 10 times over; plan: best of 2, no CSV)")
+    print("plain programs (expand: the program 50 times over, best of 5; plan: best of 2, "
+          "no CSV)")
     print(f"{'program':28s} {'lines':>6s} {'expand l/s':>11s} {'interp l/s':>11s} "
           f"{'+macro l/s':>11s} {'plan s':>7s} {'macro s':>8s} {'share':>6s}")
     for path in PLAIN:
         if not path.exists():
             continue
         lines = _lines(path.read_text(errors="replace"))
-        many = lines * 10
+        many = lines * 50
         try:
             t_interp = _best(lambda: _drain(Interpreter(machine).run(lines)), repeats)
         except GCodeError as exc:
             print(f"{path.name:28s} refused by the interpreter: {exc.line}: {exc.message}")
             continue
-        t_expand = _best(lambda: _drain(expand(many, Parameters())), repeats)
-        t_base = _best(lambda: _drain(iter(many)), repeats)
+        t_expand = _best(lambda: _drain(expand(many, Parameters())), 5)
+        t_base = _best(lambda: _drain(iter(many)), 5)
         t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()))),
                        repeats)
         t_plan = _best(lambda: plan_program(lines, machine, None), 2)    # first: warm-up
-        macro_s = (t_expand - t_base) / 10
+        macro_s = (t_expand - t_base) / 50
         n = len(lines)
-        print(f"{path.name:28s} {n:6d} {10 * n / t_expand:11.0f} {n / t_interp:11.0f} "
+        print(f"{path.name:28s} {n:6d} {50 * n / t_expand:11.0f} {n / t_interp:11.0f} "
               f"{n / t_both:11.0f} {t_plan:7.3f} {macro_s:8.5f} {100 * macro_s / t_plan:5.2f}%")
 
 
@@ -116,6 +118,13 @@ def macro_table(machine, repeats, loop_n):
                    repeats)
     print(f"spiral sub in a while loop: {n_out} lines out, expand {n_out / t_expand:.0f} "
           f"lines/s, through the interpreter {n_out / t_both:.0f} lines/s")
+    distinct = [(i + 1, f"G1 X[#1 + {i * 0.001:.3f}] Y[#2 * 2.5 + {i}] F#<_f>")
+                for i in range(20000)]
+    params = Parameters()
+    params["_f"] = 600.0
+    t_distinct = _best(lambda: _drain(expand(distinct, params)), repeats)
+    print(f"20000 distinct lines G1 X[#1 + i/1000] Y[#2 * 2.5 + i]: expand "
+          f"{len(distinct) / t_distinct:.0f} lines/s")
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
     first = None

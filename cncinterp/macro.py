@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from functools import lru_cache
+from functools import lru_cache, partial
 
 import numpy as np
 
@@ -262,6 +262,11 @@ class _Reader:
     def __init__(self, code: str):
         self.s = code
         self.i = 0
+        self.k = 0                  # constants (the line's numbers, K[k]) read so far
+
+    def take_constant(self) -> int:
+        self.k += 1
+        return self.k - 1
 
     def peek(self, k=0) -> str:
         j = self.i + k
@@ -273,6 +278,9 @@ class _Reader:
         self.i += 1
 
     def read_number(self) -> str:
+        if self.peek() == _CONST:
+            self.i += 1
+            return f"K[{self.take_constant()}]"
         m = _NUMBER.match(self.s, self.i)
         if m is None:
             tail = self.s[self.i:self.i + 10]
@@ -287,7 +295,7 @@ class _Reader:
             return self.read_expression()
         if c == "#":
             return self.read_parameter()
-        if c in "+-" and self.peek(1) and not (self.peek(1).isdigit() or self.peek(1) == "."):
+        if c in "+-" and self.peek(1) and self.peek(1) not in _DIGITISH:
             self.i += 1
             value = self.read_value()
             return f"(-{value})" if c == "-" else value
@@ -435,18 +443,53 @@ def _split_comments(text: str):
 
 def _function(body: str, result: str):
     namespace = dict(_FORMAT_HELPERS)
-    exec(f"def _f(P, N):\n    {body}\n    return {result}\n", namespace)
+    exec(f"def _f(P, N, K, S, C):\n    {body}\n    return {result}\n", namespace)
     return namespace["_f"]
 
 
-@lru_cache(maxsize=8192)
+_LEADING_N = re.compile(r"n[0-9.]*")
+# numbers become constants of a line's shape, except G/M/O numbers and literal #indexes
+_TOKEN = re.compile(r"<[^>]*>|[#gmo][0-9.]*|[0-9]+\.?[0-9]*|\.[0-9]+")
+_CONST = "\x01"
+
+
+@lru_cache(maxsize=4096)
 def compile_line(text: str) -> _Line:
-    """Compile one source line (without its block-delete slash). Raises MacroSyntaxError."""
+    """Compile one source line (without its block-delete slash). Lines that differ only in
+    their numbers (and plain comments) share one compiled shape. Raises MacroSyntaxError."""
     code, comments = _split_comments(text)
-    r = _Reader(code)
-    if r.peek() == "n":
-        m = re.compile(r"n[0-9.]*").match(code)
-        r.i = m.end()
+    m = _LEADING_N.match(code)                 # a line number N... is dropped
+    consts = []
+
+    def constant(tok):
+        t = tok.group()
+        if t[0] in "<#gmo":
+            return t
+        consts.append(t)
+        return _CONST
+
+    template = _TOKEN.sub(constant, code[m.end():] if m else code)
+    shape = _shape(template, tuple(c if _PRINTED.match(c) and "#" in c else None
+                                   for c in comments))
+    if shape.plain is not None:
+        line = _Line()
+        line.plain, line.motion = text, shape.motion
+        return line
+    bound = {"K": tuple(float(c) for c in consts), "S": tuple(consts), "C": tuple(comments)}
+    line = _Line()
+    line.keyword, line.key, line.m99, line.motion = \
+        shape.keyword, shape.key, shape.m99, shape.motion
+    line.fn = partial(shape.fn, **bound)
+    line.m98 = partial(shape.m98, **bound) if shape.m98 else False
+    return line
+
+
+@lru_cache(maxsize=4096)
+def _shape(template: str, printed: tuple) -> _Line:
+    """The compiled shape of a line: functions of (P, N, K, S, C), K/S the line's numbers as
+    floats/text, C its comments; ``printed`` holds the (DEBUG/PRINT) comments that show
+    parameters (None for the others, taken from C)."""
+    r = _Reader(template)
     line = _Line()
     if r.peek() == "o":
         return _compile_oword(r, line)
@@ -454,9 +497,8 @@ def compile_line(text: str) -> _Line:
     line.m98 = any(_is_m(w, 98) for w in words)
     line.m99 = any(_is_m(w, 99) for w in words)
     line.motion = any(w[0] in _MOTION_LETTERS for w in words)
-    printed = any(_PRINTED.match(c) and "#" in c for c in comments)
-    if not (dynamic or assigns or line.m98 or line.m99 or printed):
-        line.plain = text
+    if not (dynamic or assigns or line.m98 or line.m99 or any(printed)):
+        line.plain = template
         return line
     if line.m98:
         p = [w[1] for w in words if w[0] == "p"]
@@ -464,11 +506,11 @@ def compile_line(text: str) -> _Line:
         words = [w for w in words if w[0] not in "pl" and not _is_m(w, 98)]
         line.m98 = _function("pass", f"({p[0] if p else None}, {loops[0] if loops else 1.0})")
     words = [w for w in words if not _is_m(w, 99)]
-    pieces = [repr(w[0] + w[2]) if w[2] is not None else f"{w[0]!r} + _fmt({w[1]})"
+    pieces = [f"{w[0]!r} + {w[2]}" if w[2] is not None else f"{w[0]!r} + _fmt({w[1]})"
               for w in words]
     out = " + ' ' + ".join(pieces) if pieces else "''"
-    for comment in comments:
-        out = f"{out} + ' ' + {_comment_source(comment)}"
+    for k, comment in enumerate(printed):
+        out += f" + ' ' + {_comment_source(comment) if comment else f'C[{k}]'}"
     line.fn = _function("pass", f"({out}, ({''.join(a + ', ' for a in assigns)}))")
     return line
 
@@ -497,17 +539,34 @@ def _comment_source(comment: str) -> str:
 
 
 def _is_m(word, number: int) -> bool:
-    if word[0] != "m" or not word[2]:
+    if word[0] != "m" or not word[3]:
         return False
     try:
-        return float(word[2]) == number
+        return float(word[3]) == number
     except ValueError:
         return False
 
 
+_LITERAL = re.compile(r"[+-]?(\x01|[0-9]+\.?[0-9]*|\.[0-9]+)?")
+_DIGITISH = frozenset("0123456789." + _CONST)
+
+
+def _literal_word(r: _Reader, letter: str):
+    """(letter, value source, text source, static text or None) of a word with a number."""
+    m = _LITERAL.match(r.s, r.i)
+    r.i = m.end()
+    text = m.group()
+    if _CONST not in text:
+        return letter, repr(float(text)) if text.strip("+-") else "0.0", repr(text), text
+    k = r.take_constant()
+    sign = text[:-1]
+    return letter, f"({'-' if sign == '-' else ''}K[{k}])", f"{sign!r} + S[{k}]", None
+
+
 def _read_words(r: _Reader):
-    """Words of a block: [(letter, value source, literal text or None)], the assignments as
-    source of (0, index, value) / (1, name, value) tuples, and whether any value is computed."""
+    """Words of a block: [(letter, value source, text source or None, static text or None)],
+    the assignments as source of (0, index, value) / (1, name, value) tuples, and whether any
+    value is computed."""
     words, assigns, dynamic = [], [], False
     while r.i < len(r.s):
         c = r.peek()
@@ -525,17 +584,14 @@ def _read_words(r: _Reader):
             r.i += 1
             nxt, after = r.peek(), r.peek(1)
             if nxt in "#[" and nxt or nxt.isalpha() or (
-                    nxt in "+-" and nxt and after and not (after.isdigit() or after == ".")):
+                    nxt in "+-" and nxt and after and after not in _DIGITISH):
                 value = r.read_value()
-                words.append((c, value, None))
+                words.append((c, value, None, None))
                 dynamic = True
             else:
-                m = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)?").match(r.s, r.i)
-                r.i = m.end()
-                literal = m.group()
-                words.append((c, repr(float(literal)) if literal else "0.0", literal))
+                words.append(_literal_word(r, c))
         else:                          # not RS274NGC: left for the block parser to refuse
-            words.append(("", None, c))
+            words.append(("", None, repr(c), c))
             r.i += 1
     return words, assigns, dynamic
 

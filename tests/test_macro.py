@@ -498,3 +498,14 @@ def test_linuxcnc_messages(case):
     """The order and values of LinuxCNC's DEBUG/PRINT output: control flow, call scopes,
     return values and M98 loops, checked through what the program prints."""
     assert _said(case) == _expected_said(case)
+
+
+def test_lines_differing_in_numbers_share_a_shape_and_keep_their_numbers():
+    prog = "#1=2\nG1 X[1+2] Y-1.5 Z#1 F100 (a)\nG1 X[4+5] Y+.25 Z#1 F200 (b)\nN30 G1 X-[#1] Y1."
+    assert texts(prog) == ["g1 x3.0 y-1.5 z2.0 f100 (a)", "g1 x9.0 y+.25 z2.0 f200 (b)",
+                           "g1 x-2.0 y1."]
+    macro.compile_line("G1 X[7*3] Y#1")
+    before = macro._shape.cache_info().hits
+    assert macro.compile_line("G1 X[8*3] Y#1").fn(Parameters(), [0.0] * 5603)[0] == \
+        "g1 x24.0 y0.0"
+    assert macro._shape.cache_info().hits == before + 1
