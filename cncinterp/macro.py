@@ -722,6 +722,8 @@ def _is_plain(text: str) -> bool:
     (substring tests, about 0.1 us a line)."""
     return not ("#" in text or "[" in text or "o" in text or "O" in text or "%" in text
                 or "/" in text or (("M" in text or "m" in text) and _M98_M99.search(text)))
+
+
 _OLINE = re.compile(r"\s*/?\s*(?:[nN]\s*[0-9.]+\s*)?[oO]")
 _LOOP_END = {"while": "endwhile", "do": "while", "repeat": "endrepeat"}
 
@@ -762,11 +764,6 @@ class _Expander:
             try:
                 out, motion = self._block(f, n, text)
             except (ParameterError, MacroSyntaxError) as exc:
-                line, where = self._where(f, n)
-                raise GCodeError(line, where + exc.message) from None
-            except GCodeError as exc:
-                if f.origin is None or exc.line != n:
-                    raise
                 line, where = self._where(f, n)
                 raise GCodeError(line, where + exc.message) from None
             except OverflowError:
