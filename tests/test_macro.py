@@ -509,3 +509,33 @@ def test_lines_differing_in_numbers_share_a_shape_and_keep_their_numbers():
     assert macro.compile_line("G1 X[8*3] Y#1").fn(Parameters(), [0.0] * 5603)[0] == \
         "g1 x24.0 y0.0"
     assert macro._shape.cache_info().hits == before + 1
+
+
+def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(xy):
+    """Issue 11 item 6 through the planner: the rows of a 10^6-iteration while loop (minutes
+    to expand whole) reach the sink at once, and traced memory after 120 000 rows is no more
+    than after 30 000."""
+    from cncinterp.planner import plan_program
+
+    prog = "G21 G90 F600\n#1=0\no1 while [#1 LT 1000000]\nG1 X[[#1 MOD 2] * 0.5] Y0\n" \
+           "#1=[#1+1]\no1 endwhile\nM2"
+
+    class Enough(Exception):
+        pass
+
+    def peak(rows_wanted):
+        rows = [0]
+
+        def sink(chunk):
+            rows[0] += len(chunk)
+            if rows[0] >= rows_wanted:
+                raise Enough
+        tracemalloc.start()
+        with pytest.raises(Enough):
+            plan_program(lines_of(prog), xy, None, sink=sink)
+        peak_b = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return peak_b
+    peak(1000)                                   # warm caches (numba, compiled lines)
+    small, large = peak(30_000), peak(120_000)
+    assert large < 1.2 * small + 1_000_000, (small, large)
