@@ -18,11 +18,13 @@ so the parts add up to the cycle time:
 - ``at_feed``: v >= (1 - AT_FEED) v_ref.
 - ``stops_dwells``: at rest (v = 0): dwells (G4), the rest at M0/M1/program start and end.
 - ``joins_corners``: below the reference speed and within a join's neighbourhood. A join is
-  the boundary between two consecutive segments without a Stop between them (a corner, a
-  tangent join, the ends of a blend the smoother inserted). Its neighbourhood is the path
-  within NEIGHBOURHOOD x the braking distance v_ref^2 / (2 a_path) on either side, a_path =
-  min_i amax_i / |u_i| the acceleration limit along the motion; the nearest segment end
-  decides, so a ramp out of a stop that reaches a join belongs to whichever is nearer.
+  where the motion of one source line meets the next without a Stop between them (a
+  corner, a tangent join, the start of a blend the smoother inserted; segments of one line,
+  such as a circle split in halves or a blend and the rest of its line, meet without one).
+  Its neighbourhood is the path within NEIGHBOURHOOD x the braking distance
+  v_ref^2 / (2 a_path) on either side, a_path = min_i amax_i / |u_i| the acceleration limit
+  along the motion; the nearer end of the line decides, so a ramp out of a stop that reaches
+  a join belongs to whichever is nearer.
 - ``accel_curves``: every other interval below the reference speed: ramps away from and to
   rest, the speed held down by curvature on arcs and splines, and changes of feed.
 
@@ -148,9 +150,10 @@ class TimeLoss:
         d = np.sqrt(np.sum(dx * dx, axis=1))
         cum = self.s_tick + np.cumsum(d)
         self.s_tick = float(cum[-1])
-        k, s_tab = self._locate(line, cum - d, cum - 0.5 * d)
+        k, s_tab, first, last = self._locate(line, cum - d, cum - 0.5 * d)
         tab = self._table()
-        ratio, part, ideal, eff_line, vref = self._classify(dx, d, k, s_tab, line, tab)
+        ratio, part, ideal, eff_line, vref = self._classify(dx, d, k, s_tab, first, last,
+                                                            line, tab)
         count = np.bincount(part, minlength=len(PARTS))
         ideal_p = np.bincount(part, ideal, minlength=len(PARTS))
         for p, name in enumerate(PARTS):
@@ -158,9 +161,8 @@ class TimeLoss:
             self.lost[name] += self.T * int(count[p]) - float(ideal_p[p])
         self.ideal_t += float(ideal.sum())
         self._per_line(eff_line, ideal, d, vref)
-        last = int(k[-1])
-        if last >= 0:
-            self._prune_segments(last + self.base)
+        if self.span is not None:       # keep the segments of the line being traversed
+            self._prune_segments(self.span[1])
         return np.concatenate([lead, ratio])
 
     def _table(self):
@@ -172,8 +174,9 @@ class TimeLoss:
         return s0, s1, v, e0, e1, l0, l1
 
     def _locate(self, line, s_before, s_mid):
-        """Segment (index into the live table, -1: none) and table path position (mm) of each
-        interval; the tick path is re-aligned with the table where each line begins."""
+        """Segment (index into the live table, -1: none), table path position (mm), and the
+        first and last segment of its line, of each interval; the tick path is re-aligned
+        with the table where each line begins."""
         m = len(line)
         starts = np.flatnonzero(np.r_[True, line[1:] != line[:-1]])
         offset = np.full(len(starts), np.nan)
@@ -196,18 +199,18 @@ class TimeLoss:
         k = np.clip(np.searchsorted(s1, np.where(known, s_tab, 0.0)), np.repeat(lo, reps),
                     np.repeat(hi, reps))
         k[~known] = -1
-        return k, np.where(known, s_tab, 0.0)
+        return k, np.where(known, s_tab, 0.0), np.repeat(lo, reps), np.repeat(hi, reps)
 
-    def _classify(self, dx, d, k, s_tab, line, tab):
+    def _classify(self, dx, d, k, s_tab, first, last, line, tab):
         """Per interval: v / v_ref, part (index into PARTS), ideal time d / v_ref (s), the
         line it counts on, and v_ref (mm/s; 0 at rest)."""
         m = len(d)
         ratio, ideal, vref = np.empty(m), np.empty(m), np.empty(m)
         part, eff_line = np.empty(m, np.int64), np.empty(m, np.int64)
         s0, s1, v_seg, e0, e1, l0, l1 = tab
-        classify_intervals(np.ascontiguousarray(dx), d, k, s_tab, line, s0, s1, v_seg,
-                           e0.astype(np.int64), e1.astype(np.int64), l0, l1, self.vmax,
-                           self.amax, self.T, ratio, part, ideal, eff_line, vref)
+        classify_intervals(np.ascontiguousarray(dx), d, k, s_tab, first, last, line, s0, s1,
+                           v_seg, e0.astype(np.int64), e1.astype(np.int64), l0, l1,
+                           self.vmax, self.amax, self.T, ratio, part, ideal, eff_line, vref)
         return ratio, part, ideal, eff_line, vref
 
     def _per_line(self, eff_line, ideal, d, vref):
@@ -274,11 +277,12 @@ class TimeLoss:
 
 
 @njit(cache=True)
-def classify_intervals(dx, d, k, s_tab, line, s0, s1, v_seg, e0, e1, l0, l1, vmax, amax,
-                       period, ratio, part, ideal, eff_line, vref):
+def classify_intervals(dx, d, k, s_tab, first, last, line, s0, s1, v_seg, e0, e1, l0, l1,
+                       vmax, amax, period, ratio, part, ideal, eff_line, vref):
     """The module docstring's rules, interval by interval: increments dx (m, n) mm of length
     d (m,) mm, segment k (m,; -1: none) in the table (s0, s1 mm, v_seg mm/s, end events e0,
-    e1, stop lines l0, l1), table path position s_tab (m,) mm, source line (m,). Fills
+    e1, stop lines l0, l1), the first and last segment of its line, table path position
+    s_tab (m,) mm, source line (m,). Fills
     ratio = v / v_ref, part (index into PARTS), ideal = d / v_ref (s), eff_line (the line
     the interval counts on) and vref (mm/s, 0 at rest)."""
     for j in range(len(d)):
@@ -310,8 +314,10 @@ def classify_intervals(dx, d, k, s_tab, line, s0, s1, v_seg, e0, e1, l0, l1, vma
             part[j] = 0
             continue
         part[j] = 1
-        if kj >= 0:
-            event = e0[kj] if back <= ahead else e1[kj]
+        if kj >= 0:       # joins are between source lines: measured to the line's ends
+            back = max(s_tab[j] - s0[first[j]], 0.0)
+            ahead = max(s1[last[j]] - s_tab[j], 0.0)
+            event = e0[first[j]] if back <= ahead else e1[last[j]]
             radius = NEIGHBOURHOOD * v * v / (2.0 * d[j] / a_inv)
             if event == JOIN and min(back, ahead) <= radius:
                 part[j] = 2

@@ -157,3 +157,18 @@ def test_a_line_met_again_is_located_like_a_new_one(xy):
     assert {w["line"] for w in looped["worst_lines"]} == {1, 2}
     assert sum(w["lost_s"] for w in looped["worst_lines"]) == \
         pytest.approx(looped["total_lost_s"], abs=1e-9)
+
+
+def test_curvature_held_arc_is_along_curves(xy):
+    # a circle of 1 mm radius holds 100 mm/s down to sqrt(a r) = 70.7 mm/s: one line from
+    # rest to rest has no join, so all of it is below the feed along the curve
+    alone = split("G2 X0 Y0 I0 J1 F6000\nM2", xy)
+    assert alone["accel_curves_s"] == pytest.approx(alone["cycle_time_s"])
+    assert alone["joins_corners_s"] == 0.0
+    # between two lines, the arc's middle (beyond 1.5 braking distances, 1.5 mm, of its
+    # ends) still counts along the curve: (2 pi - 3) mm at 70.7 mm/s, besides the 0.04 s
+    # of ramps from and to rest
+    tl = split("G1 X10 F6000\nG2 X10 Y0 I0 J1\nG1 X20\nM2", xy)
+    middle = (2 * np.pi - 3.0) / np.sqrt(A * 1.0)
+    assert tl["accel_curves_s"] - 0.04 == pytest.approx(middle, rel=0.05)
+    assert tl["at_feed_s"] == pytest.approx(0.16, rel=2e-3)
