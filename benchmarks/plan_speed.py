@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -77,12 +78,15 @@ def command_time(program: Path, machine: Path, tmp: Path) -> dict:
     summary = tmp / "summary.json"
     cmd = [exe, "plan", str(program), "--machine", str(machine), "--tolerance",
            str(TOLERANCE), "-o", str(tmp / "out.csv"), "--summary", str(summary), "-q"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=ROOT)
     wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     s = json.loads(summary.read_text())
-    return {"wall_s": wall, "motion_s": s["cycle_time_s"], "samples": s["samples"],
-            "csv_mb": (tmp / "out.csv").stat().st_size / 1e6}
+    return {"wall_s": wall, "cpu_s": cpu, "motion_s": s["cycle_time_s"],
+            "samples": s["samples"], "csv_mb": (tmp / "out.csv").stat().st_size / 1e6}
 
 
 def command_table(machine: Path, tmp: Path):
@@ -92,14 +96,17 @@ def command_table(machine: Path, tmp: Path):
     cam.write_text(cam_like())
     print(f"\nwhole `cncinterp plan --tolerance {TOLERANCE:g}` command, CSV to a file, "
           f"25 kHz, best of three (target {TARGET_X_REAL_TIME:g}x real time)")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; CPU s is the "
+          "command's user + system time")
     print(f"{'program':22s} {'lines':>6s} {'motion s':>9s} {'samples':>9s} {'CSV MB':>7s} "
-          f"{'wall s':>7s} {'x real time':>11s}")
+          f"{'wall s':>7s} {'x real time':>11s} {'CPU s':>7s} {'x per CPU s':>11s}")
     for prog in (ROOT / "samples" / "hsm_pocket.nc", cam):
         command_time(prog, machine, tmp)                     # warm-up (numba cache)
         r = min((command_time(prog, machine, tmp) for _ in range(3)), key=lambda x: x["wall_s"])
         n_lines = prog.read_text().count("\n")
         print(f"{prog.name:22s} {n_lines:6d} {r['motion_s']:9.2f} {r['samples']:9d} "
-              f"{r['csv_mb']:7.1f} {r['wall_s']:7.2f} {r['motion_s'] / r['wall_s']:11.1f}")
+              f"{r['csv_mb']:7.1f} {r['wall_s']:7.2f} {r['motion_s'] / r['wall_s']:11.1f} "
+              f"{r['cpu_s']:7.2f} {r['motion_s'] / r['cpu_s']:11.1f}")
 
 
 def main():
