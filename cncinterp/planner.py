@@ -145,16 +145,22 @@ def _forget_segments(registry, timelaw):
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
-                 tolerance: float = 0.0, smoother: str = "adaptive", sink=None,
-                 timeloss=None) -> dict:
+                 tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
+                 timeloss=None, program_dir=None, subroutine_path=(),
+                 block_delete=False) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
     default corner tolerance (G64 P in the program overrides it from its line on; G61 sets
-    it to 0); ``smoother`` names the chapter-5 method; ``sink``, if given, is called with
+    it to 0); ``smoother`` names the chapter-5 method; ``observer(positions, lines)``, if
+    given, sees each written chunk with its source lines; ``sink``, if given, is called with
     each chunk of servo-rate positions (m, n_axes) mm as written to the CSV; ``timeloss``
     (a ``timeloss.TimeLoss``, default a new one) splits the cycle time, reported under
-    "time_lost". Raises gcode.GCodeError."""
+    "time_lost". The lines first go through the macro layer (macro.expand: parameters,
+    expressions, O-words; ``program_dir`` and the folders ``subroutine_path`` hold
+    ``name.ngc`` subroutine files; ``block_delete`` skips '/' lines). Raises
+    gcode.GCodeError."""
     from .gcode import Interpreter
+    from .macro import Parameters, expand
     from .output import TrajectoryWriter
     from .smooth import SMOOTHERS, CornerReport
     from .timeloss import TimeLoss
@@ -166,12 +172,16 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     stats = PlanStats()
     corners = CornerReport()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
-    items = tl.watch(SMOOTHERS[smoother](interp.run(tl.lines(lines)), tolerance, corners))
+    params = Parameters()
+    source = expand(lines, params, program_dir, subroutine_path, block_delete)
+    items = tl.watch(SMOOTHERS[smoother](interp.run(tl.lines(source)), tolerance, corners))
     for pos, line in plan_positions(items, machine, corner_tol, stats):
         written = writer.write(pos, line)
         tl.add(written, line)
         if sink is not None:
             sink(written)
+        if observer is not None:
+            observer(written, line)
     warnings = []
     if writer.j == 0:   # a program without motion: one row at the start position
         written = writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))

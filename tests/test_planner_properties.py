@@ -105,3 +105,78 @@ def test_three_axis_helix_and_plunge(xyz):
     segs = [s for s in segments(text, xyz) if isinstance(s, Segment)]
     _, cols = run_plan(text, xyz)
     check_trajectory(cols, xyz, segs)
+
+
+# -- real machines: servo periods 0.25-2 ms, routers and fast machines (issue 8) --------------
+
+@st.composite
+def real_machine(draw):
+    from cncinterp.config import machine_from_dict
+
+    period = draw(st.sampled_from([2.5e-4, 5e-4, 1e-3, 2e-3]))
+    vmax, amax = draw(st.sampled_from([(100.0, 1000.0), (3000.0, 30000.0), (250.0, 4000.0)]))
+    return machine_from_dict({"servo_period": period, "axes": {
+        "x": {"vmax": vmax, "amax": amax}, "y": {"vmax": vmax, "amax": amax},
+        "z": {"vmax": vmax / 2, "amax": amax / 2}}})
+
+
+@st.composite
+def cam_move(draw):
+    """A move as CAM writes them: short lines (near-stops), tangent-ish fillet arcs with a
+    rounded centre, helices, splines; coordinates rounded to 3 decimals."""
+    kind = draw(st.sampled_from(["short", "G1", "fillet", "helix", "G5"]))
+    f = draw(st.sampled_from([150, 1000, 6000, 60000]))
+    if kind == "short":
+        d = draw(st.floats(0.001, 0.02))
+        a = draw(st.floats(-math.pi, math.pi))
+        return lambda x, y, z: (f"G1 X{x + d * math.cos(a):.3f} Y{y + d * math.sin(a):.3f} "
+                                f"F{f}", z)
+    if kind == "G1":
+        return lambda x, y, z: (f"G1 X{x + draw(coord):.3f} Y{y + draw(coord):.3f} F{f}", z)
+    if kind in ("fillet", "helix"):
+        r = round(draw(st.floats(0.1, 5.0)), 3)
+        phi = draw(st.floats(-math.pi, math.pi))
+        sweep = draw(st.floats(0.3, 6.0))
+        ccw = draw(st.booleans())
+        dz = round(draw(st.floats(-1.0, 1.0)), 3) if kind == "helix" else 0.0
+
+        def arc(x, y, z):
+            cx, cy = x - r * math.cos(phi), y - r * math.sin(phi)
+            end = phi + (sweep if ccw else -sweep)
+            ex, ey = cx + r * math.cos(end), cy + r * math.sin(end)
+            code = "G3" if ccw else "G2"
+            return (f"{code} X{ex:.3f} Y{ey:.3f} Z{z + dz:.3f} I{cx - x:.3f} J{cy - y:.3f} "
+                    f"F{f}", z + dz)
+        return arc
+    i, j, p, q = (draw(coord) for _ in range(4))
+    dx, dy = draw(coord), draw(coord)
+    return lambda x, y, z: (f"G5 X{x + dx:.3f} Y{y + dy:.3f} I{i} J{j} P{p} Q{q} F{f}", z)
+
+
+@st.composite
+def cam_program(draw):
+    steps = draw(st.lists(cam_move(), min_size=1, max_size=5))
+    lines = ["G21 G90 G17", "G0 X0 Y0 Z0"]
+    x = y = z = 0.0
+    for make in steps:
+        text, z = make(x, y, z)
+        words = dict((w[0], float(w[1:])) for w in text.split()[1:] if w[0] in "XY")
+        x, y = words.get("X", x), words.get("Y", y)
+        lines.append(text)
+    lines.append("M2")
+    return "\n".join(lines)
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(real_machine(), cam_program())
+def test_random_cam_programs_on_real_machines_keep_every_guarantee(machine, text):
+    from cncinterp.gcode import GCodeError
+
+    try:
+        segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
+    except GCodeError:            # an arc the rounding made invalid: the interpreter refuses
+        return
+    summary, cols = run_plan(text, machine)
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs})
+    assert summary["window_overflows"] == 0
