@@ -25,6 +25,7 @@ from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .interpolate import Stop
 from .cycles import run_cycle
+from .nurbs import Nurbs, NurbsBlock
 from .offsets import OffsetCodes
 from .words import MOTION_CODES, GCodeError, read_block
 
@@ -52,7 +53,7 @@ class Event:
 
 
 # Codes accepted; everything else with a G or M letter is refused.
-_MOTION = {"G0", "G1", "G2", "G3", "G5", "G5.1"}
+_MOTION = {"G0", "G1", "G2", "G3", "G5", "G5.1", "G5.2", "G5.3"}
 _CYCLES = {"G73", "G81", "G82", "G83", "G85", "G86", "G89"}
 _NO_OPS = {"G40", "G49", "G80", "G93", "G94", "G95", "G98", "G99", "G17", "G18", "G19",
            "G20", "G21", "G90", "G91", "G90.1", "G91.1", "G61", "G61.1", "G64", "G43",
@@ -68,8 +69,6 @@ _REFUSED_HINT = {
     "G42": "cutter radius compensation (G41/G42) is not supported",
     "G41.1": "cutter radius compensation (G41/G42) is not supported",
     "G42.1": "cutter radius compensation (G41/G42) is not supported",
-    "G5.2": "NURBS (G5.2/G5.3) is not supported",
-    "G5.3": "NURBS (G5.2/G5.3) is not supported",
     "G33": "spindle-synchronised motion (G33) needs a spindle encoder: not supported",
     "G33.1": "rigid tapping (G33.1) needs a spindle encoder: not supported",
     "G84": "tapping cycle G84 is spindle-synchronised: not supported",
@@ -141,6 +140,7 @@ class Interpreter(OffsetCodes):
         self.path_mode = "G64"
         self.path_tolerance = None
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
+        self.nurbs = None               # the open G5.2 block (nurbs.NurbsBlock)
         self.events: list[Event] = []
         self.ended = False
         self._offsets_changed = True
@@ -207,6 +207,8 @@ class Interpreter(OffsetCodes):
             if self.ended:
                 break
             yield from self.line(number, text)
+        if self.nurbs is not None:
+            raise GCodeError(self.nurbs.line, "NURBS block (G5.2) not closed with G5.3")
         yield Stop(line=number, reason="end")
 
     def line(self, number: int, text: str):
@@ -358,6 +360,9 @@ class Interpreter(OffsetCodes):
         if motion_code == "G80":
             self.motion = None            # cancels the modal motion (and a canned cycle)
             motion_code = None
+        if self.nurbs is not None and motion_code not in (None, "G5.2", "G5.3"):
+            raise GCodeError(number, f"{motion_code} inside a NURBS block: close it with G5.3 "
+                                     f"first")
         if motion_code is not None:
             if self.motion != motion_code:
                 self.cycle = {}
@@ -441,6 +446,8 @@ class Interpreter(OffsetCodes):
             target = self._target(axes, number, machine_coords)
             return self._line(number, target, rapid=(code == "G0"))
         self._check_feed(number)
+        if code in ("G5.2", "G5.3"):
+            return self._nurbs(number, code, args)
         if code in ("G2", "G3"):
             return self._arc(number, code, args)
         return self._spline(number, code, args)
@@ -522,6 +529,58 @@ class Interpreter(OffsetCodes):
         if i2 >= self.n and abs(end[i2] - start[i2]) > 0:
             raise GCodeError(number, "helical arc needs an axis this machine lacks")
         return [seg]
+
+    def _nurbs(self, number, code, args):
+        """G5.2 collects control points (X Y, weight P, order L on the first line); G5.3
+        closes the block into one :class:`nurbs.Nurbs` segment (mm)."""
+        if self.plane != (0, 1, 2):
+            raise GCodeError(number, f"{code} is only defined in the XY plane (G17)")
+        if not self.absolute:
+            raise GCodeError(number, "NURBS (G5.2) with incremental distances (G91) is not "
+                                     "supported")
+        extra = set(args) - ({"X", "Y", "P", "L"} if code == "G5.2" else set())
+        if extra:
+            raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code}")
+        if code == "G5.3":
+            return self._close_nurbs(number)
+        if ("X" in args) != ("Y" in args):
+            raise GCodeError(number, "a NURBS control point needs both X and Y")
+        weight = args.get("P", 1.0)
+        if weight <= 0:
+            raise GCodeError(number, f"NURBS weight P must be positive, got P{weight:g}")
+        if self.nurbs is None:
+            order = args.get("L", 3)
+            if order != int(order) or order < 2:
+                raise GCodeError(number, f"NURBS order L must be a whole number >= 2, got "
+                                         f"L{order:g}")
+            start = self.program_position()[:2]
+            self.nurbs = NurbsBlock(number, start, weight if "X" not in args else 1.0,
+                                    int(order))
+            if "X" not in args:
+                return []
+        elif "L" in args:
+            raise GCodeError(number, "NURBS order L belongs on the G5.2 line")
+        if "X" not in args:
+            raise GCodeError(number, "a NURBS control point needs both X and Y")
+        self.nurbs.add(np.array([args["X"], args["Y"]]), weight)
+        return []
+
+    def _close_nurbs(self, number):
+        block, self.nurbs, self.motion = self.nurbs, None, None
+        if block is None:
+            raise GCodeError(number, "G5.3 without an open NURBS block (G5.2)")
+        if len(block.points) < block.order:
+            raise GCodeError(number, f"NURBS of order {block.order} needs at least "
+                                     f"{block.order} control points, got {len(block.points)}")
+        off = self._offset()[:2]
+        points = np.array(block.points) * self._scale() + off
+        start = self.pos.copy()
+        end = start.copy()
+        end[:2] = points[-1]
+        self._check_travel(number, np.column_stack([points, np.full(len(points), end[2])]))
+        self.pos = end
+        return [Nurbs(start[: self.n], end[: self.n], (0, 1), points, block.weights,
+                      block.order, self.feed, number)]
 
     def _spline(self, number, code, args):
         if self.plane != (0, 1, 2):

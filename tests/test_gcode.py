@@ -218,7 +218,7 @@ def test_no_op_codes(xy):
     ("G4", "G4 dwell needs P"),
     ("G1 X1 Y0 F60\nG3 X1 Y0 R1", "R-format arc with start equal to end"),
     ("G1 X1 X2 F60", "word X appears twice"),
-    ("G5.2 X1 Y1", "NURBS"),
+    ("G5.2 X1 Y1 F60\nX2 Y2\nG2 X3 Y0 R2", "inside a NURBS block"),
     ("G5 X1 Y1 P0 Q1 F60", "G5 needs I and J"),
     ("G18 G5 X1 Y1 I0 J1 P0 Q1 F60", "XY plane"),
 ])
@@ -476,3 +476,41 @@ def test_canned_cycles_by_hand(xyz):
 def test_cycle_and_offset_errors(xyz, text, needle):
     exc = error(text, xyz)
     assert needle in exc.message and exc.line == len(text.splitlines())
+
+
+# -- NURBS (G5.2/G5.3) ----------------------------------------------------------------------
+
+def test_nurbs_quarter_circle_is_exact(xy):
+    """A quadratic rational B-spline with weights 1, sqrt(2)/2, 1 is an exact circular arc."""
+    w = math.sqrt(2) / 2
+    segs = moves(f"G0 X1 Y0\nG5.2 L3 X1 Y1 P{w!r} F60\nX0 Y1 P1\nG5.3", xy)
+    n = segs[1]
+    assert type(n).__name__ == "Nurbs" and n.end.tolist() == [0, 1]
+    s = np.linspace(0.0, n.length, 401)
+    p = n.points(s)
+    assert np.abs(np.hypot(p[:, 0], p[:, 1]) - 1.0).max() < 1e-12      # on the curve
+    assert n.length == pytest.approx(math.pi / 2, abs=1e-9)
+    assert np.diff(np.hypot(*np.diff(p, axis=0).T)).std() < 1e-6     # arc-length spacing
+    assert n.tangent(0.0) == pytest.approx([0, 1]) and n.curvature == pytest.approx(1.0)
+
+
+def test_nurbs_of_order_2_is_the_control_polygon_and_first_weight(xy):
+    segs = moves("G0 X0 Y0\nG5.2 P2 L2 F60\nX1 Y0\nX1 Y1\nG5.3", xy)
+    n = segs[-1]
+    assert n.length == pytest.approx(2.0)
+    assert n.points(np.array([0.5, 1.5])) == pytest.approx(np.array([[0.5, 0], [1, 0.5]]))
+    assert n.weights.tolist() == [2, 1, 1]
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G5.2 X1 Y1 F60\nX2 Y0", "not closed with G5.3"),
+    ("G5.2 X1 Y1 F60\nG5.3", "needs at least 3 control points"),
+    ("G91 G5.2 X1 Y1 F60", "incremental"),
+    ("G5.2 X1 Y1 P0 F60", "weight P must be positive"),
+    ("G5.2 X1 Y1 F60\nG1 X2", "G1 inside a NURBS block"),
+    ("G5.2 X1 F60", "needs both X and Y"),
+    ("G5.3 F60", "without an open NURBS block"),
+])
+def test_nurbs_errors(xy, text, needle):
+    exc = error(text, xy)
+    assert needle in exc.message
