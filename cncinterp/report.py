@@ -20,7 +20,7 @@ from __future__ import annotations
 import base64
 import html
 import io
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -180,7 +180,6 @@ class ReportData:
     options: dict
     simulation: dict | None = None
     errors: _ErrorRecorder | None = None
-    extra: dict = field(default_factory=dict)
 
 
 def collect(lines, machine, options: dict, tolerance: float = 0.0, smoother: str = "adaptive",
