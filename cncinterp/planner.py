@@ -167,14 +167,14 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
 
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
-    interp = Interpreter(machine)
+    params = Parameters()                  # the interpreter keeps #5420... current in it
+    interp = Interpreter(machine, params)
     writer = TrajectoryWriter(stream, machine)
     stats = PlanStats()
     corners = CornerReport()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
-    params = Parameters()
-    source = expand(lines, params, program_dir, subroutine_path, block_delete)
-    items = tl.watch(SMOOTHERS[smoother](interp.run(tl.lines(source)), tolerance, corners))
+    source = tl.lines(expand(lines, params, program_dir, subroutine_path, block_delete))
+    items = tl.watch(SMOOTHERS[smoother](interp.run(source, expanded=True), tolerance, corners))
     for pos, line in plan_positions(items, machine, corner_tol, stats):
         written = writer.write(pos, line)
         tl.add(written, line)

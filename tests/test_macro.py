@@ -539,3 +539,13 @@ def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(x
     peak(1000)                                   # warm caches (numba, compiled lines)
     small, large = peak(30_000), peak(120_000)
     assert large < 1.2 * small + 1_000_000, (small, large)
+
+
+def test_plan_reads_system_parameters_the_interpreter_keeps_current(xy):
+    """Through planner.plan_program: #5420 (current X) after a move, #<_y> alias."""
+    from cncinterp.planner import plan_program
+
+    prog = "G21 G90 G1 X5 Y2 F600\nG1 X[#5420 + 1] Y[#<_y> * 2]"
+    summary = plan_program(lines_of(prog), xy, None)
+    assert summary["path_length_mm"] == pytest.approx(math.hypot(5, 2) + math.hypot(1, 2),
+                                                      abs=0.01)   # corner
