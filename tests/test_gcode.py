@@ -514,3 +514,24 @@ def test_nurbs_of_order_2_is_the_control_polygon_and_first_weight(xy):
 def test_nurbs_errors(xy, text, needle):
     exc = error(text, xy)
     assert needle in exc.message
+
+
+# -- no input gives anything but a GCodeError -----------------------------------------------
+
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_WORDS = st.sampled_from(["G0", "G1", "G2", "G3", "G5", "G5.2", "G5.3", "G81", "G83", "G80",
+                          "G91", "G90", "G20", "G21", "G10 L2 P1", "G10 L1 P2", "G43", "G52",
+                          "G92", "G93", "G95", "M3", "M6", "T1", "S100", "M62 P1", "/", "(c;)",
+                          "X", "Y", "Z", "R", "I", "J", "P", "Q", "L", "F", "H", "..", "+",
+                          "-", "1", "0.5", "-2", "1e3", "#1=2", "[1/0]", "%", "Ø", ";"])
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                        HealthCheck.function_scoped_fixture])
+@given(st.lists(st.lists(_WORDS, max_size=8).map(" ".join), max_size=6))
+def test_any_program_runs_or_is_refused_with_a_line(xyz, program):
+    try:
+        list(Interpreter(xyz).run(list(enumerate(program, start=1))))
+    except GCodeError as exc:
+        assert 1 <= exc.line <= len(program) and exc.message
