@@ -420,13 +420,17 @@ def plot(files, output, labels, machine_file, preset_name):
     _check_outputs(output)
     machine = _machine(machine_file, preset_name)
     suffix = output.rsplit(".", 1)[-1] if "." in output else "png"
+    source = f"--machine {machine_file}" if machine_file else f"preset {preset_name}"
     try:
         with atomic_output(output) as out:
-            plot_files(list(files), out, machine, list(labels), image_format=suffix)
+            warnings = plot_files(list(files), out, machine, list(labels),
+                                  image_format=suffix, limits_source=source)
     except PlotError as exc:
         raise _Failure(str(exc)) from None
     except OSError as exc:
         raise _Failure(f"{exc.filename or output}: {exc.strerror or exc}") from None
+    for warning in warnings:
+        click.echo(warning, err=True)
 
 
 

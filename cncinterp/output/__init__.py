@@ -17,7 +17,7 @@ from .atomic import atomic_output
 from .errors import CURRENT_DECIMALS, ERROR_COLUMNS, ERROR_MM_DECIMALS, ErrorsWriter
 from .reader import (READ_BLOCK, TrajectoryFormatError, TrajectoryInfo, coarsest_resolution,
                      is_trajectory_header, parse_metadata, position_resolution, read_metadata,
-                     read_trajectory)
+                     read_rows, read_trajectory)
 from .rows import _PAIRS, format_rows, time_decimals, write_rows
 from .trajectory import (ACC_DECIMALS, VEL_DECIMALS, TrajectoryWriter, metadata_line,
                          position_decimals)
@@ -27,4 +27,4 @@ __all__ = ["ACC_DECIMALS", "CURRENT_DECIMALS", "ERROR_COLUMNS", "ERROR_MM_DECIMA
            "TrajectoryInfo", "TrajectoryWriter", "_PAIRS", "atomic_output",
            "coarsest_resolution", "format_rows", "is_trajectory_header", "metadata_line",
            "parse_metadata", "position_decimals", "position_resolution", "read_metadata",
-           "read_trajectory", "time_decimals", "write_rows"]
+           "read_rows", "read_trajectory", "time_decimals", "write_rows"]

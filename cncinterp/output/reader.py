@@ -115,15 +115,11 @@ def read_trajectory(lines, header: bytes, period: float | None = None,
     cols = (names.index("t"), names.index("x"), names.index("y"))
     block, first, last_t = [], 2, None
     resolution = _ResolutionCheck(coarsest, period)
-    lines = iter(lines)
-    second = next(lines, None)
-    if second is not None and second.startswith(b"#"):
-        first = 3                       # the metadata line (see ``read_metadata``)
-    elif second is not None:
-        lines = chain([second], lines)
+    lines, first = _after_metadata(lines)
 
     def parsed():
-        t, xy = _parse_block(block, first, len(names), cols)
+        data = _parse_block(block, first, len(names), cols)
+        t, xy = data[:, 0], data[:, 1:3]
         if period is not None:
             _check_steps(t if last_t is None else np.r_[last_t, t], period,
                          first if last_t is None else first - 1)
@@ -139,6 +135,34 @@ def read_trajectory(lines, header: bytes, period: float | None = None,
     if block:
         yield parsed()
     elif last_t is None:
+        raise TrajectoryFormatError(first, "no rows after the header")
+
+
+def _after_metadata(lines):
+    """The rows of ``lines`` (after the header) without a leading ``#`` line, and the line
+    number of the first row."""
+    lines = iter(lines)
+    second = next(lines, None)
+    if second is not None and second.startswith(b"#"):
+        return lines, 3                 # the metadata line (see ``read_metadata``)
+    return (iter(()) if second is None else chain([second], lines)), 2
+
+
+def read_rows(lines, header: bytes):
+    """Yield every column of a CSV's rows as float blocks (m, n) (``lines`` iterates its lines
+    as bytes after the ``header`` row; a ``#`` line first is skipped), for the plots of both
+    kinds of CSV. Raises TrajectoryFormatError as ``read_trajectory`` does."""
+    n = len(header.decode("ascii", "replace").strip().split(","))
+    lines, first = _after_metadata(lines)
+    block, any_rows = [], False
+    for raw in lines:
+        block.append(raw)
+        if len(block) == READ_BLOCK:
+            yield _parse_block(block, first, n, tuple(range(n)))
+            first, block, any_rows = first + len(block), [], True
+    if block:
+        yield _parse_block(block, first, n, tuple(range(n)))
+    elif not any_rows:
         raise TrajectoryFormatError(first, "no rows after the header")
 
 
@@ -224,4 +248,4 @@ def _parse_block(block, first, n_fields, cols):
             if not all(np.isfinite(values[c]) for c in cols):
                 raise TrajectoryFormatError(first + i, "non-finite number")
         raise
-    return data[:, 0], data[:, 1:3]
+    return data
