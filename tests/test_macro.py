@@ -549,3 +549,13 @@ def test_plan_reads_system_parameters_the_interpreter_keeps_current(xy):
     summary = plan_program(lines_of(prog), xy, None)
     assert summary["path_length_mm"] == pytest.approx(math.hypot(5, 2) + math.hypot(1, 2),
                                                       abs=0.01)   # corner
+
+
+def test_plain_cam_lines_take_the_fast_path(monkeypatch):
+    """No compilation for a plain program's lines (the macro layer's cost on plain CAM
+    output is one substring test per line)."""
+    def refuse(text):
+        raise AssertionError(f"compiled {text!r}")
+    monkeypatch.setattr(macro, "compile_line", refuse)
+    prog = "G21 G90 G17\nG0 X0 Y0 Z5\nG1 Z-1 F300\nG2 X10 Y0 I5 J0\nM9\nM3 S1000\nG1 X1.5 Y-2\nM2"
+    assert run(prog) == lines_of(prog)
