@@ -104,3 +104,11 @@ def test_tools_table_and_tool_lengths():
         machine_from_dict({**_xy(), "tool_lengths": {"2": 3.0}, "tools": {"2": {}}})
     with pytest.raises(MachineError, match=r"tools\.2\.radius"):
         machine_from_dict({**_xy(), "tools": {"2": {"radius": 3.0}}})
+
+
+def test_sample_mill_uses_every_key():
+    from pathlib import Path
+    m = load_machine(Path(__file__).resolve().parents[1] / "samples" / "mill3.toml")
+    assert m.axes == ("x", "y", "z") and m.travel_max.tolist() == [1000, 1000, 500]
+    assert m.tool_lengths == {1: 0.0} and m.tools == {2: {"length": 35.0, "diameter": 6.0}}
+    assert m.work_offsets["G54"].tolist() == [0, 0, 0] and m.home.tolist() == [0, 0, 50]
