@@ -129,31 +129,7 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         if required not in axes_table:
             raise MachineError(f"{source}: missing table [axes.{required}]")
     names = tuple(a for a in AXIS_NAMES if a in axes_table)
-    vmax, amax, rapid, lo, hi = [], [], [], [], []
-    for name in names:
-        table = axes_table[name]
-        if not isinstance(table, dict):
-            raise MachineError(f"{source}: axes.{name} must be a table")
-        unknown = set(table) - _AXIS_KEYS
-        if unknown:
-            raise MachineError(f"{source}: unknown key 'axes.{name}.{sorted(unknown)[0]}'")
-        for key in ("vmax", "amax"):
-            if key not in table:
-                raise MachineError(f"{source}: missing key 'axes.{name}.{key}'")
-        v = _number(table["vmax"], f"{source}: axes.{name}.vmax")
-        vmax.append(v)
-        amax.append(_number(table["amax"], f"{source}: axes.{name}.amax"))
-        r = _number(table.get("rapid", v), f"{source}: axes.{name}.rapid")
-        if r > v:
-            raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})")
-        rapid.append(r)
-        lo.append(_number(table["min"], f"{source}: axes.{name}.min", positive=False)
-                  if "min" in table else -math.inf)
-        hi.append(_number(table["max"], f"{source}: axes.{name}.max", positive=False)
-                  if "max" in table else math.inf)
-        if lo[-1] >= hi[-1]:
-            raise MachineError(f"{source}: axes.{name}.min ({lo[-1]}) must be below "
-                               f"axes.{name}.max ({hi[-1]})")
+    vmax, amax, rapid, lo, hi = zip(*(_axis(axes_table[name], name, source) for name in names))
     n = len(names)
     home = _vector(data["home"], f"{source}: home", n) if "home" in data else np.zeros(n)
     home30 = _vector(data["home_g30"], f"{source}: home_g30", n) if "home_g30" in data else home
@@ -200,6 +176,31 @@ def _tools(table: dict, source: str) -> dict:
             raise MachineError(f"{source}: tools.{key}.diameter must not be negative")
         out[int(key)] = {"length": length, "diameter": diameter}
     return out
+
+
+def _axis(table, name: str, source: str) -> tuple:
+    """One ``[axes.<name>]`` table: (vmax mm/s, amax mm/s^2, rapid mm/s, min mm, max mm)."""
+    if not isinstance(table, dict):
+        raise MachineError(f"{source}: axes.{name} must be a table")
+    unknown = set(table) - _AXIS_KEYS
+    if unknown:
+        raise MachineError(f"{source}: unknown key 'axes.{name}.{sorted(unknown)[0]}'")
+    for key in ("vmax", "amax"):
+        if key not in table:
+            raise MachineError(f"{source}: missing key 'axes.{name}.{key}'")
+    v = _number(table["vmax"], f"{source}: axes.{name}.vmax")
+    a = _number(table["amax"], f"{source}: axes.{name}.amax")
+    r = _number(table.get("rapid", v), f"{source}: axes.{name}.rapid")
+    if r > v:
+        raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})")
+    lo = _number(table["min"], f"{source}: axes.{name}.min", positive=False) \
+        if "min" in table else -math.inf
+    hi = _number(table["max"], f"{source}: axes.{name}.max", positive=False) \
+        if "max" in table else math.inf
+    if lo >= hi:
+        raise MachineError(f"{source}: axes.{name}.min ({lo}) must be below axes.{name}.max "
+                           f"({hi})")
+    return v, a, r, lo, hi
 
 
 WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")

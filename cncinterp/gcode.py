@@ -475,42 +475,13 @@ class Interpreter(OffsetCodes):
         if "R" in args:
             if offset_letters[i0] in args or offset_letters[i1] in args:
                 raise GCodeError(number, "arc with both R and I/J/K")
-            r = args["R"] * scale
-            chord = math.hypot(a1 - a0, b1 - b0)
-            if chord < 1e-12:
-                raise GCodeError(number, "R-format arc with start equal to end "
-                                         "(a full circle needs I/J/K)")
-            half = chord / 2.0
-            tol = RADIUS_TOLERANCE[self.units] * scale
-            if half > abs(r) + tol:
-                raise GCodeError(number, f"arc radius {abs(r):g} mm is too small for a "
-                                         f"chord of {chord:g} mm")
-            h = math.sqrt(max(r * r - half * half, 0.0))
-            ma, mb = (a0 + a1) / 2.0, (b0 + b1) / 2.0
-            ua, ub = (a1 - a0) / chord, (b1 - b0) / chord
-            # Centre to the left of the chord for a short CCW arc (or a long CW one).
-            side = 1.0 if (ccw == (r > 0)) else -1.0
-            ca, cb = ma - side * h * ub, mb + side * h * ua
+            ca, cb = self._r_centre(number, args["R"] * scale, (a0, b0), (a1, b1), ccw)
         else:
-            oa = args.get(offset_letters[i0], 0.0) * scale
-            ob = args.get(offset_letters[i1], 0.0) * scale
             if offset_letters[i0] not in args and offset_letters[i1] not in args:
                 raise GCodeError(number, f"{code} needs I/J/K or R")
-            if self.arc_absolute:
-                off = self._offset()
-                ca, cb = oa + off[i0], ob + off[i1]
-            else:
-                ca, cb = a0 + oa, b0 + ob
-            r0 = math.hypot(a0 - ca, b0 - cb)
-            r1 = math.hypot(a1 - ca, b1 - cb)
-            tol_r = RADIUS_TOLERANCE[self.units] * scale
-            if r0 < tol_r:
-                raise GCodeError(number, "arc radius is zero (centre at the start point)")
-            spiral = SPIRAL_TOLERANCE[self.units] * scale
-            err = abs(r1 - r0)
-            if err > 100 * spiral or (err > spiral and err / max(r0, r1) > SPIRAL_RELATIVE):
-                raise GCodeError(number, f"radius to end of arc ({r1:.6g} mm) differs from "
-                                         f"radius to start ({r0:.6g} mm)")
+            offsets = (args.get(offset_letters[i0], 0.0) * scale,
+                       args.get(offset_letters[i1], 0.0) * scale)
+            ca, cb = self._ijk_centre(number, offsets, (a0, b0), (a1, b1))
         t0 = math.atan2(b0 - cb, a0 - ca)
         t1 = math.atan2(b1 - cb, a1 - ca)
         if ccw:
@@ -529,6 +500,47 @@ class Interpreter(OffsetCodes):
         if i2 >= self.n and abs(end[i2] - start[i2]) > 0:
             raise GCodeError(number, "helical arc needs an axis this machine lacks")
         return [seg]
+
+    def _r_centre(self, number, r, p0, p1, ccw):
+        """Centre (mm, in the plane) of an R-format arc of signed radius ``r`` (mm)."""
+        (a0, b0), (a1, b1) = p0, p1
+        chord = math.hypot(a1 - a0, b1 - b0)
+        if chord < 1e-12:
+            raise GCodeError(number, "R-format arc with start equal to end "
+                                     "(a full circle needs I/J/K)")
+        half = chord / 2.0
+        tol = RADIUS_TOLERANCE[self.units] * self._scale()
+        if half > abs(r) + tol:
+            raise GCodeError(number, f"arc radius {abs(r):g} mm is too small for a "
+                                     f"chord of {chord:g} mm")
+        h = math.sqrt(max(r * r - half * half, 0.0))
+        ma, mb = (a0 + a1) / 2.0, (b0 + b1) / 2.0
+        ua, ub = (a1 - a0) / chord, (b1 - b0) / chord
+        # Centre to the left of the chord for a short CCW arc (or a long CW one).
+        side = 1.0 if (ccw == (r > 0)) else -1.0
+        return ma - side * h * ub, mb + side * h * ua
+
+    def _ijk_centre(self, number, offsets, p0, p1):
+        """Centre (mm, in the plane) of a centre-format arc, checked against LinuxCNC's
+        radius and spiral tolerances; ``offsets`` (mm) are I J K in the plane's order."""
+        (a0, b0), (a1, b1) = p0, p1
+        scale = self._scale()
+        i0, i1, _ = self.plane
+        if self.arc_absolute:
+            off = self._offset()
+            ca, cb = offsets[0] + off[i0], offsets[1] + off[i1]
+        else:
+            ca, cb = a0 + offsets[0], b0 + offsets[1]
+        r0 = math.hypot(a0 - ca, b0 - cb)
+        r1 = math.hypot(a1 - ca, b1 - cb)
+        if r0 < RADIUS_TOLERANCE[self.units] * scale:
+            raise GCodeError(number, "arc radius is zero (centre at the start point)")
+        spiral = SPIRAL_TOLERANCE[self.units] * scale
+        err = abs(r1 - r0)
+        if err > 100 * spiral or (err > spiral and err / max(r0, r1) > SPIRAL_RELATIVE):
+            raise GCodeError(number, f"radius to end of arc ({r1:.6g} mm) differs from "
+                                     f"radius to start ({r0:.6g} mm)")
+        return ca, cb
 
     def _nurbs(self, number, code, args):
         """G5.2 collects control points (X Y, weight P, order L on the first line); G5.3
