@@ -81,6 +81,12 @@ BAD_OUT_OF_SCOPE = {
     "g64-m19-r-ambiguous.ngc": "spindle orientation (M19)",
 }
 
+#: bad/ programs refused, but before LinuxCNC's reason is reached (the message we expect).
+BAD_REFUSED_OTHERWISE = {
+    "ccomp-arcexit.ngc": "cutter radius compensation (G41/G42) is not supported",
+    "ccomp-gouging.ngc": "cutter radius compensation (G41/G42) is not supported",
+}
+
 _MOVE = re.compile(r"(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\(([^)]*)\)")
 _PLANES = {"CANON_PLANE_XY": (0, 1, 2), "CANON_PLANE_XZ": (2, 0, 1),
            "CANON_PLANE_YZ": (1, 2, 0)}
@@ -192,6 +198,8 @@ def test_bad_program_is_refused_with_its_line(name):
             list(Interpreter(conformance_machine(), program_dir=path.parent)
                  .run(read_lines(f, name)))
     assert 1 <= info.value.line <= n_lines and info.value.message
+    if name in BAD_REFUSED_OTHERWISE:
+        assert info.value.message == BAD_REFUSED_OTHERWISE[name]
 
 
 def test_the_suite_is_here_or_skipped():
