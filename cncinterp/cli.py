@@ -134,6 +134,8 @@ def _counted(lines, progress):
 def _open_input(path):
     if path == "-":
         return sys.stdin.buffer, "<stdin>", None
+    if path.lower().endswith((".parquet", ".pq")) and os.path.isfile(path):
+        return _open_parquet(path), path, None
     if os.path.isdir(path):
         raise _Failure(f"{path}: is a directory, not a program")
     try:
@@ -141,6 +143,37 @@ def _open_input(path):
     except OSError as exc:
         raise _Failure(f"{path}: {exc.strerror}") from None
     return f, path, os.fstat(f.fileno()).st_size
+
+
+def _open_parquet(path):
+    """A Parquet trajectory as the lines of its CSV (output.parquet.ParquetLines)."""
+    from .output import TrajectoryFormatError
+    from .output.parquet import ParquetLines, ParquetMissing
+
+    try:
+        return ParquetLines(path)
+    except ParquetMissing as exc:
+        raise _Failure(f"{path}: {exc}") from None
+    except TrajectoryFormatError as exc:
+        raise _Failure(f"{path}:{exc.line}: {exc.message}") from None
+    except Exception as exc:                 # pyarrow's errors on a file that is not Parquet
+        raise _Failure(f"{path}: not a Parquet trajectory ({exc})") from None
+
+
+def _parquet_or(output, out, work):
+    """``work(out)``, or for a .parquet ``output`` ``work`` on a ParquetSink over ``out``,
+    closed (its footer written) before the file is put in place."""
+    from .output.parquet import ParquetMissing, ParquetSink, is_parquet_name
+
+    if not is_parquet_name(output):
+        return work(out)
+    try:
+        sink = ParquetSink(out)
+    except ParquetMissing as exc:
+        raise _Failure(f"{output}: {exc}") from None
+    result = work(sink)
+    sink.close()
+    return result
 
 
 def _human_summary(s: dict) -> str:
@@ -211,9 +244,10 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     stream, name, size = _open_input(program)
     try:
         with _progress(size, quiet, "planning") as progress:
-            summary = _produce(output, lambda out: plan_program(
+            summary = _produce(output, lambda out: _parquet_or(
+                output, out, lambda out: plan_program(
                 _lines(stream, name, progress), machine, out, tolerance=tolerance,
-                smoother=smoother), name, summary_file)
+                smoother=smoother)), name, summary_file)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()

@@ -20,11 +20,13 @@ depend on the blocks), and paths from at most ``MAX_POINTS`` points, every k-th 
 from __future__ import annotations
 
 import math
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
 
 from .output import ERROR_COLUMNS, is_trajectory_header, read_metadata, read_rows
+from .output.parquet import is_parquet_name
 from .output.reader import TrajectoryFormatError
 
 #: Bins of the min-max envelope of a curve against time.
@@ -112,7 +114,15 @@ class Stride:
 def _scan(path):
     """Read ``path`` in blocks: its kind, column names, TrajectoryInfo (None if the file does
     not say) and the reduced data (see ``_Reduced``)."""
-    with open(path, "rb") as f:
+    if is_parquet_name(path):
+        from .output.parquet import ParquetLines, ParquetMissing
+        try:
+            f = ParquetLines(path)
+        except (ParquetMissing, TrajectoryFormatError) as exc:
+            raise PlotError(f"{path}: {exc}") from None
+    else:
+        f = open(path, "rb")
+    with closing(f):
         header = f.readline()
         names = header.decode("ascii", "replace").strip().split(",")
         info, rows = None, f

@@ -252,3 +252,31 @@ def test_simulate_shows_a_progress_bar_on_a_terminal(tmp_path):
     r = _invoke(["simulate", CIRCLE, "--preset", "table3.2", "--controller", "csc-sf", "-o",
                  str(tmp_path / "e.csv")])
     assert "simulating" not in r.stderr
+
+
+def test_simulate_and_plot_take_parquet(tmp_path):
+    import pytest
+    pytest.importorskip("pyarrow")
+    pq, e1, e2 = tmp_path / "t.parquet", tmp_path / "e1.csv", tmp_path / "e2.csv"
+    assert _invoke(["plan", CIRCLE, "--preset", "table3.2", "-o", str(pq), "-q"]).exit_code == 0
+    for src, out in ((str(pq), e1), (CIRCLE, e2)):
+        r = _invoke(["simulate", src, "--preset", "table3.2", "--controller", "csc-pid",
+                     "-o", str(out), "-q"])
+        assert r.exit_code == 0, r.output
+    assert e1.read_bytes() == e2.read_bytes()
+    r = _invoke(["plot", str(pq), "-o", str(tmp_path / "p.png")])
+    assert r.exit_code == 0, r.output
+    bad = tmp_path / "bad.parquet"
+    bad.write_bytes(b"not parquet")
+    r = _invoke(["simulate", str(bad), "--controller", "csc-pid"])
+    assert r.exit_code == 2 and r.stderr.startswith(f"{bad}: not a Parquet trajectory")
+
+
+def test_parquet_without_pyarrow_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)      # import pyarrow fails
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    out = tmp_path / "x.parquet"
+    r = _invoke(["plan", CIRCLE, "-o", str(out)])
+    assert r.exit_code == 2 and r.stderr.strip() == (f"{out}: Parquet needs pyarrow: pip "
+                                                     f"install 'cncinterp[parquet]'")
+    assert not out.exists()

@@ -150,3 +150,30 @@ def test_trajectory_csv_records_what_it_was_planned_for():
     assert err.value.line == 5
     with pytest.raises(TrajectoryFormatError, match="servo_period"):
         parse_metadata(b"# axes=x,y vmax=1,1 amax=1,1 resolution=1e-6\n")
+
+
+def test_parquet_round_trip_equals_the_csv_to_its_resolution(tmp_path):
+    """Issue 12: -o part.parquet has the CSV's columns and # line; read back, as values and as
+    the CSV's text, it equals the CSV."""
+    pytest.importorskip("pyarrow")
+    from click.testing import CliRunner
+
+    from cncinterp.cli import main
+    from cncinterp.output.parquet import ParquetLines, parquet_blocks, parquet_columns, \
+        parquet_info
+
+    from .conftest import SAMPLES
+    csv, pq = tmp_path / "t.csv", tmp_path / "t.parquet"
+    for out in (csv, pq):
+        r = CliRunner().invoke(main, ["plan", str(SAMPLES / "circle.nc"), "--preset",
+                                      "table3.2", "-q", "-o", str(out)])
+        assert r.exit_code == 0, r.output
+    header = csv.read_text().splitlines()[0].split(",")
+    assert parquet_columns(pq) == header and pq.stat().st_size < 0.6 * csv.stat().st_size
+    assert parquet_info(pq).disagreements(preset("table3.2")) == []
+    data = np.loadtxt(csv, delimiter=",", skiprows=2)
+    back = np.concatenate(list(parquet_blocks(pq, header, rows=1000)))
+    decimals = [int(-np.log10(parquet_info(pq).resolution))] * len(header)
+    np.testing.assert_allclose(back, data, rtol=0, atol=0.5 * 10.0 ** -min(decimals))
+    lines = ParquetLines(pq, rows=777)
+    assert b"".join(iter(lines)) == csv.read_bytes()

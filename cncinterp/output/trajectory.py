@@ -47,7 +47,8 @@ def metadata_line(machine, resolution) -> str:
 
 class TrajectoryWriter:
     """Streams servo-rate positions as CSV rows to the binary ``stream`` (None: no CSV, only
-    the figures) and keeps the figures of the summary."""
+    the figures; an ``output.parquet.ParquetSink``: Parquet row groups) and keeps the figures
+    of the summary."""
 
     def __init__(self, stream, machine, write_header=True):
         self.stream = stream
@@ -74,7 +75,10 @@ class TrajectoryWriter:
         self.length = 0.0
         self.start = None
         self.end = None
-        if stream is not None and write_header:
+        self.sink = hasattr(stream, "write_rows")     # an output.parquet.ParquetSink
+        if self.sink:
+            stream.start(self.columns, metadata_line(machine, self.q))
+        elif stream is not None and write_header:
             stream.write((",".join(self.columns) + "\n" + metadata_line(machine, self.q))
                          .encode())
 
@@ -111,7 +115,10 @@ class TrajectoryWriter:
             vals[:, 1 + 2 * n:1 + 3 * n] = np.rint(v * 10**VEL_DECIMALS)
             vals[:, 1 + 3 * n:1 + 4 * n] = np.rint(a * 10**ACC_DECIMALS)
             vals[:, -1] = line
-            write_rows(self.stream, vals, self.decimals)
+            if self.sink:
+                self.stream.write_rows(vals, self.decimals)
+            else:
+                write_rows(self.stream, vals, self.decimals)
         self.j += m
         self.last = counts[-1].copy()
         self.last_dx = dx[-1].copy()
