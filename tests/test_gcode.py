@@ -535,3 +535,17 @@ def test_any_program_runs_or_is_refused_with_a_line(xyz, program):
         list(Interpreter(xyz).run(list(enumerate(program, start=1))))
     except GCodeError as exc:
         assert 1 <= exc.line <= len(program) and exc.message
+
+
+def test_g92_2_and_g92_3_and_g10_l11(xyz):
+    got, it = ends("G0 X5\nG92 X0\nG92.2\nG0 X1\nG92.3\nG0 X1\n"
+                   "G10 L2 P9 Z10\nG0 Z4\nG10 L11 P1 Z1\nG43 H1\nG0 Z0", xyz)
+    # G92.2 drops the G92 offset (X1 is 1), G92.3 restores it (X1 is 6)
+    assert [p[0] for p in got[:3]] == [5, 1, 6]
+    # L11: as if in G59.3 (Z offset 10) without G92: Z4 reads Z1 -> tool offset -7
+    assert it.tools[1].offset[2] == pytest.approx(-7.0) and got[-1][2] == pytest.approx(-7.0)
+
+
+def test_work_offsets_are_read_back_from_the_parameters(xyz):
+    got, it = ends("#5241 = 3\nG55 G0 X1", xyz)
+    assert got == [[4, 0, 0]] and it.params[5220] == 2.0
