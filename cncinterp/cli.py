@@ -480,7 +480,7 @@ def _report_kind(output):
 
 @main.command()
 @click.argument("program")
-@click.option("--controller", "controller_name", default=None,
+@click.option("--controller", "controller_name", default=None, type=_Controller(),
               help="Also simulate with this controller and show the contour error. " +
               _controller_help())
 @_common_options("Report file: .html, one self-contained page (- for stdout), or .png.")
@@ -502,18 +502,19 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
             plant, controller = load_plant(machine), get_controller(controller_name)
         except config.MachineError as exc:
             raise _Failure(f"{exc}") from None
-        except KeyError as exc:
-            raise _Failure(exc.args[0]) from None
-    stream, name, _ = _open_input(program)
+    stream, name, size = _open_input(program)
     options = {"program": name, "machine": machine_file or f"preset {preset_name}",
                "tolerance": f"{tolerance:g} mm", "smoother": smoother,
                "controller": controller_name or "none"}
 
     def work(out):
-        data = collect(_lines(stream, name, None), machine, options, tolerance, smoother,
-                       controller, plant)
+        with _progress(size, quiet, "reporting") as progress:
+            data = collect(_lines(stream, name, progress), machine, options, tolerance,
+                           smoother, controller, plant)
         (write_png if kind == "png" else write_html)(data, out)
-        return data.summary
+        if data.simulation is None:
+            return data.summary
+        return {**data.summary, "simulation": data.simulation}
 
     try:
         summary = _produce(output, work, name, summary_file)
