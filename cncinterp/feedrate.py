@@ -14,7 +14,8 @@ acceleration of the output. Both share the rules below; only the closed-form roo
 
 Rules (thesis names), applied at each knot with a = dt_i, b = dt_{i+1}, sample times only ever
 increased:
-  1xy  velocity: dt_i >= max(dt_nom_i, |dX_i,j| / vmax_j, |dX_i| / feed)   (done by the caller)
+  1xy  velocity: dt_i >= max(|dX_i,j| / vmax_j, |dX_i| / feed, ...), the largest least time of
+       the stage's velocity constraints (constraints.py)
   2x   acceleration of an axis: raise b (4.12, corrected in NOTES.md)
   2xb  deceleration of an axis: raise a (4.14 corrected: 4.12 with the increments swapped)
   2xc  reversal of an axis: a = b = sqrt(|dX_{i+1} - dX_i| / amax)          (4.16)
@@ -23,25 +24,24 @@ increased:
   3x   backtracking: whenever a rises, knot i-1 is checked again, and so on backwards, which
        stops by itself within the stopping distance (4.18, 4.19, 4.32).
 
-``FeedrateOptimizer`` streams: increments go in, and leave once they are farther than the
+``FeedrateStage`` streams: increments go in, and leave once they are farther than the
 stopping distance behind the newest one (or behind a full stop), so memory is bounded by the
 look-ahead window, not by the program.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
+from .constraints import least_times
+from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP  # noqa: F401  (window kinds)
+from .records import Record, Timed
+
 # Relative amount by which a sample time must grow to count as a change.
 _GROW = 1e-12
-
-
-# Window kinds: how long the velocity change at a knot may take, from a = dt_i, b = dt_{i+1}.
-MEAN = 0      # (a + b) / 2, the thesis's parabola (4.7)
-RAMP = 1      # min(a, b), a ramp centred on the knot (servo-rate output)
-HALF_PREV = 2  # a / 2: increment i+1 keeps a constant speed, the change is in increment i
-HALF_NEXT = 3  # b / 2: increment i keeps a constant speed, the change is in increment i+1
 
 
 @njit(cache=True)
@@ -282,90 +282,102 @@ def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
     return k, overflow
 
 
-class FeedrateOptimizer:
+@dataclass(frozen=True)
+class _Window(Record):
+    """The look-ahead buffer of a feedrate stage: the record and its per-increment state."""
+
+    inc: Record             # the increments pushed, m rows
+    dt: np.ndarray          # (m,) s: sample times, raised in place by ``optimize``
+    dt_min: np.ndarray      # (m,) s: velocity-rule times (what the stage reports)
+    dt_start: np.ndarray    # (m,) s: velocity-rule times after the start-from-rest rule
+    length: np.ndarray      # (m,) mm
+    kind: np.ndarray        # (m,) int64: window kind of the knot at the end
+
+
+class FeedrateStage:
     """Streaming chapter-4 optimizer with a look-ahead window of ``window_mm`` of path.
 
-    ``push(dx, dt0, rest_after, **payload)`` appends increments: ``dx`` (m, d) in mm, ``dt0``
-    (m,) the velocity-rule sample times (s), ``rest_after`` (m,) stops. Payload arrays (m, ...)
-    travel with the increments. It returns the increments that can no longer change, as a dict
-    with keys ``dx``, ``dt``, ``rest_after`` and the payload names (or None). ``finish()``
-    returns the rest; the last increment pushed must end at rest.
+    ``push(rec)`` appends a record (records.Increments or ServoIncrements): the least sample
+    time of each increment is the largest of the ``velocity`` constraints' (constraints.py),
+    then the ``knot`` constraint (constraints.AxisAcceleration) raises them at every knot.
+    It returns the increments that can no longer change as a records.Timed (or None);
+    ``finish()`` returns the rest, and the last increment pushed must end at rest. ``kind``
+    is the window kind of every knot, or None to read the record's ``kind``. ``overflow``
+    counts the times the backtracking wanted to change an increment already sent on.
     """
 
-    def __init__(self, amax_mm_s2, window_mm, rest_before_first=True):
-        self.inv_amax = 1.0 / np.asarray(amax_mm_s2, float)
+    def __init__(self, velocity, knot, window_mm, kind=None, rest_before_first=True):
+        self.velocity = tuple(velocity)
+        self.inv_amax = knot.inv_amax
         self.window_mm = float(window_mm)
-        self.buf = None
-        self.processed = 0
-        self.guard = 0               # 1 once a frozen increment is kept at index 0
-        self.rest_pending = rest_before_first
+        self.kind = kind
+        self._buf = None
+        self._processed = 0
+        self._guard = 0              # 1 once a frozen increment is kept at index 0
+        self._rest_pending = rest_before_first
         self.overflow = 0
 
-    def _append(self, chunk):
-        if self.buf is None:
-            self.buf = chunk
-        else:
-            self.buf = {k: np.concatenate([self.buf[k], chunk[k]]) for k in self.buf}
-
-    def push(self, dx, dt0, rest_after, kinds, **payload):
-        """``kinds`` (m,): window kind of the knot after each increment (MEAN, RAMP, ...)."""
-        dx = np.ascontiguousarray(dx, float)
-        if len(dx) == 0:
+    def push(self, rec) -> Timed | None:
+        if rec is None or len(rec) == 0:
             return None
-        dt = np.array(dt0, float)
-        rest_after = np.asarray(rest_after, bool)
-        # A start from rest (first increment, or after a stop): 2x with a zero increment before.
-        starts = np.empty(len(dx), bool)
-        starts[0] = self.rest_pending
-        starts[1:] = rest_after[:-1]
-        self.rest_pending = bool(rest_after[-1])
-        if starts.any():
-            q = np.max(np.abs(dx[starts]) * self.inv_amax, axis=1)
-            scale = np.where(np.asarray(kinds)[starts] == RAMP, 1.0, 2.0)
-            dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
-        length = np.linalg.norm(dx, axis=1)
-        self._append(dict(dx=dx, dt=dt, dt0=dt.copy(), rest_after=rest_after, length=length,
-                          kinds=np.asarray(kinds, np.int64), **payload))
+        length = np.linalg.norm(rec.dx, axis=1)
+        dt_min = least_times(self.velocity, rec, length)
+        kind = rec.kind if self.kind is None else np.full(len(rec), self.kind)
+        dt = np.array(dt_min, float)
+        self._start_from_rest(rec, dt, kind)
+        self._buf = _Window.concat([self._buf, _Window(rec, dt, dt_min, dt.copy(),
+                                                       length, np.asarray(kind, np.int64))])
         return self._run(final=False)
 
-    def finish(self):
-        if self.buf is None:
+    def _start_from_rest(self, rec, dt, kind):
+        """A start from rest (first increment, or after a stop): rule 2x with a zero
+        increment before; raises ``dt`` in place."""
+        rest_after = rec.rest_after
+        starts = np.empty(len(dt), bool)
+        starts[0] = self._rest_pending
+        starts[1:] = rest_after[:-1]
+        self._rest_pending = bool(rest_after[-1])
+        if starts.any():
+            q = np.max(np.abs(rec.dx[starts]) * self.inv_amax, axis=1)
+            scale = np.where(np.asarray(kind)[starts] == RAMP, 1.0, 2.0)
+            dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
+
+    def finish(self) -> Timed | None:
+        if self._buf is None:
             return None
         return self._run(final=True)
 
+    def _cut(self, b):
+        """Index up to which the buffer is final: the last processed full stop, or what lies
+        more than the backtracking's reach behind the newest increment."""
+        done = self._processed
+        stops = np.flatnonzero(b.inc.rest_after[:done])
+        cut = int(stops[-1]) + 1 if len(stops) else 0
+        # The backtracking reaches at most the stopping distance from the speeds in the
+        # buffer (4.18, 4.19): sample times only grow, so length / dt_start bounds them.
+        v = float(np.max(b.length / b.dt_start))
+        reach = min(self.window_mm, 1.5 * v * v * self.inv_amax.max() / 2.0 + 1e-6)
+        tail = np.cumsum(b.length[::-1])[::-1]      # length from i to the end
+        far = np.flatnonzero(tail[:done] > reach)
+        far = far[far < done - 16]                       # and a few increments always
+        if len(far):
+            cut = max(cut, int(far[-1]) + 1)
+        return cut
+
     def _run(self, final):
-        b = self.buf
-        self.processed, over = optimize(b["dx"], b["dt"], b["rest_after"], b["kinds"],
-                                        self.inv_amax, self.guard, self.processed)
+        b = self._buf
+        dx = np.ascontiguousarray(b.inc.dx, float)
+        self._processed, over = optimize(dx, b.dt, b.inc.rest_after, b.kind, self.inv_amax,
+                                         self._guard, self._processed)
         self.overflow += over
-        n = len(b["dt"])
-        if final:
-            cut = n
-        else:
-            # Everything up to the last processed full stop is final; beyond it, what lies more
-            # than the window behind the newest increment.
-            done = self.processed
-            stops = np.flatnonzero(b["rest_after"][:done])
-            cut = int(stops[-1]) + 1 if len(stops) else 0
-            # The backtracking reaches at most the stopping distance from the speeds in the
-            # buffer (4.18, 4.19): sample times only grow, so length / dt0 bounds them.
-            v = float(np.max(b["length"] / b["dt0"]))
-            reach = min(self.window_mm, 1.5 * v * v * self.inv_amax.max() / 2.0 + 1e-6)
-            tail = np.cumsum(b["length"][::-1])[::-1]      # length from i to the end
-            far = np.flatnonzero(tail[:done] > reach)
-            far = far[far < done - 16]                       # and a few increments always
-            if len(far):
-                cut = max(cut, int(far[-1]) + 1)
-        lo = self.guard
+        n = len(b)
+        cut = n if final else self._cut(b)
+        lo = self._guard
         if cut <= lo:
             return None
-        out = {k: v[lo:cut] for k, v in b.items()}
-        for internal in ("length", "kinds", "dt0"):
-            out.pop(internal)
+        out = b[lo:cut]
         keep = cut - 1 if not final else n
-        self.buf = {k: v[keep:] for k, v in b.items()}
-        self.guard = 1 if not final else 0
-        self.processed = max(self.processed - keep, 0)
-        if final:
-            self.buf = None
-        return out
+        self._buf = b[keep:] if not final else None
+        self._guard = 1 if not final else 0
+        self._processed = max(self._processed - keep, 0)
+        return Timed(out.inc, out.dt, out.dt_min)

@@ -1,7 +1,9 @@
 """Nominal interpolation: segments -> position increments at the programmed feed.
 
-    for chunk in nominal_increments(items, machine, registry):
-        chunk["dx"]          # (m, n_axes) increments, mm
+    interp = NominalInterpolator(machine)
+    for item in items:                  # geometry.Segment and motion_types.Stop, in order
+        rec = interp.push(item)         # records.Increments, motion_types.LeadHold or None
+    rec = interp.finish()
 
 One increment per servo period at the programmed feed (length feed * servo_period), with the
 arc length carried across segment boundaries (the increments that meet at a boundary add up
@@ -17,21 +19,20 @@ every programmed corner within ``CORNER_TOL``; l_c is shortened further to what 
 speed needs, and to half of each leg. Those flanking increments are marked ``exact``: later
 stages keep them as they are.
 
-``items`` yields ``Segment`` objects and ``Stop`` markers (come to rest, optionally dwell).
-Chunks carry, per increment: dx (mm), pos (mm, the knot at its end), s_start and s_end (mm of
-path from the program start, at its two ends), seg (segment id in ``registry``), line, feed (mm/s), exact, rest_after, hold
-(s of dwell after a stop), fixed (the knot at its end must stay a knot: a change of feed), kind (window kind of the knot at its end, see feedrate.py).
+The fields of the increments (units and shapes) are those of records.Increments; each
+increment carries its segment, so the stage that samples the geometry (resample.TimeLaw)
+holds a segment exactly as long as it holds increments on it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from .feedrate import HALF_NEXT, HALF_PREV, MEAN, RAMP
 from .geometry import Segment, turn_angle
+from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP, LeadHold, Stop  # noqa: F401
+from .records import Increments
 
 #: Largest distance (mm) from the programmed path allowed for a chord between knots.
 CHORD_TOL = 5e-5
@@ -44,15 +45,6 @@ CORNER_SAG = 4e-4
 #: Turns smaller than this (rad) are treated as smooth joins.
 SMOOTH_TURN = 1e-7
 CHUNK = 8192
-
-
-@dataclass
-class Stop:
-    """Come to rest here: M0/M1/M2/M30, G4 (``hold`` seconds), G61, program end."""
-
-    line: int
-    hold: float = 0.0
-    reason: str = "stop"
 
 
 def _path_speed(seg: Segment, machine) -> float:
@@ -105,31 +97,9 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     return flank, min(flank / period, sag_speed(bend, period, CORNER_SAG))
 
 
-def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.0)):
-    """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
-    increments that end there; returns (s, exact, carry_out)."""
-    length = seg.length
-    first = flank_start + step if flank_start > 0 else step - carry
-    lo = flank_start
-    hi = length - flank_end
-    regular = np.arange(first, hi, step) if first < hi else np.empty(0)
-    # No slivers next to the knots that must be there: the increment before a flank gets at
-    # least half a step, as the speed change into the flank happens inside it.
-    tiny = 1e-6 * step
-    gap = 0.5 * step if flank_end > 0 else tiny
-    regular = regular[(regular > lo + tiny) & (regular < hi - gap)]
-    parts = [regular]
-    exact = [np.zeros(len(regular), bool)]
-    if flank_start > 0:
-        parts.insert(0, np.array([flank_start]))
-        exact.insert(0, np.array([True]))
-    if flank_end > 0:
-        parts.append(np.array([hi]))
-        exact.append(np.array([False]))
-    parts.append(np.array([length]))
-    exact.append(np.array([flank_end > 0]))
-    s = np.concatenate(parts)
-    ex = np.concatenate(exact)
+def _rest_grids(s, ex, length, step, rest_grid):
+    """Replace the regular knots next to a stop by a grid spaced like a start at constant
+    acceleration: returns the knots (s, exact) in order."""
     # Next to a stop the speed grows like sqrt(distance): knots spaced like a start at
     # constant acceleration sampled every servo period, d_i = scale * i^2 / 2, so the time
     # per increment stays near the servo period there as well. On a short segment between two
@@ -167,6 +137,35 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.
         ex = np.concatenate([ex, np.zeros(len(grid), bool)])
         order = np.argsort(s, kind="stable")
         s, ex = s[order], ex[order]
+    return s, ex
+
+
+def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.0)):
+    """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
+    increments that end there; returns (s, exact, carry_out)."""
+    length = seg.length
+    first = flank_start + step if flank_start > 0 else step - carry
+    lo = flank_start
+    hi = length - flank_end
+    regular = np.arange(first, hi, step) if first < hi else np.empty(0)
+    # No slivers next to the knots that must be there: the increment before a flank gets at
+    # least half a step, as the speed change into the flank happens inside it.
+    tiny = 1e-6 * step
+    gap = 0.5 * step if flank_end > 0 else tiny
+    regular = regular[(regular > lo + tiny) & (regular < hi - gap)]
+    parts = [regular]
+    exact = [np.zeros(len(regular), bool)]
+    if flank_start > 0:
+        parts.insert(0, np.array([flank_start]))
+        exact.insert(0, np.array([True]))
+    if flank_end > 0:
+        parts.append(np.array([hi]))
+        exact.append(np.array([False]))
+    parts.append(np.array([length]))
+    exact.append(np.array([flank_end > 0]))
+    s = np.concatenate(parts)
+    ex = np.concatenate(exact)
+    s, ex = _rest_grids(s, ex, length, step, rest_grid)
     keep = np.diff(np.concatenate([[0.0], s])) > tiny
     keep[-1] = True
     s, ex = s[keep], ex[keep]
@@ -175,119 +174,154 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.
     return s, ex, carry_out
 
 
-def nominal_increments(items, machine, registry: dict, corner_tol: float = CORNER_TOL):
-    """Yield chunks (dicts of arrays, see module docstring) of nominal increments."""
-    period = machine.servo_period
-    s_total = 0.0
-    carry = 0.0
-    pending_flank = 0.0
-    prev: Segment | None = None
-    buf: list[dict] = []
-    n_buf = 0
-    seg_id = 0
-    start_at_rest = True
-    prev_speed = np.inf
 
-    pending_speed = np.inf          # corner speed of the flank that starts the next segment
+class NominalInterpolator:
+    """Stage 0: ``push(item)`` takes a Segment or a Stop, in program order, and returns a
+    records.Increments of at least ``CHUNK`` increments when that many are ready, a
+    motion_types.LeadHold for a dwell before any motion, or None. ``finish()`` returns the
+    rest, ending at rest. A segment is held back until the next one is known (its end knot
+    depends on the corner with it)."""
 
-    def emit_segment(seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf):
-        nonlocal s_total, carry, pending_flank, seg_id, n_buf, start_at_rest, prev_speed
-        nonlocal pending_speed
-        speed = _path_speed(seg, machine)
-        step = speed * period
+    def __init__(self, machine, corner_tol: float = CORNER_TOL):
+        self.machine = machine
+        self.period = machine.servo_period
+        self.corner_tol = corner_tol
+        self._s_total = 0.0          # mm of path before the next segment
+        self._carry = 0.0            # mm of the current nominal increment already travelled
+        self._pending_flank = 0.0    # mm: flank that starts the next segment
+        self._pending_speed = np.inf  # mm/s: corner speed of that flank
+        self._prev: Segment | None = None
+        self._buf: list[Increments] = []
+        self._n_buf = 0
+        self._seg_id = 0
+        self._start_at_rest = True
+        self._prev_speed = np.inf    # mm/s: path speed of the segment before, inf after a stop
+
+    def push(self, item):
+        if isinstance(item, Stop):
+            return self._stop(item)
+        if item.length <= 0.0:
+            return None
+        if self._prev is not None:
+            flank, corner_speed = _flank_length(self._prev, item, self.machine, self.corner_tol)
+            self._emit(self._prev, flank, False, 0.0, _path_speed(item, self.machine),
+                       corner_speed)
+            self._pending_flank = flank
+        self._prev = item
+        return self._flush() if self._n_buf >= CHUNK else None
+
+    def finish(self) -> Increments | None:
+        if self._prev is not None:
+            self._emit(self._prev, 0.0, True, 0.0)
+            self._prev = None
+        elif self._buf:
+            self._buf[-1].rest_after[-1] = True
+        return self._flush()
+
+    def _stop(self, item: Stop):
+        if self._prev is not None:
+            self._emit(self._prev, 0.0, True, item.hold)
+            self._prev = None
+            self._carry = 0.0
+        elif self._buf:
+            self._buf[-1].rest_after[-1] = True
+            self._buf[-1].hold[-1] += item.hold
+        else:
+            return LeadHold(item.hold)
+        return None
+
+    def _flush(self) -> Increments | None:
+        out = Increments.concat(self._buf)
+        self._buf, self._n_buf = [], 0
+        return out
+
+    def _grid(self, seg, rest_after):
+        """Step (mm) of the regular knots and the rest-grid scales (mm) at both ends: the
+        distance covered in a servo period per unit acceleration the axes allow along the
+        segment, next to a stop."""
+        speed = _path_speed(seg, self.machine)
+        step = speed * self.period
         if seg.curvature > 0:
             step = min(step, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
-        # Grid scale near a stop: distance covered in one grid period (2 T) per unit
-        # acceleration, with the acceleration the axes allow along the segment.
+        amax = self.machine.amax
+
         def accel_along(t):
             t = np.abs(t)
-            return float(np.min(np.where(t > 1e-12, machine.amax / np.maximum(t, 1e-300),
-                                         np.inf)))
-        grid_t = period
-        rest_grid = (accel_along(seg.tangent(0.0)) * grid_t**2 if start_at_rest else 0.0,
+            return float(np.min(np.where(t > 1e-12, amax / np.maximum(t, 1e-300), np.inf)))
+        grid_t = self.period
+        rest_grid = (accel_along(seg.tangent(0.0)) * grid_t**2 if self._start_at_rest else 0.0,
                      accel_along(seg.tangent(seg.length)) * grid_t**2 if rest_after else 0.0)
-        s, exact, carry = _knots(seg, step, carry, pending_flank, flank_end, rest_grid)
-        pos = seg.points(s)
-        start = seg.start[None, :]
-        dx = np.diff(np.vstack([start, pos]), axis=0)
-        moving = np.any(dx != 0.0, axis=1)
-        if not moving.all():                 # knots that coincide (a degenerate curve)
-            if not moving[-1]:               # keep the segment end, drop its twin before it
-                twin = np.flatnonzero(moving[:-1])
-                if len(twin):
-                    moving[twin[-1]] = False
-                moving[-1] = True
-            s, exact, pos = s[moving], exact[moving], pos[moving]
-            dx = np.diff(np.vstack([start, pos]), axis=0)
-        registry[seg_id] = (seg, s_total)
+        return speed, step, rest_grid
+
+    def _emit(self, seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf):
+        """Append the increments of ``seg`` to the buffer."""
+        speed, step, rest_grid = self._grid(seg, rest_after)
+        s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank, flank_end,
+                                       rest_grid)
+        s, exact, pos, dx = _drop_twins(seg, s, exact)
         m = len(s)
         rest = np.zeros(m, bool)
         rest[-1] = rest_after
         holds = np.zeros(m)
         holds[-1] = hold
-        nxt = np.append(exact[1:], flank_end > 0)
-        kind = np.full(m, MEAN)
-        kind[exact & nxt] = RAMP
-        kind[~exact & nxt] = HALF_PREV
-        kind[exact & ~nxt] = HALF_NEXT
-        kind[rest] = MEAN
-        feed = np.full(m, speed)
-        # The velocity changes over a ramp around each knot, so the increments on both sides
-        # of a join run at no more than the lower of the two feeds (for a corner: its flanks).
-        feed[0] = min(speed, prev_speed)
-        feed[-1] = min(feed[-1], next_speed)
-        if pending_flank > 0:
-            feed[0] = min(feed[0], pending_speed)
-        if flank_end > 0:
-            feed[-1] = min(feed[-1], corner_speed)
+        feed = self._feeds(m, speed, flank_end, next_speed, corner_speed)
         # Where the feed changes the join is a fixed knot: no ramp may straddle it.
         fixed = np.zeros(m, bool)
         fixed[-1] = not rest_after and np.isfinite(next_speed) and next_speed != speed
-        buf.append(dict(dx=dx, pos=pos, s_start=s_total + np.concatenate([[0.0], s[:-1]]),
-                        s_end=s_total + s, seg=np.full(m, seg_id),
-                        line=np.full(m, seg.line), feed=feed, exact=exact, fixed=fixed,
-                        rest_after=rest, hold=holds, kind=kind))
-        n_buf += m
-        s_total += seg.length
-        seg_id += 1
-        pending_flank = 0.0
-        pending_speed = corner_speed
-        start_at_rest = rest_after
-        prev_speed = np.inf if rest_after else speed
+        segment = np.empty(m, object)
+        segment.fill(seg)
+        self._buf.append(Increments(
+            dx=dx, pos=pos, rest_after=rest, hold=holds, line=np.full(m, seg.line),
+            feed=feed, kind=_window_kinds(exact, flank_end > 0, rest),
+            s_start=self._s_total + np.concatenate([[0.0], s[:-1]]), s_end=self._s_total + s,
+            exact=exact, fixed=fixed, seg=np.full(m, self._seg_id), segment=segment,
+            seg_s0=np.full(m, self._s_total)))
+        self._n_buf += m
+        self._s_total += seg.length
+        self._seg_id += 1
+        self._pending_flank = 0.0
+        self._pending_speed = corner_speed
+        self._start_at_rest = rest_after
+        self._prev_speed = np.inf if rest_after else speed
 
-    def flush():
-        nonlocal buf, n_buf
-        if not buf:
-            return None
-        out = {k: np.concatenate([b[k] for b in buf]) for k in buf[0]}
-        buf, n_buf = [], 0
-        return out
+    def _feeds(self, m, speed, flank_end, next_speed, corner_speed):
+        """Path-speed caps (m,) mm/s. The velocity changes over a ramp around each knot, so
+        the increments on both sides of a join run at no more than the lower of the two
+        feeds (for a corner: its flanks)."""
+        feed = np.full(m, speed)
+        feed[0] = min(speed, self._prev_speed)
+        feed[-1] = min(feed[-1], next_speed)
+        if self._pending_flank > 0:
+            feed[0] = min(feed[0], self._pending_speed)
+        if flank_end > 0:
+            feed[-1] = min(feed[-1], corner_speed)
+        return feed
 
-    for item in items:
-        if isinstance(item, Stop):
-            if prev is not None:
-                emit_segment(prev, 0.0, True, item.hold)
-                prev = None
-                carry = 0.0
-            elif buf:
-                buf[-1]["rest_after"][-1] = True
-                buf[-1]["hold"][-1] += item.hold
-            else:
-                yield {"lead_hold": item.hold}
-            continue
-        if item.length <= 0.0:
-            continue
-        if prev is not None:
-            flank, corner_speed = _flank_length(prev, item, machine, corner_tol)
-            emit_segment(prev, flank, False, 0.0, _path_speed(item, machine), corner_speed)
-            pending_flank = flank
-        prev = item
-        if n_buf >= CHUNK:
-            yield flush()
-    if prev is not None:
-        emit_segment(prev, 0.0, True, 0.0)
-    elif buf:
-        buf[-1]["rest_after"][-1] = True
-    out = flush()
-    if out is not None:
-        yield out
+
+def _drop_twins(seg, s, exact):
+    """Knots (s, exact), positions (m, d) mm and increments (m, d) mm of ``seg``, without
+    knots that coincide (a degenerate curve); the segment end stays."""
+    pos = seg.points(s)
+    start = seg.start[None, :]
+    dx = np.diff(np.vstack([start, pos]), axis=0)
+    moving = np.any(dx != 0.0, axis=1)
+    if not moving.all():
+        if not moving[-1]:               # keep the segment end, drop its twin before it
+            twin = np.flatnonzero(moving[:-1])
+            if len(twin):
+                moving[twin[-1]] = False
+            moving[-1] = True
+        s, exact, pos = s[moving], exact[moving], pos[moving]
+        dx = np.diff(np.vstack([start, pos]), axis=0)
+    return s, exact, pos, dx
+
+
+def _window_kinds(exact, flank_end, rest):
+    """Window kind (m,) of the knot at the end of each increment, from the exact flags."""
+    nxt = np.append(exact[1:], flank_end)
+    kind = np.full(len(exact), MEAN)
+    kind[exact & nxt] = RAMP
+    kind[~exact & nxt] = HALF_PREV
+    kind[exact & ~nxt] = HALF_NEXT
+    kind[rest] = MEAN
+    return kind

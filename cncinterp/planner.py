@@ -3,24 +3,31 @@
     for pos_mm, line in plan_positions(items, machine):
         ...   # pos_mm (m, n_axes): positions at t = j * servo_period, in order
 
-Stages (docs/pipeline.md walks one move through them):
-  interpolate.nominal_increments   increments at the programmed feed
-  feedrate.FeedrateOptimizer       chapter-4 sample times, mean window (thesis 4.7)
-  resample.TimeLaw                 re-interpolated at the modulated feed, one servo period each
-  feedrate.FeedrateOptimizer       the same rules with the ramp window: the servo-rate guard
-  resample.ServoResampler          positions at the constant servo period
-Each stage keeps only its look-ahead window, so memory does not grow with the program.
+Stages (docs/pipeline.md walks one move through them), each an object with
+``push(record) -> record | None`` and ``finish()`` over the records of records.py:
+  interpolate.NominalInterpolator  Segment / Stop -> Increments at the programmed feed
+  feedrate.FeedrateStage           Increments -> Timed: chapter-4 sample times, windows of
+                                   each knot's kind (thesis 4.7)
+  resample.TimeLaw                 Timed -> ServoIncrements, re-interpolated at the modulated
+                                   feed, one servo period each
+  feedrate.FeedrateStage           ServoIncrements -> Timed: the same rules with the ramp
+                                   window, the servo-rate guard
+  resample.ServoResampler          Timed -> Ticks, positions at the constant servo period
+Each stage keeps only its look-ahead window, so memory does not grow with the program. The
+limits each feedrate stage enforces are the constraint objects of constraints.py.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .feedrate import RAMP, FeedrateOptimizer
-from .interpolate import CORNER_TOL, nominal_increments
+from .constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
+from .feedrate import FeedrateStage
+from .interpolate import CORNER_TOL, NominalInterpolator
+from .motion_types import RAMP, LeadHold
 from .output import position_decimals
 from .resample import ServoResampler, TimeLaw
 
@@ -40,108 +47,87 @@ class PlanStats:
     stops: int = 0
     window_overflows: int = 0
     guard_raised: int = 0
-    peak_buffer: int = 0
-    extra: dict = field(default_factory=dict)
 
 
-def _velocity_times(dx, length, feed, vmax, dt_floor=None):
-    """Rule 1xy: least sample time (s) for the axis speed limits and the feed (mm/s)."""
-    dt = np.max(np.abs(dx) / vmax, axis=1)
-    np.maximum(dt, length / feed, out=dt)
-    if dt_floor is not None:
-        np.maximum(dt, dt_floor, out=dt)
-    return dt
+class Pipeline:
+    """The stages in a row: ``push(item)`` takes a Segment or Stop and ``finish()`` ends the
+    program; both return the list of records.Ticks now known. ``stats`` counts as it goes."""
 
+    def __init__(self, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None):
+        self.stats = stats if stats is not None else PlanStats()
+        self.period = machine.servo_period
+        window = 1.5 * machine.stopping_distance + 1e-3
+        # Rounding the written positions to their resolution q changes an increment by up to
+        # q per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
+        slack = 10.0 ** -position_decimals(machine) / self.period
+        feed = PathSpeed(slack * math.sqrt(machine.n_axes))
+        self.interp = NominalInterpolator(machine, corner_tol)
+        self.stage1 = FeedrateStage(
+            (AxisVelocity(machine.vmax * (1.0 - 1e-4) - slack), feed),
+            AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
+        self.stage2 = FeedrateStage(
+            (AxisVelocity(machine.vmax * (1.0 - 1e-7) - slack), feed, GridTime()),
+            AxisAcceleration(machine.amax * (1.0 - STAGE2_MARGIN)), window, kind=RAMP)
+        self.timelaw = self.resampler = None    # built at the first increment (its start)
+        self.lead_hold = 0.0                    # s of rest before the first motion
 
-def _slowed(feed, slack):
-    """The feed (mm/s) less the rounding ``slack`` (mm/s), never below a hundredth of it."""
-    return np.maximum(feed * (1.0 - 1e-7) - slack, 0.01 * feed)
+    def push(self, item) -> list:
+        return self._nominal(self.interp.push(item))
+
+    def finish(self) -> list:
+        out = self._nominal(self.interp.finish())
+        if self.timelaw is None:
+            return out
+        out += self._servo(self.stage1.finish(), final=True)
+        self.stats.window_overflows = self.stage1.overflow + self.stage2.overflow
+        return out
+
+    def _nominal(self, rec) -> list:
+        if rec is None:
+            return []
+        if isinstance(rec, LeadHold):
+            self.lead_hold += rec.hold
+            return []
+        if self.timelaw is None:
+            start = rec.pos[0] - rec.dx[0]
+            self.timelaw = TimeLaw(self.period, start)
+            self.resampler = ServoResampler(self.period, start, self.lead_hold)
+        self.stats.nominal_increments += len(rec)
+        self.stats.stops += int(np.sum(rec.rest_after))
+        timed = self.stage1.push(rec)
+        return self._servo(timed, final=False) if timed is not None else []
+
+    def _servo(self, timed, final) -> list:
+        servo = self.timelaw.push(timed)
+        guarded = [self.stage2.push(servo) if servo is not None else None]
+        if servo is not None:
+            self.stats.servo_increments += len(servo)
+        if final:
+            guarded.append(self.stage2.finish())
+        out = []
+        for g in guarded:
+            if g is None:
+                continue
+            self.stats.guard_raised += int(np.sum(g.dt > g.dt_min * (1 + 1e-9)))
+            out.append(self.resampler.push(g))
+        if final:
+            out.append(self.resampler.finish())
+        return [t for t in out if t is not None]
 
 
 def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None):
     """Yield (pos (m, d) mm, line (m,)) for consecutive servo ticks, t = j * servo_period.
 
-    ``items`` yields geometry ``Segment`` objects and ``interpolate.Stop`` markers in program
+    ``items`` yields geometry ``Segment`` objects and ``motion_types.Stop`` markers in program
     order. The first tick is the program's start position, the last its end position, both at
     rest.
     """
-    stats = stats if stats is not None else PlanStats()
-    period = machine.servo_period
-    window = 1.5 * machine.stopping_distance + 1e-3
-    # Rounding the written positions to their resolution q changes an increment by up to q
-    # per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
-    slack = 10.0 ** -position_decimals(machine) / period
-    v1 = machine.vmax * (1.0 - 1e-4) - slack
-    v2 = machine.vmax * (1.0 - 1e-7) - slack
-    feed_slack = slack * math.sqrt(machine.n_axes)
-    stage1 = FeedrateOptimizer(machine.amax * (1.0 - STAGE1_MARGIN), window)
-    stage2 = FeedrateOptimizer(machine.amax * (1.0 - STAGE2_MARGIN), window)
-    registry: dict = {}
-    timelaw = resampler = None
-    lead_hold = 0.0
-
-    def through_stage2(frozen1, final):
-        out = timelaw.push(frozen1, final=final)
-        if out is not None and len(out["dt_nom"]):
-            length = np.linalg.norm(out["dx"], axis=1)
-            dt0 = _velocity_times(out["dx"], length, _slowed(out["feed"], feed_slack), v2,
-                                  out["dt_nom"])
-            frozen2 = stage2.push(out["dx"], dt0, out["rest_after"],
-                                  np.full(len(dt0), RAMP), pos=out["pos"],
-                                  line=out["line"], hold=out["hold"], dt_nom=dt0.copy())
-            stats.servo_increments += len(dt0)
-        else:
-            frozen2 = None
-        results = []
-        for f2 in ([frozen2] if frozen2 is not None else []) + \
-                ([stage2.finish()] if final else []):
-            if f2 is None:
-                continue
-            stats.guard_raised += int(np.sum(f2["dt"] > f2["dt_nom"] * (1 + 1e-9)))
-            r = resampler.push(f2, final=False)
-            if r is not None:
-                results.append(r)
-        if final:
-            r = resampler.push(None, final=True)
-            if r is not None:
-                results.append(r)
-        return results
-
-    for chunk in nominal_increments(items, machine, registry, corner_tol=corner_tol):
-        if "lead_hold" in chunk:
-            lead_hold += chunk["lead_hold"]
-            continue
-        if timelaw is None:
-            start = chunk["pos"][0] - chunk["dx"][0]
-            timelaw = TimeLaw(period, registry, start)
-            resampler = ServoResampler(period, start, lead_hold)
-        length = np.linalg.norm(chunk["dx"], axis=1)
-        dt0 = _velocity_times(chunk["dx"], length, _slowed(chunk["feed"], feed_slack), v1)
-        stats.nominal_increments += len(dt0)
-        stats.stops += int(np.sum(chunk["rest_after"]))
-        payload = {k: chunk[k] for k in ("pos", "s_start", "s_end", "seg", "line", "feed",
-                                         "exact", "fixed", "hold", "kind")}
-        frozen1 = stage1.push(chunk["dx"], dt0, chunk["rest_after"], chunk["kind"], **payload)
-        stats.peak_buffer = max(stats.peak_buffer, len(stage1.buf["dt"]) if stage1.buf else 0)
-        if frozen1 is not None:
-            for r in through_stage2(frozen1, final=False):
-                yield r
-            _forget_segments(registry, timelaw)
-    if timelaw is None:
-        return
-    for r in through_stage2(stage1.finish(), final=True):
-        yield r
-    stats.window_overflows = stage1.overflow + stage2.overflow
-
-
-def _forget_segments(registry, timelaw):
-    """Drop the segments that the time law (the last stage that reads geometry) no longer
-    holds increments on (bounded memory)."""
-    if timelaw.buf is None or not len(timelaw.buf["seg"]):
-        return
-    oldest_live = int(timelaw.buf["seg"][0])
-    for sid in [s for s in registry if s < oldest_live]:
-        del registry[sid]
+    pipe = Pipeline(machine, corner_tol, stats)
+    for item in items:
+        for ticks in pipe.push(item):
+            yield ticks.pos, ticks.line
+    for ticks in pipe.finish():
+        yield ticks.pos, ticks.line
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,

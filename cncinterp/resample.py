@@ -24,17 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .feedrate import MEAN, RAMP
-
-
-def _concat(a, b):
-    if a is None:
-        return b
-    return {k: np.concatenate([a[k], b[k]]) for k in a}
-
-
-def _take(d, sl):
-    return {k: v[sl] for k, v in d.items()}
+from .motion_types import MEAN, RAMP
+from .records import ServoIncrements, Ticks, Timed
 
 
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
@@ -42,14 +33,42 @@ def _take(d, sl):
 GRADE = 64
 
 
-class TimeLaw:
-    """Stage-1 increments (with sample times) in, stage-2 knots at the servo period out.
+class _Law:
+    """A piece of the time law: nodes at times ``c`` (s) with path speeds ``un`` (mm/s) and
+    path positions ``s`` (mm); the speed is linear in time between nodes."""
 
-    ``push(chunk)`` takes a frozen chunk from the stage-1 optimizer (keys dx, dt, rest_after,
-    pos, s_start, s_end, seg, line, feed, exact, fixed, hold, kind) and returns stage-2 knots: ``pos`` (m, d)
-    knot positions (mm), ``dx`` (m, d), ``dt_nom`` (m,) nominal sample times (s), and per
-    increment ``line``, ``feed``, ``rest_after``, ``hold``. Geometry comes from ``registry``
-    (segment id -> (segment, path position of its start)).
+    def __init__(self, c, un, s_nodes):
+        self.c, self.un, self.s = c, un, s_nodes
+        self.width = np.diff(c)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.slope = np.where(self.width > 0, (un[1:] - un[:-1]) / self.width, 0.0)
+
+    def s_at(self, tau):
+        """Path positions (mm) at times ``tau`` (s)."""
+        c, width = self.c, self.width
+        i = np.clip(np.searchsorted(c, tau, side="right") - 1, 0, len(width) - 1)
+        h = np.minimum(tau - c[i], width[i])
+        return self.s[i] + self.un[i] * h + 0.5 * self.slope[i] * h * h
+
+    def t_at(self, s):
+        """Times (s) at path positions ``s`` (mm)."""
+        c, width, un, slope = self.c, self.width, self.un, self.slope
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(width) - 1)
+        ds = np.maximum(s - self.s[i], 0.0)
+        disc = np.sqrt(np.maximum(un[i] ** 2 + 2.0 * slope[i] * ds, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = np.where(un[i] + disc > 0, 2.0 * ds / (un[i] + disc), 0.0)
+        return c[i] + np.minimum(h, width[i])
+
+
+class TimeLaw:
+    """Stage-1 increments with their sample times in, knots at the servo period out.
+
+    ``push(timed)`` takes a records.Timed of records.Increments from feedrate stage 1 and
+    returns the records.ServoIncrements it can now compute (or None); ``finish()`` returns
+    None, as the last increment pushed ends at rest and closes its block. ``start_pos`` (d,)
+    mm is the position before the first increment. The geometry is sampled from the segments
+    that the buffered increments carry, so a segment is freed with its last increment.
 
     The time law has nodes (time, path speed) that mirror the stage-1 windows: the middle of a
     regular increment; both ends of an ``exact`` increment (constant speed along it), pulled
@@ -58,39 +77,44 @@ class TimeLaw:
     inverting the time law, and the samples before each are spaced to land on it.
     """
 
-    def __init__(self, period, registry, start_pos):
+    def __init__(self, period, start_pos):
         self.period = float(period)
-        self.registry = registry
-        self.buf = None
-        self.carried = None     # state after the last increment converted, within a block
-        self.grid_last = 0.0    # time of the last knot emitted (block-local, s)
-        self.last_s = -np.inf   # path position of the last knot emitted (mm)
-        self.last_pos = np.asarray(start_pos, float)
-        self.span_exact = False  # the knots emitted last opened an exact increment
-        self.keep_from = 0       # first buffered increment still needed after a piece
+        self._buf: Timed | None = None
+        self._carried = None     # state after the last increment converted, within a block
+        self._grid_last = 0.0    # time of the last knot emitted (block-local, s)
+        self._last_s = -np.inf   # path position of the last knot emitted (mm)
+        self._last_pos = np.asarray(start_pos, float)
+        self._span_exact = False  # the knots emitted last opened an exact increment
+        self._keep_from = 0       # first buffered increment still needed after a piece
 
-    def push(self, chunk, final=False):
-        if chunk is not None and len(chunk["dt"]):
-            self.buf = _concat(self.buf, chunk)
+    @property
+    def buffered(self) -> int:
+        """Increments held (waiting for the rest of their block)."""
+        return 0 if self._buf is None else len(self._buf)
+
+    def push(self, timed: Timed | None) -> ServoIncrements | None:
+        if timed is not None and len(timed):
+            self._buf = Timed.concat([self._buf, timed])
         out = []
-        while self.buf is not None:
-            rest = self.buf["rest_after"]
-            stops = np.flatnonzero(rest)
+        while self._buf is not None:
+            stops = np.flatnonzero(self._buf.inc.rest_after)
+            n = len(self._buf)
             if len(stops):
                 end = int(stops[0]) + 1
-                out.append(self._convert(_take(self.buf, slice(0, end)), closes=True))
-                self.buf = _take(self.buf, slice(end, None)) if end < len(rest) else None
+                out.append(self._convert(self._buf[:end], closes=True))
+                self._buf = self._buf[end:] if end < n else None
             else:
-                if len(rest) >= 2:
-                    out.append(self._convert(self.buf, closes=False))
-                    self.buf = _take(self.buf, slice(self.keep_from, None))
+                if n >= 2:
+                    out.append(self._convert(self._buf, closes=False))
+                    self._buf = self._buf[self._keep_from:]
                 break
-        out = [o for o in out if len(o["dt_nom"])]
-        if not out:
-            return None
-        return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
+        return ServoIncrements.concat([o for o in out if len(o)])
 
-    def _nodes(self, p, closes):
+    def finish(self) -> ServoIncrements | None:
+        """Nothing is left: the last block closed at its stop."""
+        return None
+
+    def _nodes(self, p: Timed, closes):
         """Time-law nodes (c time, u speed, S path position) for a piece.
 
         Each node sits at a fixed path position: the middle of a regular increment, the ends
@@ -99,17 +123,14 @@ class TimeLaw:
         2 dS / (u_a + u_b) of each window (speed squared linear in path length): the law
         passes exactly through the planned positions, with no drift however long the block.
         """
-        dt = p["dt"]
+        dt, inc = p.dt, p.inc
         n = len(dt)
-        length = np.linalg.norm(p["dx"], axis=1)
-        exact = p["exact"]
-        kind = p["kind"]
-        s_end = p["s_end"]
-        s_start = p["s_start"]
-        if self.carried is None:            # block start: at rest
+        length = np.linalg.norm(inc.dx, axis=1)
+        exact, kind, s_end, s_start = inc.exact, inc.kind, inc.s_end, inc.s_start
+        if self._carried is None:            # block start: at rest
             c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, s_start[0], 0.0, MEAN
         else:
-            c0, u0, s0, dt_prev, kind_prev = self.carried
+            c0, u0, s0, dt_prev, kind_prev = self._carried
         u = length / dt
         kind_before = np.concatenate([[kind_prev], kind[:-1]])
         dt_before = np.concatenate([[dt_prev], dt[:-1]])
@@ -136,57 +157,36 @@ class TimeLaw:
         c = c0 + np.concatenate([[0.0], np.cumsum(width)])
         self._node_inc = np.concatenate([[-1], node_inc, [n] if closes else []]).astype(int)
         self._node_state = (dt, kind)
-        return c, un, s_nodes
+        return _Law(c, un, s_nodes)
 
-    def _carry(self, c, un, s_nodes, t_done):
+    def _carry(self, law, t_done):
         """After a piece that does not close its block: carry the last complete node at or
         before ``t_done`` (the last knot emitted) and keep the increments after it."""
         dt, kind = self._node_state
         inc = self._node_inc
-        j = int(np.searchsorted(c, t_done, side="right")) - 1
+        j = int(np.searchsorted(law.c, t_done, side="right")) - 1
         p = inc[max(j, 0)]
         if j >= 0 and j + 1 < len(inc) and inc[j + 1] == p:
             p -= 1                           # node j is not its increment's last: step back
         if p < 0:
-            self.keep_from = 0               # nothing complete yet: keep the carried state
+            self._keep_from = 0              # nothing complete yet: keep the carried state
             return
         last = np.flatnonzero(inc == p)[-1]
-        self.carried = (c[last], un[last], s_nodes[last], dt[p], kind[p])
-        self.keep_from = p + 1
+        self._carried = (law.c[last], law.un[last], law.s[last], dt[p], kind[p])
+        self._keep_from = p + 1
 
-    def _convert(self, p, closes):
-        dt = p["dt"]
-        n = len(dt)
-        length = np.linalg.norm(p["dx"], axis=1)
-        s_end = p["s_end"]
-        s_start = p["s_start"]
-        exact = p["exact"]
-        c, un, s_nodes = self._nodes(p, closes)
-        width = np.diff(c)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            slope = np.where(width > 0, (un[1:] - un[:-1]) / width, 0.0)
-        t_limit = c[-1]
-        s_limit = s_nodes[-1]
-
-        def s_at(tau):
-            i = np.clip(np.searchsorted(c, tau, side="right") - 1, 0, len(width) - 1)
-            h = np.minimum(tau - c[i], width[i])
-            return s_nodes[i] + un[i] * h + 0.5 * slope[i] * h * h
-
-        def t_at(s):
-            i = np.clip(np.searchsorted(s_nodes, s, side="right") - 1, 0, len(width) - 1)
-            ds = np.maximum(s - s_nodes[i], 0.0)
-            disc = np.sqrt(np.maximum(un[i] ** 2 + 2.0 * slope[i] * ds, 0.0))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                h = np.where(un[i] + disc > 0, 2.0 * ds / (un[i] + disc), 0.0)
-            return c[i] + np.minimum(h, width[i])
-
-        # Fixed knots: both ends of exact increments, feed changes and the stop, each with a
-        # flag telling whether an exact increment starts there (no samples until the next).
+    def _fixed_knots(self, inc, closes, s_limit):
+        """Fixed knots after the last one emitted, up to ``s_limit`` (mm): both ends of exact
+        increments, feed changes and the stop. Returns their path positions (mm), increment
+        indices, whether each is the start of its increment, and whether an exact increment
+        starts there (no samples until the next fixed knot)."""
+        exact = inc.exact
+        n = len(exact)
         ex = np.flatnonzero(exact)
-        fx = np.flatnonzero(p["fixed"] & ~exact)
+        fx = np.flatnonzero(inc.fixed & ~exact)
         nxt_exact = np.append(exact[1:], False)
-        fs = np.concatenate([s_start[ex], s_end[ex], s_end[fx], s_end[-1:] if closes else []])
+        fs = np.concatenate([inc.s_start[ex], inc.s_end[ex], inc.s_end[fx],
+                             inc.s_end[-1:] if closes else []])
         fk = np.concatenate([ex, ex, fx, [n - 1] if closes else []]).astype(np.int64)
         f_start = np.concatenate([np.ones(len(ex), bool),
                                   np.zeros(len(ex) + len(fx) + closes, bool)])
@@ -197,87 +197,98 @@ class TimeLaw:
         if len(fs):   # the corner is the end of one exact increment and the start of the next
             dup = np.concatenate([[False], np.diff(fs) <= 1e-12])
             fs, fk, f_start, f_opens = fs[~dup], fk[~dup], f_start[~dup], f_opens[~dup]
-        sel = (fs > self.last_s + 1e-12) & (fs <= s_limit + 1e-12)
-        fs, fk, f_start, f_opens = fs[sel], fk[sel], f_start[sel], f_opens[sel]
-        ft = t_at(fs)
+        sel = (fs > self._last_s + 1e-12) & (fs <= s_limit + 1e-12)
+        return fs[sel], fk[sel], f_start[sel], f_opens[sel]
+
+    def _samples(self, law, knots, closes):
+        """Sample path positions (mm) and times (s), span by span between the fixed knots,
+        with per sample: fixed, start flag, and the increment index of the fixed ones."""
+        fs, fk, f_start, f_opens = knots
+        ft = law.t_at(fs)
         if closes and len(fs):
-            ft[-1] = c[-1]
-        # Samples span by span.
-        s_parts, t_parts, k_parts, fixed_parts, start_parts = [], [], [], [], []
-        t_last = self.grid_last
-        for i in range(len(fs) + 1):
-            if i < len(fs):
-                t_b = ft[i]
-                if not self.span_exact:
-                    tau = self._span_samples(t_last, t_b)
-                    s_parts.append(s_at(tau))
-                    t_parts.append(tau)
-                    k_parts.append(None)
-                    fixed_parts.append(np.zeros(len(tau), bool))
-                    start_parts.append(np.zeros(len(tau), bool))
-                s_parts.append(fs[i:i + 1])
-                t_parts.append(np.array([max(t_b, t_last)]))
-                k_parts.append(fk[i:i + 1])
-                fixed_parts.append(np.ones(1, bool))
-                start_parts.append(f_start[i:i + 1])
-                t_last = max(t_b, t_last)
-                self.span_exact = bool(f_opens[i])
-            elif not self.span_exact and not closes:
-                tau = self._open_samples(t_last, t_limit)
-                s_parts.append(s_at(tau))
-                t_parts.append(tau)
-                k_parts.append(None)
-                fixed_parts.append(np.zeros(len(tau), bool))
-                start_parts.append(np.zeros(len(tau), bool))
-                if len(tau):
-                    t_last = tau[-1]
-        s_all = np.concatenate(s_parts)
-        t_all = np.concatenate(t_parts)
-        fixed = np.concatenate(fixed_parts)
-        start_flag = np.concatenate(start_parts)
-        k_all = np.minimum(np.searchsorted(s_end, s_all, side="left"), n - 1)
-        k_fixed = [kp for kp in k_parts if kp is not None]
-        if k_fixed:
-            k_all[fixed] = np.concatenate(k_fixed)
+            ft[-1] = law.c[-1]
+        s_parts, t_parts, fixed_parts, start_parts = [], [], [], []
+
+        def free(tau):
+            s_parts.append(law.s_at(tau))
+            t_parts.append(tau)
+            fixed_parts.append(np.zeros(len(tau), bool))
+            start_parts.append(np.zeros(len(tau), bool))
+        t_last = self._grid_last
+        for i in range(len(fs)):
+            t_b = ft[i]
+            if not self._span_exact:
+                free(self._span_samples(t_last, t_b))
+            s_parts.append(fs[i:i + 1])
+            t_parts.append(np.array([max(t_b, t_last)]))
+            fixed_parts.append(np.ones(1, bool))
+            start_parts.append(f_start[i:i + 1])
+            t_last = max(t_b, t_last)
+            self._span_exact = bool(f_opens[i])
+        if not self._span_exact and not closes:
+            free(self._open_samples(t_last, law.c[-1]))
+        return (np.concatenate(s_parts), np.concatenate(t_parts),
+                np.concatenate(fixed_parts), np.concatenate(start_parts), fk)
+
+    def _positions(self, inc, s_all, k_all, fixed, start_flag):
+        """Positions (m, d) mm of the samples: the fixed knots exactly as planned, the others
+        on their segment's geometry."""
+        pos = np.empty((len(s_all), self._last_pos.shape[0]))
+        spec = np.flatnonzero(fixed)
+        kk = k_all[spec]
+        pos[spec] = np.where(start_flag[spec][:, None], (inc.pos - inc.dx)[kk], inc.pos[kk])
+        samp = np.flatnonzero(~fixed)
+        if len(samp):
+            ks = k_all[samp]
+            seg_of = inc.seg[ks]
+            for sid in np.unique(seg_of):
+                mine = seg_of == sid
+                m = samp[mine]
+                first = ks[mine][0]
+                pos[m] = inc.segment[first].points(s_all[m] - inc.seg_s0[first])
+        return pos
+
+    def _convert(self, p: Timed, closes):
+        inc = p.inc
+        n = len(p)
+        law = self._nodes(p, closes)
+        s_all, t_all, fixed, start_flag, fk = self._samples(
+            law, self._fixed_knots(inc, closes, law.s[-1]), closes)
+        k_all = np.minimum(np.searchsorted(inc.s_end, s_all, side="left"), n - 1)
+        k_all[fixed] = fk
         # Keep the path position increasing (a drifted sample never passes a fixed knot).
-        prev_s = np.concatenate([[self.last_s], s_all[:-1]])
+        prev_s = np.concatenate([[self._last_s], s_all[:-1]])
         keep = fixed | (s_all > prev_s + 1e-12)
         nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s_all, np.inf)[::-1])[::-1]
         keep &= fixed | (s_all < nxt_fixed_s - 1e-12)
         s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
         fixed, start_flag = fixed[keep], start_flag[keep]
-        pos = np.empty((len(s_all), self.last_pos.shape[0]))
-        spec = np.flatnonzero(fixed)
-        kk = k_all[spec]
-        pos[spec] = np.where(start_flag[spec][:, None], (p["pos"] - p["dx"])[kk], p["pos"][kk])
-        samp = np.flatnonzero(~fixed)
-        if len(samp):
-            seg_of = p["seg"][k_all[samp]]
-            for sid in np.unique(seg_of):
-                m = samp[seg_of == sid]
-                seg, seg_s0 = self.registry[int(sid)]
-                pos[m] = seg.points(s_all[m] - seg_s0)
+        pos = self._positions(inc, s_all, k_all, fixed, start_flag)
         owner = np.where(start_flag, np.maximum(k_all - 1, 0), k_all)
-        prev = np.vstack([self.last_pos[None, :], pos[:-1]]) if len(pos) else pos
-        dt_nom = np.diff(np.concatenate([[self.grid_last], t_all]))
+        prev = np.vstack([self._last_pos[None, :], pos[:-1]]) if len(pos) else pos
+        dt_grid = np.diff(np.concatenate([[self._grid_last], t_all]))
         rest = np.zeros(len(s_all), bool)
         hold = np.zeros(len(s_all))
         if closes and len(s_all):
             rest[-1] = True
-            hold[-1] = p["hold"][-1]
-        result = dict(dx=pos - prev, pos=pos, dt_nom=dt_nom, line=p["line"][owner],
-                      feed=p["feed"][owner], rest_after=rest, hold=hold)
-        if len(s_all):
-            self.last_s = s_all[-1]
-            self.last_pos = pos[-1].copy()
-            self.grid_last = t_all[-1]
-        if closes:
-            self.carried = None
-            self.grid_last = 0.0
-            self.span_exact = False
-        else:
-            self._carry(c, un, s_nodes, self.grid_last)
+            hold[-1] = inc.hold[-1]
+        result = ServoIncrements(dx=pos - prev, pos=pos, rest_after=rest, hold=hold,
+                                 line=inc.line[owner], feed=inc.feed[owner], dt_grid=dt_grid)
+        self._advance(law, s_all, t_all, pos, closes)
         return result
+
+    def _advance(self, law, s_all, t_all, pos, closes):
+        """State after a piece: the last knot emitted, and the block's carried node."""
+        if len(s_all):
+            self._last_s = s_all[-1]
+            self._last_pos = pos[-1].copy()
+            self._grid_last = t_all[-1]
+        if closes:
+            self._carried = None
+            self._grid_last = 0.0
+            self._span_exact = False
+        else:
+            self._carry(law, self._grid_last)
 
     def _span_samples(self, t_a, t_b):
         """Sample times in (t_a, t_b): the servo period, graded over the last GRADE intervals
@@ -306,81 +317,99 @@ class TimeLaw:
 
 
 class ServoResampler:
-    """Stage-2 increments with sample times in, positions at t = j * T out (module docstring).
+    """Guarded servo increments in, positions at t = j * T out (module docstring).
 
-    ``push(chunk)`` takes frozen increments (keys dx, pos, dt, rest_after, hold, line) and
-    returns ``(pos (m, d) mm, line (m,))`` for the servo ticks it can now compute, or None.
-    ``start_pos`` is the position before the first increment; ``lead_hold`` seconds of rest
-    come first (a G4 before any motion).
+    ``push(timed)`` takes a records.Timed of records.ServoIncrements from the servo-rate
+    guard and returns the records.Ticks it can now compute, or None; ``finish()`` returns
+    the last ticks, up to the first at or after the end. ``start_pos`` (d,) mm is the
+    position before the first increment; ``lead_hold`` seconds of rest come first (a G4
+    before any motion).
     """
 
     def __init__(self, period, start_pos, lead_hold=0.0):
         self.period = float(period)
-        self.next_j = 0
-        self.pending = None            # last increment: its end ramp needs the next one
-        self.x_prev = np.asarray(start_pos, float)
-        self.w_prev = np.zeros_like(self.x_prev)
-        self.dt_prev = 0.0
-        self.at_rest = True
-        self.t_free = float(lead_hold)  # at rest: time when the next start ramp may begin
-        self.t_knot = 0.0               # moving: time of the knot before the next increment
-        self.line = 0
+        self._next_j = 0
+        self._pending: Timed | None = None  # last increment: its end ramp needs the next one
+        self._x_prev = np.asarray(start_pos, float)
+        self._w_prev = np.zeros_like(self._x_prev)
+        self._dt_prev = 0.0
+        self._at_rest = True
+        self._t_free = float(lead_hold)  # at rest: time when the next start ramp may begin
+        self._t_knot = 0.0               # moving: time of the knot before the next increment
+        self._line = 0
 
-    def push(self, chunk, final=False):
-        items = chunk
-        if self.pending is not None:
-            items = _concat(self.pending, chunk) if chunk is not None else self.pending
-        self.pending = None
-        if items is None or len(items["dt"]) == 0:
-            if final and self.at_rest:       # the first tick at or after the end
-                js = np.arange(self.next_j, int(np.ceil(self.t_free / self.period - 1e-9)) + 1)
-                self.next_j += len(js)
-                return (np.repeat(self.x_prev[None, :], len(js), axis=0),
-                        np.full(len(js), self.line))
+    @property
+    def ticks(self) -> int:
+        """Servo ticks returned so far."""
+        return self._next_j
+
+    def push(self, timed: Timed | None) -> Ticks | None:
+        items = Timed.concat([self._pending, timed])
+        self._pending = None
+        if items is None or len(items) == 0:
             return None
-        n = len(items["dt"])
-        if not final and not items["rest_after"][-1]:
-            self.pending = _take(items, slice(n - 1, n))
-            items = _take(items, slice(0, n - 1))
+        n = len(items)
+        if not items.inc.rest_after[-1]:
+            self._pending = items[n - 1:]
+            items = items[:n - 1]
             if n == 1:
                 return None
-        return self._ramps(items, final)
+        return self._ramps(items, final=False)
 
-    def _ramps(self, it, final):
-        period = self.period
-        dt = it["dt"]
-        w = it["dx"] / dt[:, None]
+    def finish(self) -> Ticks | None:
+        items, self._pending = self._pending, None
+        if items is not None and len(items):
+            return self._ramps(items, final=True)
+        if not self._at_rest:
+            return None
+        # the first tick at or after the end
+        js = np.arange(self._next_j, int(np.ceil(self._t_free / self.period - 1e-9)) + 1)
+        self._next_j += len(js)
+        return Ticks(np.repeat(self._x_prev[None, :], len(js), axis=0),
+                     np.full(len(js), self._line))
+
+    def _ramp_table(self, it: Timed):
+        """Knot times and the velocity ramps of the increments ``it``: one at the start of
+        every increment, one more at every stop, sorted by centre time (s)."""
+        dt, inc = it.dt, it.inc
+        w = inc.dx / dt[:, None]
         n = len(dt)
-        rest = it["rest_after"]
-        hold = it["hold"]
+        rest, hold = inc.rest_after, inc.hold
         start_rest = np.empty(n, bool)
-        start_rest[0] = self.at_rest
+        start_rest[0] = self._at_rest
         start_rest[1:] = rest[:-1]
-        next_dt = np.concatenate([dt[1:], [self.pending["dt"][0] if self.pending is not None
+        next_dt = np.concatenate([dt[1:], [self._pending.dt[0] if self._pending is not None
                                            else dt[-1]]])
         width_end = np.where(rest, dt, np.minimum(dt, next_dt))
-        width_start = np.concatenate([[min(self.dt_prev, dt[0])], width_end[:-1]])
+        width_start = np.concatenate([[min(self._dt_prev, dt[0])], width_end[:-1]])
         width_start[start_rest] = dt[start_rest]
-        w_in = np.vstack([self.w_prev[None, :], w[:-1]])
+        w_in = np.vstack([self._w_prev[None, :], w[:-1]])
         w_in[start_rest] = 0.0
         # Knot times. After a stop the next start ramp (width dt) begins when the end ramp
         # (width dt) and the dwell are over.
         extra = np.zeros(n)
         sr = np.flatnonzero(start_rest[1:]) + 1
         extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
-        base = self.t_free + 0.5 * dt[0] if self.at_rest else self.t_knot
+        base = self._t_free + 0.5 * dt[0] if self._at_rest else self._t_knot
         t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
         t_end = t_start + dt
-        x_start = np.vstack([self.x_prev[None, :], it["pos"][:-1]])
-        # Ramps: one at the start of every increment, one more at every stop.
+        x_start = np.vstack([self._x_prev[None, :], inc.pos[:-1]])
         centre = np.concatenate([t_start, t_end[rest]])
         width = np.concatenate([width_start, width_end[rest]])
-        x_c = np.concatenate([x_start, it["pos"][rest]])
+        x_c = np.concatenate([x_start, inc.pos[rest]])
         v0 = np.concatenate([w_in, w[rest]])
         v1 = np.concatenate([w, np.zeros((int(rest.sum()), w.shape[1]))])
         order = np.argsort(centre, kind="stable")
-        centre, width, x_c = centre[order], width[order], x_c[order]
-        v0, v1 = v0[order], v1[order]
+        ramps = (centre[order], width[order], x_c[order], v0[order], v1[order])
+        return ramps, t_start, t_end, width_start, width_end, x_start, w
+
+    def _ramps(self, it: Timed, final):
+        period = self.period
+        dt, inc = it.dt, it.inc
+        n = len(dt)
+        rest, hold = inc.rest_after, inc.hold
+        ramps, t_start, t_end, width_start, width_end, x_start, w = self._ramp_table(it)
+        centre, width, x_c, v0, v1 = ramps
         r_start = centre - 0.5 * width
         # Ticks that are known now: before the ramp at the end of the last increment, or, at a
         # stop, up to the end of the dwell (and at the program end, the first tick after it).
@@ -390,7 +419,7 @@ class ServoResampler:
         else:
             t_free = None
             j_end = int(np.ceil((t_end[-1] - 0.5 * width_end[-1]) / period)) - 1
-        js = np.arange(self.next_j, j_end + 1)
+        js = np.arange(self._next_j, j_end + 1)
         tau = js * period
         r = np.searchsorted(r_start, tau, side="right") - 1
         before = r < 0
@@ -404,19 +433,18 @@ class ServoResampler:
         pos[before] = x_start[0]
         # The line of the increment being traversed at each tick (before the first one
         # starts, the line of the motion that came before).
-        inc = np.searchsorted(t_end, tau, side="right")
-        lines = it["line"][np.minimum(inc, n - 1)]
-        if self.next_j and before.any():
-            lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self.line
+        lines = inc.line[np.minimum(np.searchsorted(t_end, tau, side="right"), n - 1)]
+        if self._next_j and before.any():
+            lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self._line
         # State for the next chunk.
         if len(js):
-            self.next_j = int(js[-1]) + 1
-        self.x_prev = it["pos"][-1].copy()
-        self.w_prev = w[-1].copy()
-        self.dt_prev = dt[-1]
-        self.at_rest = bool(rest[-1])
-        self.t_knot = t_end[-1]
+            self._next_j = int(js[-1]) + 1
+        self._x_prev = inc.pos[-1].copy()
+        self._w_prev = w[-1].copy()
+        self._dt_prev = dt[-1]
+        self._at_rest = bool(rest[-1])
+        self._t_knot = t_end[-1]
         if t_free is not None:
-            self.t_free = t_free
-        self.line = int(it["line"][-1])
-        return pos, lines
+            self._t_free = t_free
+        self._line = int(inc.line[-1])
+        return Ticks(pos, lines)

@@ -6,8 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from cncinterp.feedrate import HALF_NEXT, HALF_PREV, MEAN, RAMP, FeedrateOptimizer, solve_knot, \
-    window
+from cncinterp.constraints import AxisAcceleration, GridTime
+from cncinterp.feedrate import FeedrateStage, solve_knot, window
+from cncinterp.motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP
+from cncinterp.records import ServoIncrements
 
 A = 5000.0
 INV = np.array([1 / A, 1 / A])
@@ -96,20 +98,22 @@ def line_increments(length, feed, period=4e-5, vmax=120.0):
     return dx, dt0, rest
 
 
+def servo_record(dx, dt0, rest):
+    """A records.ServoIncrements of ``dx`` (n, d) mm with grid times ``dt0`` (n,) s."""
+    n = len(dx)
+    return ServoIncrements(dx=dx, pos=np.cumsum(dx, axis=0), rest_after=rest,
+                           hold=np.zeros(n), line=np.ones(n, np.int64),
+                           feed=np.full(n, np.inf), dt_grid=dt0)
+
+
 def run(dx, dt0, rest, kind, chunk=None, window_mm=3.0):
-    opt = FeedrateOptimizer([A, A], window_mm)
+    opt = FeedrateStage((GridTime(),), AxisAcceleration([A, A]), window_mm, kind=kind)
+    rec = servo_record(dx, dt0, rest)
     chunk = chunk or len(dx)
-    out = []
-    for i in range(0, len(dx), chunk):
-        sl = slice(i, i + chunk)
-        o = opt.push(dx[sl], dt0[sl], rest[sl], np.full(len(dx[sl]), kind))
-        if o:
-            out.append(o["dt"])
-    o = opt.finish()
-    if o:
-        out.append(o["dt"])
+    out = [opt.push(rec[i:i + chunk]) for i in range(0, len(dx), chunk)]
+    out.append(opt.finish())
     assert opt.overflow == 0
-    return np.concatenate(out)
+    return np.concatenate([o.dt for o in out if o is not None])
 
 
 @pytest.mark.parametrize("kind", [MEAN, RAMP])

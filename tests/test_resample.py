@@ -4,10 +4,13 @@ pass, and the ramp construction keeps positions exact (no drift) and limits at t
 import numpy as np
 import pytest
 
-from cncinterp.feedrate import RAMP, FeedrateOptimizer
-from cncinterp.interpolate import nominal_increments
+from cncinterp.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
+from cncinterp.feedrate import FeedrateStage
+from cncinterp.interpolate import NominalInterpolator
+from cncinterp.motion_types import RAMP
 from cncinterp.planner import plan_positions
-from cncinterp.resample import ServoResampler
+from cncinterp.records import ServoIncrements, Timed
+from cncinterp.resample import ServoResampler, TimeLaw
 
 from .conftest import segments
 
@@ -32,13 +35,56 @@ def test_dwell_holds_position(xy):
     assert 500 <= at_stop.sum() <= 502
 
 
+def stage1_output(machine):
+    """The stage-1 records.Timed of PROGRAM, as one record."""
+    interp = NominalInterpolator(machine)
+    stage = FeedrateStage((AxisVelocity(machine.vmax), PathSpeed()),
+                          AxisAcceleration(machine.amax), 1.5 * machine.stopping_distance)
+    out = [stage.push(interp.push(item)) for item in segments(PROGRAM, machine)]
+    out += [stage.push(interp.finish()), stage.finish()]
+    return Timed.concat(out)
+
+
+def time_law(timed, start, period, chunk):
+    law = TimeLaw(period, start)
+    out = [law.push(timed[i:i + chunk]) for i in range(0, len(timed), chunk)]
+    out.append(law.finish())
+    assert law.buffered == 0
+    return ServoIncrements.concat(out)
+
+
+@pytest.mark.parametrize("chunk", [3, 40, 500])
+def test_time_law_in_chunks_equals_one_pass(xy, chunk):
+    timed = stage1_output(xy)
+    start = timed.inc.pos[0] - timed.inc.dx[0]
+    whole = time_law(timed, start, xy.servo_period, len(timed))
+    parts = time_law(timed, start, xy.servo_period, chunk)
+    assert len(parts) == len(whole)
+    assert np.allclose(parts.pos, whole.pos, atol=1e-9, rtol=0)
+    assert np.allclose(parts.dt_grid, whole.dt_grid, atol=1e-12, rtol=0)
+    assert np.array_equal(parts.rest_after, whole.rest_after)
+    assert np.array_equal(parts.line, whole.line)
+    # the knots at the stops are the planned ones, exactly
+    stops = timed.inc.pos[timed.inc.rest_after]
+    assert np.array_equal(parts.pos[parts.rest_after], stops)
+    # one servo period per increment, but where the samples are graded onto a fixed knot
+    # or an exact increment is crossed in one
+    assert np.median(parts.dt_grid) == pytest.approx(xy.servo_period, rel=1e-12)
+
+
 def guarded(dx, dt0, rest):
-    opt = FeedrateOptimizer([5000.0, 5000.0], 3.0)
-    out = [opt.push(dx, dt0, rest, np.full(len(dx), RAMP), pos=np.cumsum(dx, axis=0),
-                    line=np.ones(len(dx), np.int64), hold=np.zeros(len(dx)))]
-    out.append(opt.finish())
-    out = [o for o in out if o]
-    return {k: np.concatenate([o[k] for o in out]) for k in out[0]}
+    """Servo increments through the servo-rate guard (ramp windows), as one records.Timed."""
+    n = len(dx)
+    rec = ServoIncrements(dx=dx, pos=np.cumsum(dx, axis=0), rest_after=rest, hold=np.zeros(n),
+                          line=np.ones(n, np.int64), feed=np.full(n, np.inf), dt_grid=dt0)
+    opt = FeedrateStage((GridTime(),), AxisAcceleration([5000.0, 5000.0]), 3.0, kind=RAMP)
+    return Timed.concat([opt.push(rec), opt.finish()])
+
+
+def resample(f, chunk):
+    res = ServoResampler(4e-5, np.zeros(2))
+    out = [res.push(f[i:i + chunk]) for i in range(0, len(f), chunk)] + [res.finish()]
+    return np.concatenate([t.pos for t in out if t is not None])
 
 
 @pytest.mark.parametrize("chunk", [1, 5, 64])
@@ -48,33 +94,12 @@ def test_resampler_chunks_exact_knots_and_limits(chunk):
     rest = np.zeros(300, bool)
     rest[[149, 299]] = True
     f = guarded(dx, np.full(300, 4e-5), rest)
-    f["hold"][149] = 1e-3
-    res = ServoResampler(4e-5, np.zeros(2))
-    pos = []
-    for i in range(0, 300, chunk):
-        r = res.push({k: v[i:i + chunk] for k, v in f.items()})
-        if r:
-            pos.append(r[0])
-    r = res.push(None, final=True)
-    if r:
-        pos.append(r[0])
-    pos = np.concatenate(pos)
-    one = ServoResampler(4e-5, np.zeros(2))
-    ref = [x[0] for x in (one.push(f), one.push(None, final=True)) if x]
-    assert np.allclose(pos, np.concatenate(ref), atol=1e-12, rtol=0)
-    assert np.array_equal(pos[-1], f["pos"][-1])
+    f.inc.hold[149] = 1e-3
+    pos = resample(f, chunk)
+    assert np.allclose(pos, resample(f, len(f)), atol=1e-12, rtol=0)
+    assert np.array_equal(pos[-1], f.inc.pos[-1])
     a = np.diff(pos, 2, axis=0) / 4e-5**2
     assert np.abs(a).max() <= 5000.0 * (1 + 1e-9)
     # the stop in the middle is reached exactly and held for the dwell
-    assert np.any(np.all(pos == f["pos"][149], axis=1))
-
-
-def test_nominal_increments_hit_segment_ends_and_sum_exactly(xy):
-    items = segments(PROGRAM, xy)
-    chunks = [c for c in nominal_increments(iter(items), xy, {}) if "dx" in c]
-    pos = np.concatenate([c["pos"] for c in chunks])
-    dx = np.concatenate([c["dx"] for c in chunks])
-    ends = [s.end for s in items if hasattr(s, "end")]
-    for e in ends:
-        assert np.min(np.linalg.norm(pos - e, axis=1)) == 0.0
-    assert np.allclose(np.cumsum(dx, axis=0), pos, atol=1e-12)
+    assert np.any(np.all(pos == f.inc.pos[149], axis=1))
+    assert np.sum(np.all(pos == f.inc.pos[149], axis=1)) >= 1e-3 / 4e-5

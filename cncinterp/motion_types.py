@@ -1,0 +1,37 @@
+"""Types shared by the interpreter, the smoothers and the planner stages, and the unit legend.
+
+Units everywhere in cncinterp: lengths and positions in mm, times in s, speeds in mm/s,
+accelerations in mm/s^2, angles in rad, curvature in 1/mm; arrays of increments are (m,) or
+(m, n_axes) with one row per increment, in program order.
+
+    Stop(line, hold)      come to rest at the end of the motion before it, then dwell hold s
+    LeadHold(hold)        hold s of rest before any motion (a G4 before the first move)
+    MEAN, RAMP, HALF_PREV, HALF_NEXT   window kinds of a knot (feedrate.py)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# Window kinds: how long the velocity change at a knot may take, from a = dt_i, b = dt_{i+1}
+# (s): the duration W(a, b) of feedrate.window.
+MEAN = 0       # (a + b) / 2, the thesis's parabola (4.7)
+RAMP = 1       # min(a, b), a ramp centred on the knot (servo-rate output)
+HALF_PREV = 2  # a / 2: increment i+1 keeps a constant speed, the change is in increment i
+HALF_NEXT = 3  # b / 2: increment i keeps a constant speed, the change is in increment i+1
+
+
+@dataclass
+class Stop:
+    """Come to rest here: M0/M1/M2/M30, G4 (``hold`` seconds), G61, program end."""
+
+    line: int
+    hold: float = 0.0
+    reason: str = "stop"
+
+
+@dataclass(frozen=True)
+class LeadHold:
+    """Rest of ``hold`` seconds before the first motion (a dwell before any move)."""
+
+    hold: float

@@ -1,0 +1,23 @@
+"""Records slice and join as a whole, nested records included."""
+
+import numpy as np
+
+from cncinterp.records import ServoIncrements, Timed
+
+
+def record(n, first=0):
+    k = np.arange(first, first + n)
+    return ServoIncrements(dx=np.ones((n, 2)) * k[:, None], pos=np.zeros((n, 2)),
+                           rest_after=k % 3 == 0, hold=k * 0.1, line=k, feed=np.full(n, 5.0),
+                           dt_grid=np.full(n, 1e-3))
+
+
+def test_slice_then_concat_gives_back_the_record():
+    rec = Timed(record(10), np.arange(10.0), np.arange(10.0) / 2)
+    back = Timed.concat([rec[:3], None, rec[3:7], rec[7:]])
+    assert len(back) == 10 and isinstance(back.inc, ServoIncrements)
+    assert np.array_equal(back.inc.dx, rec.inc.dx)
+    assert np.array_equal(back.inc.line, np.arange(10))
+    assert np.array_equal(back.dt_min, rec.dt_min)
+    assert rec[4:6].inc.hold.tolist() == [0.4, 0.5]
+    assert Timed.concat([None]) is None
