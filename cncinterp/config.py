@@ -151,7 +151,7 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         raise MachineError(f"{source}: tool {min(both)} is in both [tool_lengths] and [tools] "
                            f"(give its length as tools.{min(both)}.length)")
     if "plant" in data:
-        from .plant import plant_from_dict      # plant imports this module: load it late
+        from .simulate.plant import plant_from_dict  # it imports this module: load late
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
                    offsets, tools, plant, np.array(lo), np.array(hi), tool_table)

@@ -26,8 +26,6 @@ AXES = 0
 TANGENT_NORMAL = 1
 CROSS_COUPLED = 2
 CROSS_COUPLED_CIRCLE = 3
-#: Channels (regulators) each frame feeds.
-CHANNELS = {AXES: 2, TANGENT_NORMAL: 2, CROSS_COUPLED: 3, CROSS_COUPLED_CIRCLE: 3}
 
 #: Below this reference speed (m/s) the path direction of the last moving tick is kept.
 REST_SPEED = 1e-9
