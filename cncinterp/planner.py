@@ -168,14 +168,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
             sink(written)
         if observer is not None:
             observer(written, line)
-    warnings = []
-    if writer.j == 0:   # a program without motion: one row at the start position
-        written = writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
-        if sink is not None:
-            sink(written)
-        warnings.append("the program has no motion: the trajectory is one row at the start")
     return writer.summary(
-        warnings=warnings,
+        warnings=_no_motion(writer, machine, sink),
         stops=stats.stops,
         events=[{"line": e.line, "word": e.word} for e in interp.events],
         exact_corner_tolerance_mm=corner_tol,
@@ -191,3 +185,13 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         window_overflows=stats.window_overflows,
         time_lost=tl.summary(),
     )
+
+
+def _no_motion(writer, machine, sink) -> list:
+    """For a program without motion, write one row at the start position; the warnings."""
+    if writer.j:
+        return []
+    written = writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
+    if sink is not None:
+        sink(written)
+    return ["the program has no motion: the trajectory is one row at the start"]
