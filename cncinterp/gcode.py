@@ -139,6 +139,7 @@ class Interpreter(OffsetCodes):
         self.selected_tool = 0          # by the last T
         self.path_mode = "G64"
         self.path_tolerance = None
+        self.merge_tolerance = None     # G64 Q (mm): how far the band stage may move the path
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
         self.nurbs = None               # the open G5.2 block (nurbs.NurbsBlock)
         self.events: list[Event] = []
@@ -271,6 +272,7 @@ class Interpreter(OffsetCodes):
         for item in items:
             if not isinstance(item, Stop):
                 item.blend = blend
+                item.merge = self.merge_tolerance if blend != 0.0 else 0.0
         if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
             items.append(Stop(number, reason="exact stop"))
         for name in names:
@@ -293,8 +295,14 @@ class Interpreter(OffsetCodes):
                 raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
                                          f"P{words['P']:g}")
             self.path_tolerance = words["P"] * self._scale()
+            q = words.get("Q")
+            if q is not None and q < 0:
+                raise GCodeError(number, f"G64 Q (naive CAM tolerance) must not be negative, "
+                                         f"got Q{q:g}")
+            self.merge_tolerance = None if q is None else q * self._scale()
         elif "G64" in names:
             self.path_tolerance = None
+            self.merge_tolerance = None
 
     def _settings(self, block):
         """F, S, T and the event codes, in LinuxCNC's order of execution."""
