@@ -1,0 +1,46 @@
+"""Constraints give least sample times one by one, and a feedrate stage takes the largest: a
+new limit is one more object in the stage's tuple."""
+
+import numpy as np
+
+from cncinterp.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed, \
+    least_times
+from cncinterp.feedrate import FeedrateStage
+from cncinterp.motion_types import RAMP
+from cncinterp.records import ServoIncrements
+
+
+def record(dx, feed, dt_grid):
+    n = len(dx)
+    return ServoIncrements(dx=np.asarray(dx, float), pos=np.cumsum(dx, axis=0),
+                           rest_after=np.arange(n) == n - 1, hold=np.zeros(n),
+                           line=np.ones(n, np.int64), feed=np.full(n, feed),
+                           dt_grid=np.full(n, dt_grid))
+
+
+def test_each_constraint_and_their_maximum():
+    rec = record([[3e-3, 4e-3], [6e-3, 0.0]], feed=100.0, dt_grid=1e-5)
+    length = np.linalg.norm(rec.dx, axis=1)
+    assert np.allclose(AxisVelocity([100.0, 50.0]).least_times(rec, length), [8e-5, 6e-5])
+    assert np.allclose(PathSpeed().least_times(rec, length), length / (100.0 * (1 - 1e-7)))
+    # the rounding slack lowers the feed, but never below a hundredth of it
+    assert np.allclose(PathSpeed(200.0).least_times(rec, length), length / 1.0)
+    both = least_times((AxisVelocity([100.0, 50.0]), PathSpeed(), GridTime()), rec, length)
+    assert np.allclose(both, [8e-5, 6e-5 * (1 + 1e-7)], rtol=1e-6)
+
+
+class HalfFeed:
+    """A feed override of 50 %: twice the time of the programmed feed."""
+
+    def least_times(self, rec, length):
+        return 2.0 * length / rec.feed
+
+
+def test_a_new_velocity_constraint_is_one_more_object():
+    rec = record(np.tile([[1e-3, 0.0]], (50, 1)), feed=100.0, dt_grid=1e-6)
+    acc = AxisAcceleration([1e9, 1e9])
+    plain = FeedrateStage((PathSpeed(),), acc, 1.0, kind=RAMP)
+    slow = FeedrateStage((PathSpeed(), HalfFeed()), acc, 1.0, kind=RAMP)
+    a = plain.push(rec) or plain.finish()
+    b = slow.push(rec) or slow.finish()
+    assert np.allclose(b.dt_min, 2e-5) and np.allclose(a.dt_min, 1e-5 * (1 + 1e-7))
