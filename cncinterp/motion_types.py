@@ -5,6 +5,7 @@ accelerations in mm/s^2, angles in rad, curvature in 1/mm; arrays of increments 
 (m, n_axes) with one row per increment, in program order.
 
     Stop(line, hold)      come to rest at the end of the motion before it, then dwell hold s
+    Event(line, word)     a non-motion word carried through (tool, spindle, coolant)
     LeadHold(hold)        hold s of rest before any motion (a G4 before the first move)
     MEAN, RAMP, HALF_PREV, HALF_NEXT   window kinds of a knot (feedrate.py)
 """
@@ -28,6 +29,14 @@ class Stop:
     line: int
     hold: float = 0.0
     reason: str = "stop"
+
+
+@dataclass
+class Event:
+    """A non-motion word carried through (tool, spindle, coolant...): line and text."""
+
+    line: int
+    word: str
 
 
 @dataclass(frozen=True)
