@@ -203,6 +203,10 @@ def main():
     """cncinterp: time-optimal, limit-exact servo trajectories from G-code."""
 
 
+def _remember_block_delete(ctx, param, value):
+    ctx.meta["block_delete"] = value
+
+
 def _common_options(output_help):
     """Options shared by ``plan`` and ``simulate``."""
     options = [
@@ -222,6 +226,10 @@ def _common_options(output_help):
                      type=click.Choice(list(SMOOTHERS)),
                      help="How corners use the tolerance (chapter 5)."),
         click.option("-q", "--quiet", is_flag=True, help="No summary on stderr."),
+        click.option("--block-delete", is_flag=True, expose_value=False,
+                     callback=_remember_block_delete,
+                     help="Skip lines that start with '/' (LinuxCNC's block-delete switch; "
+                          "without it they run)."),
     ]
 
     def decorate(f):
@@ -231,10 +239,28 @@ def _common_options(output_help):
     return decorate
 
 
+_SUBROUTINE_PATH = click.option(
+    "--subroutine-path", "subroutine_path", multiple=True, metavar="DIR",
+    help="Folder searched for NAME.ngc when the program calls O<NAME> without defining it "
+         "(LinuxCNC's SUBROUTINE_PATH; after the program's own folder). Repeatable, or "
+         "DIR1:DIR2.")
+
+
+def _macro_options(program, subroutine_path):
+    """The macro layer's keywords for planner.plan_program: the program's folder (none for
+    stdin) and the --subroutine-path folders."""
+    folder = None if program == "-" else os.path.dirname(os.path.abspath(program))
+    dirs = [d for item in subroutine_path for d in item.split(os.pathsep) if d]
+    block_delete = click.get_current_context().meta.get("block_delete", False)
+    return {"program_dir": folder, "subroutine_path": dirs, "block_delete": block_delete}
+
+
 @main.command()
 @click.argument("program")
 @_common_options("Trajectory CSV (default: stdout).")
-def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet):
+@_SUBROUTINE_PATH
+def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet,
+         subroutine_path):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""
     from .planner import plan_program
 
@@ -247,7 +273,8 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
             summary = _produce(output, lambda out: _parquet_or(
                 output, out, lambda out: plan_program(
                 _lines(stream, name, progress), machine, out, tolerance=tolerance,
-                smoother=smoother)), name, summary_file)
+                smoother=smoother, **_macro_options(program, subroutine_path))), name,
+                summary_file)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()
@@ -341,8 +368,9 @@ def _controller_help():
 @click.option("--settle", type=click.FloatRange(min=0), default=None,
               help="Seconds simulated after the reference ends (default 10 / bandwidth).")
 @_common_options("Errors CSV (default: stdout).")
+@_SUBROUTINE_PATH
 def simulate(input_file, controller_name, settle, output, machine_file, preset_name,
-             summary_file, tolerance, smoother, quiet):
+             summary_file, tolerance, smoother, quiet, subroutine_path):
     """Run INPUT through the table and a servo controller; write the errors per servo tick.
 
     INPUT is a G-code program (planned first, with plan's options), a trajectory CSV written
@@ -376,8 +404,9 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
                     sim.push(xy)
             else:
                 lines = _lines(chain([first], stream), name, progress)
-                plan_summary = plan_program(lines, machine, None, tolerance=tolerance,
-                                            smoother=smoother, sink=sim.push)
+                plan_summary = plan_program(
+                    lines, machine, None, tolerance=tolerance, smoother=smoother,
+                    sink=sim.push, **_macro_options(input_file, subroutine_path))
             summary = sim.finish()
         summary["input"] = "trajectory CSV" if plan_summary is None else "G-code"
         summary["simulated_axes"] = ["x", "y"]
@@ -484,8 +513,9 @@ def _report_kind(output):
               help="Also simulate with this controller and show the contour error. " +
               _controller_help())
 @_common_options("Report file: .html, one self-contained page (- for stdout), or .png.")
+@_SUBROUTINE_PATH
 def report(program, controller_name, output, machine_file, preset_name, summary_file,
-           tolerance, smoother, quiet):
+           tolerance, smoother, quiet, subroutine_path):
     """Report on PROGRAM: the cycle time and where it goes, the path coloured by speed over
     the programmed feed, the lines that lose the most time and, with --controller, the
     contour error."""
@@ -510,7 +540,8 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
     def work(out):
         with _progress(size, quiet, "reporting") as progress:
             data = collect(_lines(stream, name, progress), machine, options, tolerance,
-                           smoother, controller, plant)
+                           smoother, controller, plant,
+                           **_macro_options(program, subroutine_path))
         (write_png if kind == "png" else write_html)(data, out)
         if data.simulation is None:
             return data.summary
