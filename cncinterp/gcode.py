@@ -17,13 +17,13 @@ beyond ``COORDINATE_LIMIT`` (1e6 mm = 1 km), no feed beyond ``FEED_LIMIT`` (1e6 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
-from .interpolate import Stop
+from .motion_types import Event, Stop
+from .cutter import CutterComp, comp_block
 from .cycles import run_cycle
 from .nurbs import Nurbs, NurbsBlock
 from .offsets import OffsetCodes
@@ -44,18 +44,11 @@ SPIRAL_TOLERANCE = {"mm": 0.02 * math.sqrt(2.0), "inch": 0.002 * math.sqrt(2.0)}
 SPIRAL_RELATIVE = 0.001
 
 
-@dataclass
-class Event:
-    """A non-motion word carried through (tool, spindle, coolant...): line and text."""
-
-    line: int
-    word: str
-
-
 # Codes accepted; everything else with a G or M letter is refused.
 _MOTION = {"G0", "G1", "G2", "G3", "G5", "G5.1", "G5.2", "G5.3"}
 _CYCLES = {"G73", "G81", "G82", "G83", "G85", "G86", "G89"}
-_NO_OPS = {"G40", "G49", "G80", "G93", "G94", "G95", "G98", "G99", "G17", "G18", "G19",
+_NO_OPS = {"G40", "G41", "G42", "G41.1", "G42.1",
+           "G49", "G80", "G93", "G94", "G95", "G98", "G99", "G17", "G18", "G19",
            "G20", "G21", "G90", "G91", "G90.1", "G91.1", "G61", "G61.1", "G64", "G43",
            "G43.1", "G53", "G28", "G30", "G28.1", "G30.1", "G92", "G92.1", "G92.2", "G92.3",
            "G52", "G10", "G4", "G96", "G97"} | set(WORK_OFFSET_CODES)
@@ -65,10 +58,6 @@ _EVENTS_M = ({"M3", "M4", "M5", "M6", "M7", "M8", "M9", "M48", "M49", "M50", "M5
 _STOP_M = {"M0", "M1", "M60"}
 _END_M = {"M2", "M30"}
 _REFUSED_HINT = {
-    "G41": "cutter radius compensation (G41/G42) is not supported",
-    "G42": "cutter radius compensation (G41/G42) is not supported",
-    "G41.1": "cutter radius compensation (G41/G42) is not supported",
-    "G42.1": "cutter radius compensation (G41/G42) is not supported",
     "G33": "spindle-synchronised motion (G33) needs a spindle encoder: not supported",
     "G33.1": "rigid tapping (G33.1) needs a spindle encoder: not supported",
     "G84": "tapping cycle G84 is spindle-synchronised: not supported",
@@ -94,7 +83,8 @@ _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88",
 # Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
 _LENGTH_WORDS = set("XYZIJKR")
 # Words that codes other than motion take from their block (event M codes keep theirs).
-_CONSUMES = {"G4": "P", "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
+_CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
+             "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
              "M62": "P", "M63": "P", "M64": "P", "M65": "P", "M66": "PELQ", "M67": "EQ",
              "M68": "EQ", "M50": "P", "M51": "P", "M52": "P", "M53": "P",
              **{f"M{n}": "PQ" for n in range(100, 200)}}
@@ -142,6 +132,7 @@ class Interpreter(OffsetCodes):
         self.merge_tolerance = None     # G64 Q (mm): how far the band stage may move the path
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
         self.nurbs = None               # the open G5.2 block (nurbs.NurbsBlock)
+        self.cutter = CutterComp()      # G41/G42 (cutter.py): offsets the segments
         self.events: list[Event] = []
         self.ended = False
         self._offsets_changed = True
@@ -210,6 +201,7 @@ class Interpreter(OffsetCodes):
             yield from self.line(number, text)
         if self.nurbs is not None:
             raise GCodeError(self.nurbs.line, "NURBS block (G5.2) not closed with G5.3")
+        yield from self.cutter.finish(number)
         yield Stop(line=number, reason="end")
 
     def line(self, number: int, text: str):
@@ -260,6 +252,7 @@ class Interpreter(OffsetCodes):
             if name in _MODAL_SETTINGS:
                 attr, value = _MODAL_SETTINGS[name]
                 setattr(self, attr, value)
+        comp_block(self.cutter, self, block)
         axes = {k: v for k, v in words.items() if k in AXES}
         self._tool_length(number, block.g, words, axes if "G43.1" in block.g else {})
         for code in WORK_OFFSET_CODES:
@@ -279,7 +272,7 @@ class Interpreter(OffsetCodes):
             if name in _STOP_M or name in _END_M:
                 items.append(Stop(number, reason=name))
             self.ended = self.ended or name in _END_M
-        return items
+        return self.cutter.process(items)
 
     def _dwell(self, number, words):
         p = words.get("P")

@@ -5,7 +5,8 @@ length units; every ``bad/`` program in scope is refused with a line of the prog
 
 Canonical positions do not include the tool length offset (LinuxCNC applies it below the
 interpreter), so it is taken off our machine positions before comparing. A canonical move
-that does not change the position is dropped, as the interpreter drops zero-length moves.
+that does not change the position is dropped, as the interpreter drops zero-length moves (and
+a full circle, which ends where it starts, is dropped from both).
 """
 
 import re
@@ -67,10 +68,6 @@ for _plane in ("g17", "g18", "g19"):
 
 #: In scope, but needing what is not done yet (xfail with the reason).
 NOT_YET = {
-    "inside-corners": "cutter radius compensation (G41/G42) is not implemented yet",
-    "inverse-time-with-comp": "cutter radius compensation (G41/G42) is not implemented yet",
-    "cam-nisley": "cutter radius compensation (G41/G42) is not implemented yet",
-    "crazy-paths": "cutter radius compensation (G41/G42) is not implemented yet",
     "m98m99/05-M98-loops": "macro layer: M98 L repeats give 50 moves where LinuxCNC has 40",
     "g10/g10-l1-l10": "coordinate system rotation (G10 L2 R) is not supported",
     "g10/g10-l11": "coordinate system rotation (G10 L2 R) is not supported",
@@ -82,10 +79,10 @@ BAD_OUT_OF_SCOPE = {
 }
 
 #: bad/ programs refused, but before LinuxCNC's reason is reached (the message we expect).
-BAD_REFUSED_OTHERWISE = {
-    "ccomp-arcexit.ngc": "cutter radius compensation (G41/G42) is not supported",
-    "ccomp-gouging.ngc": "cutter radius compensation (G41/G42) is not supported",
-}
+BAD_REFUSED_OTHERWISE = {}
+
+#: bad/ programs refused with LinuxCNC's own words (the program's first line).
+BAD_LINUXCNC_TEXT = {"ccomp-arcexit.ngc", "ccomp-gouging.ngc"}
 
 _MOVE = re.compile(r"(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\(([^)]*)\)")
 _PLANES = {"CANON_PLANE_XY": (0, 1, 2), "CANON_PLANE_XZ": (2, 0, 1),
@@ -100,7 +97,7 @@ def _cases():
 
 def expected_ends(path: Path):
     """End points (X, Y, Z in the printed units, with the unit) of the canonical moves."""
-    units, plane, ends, last = "mm", (0, 1, 2), [], None
+    units, plane, ends, last = "mm", (0, 1, 2), [], (0.0, 0.0, 0.0)   # start at the origin
     for line in path.read_text(errors="replace").splitlines():
         if "USE_LENGTH_UNITS" in line:
             units = "inch" if "INCHES" in line else "mm"
@@ -131,14 +128,17 @@ def _program(case_dir: Path):
 
 
 def conformance_machine(tool_file=None):
-    """A large XYZ machine; tool lengths (Z) and diameters from a LinuxCNC tool table."""
+    """A large XYZ machine; tool lengths (Z) and diameters from a LinuxCNC tool table
+    (rs274's standalone tool table holds its diameters in inches, as its canonical output of
+    cam-nisley shows: D0.0625 offsets a metric path by 0.79375 mm)."""
     tools = {}
     if tool_file is not None:
         for row in tool_file.read_text().splitlines():
             words = dict((w[0].upper(), w[1:]) for w in row.split(";")[0].split() if w)
             if "T" in words:
-                tools[words["T"]] = float(words.get("Z", 0.0))
-    return machine_from_dict({"servo_period": 1e-3, "tool_lengths": tools, "axes": {
+                tools[words["T"]] = {"length": float(words.get("Z", 0.0)),
+                                     "diameter": 25.4 * float(words.get("D", 0.0))}
+    return machine_from_dict({"servo_period": 1e-3, "tools": tools, "axes": {
         a: {"vmax": 100.0, "amax": 1000.0} for a in "xyz"}})
 
 
@@ -152,8 +152,10 @@ def interpreted_ends(program: Path, machine, units_of):
                 continue
             k = len(ends)
             scale = 25.4 if k < len(units_of) and units_of[k] == "inch" else 1.0
-            ends.append(tuple(round(float(v) / scale, 4)
-                              for v in item.end - it.tool_offset[: it.n]))
+            end = tuple(round(float(v) / scale, 4) for v in item.end - it.tool_offset[: it.n])
+            # a full circle ends where it starts: dropped, as expected_ends drops it
+            if not ends or max(abs(a - b) for a, b in zip(end, ends[-1])) > 1.01e-4:
+                ends.append(end)
     return ends
 
 
@@ -200,6 +202,8 @@ def test_bad_program_is_refused_with_its_line(name):
     assert 1 <= info.value.line <= n_lines and info.value.message
     if name in BAD_REFUSED_OTHERWISE:
         assert info.value.message == BAD_REFUSED_OTHERWISE[name]
+    if name in BAD_LINUXCNC_TEXT:
+        assert info.value.message == path.read_text().splitlines()[0].lstrip(";")
 
 
 def test_the_suite_is_here_or_skipped():
