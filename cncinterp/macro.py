@@ -1081,7 +1081,7 @@ class _Expander:
             self._load_file(key)
         if key not in self.subs:
             raise MacroSyntaxError(f"Unknown subroutine O{key}" + (
-                f" (no {key[1:-1]}.ngc in {', '.join(self.dirs) or 'no folder'})"
+                f" (no {key[1:-1]}.ngc in {', '.join(map(str, self.dirs)) or 'no folder'})"
                 if key.startswith("<") else ""))
         return self.subs[key]
 
