@@ -9,11 +9,10 @@ import pytest
 
 from cncinterp.config import machine_from_dict
 from cncinterp.cutter import CutterComp, sweep_of
-from cncinterp.gcode import GCodeError, Interpreter
 from cncinterp.geometry import Arc, Line
-from cncinterp.interpolate import Stop
 
-from .conftest import lines_of
+from .conftest import segments
+from .test_gcode import error, moves
 
 
 @pytest.fixture
@@ -22,20 +21,6 @@ def mill():
     return machine_from_dict({"servo_period": 1e-3, "tools": {
         "1": {"length": 0.0, "diameter": 2.0}, "2": {"length": 0.0, "diameter": 0.5}},
         "axes": {a: {"vmax": 100.0, "amax": 1000.0} for a in "xy"}})
-
-
-def run(text, machine):
-    return list(Interpreter(machine).run(lines_of(text)))
-
-
-def moves(text, machine):
-    return [s for s in run(text, machine) if not isinstance(s, Stop)]
-
-
-def error(text, machine):
-    with pytest.raises(GCodeError) as info:
-        run(text, machine)
-    return info.value
 
 
 def path(segs):
@@ -131,7 +116,7 @@ def test_g40_cancels_and_later_moves_are_programmed(mill):
 
 
 def test_dwell_waits_behind_the_held_move(mill):
-    items = run("G41 D1\nG1 X0 Y5 F600\nG4 P1\nX5\nG40 X10", mill)
+    items = segments("G41 D1\nG1 X0 Y5 F600\nG4 P1\nX5\nG40 X10", mill)
     kinds = [type(i).__name__ for i in items]
     assert kinds == ["Line", "Stop", "Arc", "Line", "Line", "Stop"]
     assert items[1].hold == 1.0 and items[0].end == pytest.approx([-1, 5])
