@@ -1,5 +1,5 @@
 """Cutter radius compensation (G41/G42, G41.1/G42.1, G40) as LinuxCNC 2.9's interpreter does
-it (interp_convert.cc: convert_straight_comp1/2, convert_arc_comp2; interp_queue.cc).
+it (interp_convert.cc: convert_straight_comp1/2, convert_arc_comp1/2; interp_queue.cc).
 
     comp = CutterComp()
     comp.start(line, "left", radius, plane)       # G41: radius (mm), plane axes (i, j)
@@ -11,7 +11,8 @@ A look-ahead stage of one move: the last offset move is held back (LinuxCNC's qu
 its end point is only known once the next move fixes the corner. Lengths in mm, angles in rad.
 
 The first move after G41/G42 is the entry: a straight move whose end is the programmed end
-offset by the radius, perpendicular to the move. Then each move is offset by the radius to
+offset by the radius, perpendicular to the move (an entry arc ends offset along its radius,
+its centre moved so that it still starts at the tool). Then each move is offset by the radius to
 the left or right of the programmed path (arcs change radius, R +- r). At an outside
 (convex) corner an arc of radius r around the programmed corner point is inserted; at an
 inside (concave) corner the held move is cut back to where the next offset move starts.
@@ -31,6 +32,8 @@ from .words import GCodeError
 
 #: LinuxCNC's TOLERANCE_CONCAVE_CORNER (rad): below it a corner counts as tangent.
 CORNER_TOLERANCE = 0.05
+#: LinuxCNC's TOLERANCE_EQUAL: a cosine below it makes the entry arc's centre undefined.
+TOLERANCE_EQUAL = 0.0001
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 
@@ -153,10 +156,7 @@ class CutterComp:
         if isinstance(seg, Line):
             return self._straight_entry(seg) if self.first else self._straight(seg)
         if isinstance(seg, Arc):
-            if self.first:
-                raise GCodeError(seg.line, "cutter compensation entry move must be straight "
-                                           "(G0/G1): an arc entry is not supported")
-            return self._arc(seg)
+            return self._arc_entry(seg) if self.first else self._arc(seg)
         raise GCodeError(seg.line, "Cannot convert spline with cutter radius compensation")
 
     # -- plane helpers -------------------------------------------------------------------
@@ -267,6 +267,36 @@ class CutterComp:
         return prev.center + old * _unit(turn_sign * math.acos(ratio) + theta + math.pi)
 
     # -- arcs ----------------------------------------------------------------------------
+    def _arc_entry(self, seg):
+        """An arc as the entry move (convert_arc_comp1): the end is offset by r along the
+        radius; the new arc runs from the tool to it, its centre on that radius."""
+        r, c = self.radius, self._xy(seg.start)
+        center, end = np.asarray(seg.center, float), self._xy(seg.end)
+        if np.linalg.norm(end - c) <= r:
+            raise GCodeError(seg.line, "Radius of cutter compensation entry arc is not greater "
+                                       "than the tool radius")
+        turn = arc_turns(seg.sweep)
+        inside = self._inside(turn)
+        if inside and np.linalg.norm(center - end) <= r:
+            raise GCodeError(seg.line, "Tool radius not less than arc radius with comp")
+        toward = center - end if inside else end - center
+        end = end + r * _unit(_angle(toward))
+        half_chord = float(np.linalg.norm(c - end)) / 2.0
+        to_center = _angle(center - end)
+        cos_a = math.cos(_angle(c - end) - to_center)
+        if abs(cos_a) < TOLERANCE_EQUAL:
+            raise GCodeError(seg.line, "Tool radius not less than arc radius with comp")
+        new_center = end + (half_chord / cos_a) * _unit(to_center)
+        if self.tool is None:
+            self.tool = seg.start
+        self.endpoint = None                 # LinuxCNC sets no end point: no gouging test
+        new_end = self._with(seg.end, end)
+        self.queue.append(_Move(new_end, seg, center=new_center, turn=turn,
+                                original=sweep_of(c, new_center, turn, end)))
+        self.first = False
+        self.cur, self.prog = new_end, seg.end
+        return []
+
     def _arc(self, seg):
         """An arc after the entry (convert_arc_comp2): radius R -+ r, corner before it."""
         r, op, c = self.radius, self._xy(self.prog), self._xy(self.cur)
@@ -359,7 +389,9 @@ class CutterComp:
         for m in self.queue:
             if not isinstance(m, _Move):
                 continue
-            if m.is_arc:
+            if self.endpoint is None:
+                pass
+            elif m.is_arc:
                 swept = sweep_of(self.endpoint, m.center, m.turn, xy)
                 if m.original and abs(swept) > abs(m.original) + 0.001:
                     raise GCodeError(line, "Arc move in concave corner cannot be reached by "

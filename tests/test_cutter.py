@@ -109,6 +109,17 @@ def test_entry_move_ends_perpendicular_to_itself(mill):
     assert segs[1].start == pytest.approx(segs[0].end) and segs[1].end == pytest.approx([20, 10])
 
 
+def test_arc_entry_ends_on_the_offset_radius(mill):
+    # From (10, 0) a CCW quarter round (0, 0), tool inside (G41): the end (0, 10) moves to
+    # (0, 9); the entry arc runs from (10, 0) to (0, 9) round (0, 9 - 181/18), equidistant.
+    segs = moves("G0 X10\nG41 D1\nG3 X0 Y10 I-10 J0 F600\nG1 X-10\nG40 X-20", mill)
+    entry = segs[1]
+    assert isinstance(entry, Arc) and entry.end == pytest.approx([0, 9])
+    assert entry.center == pytest.approx([0, 9 - 181 / 18])
+    assert entry.radius == pytest.approx(181 / 18) and entry.sweep > 0
+    assert path(segs[2:3]) == [("Line", (0, 9), (-10, 9), None)]   # tangent: no corner
+
+
 def test_g40_cancels_and_later_moves_are_programmed(mill):
     segs = moves(SQUARE + "G1 X3 Y4\nX6\n", mill)
     assert segs[-2].start == pytest.approx([-5, -5]) and segs[-2].end == pytest.approx([3, 4])
@@ -160,7 +171,7 @@ def test_find_turn_full_circle_and_direction():
     ("G41 D1\nG18", "Cannot change planes", 2),
     ("G41 D1\nT2 M6", "Cannot change tools", 2),
     ("G41 D1\nG1 X5 F600\nG5 X9 Y0 I1 J1 P1 Q1", "spline", 3),
-    ("G41 D1\nG3 X5 Y5 R5 F600", "entry move must be straight", 2),
+    ("G41 D1\nG3 X0.5 Y0.5 R0.5 F600", "entry arc is not greater than the tool radius", 2),
     ("G41 D1\nG81 X1 Y1 Z-1 R1 F60", "canned cycle G81", 2),
     ("G41 D1\nG28", "G28 or G30", 2),
 ])
