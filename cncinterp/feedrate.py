@@ -246,29 +246,23 @@ def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
     front = start            # first knot never solved so far
     k = start
     while k < n:
-        a_grew = False
         b_grew = False
         if rest_after[k]:
-            t = rest_time(dx[k], inv_amax, kinds[k])
-            if t > dt[k] * (1.0 + _GROW):
-                if k < lo:
-                    overflow += 1
-                else:
-                    dt[k] = t
-                    a_grew = True
+            a = rest_time(dx[k], inv_amax, kinds[k])
         else:
             if k + 1 >= n:
                 break                    # knot k waits for increment k+1
             a, b = solve_knot(dt[k], dt[k + 1], dx[k], dx[k + 1], inv_amax, kinds[k])
-            if a > dt[k] * (1.0 + _GROW):
-                if k < lo:
-                    overflow += 1
-                else:
-                    dt[k] = a
-                    a_grew = True
             if b > dt[k + 1] * (1.0 + _GROW):
                 dt[k + 1] = b
                 b_grew = True
+        a_grew = False
+        if a > dt[k] * (1.0 + _GROW):
+            if k < lo:
+                overflow += 1            # a frozen sample time would have to rise
+            else:
+                dt[k] = a
+                a_grew = True
         if k + 1 > front:
             front = k + 1
         if a_grew and k > 0 and not rest_after[k - 1]:

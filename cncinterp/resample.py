@@ -239,12 +239,12 @@ class TimeLaw:
         pos[spec] = np.where(start_flag[spec][:, None], (inc.pos - inc.dx)[kk], inc.pos[kk])
         samp = np.flatnonzero(~fixed)
         if len(samp):
+            # The samples go along the path, so those on one segment are a run.
             ks = k_all[samp]
-            seg_of = inc.seg[ks]
-            for sid in np.unique(seg_of):
-                mine = seg_of == sid
-                m = samp[mine]
-                first = ks[mine][0]
+            cuts = np.flatnonzero(np.diff(inc.seg[ks])) + 1
+            for a, b in zip(np.concatenate([[0], cuts]), np.append(cuts, len(samp))):
+                m = samp[a:b]
+                first = ks[a]
                 pos[m] = inc.segment[first].points(s_all[m] - inc.seg_s0[first])
         return pos
 
