@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .interpolate import Stop
+from .motion_types import Stop
 from .words import GCodeError
 
 AXES = "XYZ"

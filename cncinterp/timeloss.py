@@ -43,7 +43,7 @@ from collections import deque
 import numpy as np
 from numba import njit
 
-from .interpolate import Stop
+from .motion_types import Stop
 
 #: Relative shortfall of the speed under the reference still counted as at the feed: the
 #: planner keeps the speed 1e-4 below the axis limits, and the servo resampler's ramps
