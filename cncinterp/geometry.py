@@ -204,3 +204,107 @@ def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
     c = float(np.clip(np.dot(t_in, t_out), -1.0, 1.0))
     return math.acos(c)
 
+
+
+class Parabola(Segment):
+    """Quadratic Bezier from ``start`` through the control point ``corner`` to ``end``, in all
+    axes at once (mm): the blend of a rounded corner. Its arc length is in closed form and
+    inverted by Newton's method, so building one costs a few microseconds and its points lie
+    exactly on the curve, evenly spaced in ``s`` to rounding.
+
+    With A = corner - start and B = end - 2 corner + start, B'(u) = 2 (A + u B) and
+    |B'(u)|^2 = 4 (a u^2 + b u + c), a = B.B, b = 2 A.B, c = A.A.
+    """
+
+    def __init__(self, start, corner, end, feed, line):
+        self.start = np.asarray(start, float)
+        self.end = np.asarray(end, float)
+        self.ctrl = np.asarray(corner, float)
+        self.feed, self.line = feed, line
+        self._a_vec = self.ctrl - self.start
+        self._b_vec = self.end - 2.0 * self.ctrl + self.start
+        a, b, c = (float(self._b_vec @ self._b_vec), 2.0 * float(self._a_vec @ self._b_vec),
+                   float(self._a_vec @ self._a_vec))
+        self._abc = a, b, c
+        self.length = float(self._arc_length(np.ones(1))[0])
+        # |A x B| from the Gram determinant (any number of axes): curvature |A x B| / (2 q^1.5)
+        cross = math.sqrt(max(a * c - (0.5 * b) ** 2, 0.0))
+        u_min = min(max(-b / (2.0 * a), 0.0), 1.0) if a > 0 else 0.0
+        q_min = max(a * u_min * u_min + b * u_min + c, 1e-300)
+        self.curvature = cross / (2.0 * q_min**1.5)
+
+    def _speed(self, u):
+        """|B'(u)| (mm per unit u)."""
+        a, b, c = self._abc
+        return 2.0 * np.sqrt(np.maximum(a * u * u + b * u + c, 0.0))
+
+    def _arc_length(self, u):
+        """Arc length (mm) from u = 0 to ``u``: the integral of 2 sqrt(a u^2 + b u + c)."""
+        a, b, c = self._abc
+        if a <= 1e-24 * max(c, 1e-300):            # a straight, evenly parametrised line
+            return 2.0 * math.sqrt(c) * u
+        disc = 4.0 * a * c - b * b
+        if a <= 1e-6 * c or disc <= 1e-14 * a * c:  # nearly straight: the closed form cancels
+            return self._quadrature(u)
+        ra = math.sqrt(a)
+        q = np.sqrt(np.maximum(a * u * u + b * u + c, 0.0))
+        t = 2.0 * a * u + b
+        rc = math.sqrt(c)
+        # 2 [F(u) - F(0)], F(x) = t q / (4a) + disc / (8 a^1.5) ln(t + 2 sqrt(a) q)
+        return (t * q - b * rc) / (2.0 * a) + disc / (4.0 * a * ra) * np.log(
+            (t + 2.0 * ra * q) / (b + 2.0 * ra * rc))
+
+    def _quadrature(self, u):
+        """Arc length by 8-point Gauss-Legendre (a fallback for degenerate parabolas)."""
+        u = np.asarray(u, float)
+        half = 0.5 * u
+        nodes = half[:, None] * (1.0 + _GL_NODES[None, :])
+        return half * (self._speed(nodes) @ _GL_WEIGHTS)
+
+    def _u_of_s(self, s):
+        """Bezier parameter at arc length ``s`` (mm) by safeguarded Newton iterations."""
+        s = np.clip(np.asarray(s, float), 0.0, self.length)
+        u = s / self.length if self.length > 0 else np.zeros_like(s)
+        for _ in range(8):
+            f = self._arc_length(u) - s
+            du = f / np.maximum(self._speed(u), 1e-300)
+            u = np.clip(u - du, 0.0, 1.0)
+            if np.max(np.abs(f)) <= 1e-13 * max(self.length, 1.0):
+                break
+        return u
+
+    def points(self, s):
+        s = np.asarray(s, float)
+        u = self._u_of_s(s)[:, None]
+        out = self.start + 2.0 * u * self._a_vec + u * u * self._b_vec
+        return self._exact_ends(s, out)
+
+    def tangent(self, s):
+        u = float(self._u_of_s(np.array([s]))[0])
+        d = self._a_vec + u * self._b_vec
+        n = np.linalg.norm(d)
+        return d / n if n > 0 else super().tangent(s)
+
+
+class Trimmed(Segment):
+    """The part of ``seg`` from arc length ``s0`` to ``s1`` (mm), parametrised by its own arc
+    length: what is left of a curve whose ends a corner blend has taken."""
+
+    def __init__(self, seg, s0, s1):
+        self.base = seg.base if isinstance(seg, Trimmed) else seg
+        offset = seg.s0 if isinstance(seg, Trimmed) else 0.0
+        self.s0, self.s1 = offset + float(s0), offset + float(s1)
+        self.length = self.s1 - self.s0
+        ends = self.base.points(np.array([self.s0, self.s1]))
+        self.start, self.end = ends[0], ends[1]
+        self.feed, self.line, self.rapid = seg.feed, seg.line, seg.rapid
+        self.curvature = seg.curvature
+        self.blend = seg.blend
+
+    def points(self, s):
+        s = np.asarray(s, float)
+        out = self.base.points(self.s0 + np.clip(s, 0.0, self.length))
+        return self._exact_ends(s, out)
+
+    def tangent(self, s):
+        return self.base.tangent(self.s0 + min(max(s, 0.0), self.length))

@@ -12,10 +12,17 @@ distance from the corner is r / cos(theta/2) - r <= Tol, and its distance from t
 smaller still. The speed on it is whatever the feedrate optimizer finds: the axis
 accelerations bound it, v = sqrt(a r) on a circle.
 
+Corners between any two feed moves (lines, arcs, helices, G5/G5.1 splines, NURBS, in any
+plane and with Z) are rounded; between two straight XY moves by the shapes above, otherwise by
+the ``adaptive`` or ``average`` parabola (all axes at once: a quadratic Bezier tangent to both
+curves where they are left, its control point where their tangents meet), each checked
+against the band by sampling both ways (the blend's distance to the curves it replaces, and
+theirs to it) and shortened until it fits.
+
 No corner is rounded where a controller must not: at a stop (program start and end, M0/M1/M2/
 M30, G4), in G61/G61.1 (tolerance 0), on a rapid (G0) or between a rapid and a feed move, and
-where a move also travels along Z (a plunge or a ramp into the part). A reversal (a turn of
-pi) is left exact: no arc inside the band can round it.
+next to a pure Z plunge. A reversal (a turn of pi) is left exact: no blend inside the band can
+round it.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import math
 
 import numpy as np
 
-from .geometry import Arc, Bezier, Line, turn_angle
+from .geometry import Arc, Line, Parabola, Trimmed, turn_angle
 from .interpolate import Stop
 
 #: What the arcs leave of the tolerance (mm): the planner follows a tangent arc within ~1 nm
@@ -46,8 +53,14 @@ def corner_deviation(radius: float, theta: float) -> float:
 
 
 def _in_plane_line(seg) -> bool:
-    return isinstance(seg, Line) and not seg.rapid and (len(seg.start) < 3 or
-                                                         seg.start[2] == seg.end[2])
+    """A straight move in the XY plane (the shapes of the ``arc`` smoother apply to it)."""
+    return isinstance(seg, Line) and (len(seg.start) < 3 or seg.start[2] == seg.end[2])
+
+
+def _plunge(seg) -> bool:
+    """A straight move along Z alone (a plunge or a retract): its corners stay exact."""
+    return isinstance(seg, Line) and len(seg.start) > 2 and \
+        not np.any(seg.delta[:2]) and seg.delta[2] != 0
 
 
 def _tolerance(seg, default: float) -> float:
@@ -55,17 +68,20 @@ def _tolerance(seg, default: float) -> float:
 
 
 def _roundable(seg, nxt, default: float):
-    """(tolerance mm, turn rad) of the corner between ``seg`` and ``nxt`` if it may be
-    rounded, else None: two straight XY feed moves, a tolerance in force, neither straight on
-    nor a reversal."""
-    if nxt is None or isinstance(seg, Stop) or isinstance(nxt, Stop) or \
-            not (_in_plane_line(seg) and _in_plane_line(nxt)):
+    """(tolerance mm, turn rad, t_in, t_out) of the corner between ``seg`` and ``nxt`` if it
+    may be rounded, else None: two feed moves, no plunge, a tolerance in force, neither
+    straight on nor a reversal."""
+    if nxt is None or isinstance(seg, Stop) or isinstance(nxt, Stop) or seg.rapid or \
+            nxt.rapid or _plunge(seg) or _plunge(nxt):
         return None
     tol = min(_tolerance(seg, default), _tolerance(nxt, default))
-    theta = turn_angle(seg.delta / seg.length, nxt.delta / nxt.length)
-    if tol <= 0 or theta < MIN_TURN or theta > math.pi - 1e-6:
+    if tol <= 0:
         return None
-    return tol, theta
+    t_in, t_out = seg.tangent(seg.length), nxt.tangent(0.0)
+    theta = turn_angle(t_in, t_out)
+    if theta < MIN_TURN or theta > math.pi - 1e-6:
+        return None
+    return tol, theta, t_in, t_out
 
 
 class CornerReport:
@@ -78,12 +94,13 @@ class CornerReport:
         self.max_allowed = 0.0
 
 
-def _round_corners(items, tolerance_mm, report, shape):
+def _round_corners(items, tolerance_mm, report, shape, half_length):
     """Yield ``items`` (segments and Stops) with every roundable corner (see ``_roundable``)
-    replaced by line, blend, line. ``shape(corner, t_in, t_out, theta, budget, reach, feed,
-    line)`` returns (distance of the tangent points from the corner, blend segment, distance
-    of the corner from the blend), with ``budget`` the usable tolerance and ``reach`` how far
-    along each leg the blend may go (mm)."""
+    replaced by leg, blend, leg. Between two straight XY moves ``shape(corner, t_in, t_out,
+    theta, budget, reach, feed, line)`` returns (distance of the tangent points from the
+    corner, blend segment, distance of the corner from the blend), with ``budget`` the usable
+    tolerance and ``reach`` how far along each leg the blend may go (mm); elsewhere a parabola
+    of half-length ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band."""
     report = report if report is not None else CornerReport()
     pending = None                     # the last move, possibly shortened at its start
     items = iter(items)
@@ -100,32 +117,104 @@ def _round_corners(items, tolerance_mm, report, shape):
             else:
                 pending = item
             continue
-        tol, theta = corner_at
-        t_in = pending.delta / pending.length
-        t_out = item.delta / item.length
-        # The incoming line is ours up to its (possibly trimmed) start; the outgoing one
+        tol, theta, t_in, t_out = corner_at
+        # The incoming move is ours up to its (possibly trimmed) start; the outgoing one
         # only half, unless no corner at its end will be rounded.
         rounds_next = _roundable(item, ahead, tolerance_mm) is not None
-        reach = min(pending.length, 0.5 * item.length if rounds_next else item.length)
-        corner = pending.end
-        d, blend, deviation = shape(corner, t_in, t_out, theta,
-                                    max(tol - TOLERANCE_MARGIN, 0.0), reach,
-                                    min(pending.feed, item.feed), item.line)
-        p_in, p_out = corner - d * t_in, corner + d * t_out
-        shortened = Line(pending.start, p_in, pending.feed, pending.line)
-        shortened.blend = pending.blend
-        if shortened.length > 1e-12:
-            yield shortened
+        reach = (pending.length, 0.5 * item.length if rounds_next else item.length)
+        budget = max(tol - TOLERANCE_MARGIN, 0.0)
+        feed = min(pending.feed, item.feed)
+        if isinstance(pending, Line) and isinstance(item, Line):
+            if shape is None or not (_in_plane_line(pending) and _in_plane_line(item)):
+                shape = _parabola_of(half_length)
+            d, blend, deviation = shape(pending.end, t_in, t_out, theta, budget, min(reach),
+                                        feed, item.line)
+            d_in = d_out = d
+        else:
+            d_in, d_out, blend, deviation = _curve_blend(
+                pending, item, half_length(budget, theta, len(t_in)), budget, reach, feed)
+        before, after = _trim(pending, 0.0, pending.length - d_in), \
+            _trim(item, d_out, item.length)
+        if before is not None:
+            yield before
         blend.blend = item.blend
         yield blend
         report.rounded += 1
         report.max_deviation = max(report.max_deviation, deviation)
         report.max_allowed = max(report.max_allowed, tol)
-        rest = Line(p_out, item.end, item.feed, item.line)
-        rest.blend = item.blend
-        pending = rest if rest.length > 1e-12 else None
+        pending = after
     if pending is not None:
         yield pending
+
+
+def _trim(seg, s0, s1):
+    """The part of ``seg`` from s0 to s1 (mm), a Line for a line; None if nothing is left."""
+    if s1 - s0 <= 1e-12:
+        return None
+    if isinstance(seg, Line):
+        ends = seg.points(np.array([s0, s1]))
+        out = Line(ends[0], ends[1], seg.feed, seg.line)
+    else:
+        out = Trimmed(seg, s0, s1)
+    out.blend = seg.blend
+    return out
+
+
+def _distance_to_polyline(points, poly):
+    """Distance (mm) of each of ``points`` (m, d) to the polyline ``poly`` (k, d)."""
+    a, ab = poly[:-1], np.diff(poly, axis=0)
+    rel = points[:, None, :] - a[None, :, :]
+    den = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+    u = np.clip(np.einsum("mkd,kd->mk", rel, ab) / den, 0.0, 1.0)
+    gap = rel - u[:, :, None] * ab[None, :, :]
+    return np.sqrt(np.min(np.einsum("mkd,mkd->mk", gap, gap), axis=1))
+
+
+#: Samples per blend (and per replaced piece) when a curved corner is checked against the band.
+BAND_SAMPLES = 33
+
+
+def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
+    """A parabola joining ``seg_in`` at ``d_in`` before its end to ``seg_out`` at ``d_out``
+    after its start with continuous tangents, within ``budget`` (mm) of the curves it replaces
+    (and they of it). Returns (d_in, d_out, blend, deviation)."""
+    length_in = seg_in.length
+    d = min(half, reach[0], reach[1])
+    for _ in range(40):
+        p_in = seg_in.points(np.array([length_in - d]))[0]
+        p_out = seg_out.points(np.array([d]))[0]
+        control = _tangent_meet(p_in, seg_in.tangent(length_in - d), p_out,
+                                seg_out.tangent(d))
+        if control is not None:
+            blend = Parabola(p_in, control, p_out, feed, seg_out.line)
+            replaced = np.vstack([
+                seg_in.points(np.linspace(length_in - d, length_in, BAND_SAMPLES)),
+                seg_out.points(np.linspace(0.0, d, BAND_SAMPLES))[1:]])
+            drawn = blend.points(np.linspace(0.0, blend.length, BAND_SAMPLES))
+            deviation = max(float(np.max(_distance_to_polyline(drawn, replaced))),
+                            float(np.max(_distance_to_polyline(replaced, drawn))))
+            if deviation <= budget:
+                return d, d, blend, deviation
+            d *= max(0.5, min(0.95, 0.95 * budget / deviation))
+        else:
+            d *= 0.5
+    raise AssertionError("no blend fits the band")    # d -> 0 always fits: unreachable
+
+
+def _tangent_meet(p_in, t_in, p_out, t_out):
+    """Where the tangent line forward from ``p_in`` and backward from ``p_out`` come closest
+    (the midpoint of their common normal); None unless both reach it going the right way."""
+    w = p_in - p_out
+    b = float(t_in @ t_out)
+    den = 1.0 - b * b
+    if den <= 1e-12:
+        return None
+    d, e = float(t_in @ w), float(t_out @ w)
+    alpha = (b * e - d) / den                 # along t_in from p_in
+    beta = (e - b * d) / den                  # along t_out from p_out (negative: backward)
+    if alpha <= 0.0 or beta >= 0.0:
+        return None
+    return 0.5 * ((p_in + alpha * t_in) + (p_out + beta * t_out))
 
 
 def _arc_shape(corner, t_in, t_out, theta, budget, reach, feed, line):
@@ -153,6 +242,14 @@ def parabola_deviation(half: float, theta: float) -> float:
     return 0.5 * half * math.sin(0.5 * theta)
 
 
+def _parabola_of(half_length):
+    """The parabola shape whose half-length is ``half_length(budget, theta, n_axes)``."""
+    def shape(corner, t_in, t_out, theta, budget, reach, feed, line):
+        half = half_length(budget, theta, len(t_in))
+        return _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line)
+    return shape
+
+
 def _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line):
     """The running average's blend of half-length ``half``: a running average over a window
     of length 2D, slid along two straight legs, leaves the legs where the window holds one of
@@ -163,32 +260,36 @@ def _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line)
     if parabola_deviation(half, theta) > budget:    # the band is checked, not assumed
         half = budget / parabola_deviation(1.0, theta)
     p_in, p_out = corner - half * t_in, corner + half * t_out
-    ctrl = np.array([p_in[:2], corner[:2], p_out[:2]])
-    return half, Bezier(p_in, p_out, (0, 1), ctrl, feed, line), parabola_deviation(half, theta)
+    return half, Parabola(p_in, corner, p_out, feed, line), parabola_deviation(half, theta)
+
+
+def average_half(budget, theta, n_axes):
+    """The thesis's running average (5.4): window length N v dT = 2 sqrt(2) Tol for two axes
+    ((5.11) corrected; 4 Tol / sqrt(d) for d moving axes), half of it on each leg (mm)."""
+    return 2.0 * budget / math.sqrt(min(n_axes, 2))
+
+
+def adaptive_half(budget, theta, n_axes):
+    """The running average whose length each corner chooses (6.4): the half-length (mm) that
+    puts the corner exactly on the tolerance, 2 Tol / sin(theta/2)."""
+    return budget / parabola_deviation(1.0, theta)
 
 
 def blend_corners(items, tolerance_mm: float = 0.0, report: CornerReport | None = None):
     """Corners rounded by tangent arcs within the tolerance in force (a segment's ``blend``:
-    G64 P, 0 in G61; otherwise ``tolerance_mm``), thesis 5.3."""
-    return _round_corners(items, tolerance_mm, report, _arc_shape)
+    G64 P, 0 in G61; otherwise ``tolerance_mm``), thesis 5.3; corners that are not between
+    two straight XY moves get the adaptive parabola."""
+    return _round_corners(items, tolerance_mm, report, _arc_shape, adaptive_half)
 
 
 def average_corners(items, tolerance_mm=0.0, report=None):
-    """The thesis's running average (5.4): window length N v dT = 2 sqrt(2) Tol for two axes
-    ((5.11) corrected; 4 Tol / sqrt(d) for d axes), half of it on each leg."""
-    def shape(corner, t_in, t_out, theta, budget, reach, feed, line):
-        half = 2.0 * budget / math.sqrt(min(len(t_in), 2))      # the XY plane: d = 2
-        return _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line)
-    return _round_corners(items, tolerance_mm, report, shape)
+    """Every corner blended by the thesis's running average (``average_half``)."""
+    return _round_corners(items, tolerance_mm, report, None, average_half)
 
 
 def adaptive_corners(items, tolerance_mm=0.0, report=None):
-    """Running average whose length each corner chooses (6.4): the half-length that puts the
-    corner exactly on the tolerance, 2 Tol / sin(theta/2)."""
-    def shape(corner, t_in, t_out, theta, budget, reach, feed, line):
-        half = budget / parabola_deviation(1.0, theta)
-        return _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line)
-    return _round_corners(items, tolerance_mm, report, shape)
+    """Every corner blended by the running average of ``adaptive_half``."""
+    return _round_corners(items, tolerance_mm, report, None, adaptive_half)
 
 
 #: Smoothers by name (``--smoother``); the first is the default.

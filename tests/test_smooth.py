@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.config import preset
-from cncinterp.geometry import Arc, Line, Segment
+from cncinterp.geometry import Arc, Line, Segment, turn_angle
 from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation, corner_radius, parabola_deviation
 
 from .conftest import lines_of, run_plan, segments
@@ -79,12 +79,13 @@ def test_no_rounding_of_a_plunge(xyz, smoother):
 
 
 def test_average_filter_length_from_5_11_and_adaptive_uses_the_band(xy):
-    from cncinterp.geometry import Bezier
+    from cncinterp.geometry import Parabola
     tol = 0.1
     segs, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, tol, "average")
-    blend = [s for s in segs if isinstance(s, Bezier)][0]
+    blend = [s for s in segs if isinstance(s, Parabola)][0]
     half = 2 * (tol - TOLERANCE_MARGIN) / math.sqrt(2)       # N v dT / 2, N from (5.11)
-    assert blend.ctrl == pytest.approx(np.array([[2.5 - half, 0], [2.5, 0], [2.5, half]]))
+    assert np.vstack([blend.start, blend.ctrl, blend.end]) == pytest.approx(
+        np.array([[2.5 - half, 0], [2.5, 0], [2.5, half]]))
     assert report.max_deviation == pytest.approx(parabola_deviation(half, math.pi / 2))
     assert report.max_deviation == pytest.approx((tol - TOLERANCE_MARGIN) / 2)
     _, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, tol, "adaptive")
@@ -161,3 +162,39 @@ def test_random_polylines_stay_in_the_band(case):
     summary, cols = run_plan_tol(text, m, tol, smoother)
     check_trajectory(cols, m, programmed, {s.line: s.feed for s in programmed},
                      path_tol=tol, corner_tol=tol)
+
+
+# -- every corner kind (issue 10) --------------------------------------------------------------
+
+CORNER_KINDS = {
+    "line-arc": "G1 X2 F3000\nG2 X4 Y0 I1 J0\nM2",
+    "arc-arc": "G1 X1 F3000\nG2 X3 Y0 I1 J0\nG2 X5 Y0 I1 J1\nM2",
+    "arc-line XZ": "G18 G1 X1 F3000\nG2 X2 Z-1 I0 K-1\nG1 X3\nM2",
+    "line-spline": "G1 X1 F3000\nG5 X2 Y1 I0.3 J0.6 P-0.2 Q0.4\nG1 X3\nM2",
+    "helix-line": "G1 X1 F3000\nG3 X1 Y0 Z-0.5 I-0.5 J0\nG1 X2 Y0.5\nM2",
+    "3-D lines": "G1 X1 Z-0.3 F3000\nX2 Y0.5 Z-0.1\nX2.5 Y1.5 Z0\nM2",
+    "G19 arc-arc": "G19 G1 Y1 F3000\nG2 Y3 Z0 J1 K0\nG2 Y5 Z0 J1 K1\nM2",
+}
+
+
+@pytest.mark.parametrize("name", list(CORNER_KINDS))
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_every_corner_kind_is_rounded_within_the_band(xyz, name, smoother):
+    text = CORNER_KINDS[name]
+    tol = 0.05
+    exact, _ = run_plan_tol(text, xyz, 0.0, smoother)
+    segs, report = smoothed(text, xyz, tol, smoother)
+    programmed = [s for s in segments(text, xyz) if isinstance(s, Segment)]
+    corners = sum(0.01 < turn_angle(a.tangent(a.length), b.tangent(0.0)) < 3.0
+                  for a, b in zip(programmed, programmed[1:]))
+    assert corners >= 1
+    assert report.rounded == corners and report.max_deviation <= tol
+    summary, cols = run_plan_tol(text, xyz, tol, smoother)
+    check_trajectory(cols, xyz, programmed, {s.line: s.feed for s in programmed},
+                     path_tol=tol, corner_tol=tol)
+    assert summary["cycle_time_s"] < exact["cycle_time_s"]
+
+
+def test_a_ramp_corner_with_z_is_rounded_but_a_plunge_is_not(xyz):
+    assert smoothed("G1 X1 Z-0.2 F600\nX2 Y0.5 Z-0.3\nM2", xyz, 0.1)[1].rounded == 1
+    assert smoothed("G1 X1 F600\nZ-1\nX2\nM2", xyz, 0.1)[1].rounded == 0
