@@ -34,6 +34,7 @@ class Segment:
     rapid: bool = False
     curvature: float = 0.0
     blend: float | None = None      # corner tolerance in force (mm); None: the default
+    merge: float | None = None      # G64 Q (mm): how far the band may move it; None: a share
 
     def points(self, s: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -299,7 +300,7 @@ class Trimmed(Segment):
         self.start, self.end = ends[0], ends[1]
         self.feed, self.line, self.rapid = seg.feed, seg.line, seg.rapid
         self.curvature = seg.curvature
-        self.blend = seg.blend
+        self.blend, self.merge = seg.blend, seg.merge
 
     def points(self, s):
         s = np.asarray(s, float)

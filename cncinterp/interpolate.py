@@ -99,10 +99,10 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
     if flank <= 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3:
         return 0.0, np.inf
-    # The blend (a ramp of the flanks' duration) must last a servo period, and the chords
-    # between samples on it (curvature 2 sin(theta/2) / flank) must sag by CORNER_SAG at most.
+    # The chords between servo samples on the blend (curvature 2 sin(theta/2) / flank) must
+    # sag by CORNER_SAG at most.
     bend = 2.0 * math.sin(0.5 * theta) / flank
-    return flank, min(flank / period, sag_speed(bend, period, CORNER_SAG))
+    return flank, sag_speed(bend, period, CORNER_SAG)
 
 
 def _knots(seg: Segment, step, carry, flank_start, flank_end, rest_grid=(0.0, 0.0)):

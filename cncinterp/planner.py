@@ -162,6 +162,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     from .gcode import Interpreter
     from .macro import Parameters, expand
     from .output import TrajectoryWriter
+    from .band import fit_band
     from .smooth import SMOOTHERS, CornerReport
     from .timeloss import TimeLoss
 
@@ -174,7 +175,9 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     params = Parameters()
     source = expand(lines, params, program_dir, subroutine_path, block_delete)
-    items = tl.watch(SMOOTHERS[smoother](interp.run(tl.lines(source)), tolerance, corners))
+    items = tl.watch(SMOOTHERS[smoother](fit_band(interp.run(tl.lines(source)), tolerance,
+                                                  amax=float(np.min(machine.amax))),
+                                         tolerance, corners))
     for pos, line in plan_positions(items, machine, corner_tol, stats):
         written = writer.write(pos, line)
         tl.add(written, line)

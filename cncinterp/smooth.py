@@ -130,6 +130,9 @@ def _round_corners(items, tolerance_mm, report, shape, half_length):
             d, blend, deviation = shape(pending.end, t_in, t_out, theta, budget, min(reach),
                                         feed, item.line)
             d_in = d_out = d
+            if shape is not _arc_shape and 0.0 < reach[0] - d < SLIVER * d:
+                d_in, blend, deviation = _take_sliver(pending.end, t_in, t_out, reach[0], d,
+                                                      budget, blend, deviation)
         else:
             d_in, d_out, blend, deviation = _curve_blend(
                 pending, item, half_length(budget, theta, len(t_in)), budget, reach, feed)
@@ -145,6 +148,27 @@ def _round_corners(items, tolerance_mm, report, shape, half_length):
         pending = after
     if pending is not None:
         yield pending
+
+
+#: A leg shorter than this share of the blend next to it is taken into the blend: such a
+#: sliver between two blends would leave a servo increment of next to no length and a jump
+#: in direction the guard could only pass by slowing to a crawl.
+SLIVER = 0.5
+
+
+def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, blend, deviation):
+    """The parabola from ``d_in`` before the corner to ``d_out`` after it (mm), unequal legs,
+    if it stays within ``budget`` of them; else the symmetric ``blend`` as it was."""
+    p_in, p_out = corner - d_in * t_in, corner + d_out * t_out
+    longer = Parabola(p_in, corner, p_out, blend.feed, blend.line)
+    legs = np.vstack([np.linspace(p_in, corner, BAND_SAMPLES),
+                      np.linspace(corner, p_out, BAND_SAMPLES)[1:]])
+    drawn = longer.points(np.linspace(0.0, longer.length, BAND_SAMPLES))
+    dev = max(float(np.max(_distance_to_polyline(drawn, legs))),
+              float(np.max(_distance_to_polyline(legs, drawn))))
+    if dev > budget:
+        return d_out, blend, deviation
+    return d_in, longer, dev
 
 
 def _trim(seg, s0, s1):

@@ -1,0 +1,205 @@
+"""The tolerance band along the path (issue 10): runs of short straight feed moves, as CAM
+writes them for surfaces, engraving and pockets, are replaced by a smoother polyline inside
+the band, before the corners are rounded (smooth.py).
+
+    items = fit_band(items, tolerance_mm=0.1)      # segments and stops in, and out
+
+Each vertex V_i of a run is replaced by the running average of the programmed polyline over
+the arc length [S_i - h_i, S_i + h_i] (thesis 5.4's filter, applied to the path instead of the
+increments), with the largest h_i from a ladder (``H_MAX`` tolerances, halved down to 0) for
+which the new vertex, the middle of each new leg and every programmed vertex stay within the
+vertex's share ``q`` of the tolerance (``MERGE_SHARE`` of it, or LinuxCNC's G64 Q when the
+program gives one). A zig-zag inside the band becomes its centre line; a polyline that follows
+a curve keeps it (the average of a curve moves it by h^2 kappa / 6 only). Where a vertex is a
+real corner the average would cut, h falls to 0 and the corner smoother rounds it with the
+full tolerance. Each new leg carries the tolerance that is left for its corners: the tolerance
+less the largest deviation at its ends, so a corner rounded later stays in the band too.
+
+Runs end at anything that is not a straight feed move in the band (an arc, a rapid, a stop, a
+plunge, a change of tolerance or feed) and after ``MAX_RUN`` vertices, so memory stays bounded;
+the ends of a run stay where they are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import Line
+from .interpolate import Stop
+
+#: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
+MERGE_SHARE = 0.6
+#: Largest half-window of the running average, in tolerances.
+H_MAX = 20.0
+#: Halvings of the half-window tried before a vertex is left where it is.
+LADDER = 6
+#: Vertices per run at most (bounded memory).
+MAX_RUN = 1024
+
+
+class BandReport:
+    """What the band stage did: vertices moved and the largest distance moved (mm)."""
+
+    def __init__(self):
+        self.moved = 0
+        self.max_deviation = 0.0
+
+
+def _tolerance(seg, default):
+    return default if seg.blend is None else seg.blend
+
+
+def _member(seg, default):
+    """The band budget ``q`` (mm) of a straight feed move that may join a run, else None."""
+    if not isinstance(seg, Line) or seg.rapid or seg.length <= 0:
+        return None
+    if len(seg.start) > 2 and not np.any(seg.delta[:2]):
+        return None                              # a plunge
+    tol = _tolerance(seg, default)
+    if tol <= 0:
+        return None
+    merge = getattr(seg, "merge", None)
+    return min(tol, merge) if merge is not None else MERGE_SHARE * tol
+
+
+def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
+             amax: float | None = None):
+    """Yield ``items`` with each run of short straight moves smoothed inside the band (module
+    docstring). ``tolerance_mm`` applies where the program sets none (G64 without P). With
+    ``amax`` (mm/s^2, the smallest axis limit) a run is smoothed only where
+    ``estimated_time`` says it is faster."""
+    report = report if report is not None else BandReport()
+    run = []
+    key = None
+    for item in items:
+        q = None if isinstance(item, Stop) else _member(item, tolerance_mm)
+        this = None if q is None else (q, _tolerance(item, tolerance_mm), item.feed)
+        if run and (this != key or len(run) >= MAX_RUN or
+                    not np.array_equal(run[-1].end, item.start)):
+            yield from _smoothed(run, key, report, amax)
+            run = []
+        if this is None:
+            yield item
+            continue
+        key = this
+        run.append(item)
+    if run:
+        yield from _smoothed(run, key, report, amax)
+
+
+def _smoothed(run, key, report, amax):
+    """The run's lines through the smoothed vertices (the run's ends kept)."""
+    if len(run) < 2:
+        return run
+    q, tol, feed = key
+    vertices = np.vstack([run[0].start] + [seg.end for seg in run])
+    new, moved, _ = smooth_vertices(vertices, q, H_MAX * tol)
+    if amax is not None and estimated_time(new, tol - moved, feed, amax) >= \
+            estimated_time(vertices, np.full(len(vertices), tol), feed, amax):
+        return run                               # the band would not pay here
+    report.moved += int(np.count_nonzero(moved > 0))
+    report.max_deviation = max(report.max_deviation, float(moved.max()))
+    out = []
+    for k, seg in enumerate(run):
+        line = Line(new[k], new[k + 1], feed, seg.line)
+        line.blend = tol - max(moved[k], moved[k + 1])
+        if line.length > 1e-12:
+            out.append(line)
+    return out
+
+
+def _integral(vertices, s_vert, s):
+    """Integral (mm^2 per axis) of the polyline's position from arc length 0 to ``s``."""
+    lengths = np.diff(s_vert)
+    seg_int = 0.5 * lengths[:, None] * (vertices[:-1] + vertices[1:])
+    cum = np.vstack([np.zeros((1, vertices.shape[1])), np.cumsum(seg_int, axis=0)])
+    k = np.clip(np.searchsorted(s_vert, s, side="right") - 1, 0, len(lengths) - 1)
+    ds = s - s_vert[k]
+    slope = (vertices[k + 1] - vertices[k]) / np.maximum(lengths[k], 1e-300)[:, None]
+    return cum[k] + ds[:, None] * vertices[k] + 0.5 * (ds * ds)[:, None] * slope
+
+
+def _running_average(vertices, s_vert, h):
+    """Average of the polyline over [S_i - h_i, S_i + h_i] at every vertex (h_i > 0)."""
+    lo, hi = s_vert - h, s_vert + h
+    width = np.maximum(hi - lo, 1e-300)[:, None]
+    return (_integral(vertices, s_vert, hi) - _integral(vertices, s_vert, lo)) / width
+
+
+def _distance_to_run(points, vertices, near, reach):
+    """Distance (mm) of each point to the programmed polyline's segments whose index lies
+    within ``reach`` of ``near`` (the segment each point belongs to)."""
+    n_seg = len(vertices) - 1
+    best = np.full(len(points), np.inf)
+    for off in range(-reach, reach + 1):
+        k = np.clip(near + off, 0, n_seg - 1)
+        a, b = vertices[k], vertices[k + 1]
+        ab = b - a
+        u = np.clip(np.sum((points - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1),
+                                                                    1e-300), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(points - a - u[:, None] * ab, axis=1))
+    return best
+
+
+def smooth_vertices(vertices, q, h_max):
+    """New vertices (n, d) mm for the polyline ``vertices`` and how far each moved (mm): the
+    running average with the largest half-window <= ``h_max`` that keeps the new vertex, the
+    middle of its new legs, and the programmed vertex itself within ``q`` of the other path.
+    The first and last vertices stay."""
+    n = len(vertices)
+    s_vert = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0),
+                                                             axis=1))])
+    room = np.minimum(s_vert, s_vert[-1] - s_vert)           # 0 at both ends
+    level = np.zeros(n, int)                                 # index into the ladder
+    ladder = np.concatenate([h_max * 0.5 ** np.arange(LADDER), [0.0]])
+    mean_len = s_vert[-1] / max(n - 1, 1)
+    reach = int(min(np.ceil(h_max / max(mean_len, 1e-12)) + 1, 64))
+    index = np.minimum(np.arange(n), n - 2)
+    for _ in range(LADDER + 2):
+        h = np.minimum(ladder[level], room)
+        h = np.where(_spans_neighbours(h, vertices), h, 0.0)
+        new = np.where((h > 0)[:, None], _running_average(vertices, s_vert,
+                                                          np.maximum(h, 1e-300)), vertices)
+        bad = _distance_to_run(new, vertices, index, reach) > q
+        mid = 0.5 * (new[:-1] + new[1:])
+        bad_mid = _distance_to_run(mid, vertices, np.arange(n - 1), reach) > q
+        bad[:-1] |= bad_mid
+        bad[1:] |= bad_mid
+        # every programmed vertex stays within q of the new path (its corners are reached)
+        back = _distance_to_run(vertices, new, index, 2) > q
+        bad |= back
+        bad &= level < LADDER
+        if not bad.any():
+            break
+        level[bad] += 1
+    h = np.minimum(ladder[level], room)
+    new = np.where((h > 0)[:, None], new, vertices)
+    new[0], new[-1] = vertices[0], vertices[-1]
+    moved = np.linalg.norm(new - vertices, axis=1)
+    return new, moved, h
+
+
+def _spans_neighbours(h, vertices):
+    """Whether each vertex's window reaches past both its neighbours: only then does the
+    average smooth the path rather than cut one corner (which the corner smoother does
+    better, with the whole tolerance)."""
+    legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    need = np.maximum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
+    return h >= need
+
+
+def estimated_time(vertices, corner_tol, feed, amax):
+    """A quick estimate (s) of the time along a polyline whose corners are rounded by the
+    adaptive parabola: at vertex i, half-length D = min(2 tol_i / sin(theta_i / 2), half of
+    each leg) and speed sqrt(amax D / sin(theta_i / 2)) (the blend's centripetal need), at
+    most ``feed``; each leg at the mean of its two end speeds."""
+    legs = np.diff(vertices, axis=0)
+    length = np.linalg.norm(legs, axis=1)
+    unit = legs / np.maximum(length, 1e-300)[:, None]
+    cos = np.clip(np.sum(unit[:-1] * unit[1:], axis=1), -1.0, 1.0)
+    half_sin = np.maximum(np.sqrt(0.5 * (1.0 - cos)), 1e-12)
+    d = np.minimum(2.0 * corner_tol[1:-1] / half_sin, 0.5 * np.minimum(length[:-1],
+                                                                        length[1:]))
+    speed = np.minimum(np.sqrt(amax * d / half_sin), feed)
+    ends = np.concatenate([[feed], speed, [feed]])
+    return float(np.sum(length / (0.5 * (ends[:-1] + ends[1:]))))

@@ -1,0 +1,93 @@
+"""The band along the path: runs of short lines smoothed inside the tolerance (issue 10.3)."""
+
+import math
+import os
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cncinterp.band import BandReport, fit_band, smooth_vertices
+from cncinterp.config import machine_from_dict
+from cncinterp.gcode import Interpreter
+from cncinterp.geometry import Segment
+
+from .conftest import lines_of, segments
+from .guarantees import check_trajectory
+from .test_smooth import run_plan_tol
+
+ROUTER = machine_from_dict({"servo_period": 0.001, "axes": {
+    "x": {"vmax": 100.0, "amax": 1000.0}, "y": {"vmax": 100.0, "amax": 1000.0},
+    "z": {"vmax": 50.0, "amax": 500.0}}})
+
+
+def zigzag(n=200, seg=0.2, amplitude=0.1, feed=6000):
+    """``n`` segments of ``seg`` mm, vertices alternately 0 and ``amplitude`` off the x axis."""
+    dx = math.sqrt(seg**2 - amplitude**2)
+    moves = [f"G1 X{k * dx:.4f} Y{(k % 2) * amplitude:.4f}" for k in range(1, n + 1)]
+    return "G21 G90 G17\nG0 X0 Y0\n" + f"{moves[0]} F{feed}\n" + "\n".join(moves[1:]) + "\nM2"
+
+
+def test_a_zigzag_inside_the_band_becomes_its_centre_line():
+    dx = math.sqrt(0.2**2 - 0.1**2)
+    v = np.column_stack([np.arange(41) * dx, (np.arange(41) % 2) * 0.1])
+    new, moved, _ = smooth_vertices(v, 0.06, 2.0)
+    assert np.allclose(new[[0, -1]], v[[0, -1]])
+    inner = new[5:-5]
+    assert np.allclose(inner[:, 1], 0.05, atol=2e-3)
+    assert moved.max() <= 0.06
+
+
+def test_zigzag_plans_as_fast_as_a_straight_line():
+    """Issue 10's target: at 0.1 mm, at most 1.1 x a straight line of the same length."""
+    text = zigzag()
+    straight = "G21 G90 G17\nG0 X0 Y0\nG1 X40 F6000\nM2"
+    zz, cols = run_plan_tol(text, ROUTER, 0.1)
+    line, _ = run_plan_tol(straight, ROUTER, 0.1)
+    assert zz["cycle_time_s"] <= 1.1 * line["cycle_time_s"]
+    segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
+    check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=0.1,
+                     corner_tol=0.1)
+
+
+def test_a_polygon_of_long_sides_is_left_to_the_corner_smoother():
+    text = "G1 X20 F6000\nY20\nX0\nY0\nM2"
+    report = BandReport()
+    items = list(fit_band(Interpreter(ROUTER).run(lines_of(text)), 0.1, report))
+    assert report.moved == 0 and len([i for i in items if isinstance(i, Segment)]) == 4
+
+
+def test_no_band_without_a_tolerance_or_with_g64_q0():
+    for text, tol in ((zigzag(20), 0.0), ("G64 P0.1 Q0\n" + zigzag(20), 0.0)):
+        report = BandReport()
+        list(fit_band(Interpreter(ROUTER).run(lines_of(text)), tol, report))
+        assert report.moved == 0
+
+
+@st.composite
+def noisy_polyline(draw):
+    """Short segments along a wavy line with CAM-like noise, rounded to 3 decimals."""
+    n = draw(st.integers(5, 60))
+    step = draw(st.floats(0.05, 0.5))
+    noise = draw(st.floats(0.0, 0.2))
+    bend = draw(st.floats(-0.3, 0.3))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31)))
+    x = y = 0.0
+    heading = 0.0
+    moves = []
+    for _ in range(n):
+        heading += bend * step + rng.normal(0.0, noise)
+        x, y = x + step * math.cos(heading), y + step * math.sin(heading)
+        moves.append(f"G1 X{x:.3f} Y{y:.3f}")
+    feed = draw(st.sampled_from([600, 3000, 6000]))
+    return "G21 G90 G17\nG0 X0 Y0\n" + f"{moves[0]} F{feed}\n" + "\n".join(moves[1:]) + "\nM2"
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 3, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(noisy_polyline(), st.sampled_from([0.01, 0.05, 0.2]))
+def test_random_polylines_keep_the_band_the_limits_and_the_end(text, tol):
+    segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
+    summary, cols = run_plan_tol(text, ROUTER, tol)
+    check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=tol,
+                     corner_tol=tol)
