@@ -134,6 +134,8 @@ def _counted(lines, progress):
 def _open_input(path):
     if path == "-":
         return sys.stdin.buffer, "<stdin>", None
+    if path.lower().endswith((".parquet", ".pq")) and os.path.isfile(path):
+        return _open_parquet(path), path, None
     if os.path.isdir(path):
         raise _Failure(f"{path}: is a directory, not a program")
     try:
@@ -141,6 +143,37 @@ def _open_input(path):
     except OSError as exc:
         raise _Failure(f"{path}: {exc.strerror}") from None
     return f, path, os.fstat(f.fileno()).st_size
+
+
+def _open_parquet(path):
+    """A Parquet trajectory as the lines of its CSV (output.parquet.ParquetLines)."""
+    from .output import TrajectoryFormatError
+    from .output.parquet import ParquetLines, ParquetMissing
+
+    try:
+        return ParquetLines(path)
+    except ParquetMissing as exc:
+        raise _Failure(f"{path}: {exc}") from None
+    except TrajectoryFormatError as exc:
+        raise _Failure(f"{path}:{exc.line}: {exc.message}") from None
+    except Exception as exc:                 # pyarrow's errors on a file that is not Parquet
+        raise _Failure(f"{path}: not a Parquet trajectory ({exc})") from None
+
+
+def _parquet_or(output, out, work):
+    """``work(out)``, or for a .parquet ``output`` ``work`` on a ParquetSink over ``out``,
+    closed (its footer written) before the file is put in place."""
+    from .output.parquet import ParquetMissing, ParquetSink, is_parquet_name
+
+    if not is_parquet_name(output):
+        return work(out)
+    try:
+        sink = ParquetSink(out)
+    except ParquetMissing as exc:
+        raise _Failure(f"{output}: {exc}") from None
+    result = work(sink)
+    sink.close()
+    return result
 
 
 def _human_summary(s: dict) -> str:
@@ -211,9 +244,10 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     stream, name, size = _open_input(program)
     try:
         with _progress(size, quiet, "planning") as progress:
-            summary = _produce(output, lambda out: plan_program(
+            summary = _produce(output, lambda out: _parquet_or(
+                output, out, lambda out: plan_program(
                 _lines(stream, name, progress), machine, out, tolerance=tolerance,
-                smoother=smoother), name, summary_file)
+                smoother=smoother)), name, summary_file)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()
@@ -420,13 +454,17 @@ def plot(files, output, labels, machine_file, preset_name):
     _check_outputs(output)
     machine = _machine(machine_file, preset_name)
     suffix = output.rsplit(".", 1)[-1] if "." in output else "png"
+    source = f"--machine {machine_file}" if machine_file else f"preset {preset_name}"
     try:
         with atomic_output(output) as out:
-            plot_files(list(files), out, machine, list(labels), image_format=suffix)
+            warnings = plot_files(list(files), out, machine, list(labels),
+                                  image_format=suffix, limits_source=source)
     except PlotError as exc:
         raise _Failure(str(exc)) from None
     except OSError as exc:
         raise _Failure(f"{exc.filename or output}: {exc.strerror or exc}") from None
+    for warning in warnings:
+        click.echo(warning, err=True)
 
 
 
@@ -442,7 +480,7 @@ def _report_kind(output):
 
 @main.command()
 @click.argument("program")
-@click.option("--controller", "controller_name", default=None,
+@click.option("--controller", "controller_name", default=None, type=_Controller(),
               help="Also simulate with this controller and show the contour error. " +
               _controller_help())
 @_common_options("Report file: .html, one self-contained page (- for stdout), or .png.")
@@ -464,18 +502,19 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
             plant, controller = load_plant(machine), get_controller(controller_name)
         except config.MachineError as exc:
             raise _Failure(f"{exc}") from None
-        except KeyError as exc:
-            raise _Failure(exc.args[0]) from None
-    stream, name, _ = _open_input(program)
+    stream, name, size = _open_input(program)
     options = {"program": name, "machine": machine_file or f"preset {preset_name}",
                "tolerance": f"{tolerance:g} mm", "smoother": smoother,
                "controller": controller_name or "none"}
 
     def work(out):
-        data = collect(_lines(stream, name, None), machine, options, tolerance, smoother,
-                       controller, plant)
+        with _progress(size, quiet, "reporting") as progress:
+            data = collect(_lines(stream, name, progress), machine, options, tolerance,
+                           smoother, controller, plant)
         (write_png if kind == "png" else write_html)(data, out)
-        return data.summary
+        if data.simulation is None:
+            return data.summary
+        return {**data.summary, "simulation": data.simulation}
 
     try:
         summary = _produce(output, work, name, summary_file)
