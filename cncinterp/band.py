@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import Line
-from .interpolate import Stop
+from .motion_types import Stop
 
 #: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
 MERGE_SHARE = 0.6

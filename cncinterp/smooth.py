@@ -32,7 +32,7 @@ import math
 import numpy as np
 
 from .geometry import Arc, Line, Parabola, Trimmed, turn_angle
-from .interpolate import Stop
+from .motion_types import Stop
 
 #: What the arcs leave of the tolerance (mm): the planner follows a tangent arc within ~1 nm
 #: (its ramps cut the chords by at most a T^2 / 8), and the output is rounded to 1e-10 mm.
