@@ -203,8 +203,26 @@ def main():
     """cncinterp: time-optimal, limit-exact servo trajectories from G-code."""
 
 
-def _remember_block_delete(ctx, param, value):
-    ctx.meta["block_delete"] = value
+def _remember(ctx, param, value):
+    """Keep an option for the planner's keywords (``_macro_options``) in the context."""
+    ctx.meta[param.name] = value
+    return value
+
+
+class _Percent(click.ParamType):
+    """A feed override in percent: a finite number > 0 and at most 1000 (one-line error)."""
+
+    name = "PERCENT"
+
+    def convert(self, value, param, ctx):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            v = math.nan
+        if not math.isfinite(v) or not 0 < v <= 1000:
+            raise _Failure(f"--{param.name.replace('_', '-')}: expected a percentage in "
+                           f"(0, 1000], got {value!r}")
+        return v
 
 
 def _common_options(output_help):
@@ -226,8 +244,15 @@ def _common_options(output_help):
                      type=click.Choice(list(SMOOTHERS)),
                      help="How corners use the tolerance (chapter 5)."),
         click.option("-q", "--quiet", is_flag=True, help="No summary on stderr."),
+        click.option("--exact", is_flag=True, expose_value=False, callback=_remember,
+                     help="Plan the exact path even where the program sets G64 P or Q (for "
+                          "comparison): no corner is rounded."),
+        click.option("--feed-override", default=100.0, show_default=True, type=_Percent(),
+                     expose_value=False, callback=_remember,
+                     help="Feed override (%), as on a control panel: every feed move's F is "
+                          "scaled (rapids are not); the axis limits still hold."),
         click.option("--block-delete", is_flag=True, expose_value=False,
-                     callback=_remember_block_delete,
+                     callback=_remember,
                      help="Skip lines that start with '/' (LinuxCNC's block-delete switch; "
                           "without it they run)."),
     ]
@@ -251,8 +276,10 @@ def _macro_options(program, subroutine_path):
     stdin) and the --subroutine-path folders."""
     folder = None if program == "-" else os.path.dirname(os.path.abspath(program))
     dirs = [d for item in subroutine_path for d in item.split(os.pathsep) if d]
-    block_delete = click.get_current_context().meta.get("block_delete", False)
-    return {"program_dir": folder, "subroutine_path": dirs, "block_delete": block_delete}
+    meta = click.get_current_context().meta
+    return {"program_dir": folder, "subroutine_path": dirs,
+            "block_delete": meta.get("block_delete", False), "exact": meta.get("exact", False),
+            "feed_override": meta.get("feed_override", 100.0) / 100.0}
 
 
 @main.command()

@@ -27,6 +27,7 @@ import numpy as np
 from .constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
 from .feedrate import FeedrateStage
 from .interpolate import CORNER_TOL, NominalInterpolator
+from .geometry import Segment
 from .motion_types import RAMP, LeadHold
 from .output import position_decimals
 from .resample import ServoResampler, TimeLaw
@@ -130,10 +131,22 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
         yield ticks.pos, ticks.line
 
 
+def _overridden(items, exact, feed_scale):
+    """The segments with G64 P/Q ignored (``exact``) and feeds scaled by ``feed_scale`` (a
+    feed override; rapids keep their speed)."""
+    for item in items:
+        if isinstance(item, Segment):
+            if exact:
+                item.blend, item.merge = 0.0, 0.0
+            if feed_scale != 1.0 and not item.rapid:
+                item.feed *= feed_scale
+        yield item
+
+
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
                  timeloss=None, program_dir=None, subroutine_path=(),
-                 block_delete=False) -> dict:
+                 block_delete=False, exact=False, feed_override=1.0) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
     default corner tolerance (G64 P in the program overrides it from its line on; G61 sets
@@ -163,8 +176,9 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     source = tl.lines(expand(lines, params, program_dir, subroutine_path, block_delete))
     band = BandReport()
     items = tl.watch(SMOOTHERS[smoother](
-        fit_band(interp.run(source, expanded=True), tolerance, band,
-                 amax=float(np.min(machine.amax))), tolerance, corners))
+        fit_band(_overridden(interp.run(source, expanded=True), exact, feed_override),
+                 0.0 if exact else tolerance, band,
+                 amax=float(np.min(machine.amax))), 0.0 if exact else tolerance, corners))
     for pos, line in plan_positions(items, machine, corner_tol, stats):
         written = writer.write(pos, line)
         tl.add(written, line)

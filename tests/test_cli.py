@@ -176,3 +176,24 @@ def test_signals_exit_with_the_shell_codes_and_leave_no_file(tmp_path):
         assert proc.returncode == code, err
         assert b"Traceback" not in err
         assert sorted(p.name for p in tmp_path.iterdir()) == ["long.nc"]
+
+
+def test_exact_ignores_g64_p_and_feed_override_scales_the_feed(tmp_path):
+    prog = tmp_path / "p.nc"
+    prog.write_text("G64 P0.1\nG1 X2 F600\nY2\nX0\nM2\n")
+    times = {}
+    for name, extra in (("g64", []), ("exact", ["--exact"]), ("half", ["--feed-override", "50"]),
+                        ("fast", ["--feed-override", "150"])):
+        summ = tmp_path / f"{name}.json"
+        r = _run(["plan", str(prog), "-o", str(tmp_path / "t.csv"), "-q", "--summary",
+                  str(summ)] + extra)
+        assert r.exit_code == 0, r.output
+        times[name] = json.loads(summ.read_text())
+    assert times["g64"]["corners_rounded"] == 2 and times["exact"]["corners_rounded"] == 0
+    assert times["exact"]["cycle_time_s"] > times["g64"]["cycle_time_s"]
+    assert times["half"]["max_path_speed_mm_s"] <= 5.0 * (1 + 1e-6)
+    assert times["fast"]["max_path_speed_mm_s"] <= 15.0 * (1 + 1e-6)
+    assert times["fast"]["max_path_speed_mm_s"] > 10.0
+    for value in ("0", "-5", "nan", "2000"):
+        r = _run(["plan", str(prog), "--feed-override", value])
+        assert r.exit_code == 2 and len(r.stderr.strip().splitlines()) == 1
