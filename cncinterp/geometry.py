@@ -227,7 +227,9 @@ class Parabola(Segment):
         a, b, c = (float(self._b_vec @ self._b_vec), 2.0 * float(self._a_vec @ self._b_vec),
                    float(self._a_vec @ self._a_vec))
         self._abc = a, b, c
-        self.length = float(self._arc_length(np.ones(1))[0])
+        self._u_tab = np.linspace(0.0, 1.0, 9)
+        self._s_tab = self._arc_length(self._u_tab)
+        self.length = float(self._s_tab[-1])
         # |A x B| from the Gram determinant (any number of axes): curvature |A x B| / (2 q^1.5)
         cross = math.sqrt(max(a * c - (0.5 * b) ** 2, 0.0))
         u_min = min(max(-b / (2.0 * a), 0.0), 1.0) if a > 0 else 0.0
@@ -265,7 +267,9 @@ class Parabola(Segment):
     def _u_of_s(self, s):
         """Bezier parameter at arc length ``s`` (mm) by safeguarded Newton iterations."""
         s = np.clip(np.asarray(s, float), 0.0, self.length)
-        u = s / self.length if self.length > 0 else np.zeros_like(s)
+        if self.length <= 0:
+            return np.zeros_like(s)
+        u = np.interp(s, self._s_tab, self._u_tab)
         for _ in range(8):
             f = self._arc_length(u) - s
             du = f / np.maximum(self._speed(u), 1e-300)

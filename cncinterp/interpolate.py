@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from .geometry import Segment, turn_angle
+from .geometry import Arc, Segment, Trimmed, turn_angle
 from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP, LeadHold, Stop  # noqa: F401
 from .records import Increments
 
@@ -58,15 +58,18 @@ def _path_speed(seg: Segment, machine) -> float:
             limits = np.where(t > 1e-12, machine.rapid / np.maximum(t, 1e-300), np.inf)
         speed = float(np.min(limits))
     if seg.curvature > 0:
-        speed = min(speed, sag_speed(seg.curvature, machine.servo_period))
+        circle = isinstance(seg.base if isinstance(seg, Trimmed) else seg, Arc)
+        speed = min(speed, sag_speed(seg.curvature, machine.servo_period, circle=circle))
     return speed
 
 
-def sag_speed(curvature: float, period: float, sag: float = None) -> float:
-    """Path speed (mm/s) at which one servo period's chord of a curve of ``curvature`` (1/mm)
-    sags by ``sag`` (mm; default ``SERVO_SAG``): l^2 curvature / 8. The servo samples, and
-    the ramps between them, then stay within it of the curve."""
-    return math.sqrt(8.0 * (SERVO_SAG if sag is None else sag) / curvature) / period
+def sag_speed(curvature: float, period: float, sag: float = None, circle=False) -> float:
+    """Path speed (mm/s) at which one servo period's chord l of a curve of (largest)
+    ``curvature`` (1/mm) sags by ``sag`` (mm; default ``SERVO_SAG``): l^2 curvature / 8 on a
+    circle; on another curve the chord may span its sharpest bend, where l^2 curvature / 4
+    bounds the sag. The servo samples, and the ramps between them, then stay within it."""
+    share = 8.0 if circle else 4.0
+    return math.sqrt(share * (SERVO_SAG if sag is None else sag) / curvature) / period
 
 
 def _flank_length(seg_in, seg_out, machine, corner_tol):

@@ -32,11 +32,13 @@ import math
 import numpy as np
 
 from .geometry import Arc, Line, Parabola, Trimmed, turn_angle
+from .interpolate import SERVO_SAG
 from .motion_types import Stop
 
-#: What the arcs leave of the tolerance (mm): the planner follows a tangent arc within ~1 nm
-#: (its ramps cut the chords by at most a T^2 / 8), and the output is rounded to 1e-10 mm.
-TOLERANCE_MARGIN = 1e-5
+#: What the blends leave of the tolerance (mm): the servo samples on a curve may sag from it
+#: by up to SERVO_SAG (the path speed is capped to that), plus 10 nm for the ramps and the
+#: rounding of the output.
+TOLERANCE_MARGIN = SERVO_SAG + 1e-5
 MIN_TURN = 1e-6
 
 

@@ -85,3 +85,34 @@ def test_feed_holds_at_crawl_speed():
     pos = np.stack([cols[a] for a in machine.axes], axis=1)
     speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / machine.servo_period
     assert speed.max() <= 2.5 / 60.0 * (1 + 1e-6)
+
+
+NEAR_TANGENT = {
+    # CAM rounds a fillet's centre: the joins turn by a few milliradians
+    "line-arc-line": "G1 X5 F800\nG3 X10 Y5 I0 J5.004\nG1 Y10\nM2",
+    "arc-arc": "G1 X5 F800\nG3 X10 Y5 I0 J5.003\nG2 X15 Y10 I5.002 J0\nM2",
+    "line-spline": "G1 X5 F800\nG5 X10 Y3 I2 J0.004 P-2 Q0\nG1 X15 Y3.004\nM2",
+    "helix-line": "G1 X5 Z-0.637 F800\nG3 X10 Y5 Z-1.637 I0 J5.004\nG1 Y10 Z-2.274\nM2",
+    "G18 line-arc": "G18 G1 X5 F800\nG2 X10 Z5 I0 K5.004\nG1 Z10\nM2",
+}
+
+
+@pytest.mark.parametrize("name", list(NEAR_TANGENT))
+def test_near_tangent_joins_pass_at_the_feed(name):
+    """Issue 10.1: a join a few milliradians off tangent (exact mode, 1 kHz router) keeps the
+    programmed feed, as an exactly tangent one does."""
+    machine = machine_from_dict({"servo_period": 0.001, "axes": {
+        "x": {"vmax": 100.0, "amax": 1000.0}, "y": {"vmax": 100.0, "amax": 1000.0},
+        "z": {"vmax": 50.0, "amax": 500.0}}})
+    text = "G21 G90\nG0 X0 Y0 Z0\n" + NEAR_TANGENT[name]
+    segs, summary, cols = planned(text, machine)
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs})
+    pos = np.stack([cols[a] for a in machine.axes], axis=1)
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / machine.servo_period
+    line = cols["line"][1:]
+    feed = 800.0 / 60.0
+    # from the first tick at the feed to the last: no dip at any join
+    at_feed = np.flatnonzero(speed >= 0.999 * feed)
+    middle = speed[at_feed[0]:at_feed[-1] + 1]
+    assert len(set(line[at_feed[0]:at_feed[-1] + 1])) >= 2
+    assert middle.min() >= 0.99 * feed, middle.min()

@@ -180,3 +180,37 @@ def test_random_cam_programs_on_real_machines_keep_every_guarantee(machine, text
     summary, cols = run_plan(text, machine)
     check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs})
     assert summary["window_overflows"] == 0
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(real_machine(), cam_program(), st.sampled_from([0.002, 0.01, 0.05, 0.2]),
+       st.sampled_from(["adaptive", "average", "arc"]))
+def test_random_cam_programs_with_a_tolerance_keep_band_limits_and_end(machine, text, tol,
+                                                                      smoother):
+    """Issue 10: every corner kind rounded and the band used along the path, on real
+    machines; the trajectory stays within the tolerance, the limits hold, the end is exact."""
+    import io
+
+    import numpy as np
+
+    from cncinterp.gcode import GCodeError
+    from cncinterp.planner import plan_program
+
+    from .conftest import lines_of
+    try:
+        segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
+    except GCodeError:
+        return
+    buf = io.BytesIO()
+    summary = plan_program(lines_of(text), machine, buf, tolerance=tol, smoother=smoother)
+    buf.seek(0)
+    header = buf.readline().decode()
+    if header.startswith("#"):
+        header = buf.readline().decode()
+    names = header.strip().split(",")
+    data = np.loadtxt(buf, delimiter=",", ndmin=2)
+    cols = {name: data[:, i] for i, name in enumerate(names)}
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs}, path_tol=tol,
+                     corner_tol=tol)
+    assert summary["window_overflows"] == 0
