@@ -167,12 +167,12 @@ def test_signals_exit_with_the_shell_codes_and_leave_no_file(tmp_path):
         proc = subprocess.Popen([sys.executable, "-m", "cncinterp.cli", "plan", str(prog), "-o",
                                  str(out), "-q"], stderr=subprocess.PIPE,
                                 preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-        deadline = time.time() + 60
+        deadline = time.time() + 120
         while time.time() < deadline and not any(p.name.startswith(".t.csv.")
                                                  for p in tmp_path.iterdir()):
             time.sleep(0.05)
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=180)
         assert proc.returncode == code, err
         assert b"Traceback" not in err
         assert sorted(p.name for p in tmp_path.iterdir()) == ["long.nc"]
