@@ -39,7 +39,7 @@ CHORD_TOL = 5e-5
 #: Largest distance (mm) from a programmed corner that the exact-mode corner blend may take.
 CORNER_TOL = 5e-4
 #: Largest sag (mm) of the chord a servo period spans on a curve (path speed is capped to it).
-SERVO_SAG = 9e-4
+SERVO_SAG = 8e-4
 #: The same for the samples on an exact-mode corner's blend (which itself takes CORNER_TOL).
 CORNER_SAG = 4e-4
 #: Turns smaller than this (rad) are treated as smooth joins.
@@ -97,7 +97,10 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     # The chords between servo samples on the blend (curvature 2 sin(theta/2) / flank) must
     # sag by CORNER_SAG at most.
     bend = 2.0 * math.sin(0.5 * theta) / flank
-    return flank, sag_speed(bend, period, CORNER_SAG)
+    # A servo period's chord that jumps the whole blend cuts the corner by (v T / 2)
+    # sin(theta/2) at most: that too stays within CORNER_SAG.
+    jump = 2.0 * CORNER_SAG / (period * math.sin(0.5 * theta))
+    return flank, min(sag_speed(bend, period, CORNER_SAG), jump)
 
 
 def _rest_grids(s, ex, length, step, rest_grid):

@@ -19,17 +19,33 @@ def distance_to_path(samples, path):
     """Distance (mm) of each sample to the polyline through ``path`` (exact for the polyline:
     nearest vertex, then its two adjacent edges)."""
     tree = cKDTree(path)
-    _, k = tree.query(samples)
-    best = np.linalg.norm(samples - path[k], axis=1)
-    for lo in (k - 1, k):
-        lo = np.clip(lo, 0, len(path) - 2)
-        a, b = path[lo], path[lo + 1]
-        ab = b - a
-        den = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
-        t = np.clip(np.sum((samples - a) * ab, axis=1) / den, 0.0, 1.0)
-        d = np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
-        best = np.minimum(best, d)
+    # the nearest edge need not touch the nearest vertex where the path comes back on itself
+    # or its vertices are uneven: the edges of the 8 nearest vertices are tried
+    _, near = tree.query(samples, k=min(8, len(path)))
+    near = np.atleast_2d(near.T).T if near.ndim == 1 else near
+    best = np.full(len(samples), np.inf)
+    for k in near.T:
+        best = np.minimum(best, np.linalg.norm(samples - path[k], axis=1))
+        for lo in (k - 1, k):
+            lo = np.clip(lo, 0, len(path) - 2)
+            a, b = path[lo], path[lo + 1]
+            ab = b - a
+            den = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+            t = np.clip(np.sum((samples - a) * ab, axis=1) / den, 0.0, 1.0)
+            d = np.linalg.norm(samples - (a + t[:, None] * ab), axis=1)
+            best = np.minimum(best, d)
     return best
+
+
+def exact_distance_to_path(points, path):
+    """Distance (mm) of each of a few ``points`` to the polyline ``path``, every edge tried."""
+    a, ab = path[:-1], np.diff(path, axis=0)
+    den = np.maximum(np.sum(ab * ab, axis=1), 1e-300)
+    out = []
+    for p in points:
+        t = np.clip(np.sum((p - a) * ab, axis=1) / den, 0.0, 1.0)
+        out.append(np.min(np.linalg.norm(p - (a + t[:, None] * ab), axis=1)))
+    return np.array(out)
 
 
 def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corner_tol=1e-3):
@@ -69,5 +85,5 @@ def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corn
     # the distance to the sampled points overstates the distance to the trajectory by at most
     # half a sample step; the trajectory is straight between samples at that scale.
     step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-    dc_true = distance_to_path(corners, pos)
+    dc_true = exact_distance_to_path(corners, pos)
     assert dc_true.max() <= corner_tol, (dc_true.max(), dc.max(), step.max())
