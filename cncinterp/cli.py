@@ -61,20 +61,27 @@ class _Cli(click.Group):
         sys.exit(rc if isinstance(rc, int) else 0)
 
 
-class _Tolerance(click.ParamType):
-    """A tolerance in mm: a finite number >= 0 (one-line error otherwise)."""
+class _Number(click.ParamType):
+    """A finite number for which ``accept(v)`` holds, else one line naming the option and
+    ``expected`` (e.g. "a finite number >= 0 (mm)")."""
 
-    name = "MM"
+    def __init__(self, name, accept, expected):
+        self.name, self.accept, self.expected = name, accept, expected
 
     def convert(self, value, param, ctx):
         try:
             v = float(value)
         except (TypeError, ValueError):
             v = math.nan
-        if not math.isfinite(v) or v < 0:
-            raise _Failure(f"--{param.name}: expected a finite number >= 0 (mm), got "
+        if not math.isfinite(v) or not self.accept(v):
+            raise _Failure(f"--{param.name.replace('_', '-')}: expected {self.expected}, got "
                            f"{value!r}")
         return v
+
+
+#: --tolerance: mm, >= 0; --feed-override: percent in (0, 1000].
+_TOLERANCE = _Number("MM", lambda v: v >= 0, "a finite number >= 0 (mm)")
+_PERCENT = _Number("PERCENT", lambda v: 0 < v <= 1000, "a percentage in (0, 1000]")
 
 
 def _check_outputs(*paths):
@@ -209,22 +216,6 @@ def _remember(ctx, param, value):
     return value
 
 
-class _Percent(click.ParamType):
-    """A feed override in percent: a finite number > 0 and at most 1000 (one-line error)."""
-
-    name = "PERCENT"
-
-    def convert(self, value, param, ctx):
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            v = math.nan
-        if not math.isfinite(v) or not 0 < v <= 1000:
-            raise _Failure(f"--{param.name.replace('_', '-')}: expected a percentage in "
-                           f"(0, 1000], got {value!r}")
-        return v
-
-
 def _common_options(output_help):
     """Options shared by ``plan`` and ``simulate``."""
     options = [
@@ -238,7 +229,7 @@ def _common_options(output_help):
         click.option("--summary", "summary_file",
                      help="Write the summary figures as JSON (- for stdout, when -o is a "
                           "file)."),
-        click.option("--tolerance", default=0.0, show_default=True, type=_Tolerance(),
+        click.option("--tolerance", default=0.0, show_default=True, type=_TOLERANCE,
                      help="Corner tolerance (mm) where the program does not set one with G64 P."),
         click.option("--smoother", default="adaptive", show_default=True,
                      type=click.Choice(list(SMOOTHERS)),
@@ -247,7 +238,7 @@ def _common_options(output_help):
         click.option("--exact", is_flag=True, expose_value=False, callback=_remember,
                      help="Plan the exact path even where the program sets G64 P or Q (for "
                           "comparison): no corner is rounded."),
-        click.option("--feed-override", default=100.0, show_default=True, type=_Percent(),
+        click.option("--feed-override", default=100.0, show_default=True, type=_PERCENT,
                      expose_value=False, callback=_remember,
                      help="Feed override (%), as on a control panel: every feed move's F is "
                           "scaled (rapids are not); the axis limits still hold."),
@@ -343,6 +334,17 @@ def _produce(output, work, name, summary_file=None):
     except OSError as exc:
         where = exc.filename if exc.filename and target in (None, "-") else target
         raise _Failure(f"{where}: {exc.strerror or exc}") from None
+
+
+def _run_and_report(output, work, name, summary_file, stream, quiet, describe):
+    """``_produce`` the output, close the input ``stream`` and report the summary (its text
+    from ``describe(summary)`` unless ``quiet``)."""
+    try:
+        summary = _produce(output, work, name, summary_file)
+    finally:
+        if stream is not sys.stdin.buffer:
+            stream.close()
+    _report(summary, name, None if quiet else describe(summary))
 
 
 def _write_summary(summary, summary_file):
@@ -442,12 +444,7 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         summary["warnings"] = warnings + (plan_summary or {}).get("warnings", [])
         return summary
 
-    try:
-        summary = _produce(output, work, name, summary_file)
-    finally:
-        if stream is not sys.stdin.buffer:
-            stream.close()
-    _report(summary, name, None if quiet else _simulation_summary(summary))
+    _run_and_report(output, work, name, summary_file, stream, quiet, _simulation_summary)
 
 
 def _file_machine(first, stream, name, machine, machine_file):
@@ -574,12 +571,7 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
             return data.summary
         return {**data.summary, "simulation": data.simulation}
 
-    try:
-        summary = _produce(output, work, name, summary_file)
-    finally:
-        if stream is not sys.stdin.buffer:
-            stream.close()
-    _report(summary, name, None if quiet else _human_summary(summary))
+    _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
 
 
 @main.command()

@@ -143,25 +143,32 @@ def _overridden(items, exact, feed_scale):
         yield item
 
 
+def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact, feed_scale):
+    """The interpreter's items with the overrides applied, then the band stage and the
+    corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``."""
+    from .band import fit_band
+
+    items = fit_band(_overridden(items, exact, feed_scale), tolerance, band,
+                     amax=float(np.min(machine.amax)))
+    return smoother(items, tolerance, corners)
+
+
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
-    ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) is the
-    default corner tolerance (G64 P in the program overrides it from its line on; G61 sets
-    it to 0); ``smoother`` names the chapter-5 method; ``observer(positions, lines)``, if
-    given, sees each written chunk with its source lines; ``sink``, if given, is called with
-    each chunk of servo-rate positions (m, n_axes) mm as written to the CSV; ``timeloss``
-    (a ``timeloss.TimeLoss``, default a new one) splits the cycle time, reported under
-    "time_lost". The lines first go through the macro layer (macro.expand: parameters,
-    expressions, O-words; ``program_dir`` and the folders ``subroutine_path`` hold
-    ``name.ngc`` subroutine files; ``block_delete`` skips '/' lines). Raises
-    gcode.GCodeError."""
+    ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
+    where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
+    method; ``sink(positions)`` and ``observer(positions, lines)`` see each written chunk (mm);
+    ``timeloss`` (default a new ``timeloss.TimeLoss``) splits the cycle time ("time_lost").
+    The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
+    and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
+    ``feed_override`` scales the feeds. Raises gcode.GCodeError."""
     from .gcode import Interpreter
     from .macro import Parameters, expand
     from .output import TrajectoryWriter
-    from .band import BandReport, fit_band
+    from .band import BandReport
     from .smooth import SMOOTHERS, CornerReport
     from .timeloss import TimeLoss
 
@@ -175,10 +182,10 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     source = tl.lines(expand(lines, params, program_dir, subroutine_path, block_delete))
     band = BandReport()
-    items = tl.watch(SMOOTHERS[smoother](
-        fit_band(_overridden(interp.run(source, expanded=True), exact, feed_override),
-                 0.0 if exact else tolerance, band,
-                 amax=float(np.min(machine.amax))), 0.0 if exact else tolerance, corners))
+    shaped = _band_and_corners(interp.run(source, expanded=True), machine,
+                               0.0 if exact else tolerance, SMOOTHERS[smoother], band, corners,
+                               exact, feed_override)
+    items = tl.watch(shaped)
     for pos, line in plan_positions(items, machine, corner_tol, stats):
         written = writer.write(pos, line)
         tl.add(written, line)
