@@ -96,13 +96,30 @@ class Machine:
         return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
 
 
-def _number(value, where: str, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+def number(value, where: str, lower: str | None = "positive") -> float:
+    """``value`` as a finite float, else a MachineError naming ``where``; ``lower`` is
+    "positive" (> 0), "non-negative" (>= 0) or None (any finite number). The one number check
+    of the machine file, the plant's table included."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+            not math.isfinite(value):
         raise MachineError(f"{where}: expected a number, got {value!r}")
     value = float(value)
-    if not math.isfinite(value) or (positive and value <= 0.0):
-        raise MachineError(f"{where}: expected a positive finite number, got {value!r}")
+    if (lower == "positive" and value <= 0.0) or (lower == "non-negative" and value < 0.0):
+        raise MachineError(f"{where}: expected a {lower} number, got {value!r}")
     return value
+
+
+def check_keys(table: dict, allowed, where: str):
+    """A MachineError naming the first key of ``table`` not in ``allowed``; ``where`` is the
+    source and the dotted prefix, e.g. "mill.toml: plant.x."."""
+    unknown = set(table) - set(allowed)
+    if unknown:
+        source, _, prefix = where.rpartition(": ")
+        raise MachineError(f"{source}: unknown key '{prefix}{sorted(unknown)[0]}'")
+
+
+def _number(value, where: str, positive: bool = True) -> float:
+    return number(value, where, "positive" if positive else None)
 
 
 def _vector(value, where: str, n: int) -> np.ndarray:
@@ -113,9 +130,7 @@ def _vector(value, where: str, n: int) -> np.ndarray:
 
 def machine_from_dict(data: dict, source: str = "machine") -> Machine:
     """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors."""
-    unknown = set(data) - _TOP_KEYS
-    if unknown:
-        raise MachineError(f"{source}: unknown key {sorted(unknown)[0]!r}")
+    check_keys(data, _TOP_KEYS, f"{source}: ")
     if "servo_period" not in data:
         raise MachineError(f"{source}: missing key 'servo_period'")
     period = _number(data["servo_period"], f"{source}: servo_period")
@@ -165,9 +180,7 @@ def _tools(table: dict, source: str) -> dict:
             raise MachineError(f"{source}: tools key {key!r} is not a tool number")
         if not isinstance(entry, dict):
             raise MachineError(f"{source}: tools.{key} must be a table (length, diameter)")
-        unknown = set(entry) - _TOOL_KEYS
-        if unknown:
-            raise MachineError(f"{source}: unknown key 'tools.{key}.{sorted(unknown)[0]}'")
+        check_keys(entry, _TOOL_KEYS, f"{source}: tools.{key}.")
         length = _number(entry.get("length", 0.0), f"{source}: tools.{key}.length",
                          positive=False)
         diameter = _number(entry.get("diameter", 0.0), f"{source}: tools.{key}.diameter",
@@ -182,9 +195,7 @@ def _axis(table, name: str, source: str) -> tuple:
     """One ``[axes.<name>]`` table: (vmax mm/s, amax mm/s^2, rapid mm/s, min mm, max mm)."""
     if not isinstance(table, dict):
         raise MachineError(f"{source}: axes.{name} must be a table")
-    unknown = set(table) - _AXIS_KEYS
-    if unknown:
-        raise MachineError(f"{source}: unknown key 'axes.{name}.{sorted(unknown)[0]}'")
+    check_keys(table, _AXIS_KEYS, f"{source}: axes.{name}.")
     for key in ("vmax", "amax"):
         if key not in table:
             raise MachineError(f"{source}: missing key 'axes.{name}.{key}'")

@@ -29,7 +29,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from ..config import MachineError
+from ..config import MachineError, check_keys, number
 
 #: Table 3.2 of the thesis: the X and Y axes of the experimental table.
 TABLE_3_2 = {
@@ -102,13 +102,7 @@ _TOP_KEYS = {"bandwidth", "derivative_filter", "x", "y"}
 
 def _value(table, key, where, default):
     value = table.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value):
-        raise MachineError(f"{where}: expected a number, got {value!r}")
-    if value < 0.0 or (value == 0.0 and key not in _NONNEGATIVE):
-        kind = "a non-negative" if key in _NONNEGATIVE else "a positive"
-        raise MachineError(f"{where}: expected {kind} number, got {value!r}")
-    return value
+    return number(value, where, "non-negative" if key in _NONNEGATIVE else "positive")
 
 
 #: Keys that may be zero: no friction, an ideal encoder, no derivative filter.
@@ -120,17 +114,13 @@ def plant_from_dict(table: dict, period: float, source: str = "machine") -> Plan
     values, unknown keys are errors naming the key."""
     if not isinstance(table, dict):
         raise MachineError(f"{source}: plant must be a table")
-    unknown = set(table) - _TOP_KEYS
-    if unknown:
-        raise MachineError(f"{source}: unknown key 'plant.{sorted(unknown)[0]}'")
+    check_keys(table, _TOP_KEYS, f"{source}: plant.")
     axes = []
     for name in ("x", "y"):
         sub = table.get(name, {})
         if not isinstance(sub, dict):
             raise MachineError(f"{source}: plant.{name} must be a table")
-        unknown = set(sub) - _AXIS_KEYS
-        if unknown:
-            raise MachineError(f"{source}: unknown key 'plant.{name}.{sorted(unknown)[0]}'")
+        check_keys(sub, _AXIS_KEYS, f"{source}: plant.{name}.")
         defaults = AxisPlant(**TABLE_3_2[name])
         values = {f.name: _value(sub, f.name, f"{source}: plant.{name}.{f.name}",
                                  getattr(defaults, f.name))
