@@ -82,14 +82,15 @@ def plain_table(machine, repeats):
         lines = _lines(path.read_text(errors="replace"))
         many = lines * 50
         try:
-            t_interp = _best(lambda: _drain(Interpreter(machine).run(lines)), repeats)
+            t_interp = _best(lambda: _drain(Interpreter(machine).run(lines, expanded=True)),
+                             repeats)
         except GCodeError as exc:
             print(f"{path.name:28s} refused by the interpreter: {exc.line}: {exc.message}")
             continue
         t_expand = _best(lambda: _drain(expand(many, Parameters())), 5)
         t_base = _best(lambda: _drain(iter(many)), 5)
-        t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()))),
-                       repeats)
+        t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()),
+                                                               expanded=True)), repeats)
         t_plan = _best(lambda: plan_program(lines, machine, None), 2)    # first: warm-up
         macro_s = (t_expand - t_base) / 50
         n = len(lines)
@@ -103,19 +104,21 @@ def macro_table(machine, repeats, loop_n):
     from cncinterp.macro import Parameters, expand
 
     print("\nmacro-heavy programs")
-    if SUBS.exists():
-        lines = _lines(SUBS.read_text(errors="replace"))
+    def rates(lines):
+        """Lines out, best expansion time and best time through the interpreter (s); the
+        interpreter takes the expanded lines as they are (expanded=True), not a second pass."""
         n_out = _drain(expand(lines, Parameters()))
         t_expand = _best(lambda: _drain(expand(lines, Parameters())), repeats)
-        t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()))),
-                       repeats)
+        t_both = _best(lambda: _drain(Interpreter(machine).run(expand(lines, Parameters()),
+                                                               expanded=True)), repeats)
+        return n_out, t_expand, t_both
+
+    if SUBS.exists():
+        lines = _lines(SUBS.read_text(errors="replace"))
+        n_out, t_expand, t_both = rates(lines)
         print(f"{SUBS.name} ({len(lines)} lines, {n_out} out): expand {len(lines) / t_expand:.0f}"
               f" lines/s, through the interpreter {len(lines) / t_both:.0f} lines/s")
-    spiral = _lines(SPIRAL.format(turns=40))
-    n_out = _drain(expand(spiral, Parameters()))
-    t_expand = _best(lambda: _drain(expand(spiral, Parameters())), repeats)
-    t_both = _best(lambda: _drain(Interpreter(machine).run(expand(spiral, Parameters()))),
-                   repeats)
+    n_out, t_expand, t_both = rates(_lines(SPIRAL.format(turns=40)))
     print(f"spiral sub in a while loop: {n_out} lines out, expand {n_out / t_expand:.0f} "
           f"lines/s, through the interpreter {n_out / t_both:.0f} lines/s")
     distinct = [(i + 1, f"G1 X[#1 + {i * 0.001:.3f}] Y[#2 * 2.5 + {i}] F#<_f>")
