@@ -166,8 +166,7 @@ def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, blend, deviation):
     legs = np.vstack([np.linspace(p_in, corner, BAND_SAMPLES),
                       np.linspace(corner, p_out, BAND_SAMPLES)[1:]])
     drawn = longer.points(np.linspace(0.0, longer.length, BAND_SAMPLES))
-    dev = max(float(np.max(_distance_to_polyline(drawn, legs))),
-              float(np.max(_distance_to_polyline(legs, drawn))))
+    dev = _two_way_deviation(drawn, legs)
     if dev > budget:
         return d_out, blend, deviation
     return d_in, longer, dev
@@ -184,6 +183,13 @@ def _trim(seg, s0, s1):
         out = Trimmed(seg, s0, s1)
     out.blend = seg.blend
     return out
+
+
+def _two_way_deviation(drawn, replaced):
+    """Largest distance (mm) of the sampled blend ``drawn`` from the sampled path it replaces,
+    and of that path from the blend (both (k, d) polylines): the band checked both ways."""
+    return max(float(np.max(_distance_to_polyline(drawn, replaced))),
+               float(np.max(_distance_to_polyline(replaced, drawn))))
 
 
 def _distance_to_polyline(points, poly):
@@ -217,8 +223,7 @@ def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
                 seg_in.points(np.linspace(length_in - d, length_in, BAND_SAMPLES)),
                 seg_out.points(np.linspace(0.0, d, BAND_SAMPLES))[1:]])
             drawn = blend.points(np.linspace(0.0, blend.length, BAND_SAMPLES))
-            deviation = max(float(np.max(_distance_to_polyline(drawn, replaced))),
-                            float(np.max(_distance_to_polyline(replaced, drawn))))
+            deviation = _two_way_deviation(drawn, replaced)
             if deviation <= budget:
                 return d, d, blend, deviation
             d *= max(0.5, min(0.95, 0.95 * budget / deviation))

@@ -5,9 +5,10 @@ line (or of a neighbouring tick's line, at a join), and the distance of every sa
 programmed segments of its line."""
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from cncinterp.geometry import Arc, Line
+
+from .guarantees import distance_to_path
 
 
 def _arc_distance(seg, pts):
@@ -37,17 +38,7 @@ def _segment_distance(seg, pts):
         return _arc_distance(seg, pts)
     step = np.sqrt(8e-6 / max(seg.curvature, 1e-9))
     n = int(min(max(np.ceil(seg.length / step), 8), 2_000_000)) + 1
-    poly = seg.points(np.linspace(0.0, seg.length, n))
-    _, k = cKDTree(poly).query(pts)
-    best = np.full(len(pts), np.inf)
-    for lo in (k - 1, k):
-        lo = np.clip(lo, 0, len(poly) - 2)
-        a, b = poly[lo], poly[lo + 1]
-        ab = b - a
-        t = np.clip(np.sum((pts - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1),
-                                                               1e-300), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(pts - (a + t[:, None] * ab), axis=1))
-    return best
+    return distance_to_path(pts, seg.points(np.linspace(0.0, seg.length, n)))
 
 
 class StreamingCheck:
