@@ -93,7 +93,7 @@ def _smoothed(run, key, report, amax):
         return run
     q, tol, feed = key
     vertices = np.vstack([run[0].start] + [seg.end for seg in run])
-    new, moved, _ = smooth_vertices(vertices, q, H_MAX * tol)
+    new, moved = smooth_vertices(vertices, q, H_MAX * tol)
     if amax is not None and estimated_time(new, tol - moved, feed, amax) >= \
             estimated_time(vertices, np.full(len(vertices), tol), feed, amax):
         return run                               # the band would not pay here
@@ -155,7 +155,7 @@ def smooth_vertices(vertices, q, h_max):
     mean_len = s_vert[-1] / max(n - 1, 1)
     reach = int(min(np.ceil(h_max / max(mean_len, 1e-12)) + 1, 64))
     index = np.minimum(np.arange(n), n - 2)
-    for _ in range(LADDER + 2):
+    while True:             # levels only rise, to LADDER at most, where a vertex stays put
         h = np.minimum(ladder[level], room)
         h = np.where(_spans_neighbours(h, vertices), h, 0.0)
         new = np.where((h > 0)[:, None], _running_average(vertices, s_vert,
@@ -163,20 +163,18 @@ def smooth_vertices(vertices, q, h_max):
         bad = _distance_to_run(new, vertices, index, reach) > q
         mid = 0.5 * (new[:-1] + new[1:])
         bad_mid = _distance_to_run(mid, vertices, np.arange(n - 1), reach) > q
-        bad[:-1] |= bad_mid
-        bad[1:] |= bad_mid
-        # every programmed vertex stays within q of the new path (its corners are reached)
+        # every programmed vertex stays within q of the new path (its corners are reached);
+        # the new path there is the legs to its neighbours, so they share the blame
         back = _distance_to_run(vertices, new, index, 2) > q
+        bad[:-1] |= bad_mid | back[1:]
+        bad[1:] |= bad_mid | back[:-1]
         bad |= back
         bad &= level < LADDER
         if not bad.any():
             break
         level[bad] += 1
-    h = np.minimum(ladder[level], room)
-    new = np.where((h > 0)[:, None], new, vertices)
     new[0], new[-1] = vertices[0], vertices[-1]
-    moved = np.linalg.norm(new - vertices, axis=1)
-    return new, moved, h
+    return new, np.linalg.norm(new - vertices, axis=1)
 
 
 def _spans_neighbours(h, vertices):
