@@ -37,23 +37,58 @@ import numpy as np
 from numba import njit
 
 from .constraints import least_times
-from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP  # noqa: F401  (window kinds)
+from .motion_types import (CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN, RAMP,
+                           WIDE)
 from .records import Record, Timed
 
 # Relative amount by which a sample time must grow to count as a change.
 _GROW = 1e-12
+#: The share of an exact corner's flank that the ramp at its outer end may take (EDGE_IN,
+#: EDGE_OUT, EDGE); the corner's ramp (WIDE) takes the rest. On a curve a flank is a chord,
+#: which turns from the curve's tangent by curvature * length / 2 at its outer end: the half
+#: share passes that turn at the curve's own centripetal speed, sqrt(2 share amax kappa).
+#: Defined here, beside the kernels that read them: numba's cache only sees this file.
+EDGE_SHARE = 0.25
+CURVED_EDGE_SHARE = 0.5
+#: The thesis's windows, whose start from rest has a zero increment of time 0 before it.
+THESIS_KINDS = (MEAN, HALF_PREV, HALF_NEXT)
+
+
+def ramp_widths(a, b, kind):
+    """``window`` over arrays, for the kinds of a ramp centred on its knot (RAMP, and
+    EDGE_IN ... WIDE with or without CURVED): the ramp width (s) of each knot between sample
+    times ``a`` and ``b`` (s)."""
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    kind = np.broadcast_to(kind, a.shape)
+    curved = kind >= EDGE_IN + CURVED
+    share = np.where(curved, CURVED_EDGE_SHARE, EDGE_SHARE)
+    base = np.where(curved, kind - CURVED, kind)
+    m = np.minimum(a, b)
+    return np.select([base == EDGE_IN, base == EDGE_OUT, base == EDGE, base == WIDE],
+                     [np.minimum(a, share * b), np.minimum(share * a, b), share * m,
+                      (2.0 - share) * m], m)
 
 
 @njit(cache=True)
 def window(a, b, kind):
-    """Duration (s) over which the velocity changes at a knot."""
+    """Duration (s) over which the velocity changes at a knot (motion_types' kinds)."""
     if kind == MEAN:
         return 0.5 * (a + b)
     if kind == RAMP:
         return min(a, b)
     if kind == HALF_PREV:
         return 0.5 * a
-    return 0.5 * b
+    if kind == HALF_NEXT:
+        return 0.5 * b
+    share = EDGE_SHARE if kind < EDGE_IN + CURVED else CURVED_EDGE_SHARE
+    base = kind if kind < EDGE_IN + CURVED else kind - CURVED
+    if base == EDGE_IN:
+        return min(a, share * b)
+    if base == EDGE_OUT:
+        return min(share * a, b)
+    if base == EDGE:
+        return share * min(a, b)
+    return (2.0 - share) * min(a, b)       # WIDE
 
 
 @njit(cache=True)
@@ -158,6 +193,8 @@ def _corner(ja, jb, x0, x1, inv_amax, kind):
 def solve_knot(a, b, x0, x1, inv_amax, kind):
     """Least sample times (a', b') >= (a, b) that keep every axis within amax at the knot
     joining increments x0 (time a) and x1 (time b). Returns (a', b')."""
+    if kind >= EDGE_IN:
+        return _solve_searched(a, b, x0, x1, inv_amax, kind)
     for _ in range(64):
         na, nb = a, b
         ok = True
@@ -215,6 +252,89 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
 
 
 @njit(cache=True)
+def _roots(qa, qb, qc, out, n):
+    """Append the positive real roots of qa x^2 + qb x + qc = 0 to ``out[n:]``; new n."""
+    if qa == 0.0:
+        if qb != 0.0 and -qc / qb > 0.0:
+            out[n] = -qc / qb
+            n += 1
+        return n
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0:
+        return n
+    sq = np.sqrt(disc)
+    q = -0.5 * (qb + sq) if qb >= 0.0 else -0.5 * (qb - sq)    # no cancellation
+    for r in (q / qa, qc / q if q != 0.0 else 0.0):
+        if r > 0.0:
+            out[n] = r
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _least_along(a, b, x0, x1, inv_amax, kind, mode):
+    """Least x at which the knot is within the limits when ``mode`` moves the times: 0 b = x
+    (a kept), 1 a = x (b kept), 2 a = b = x, 3 (a, b) scaled by x; inf if none. On every
+    piece of the window W (a multiple of a or of b, affine in x) the edge of an axis's
+    feasible set is a root of a quadratic, so the least feasible x is the start or one of
+    those roots: each is tried in increasing order."""
+    d = x0.shape[0]
+    ka, kb = (0.0, 1.0) if mode == 0 else (1.0, 0.0) if mode == 1 else \
+        (1.0, 1.0) if mode == 2 else (a, b)
+    start = b if mode == 0 else a if mode == 1 else max(a, b) if mode == 2 else 1.0
+    # a(x) = ka x (or a), b(x) = kb x (or b); W = f a(x) or f b(x) on each piece
+    av = (ka, 0.0) if ka != 0.0 else (0.0, a)
+    bv = (kb, 0.0) if kb != 0.0 else (0.0, b)
+    cand = np.empty(1 + 10 * d * 4)
+    cand[0] = start
+    n = 1
+    for j in range(d):
+        q0, q1 = x0[j] * inv_amax[j], x1[j] * inv_amax[j]
+        for f in (1.0, EDGE_SHARE, 2.0 - EDGE_SHARE, CURVED_EDGE_SHARE,
+                  2.0 - CURVED_EDGE_SHARE):
+            for al, be in ((f * av[0], f * av[1]), (f * bv[0], f * bv[1])):
+                if mode == 0:         # |q1/x - c| <= W: al x^2 + (be -+ c) x -+ q1 >= 0
+                    c = q0 / a
+                    n = _roots(al, be + c, -q1, cand, n)
+                    n = _roots(al, be - c, q1, cand, n)
+                elif mode == 1:       # |c - q0/x| <= W
+                    c = q1 / b
+                    n = _roots(al, be - c, q0, cand, n)
+                    n = _roots(al, be + c, -q0, cand, n)
+                else:                 # |D| / x <= W
+                    n = _roots(al, be, -abs(q1 / kb - q0 / ka), cand, n)
+    xs = np.sort(cand[:n])
+    for i in range(n):
+        x = xs[i] * (1.0 + 1e-11)
+        if x < start:
+            continue
+        ta = ka * x if ka != 0.0 else a
+        tb = kb * x if kb != 0.0 else b
+        if _knot_ratio(ta, tb, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
+            return x
+    return np.inf
+
+
+@njit(cache=True)
+def _solve_searched(a, b, x0, x1, inv_amax, kind):
+    """solve_knot for the kinds around an exact corner (EDGE_IN ... WIDE, + CURVED), whose
+    window is piecewise in the times: the cheapest of raising b alone (2x), a alone (2xb), both to
+    one time (2xc) and both in proportion, each the least such change (``_least_along``)."""
+    if _knot_ratio(a, b, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
+        return a, b
+    best_a, best_b = np.inf, np.inf
+    for mode in range(4):
+        x = _least_along(a, b, x0, x1, inv_amax, kind, mode)
+        if x == np.inf:
+            continue
+        ta = a if mode == 0 else x if mode < 3 else a * x
+        tb = b if mode == 1 else x if mode < 3 else b * x
+        if ta + tb < best_a + best_b:
+            best_a, best_b = ta, tb
+    return best_a, best_b
+
+
+@njit(cache=True)
 def rest_time(x, inv_amax, kind):
     """Least sample time (s) of an increment that starts or ends at rest: the window is the
     half increment next to the stop (MEAN: the thesis's zero increment with dt = 0) or the
@@ -229,7 +349,9 @@ def rest_time(x, inv_amax, kind):
 
 @njit(cache=True)
 def q_scale(kind):
-    return 1.0 if kind == RAMP else 2.0
+    """2 for the thesis's windows (a zero increment of time 0 before a start), 1 for the
+    ramps, whose window at rest is the whole increment."""
+    return 2.0 if kind == MEAN or kind == HALF_PREV or kind == HALF_NEXT else 1.0
 
 
 @njit(cache=True)
@@ -333,7 +455,7 @@ class FeedrateStage:
         self._rest_pending = bool(rest_after[-1])
         if starts.any():
             q = np.max(np.abs(rec.dx[starts]) * self.inv_amax, axis=1)
-            scale = np.where(np.asarray(kind)[starts] == RAMP, 1.0, 2.0)
+            scale = np.where(np.isin(np.asarray(kind)[starts], THESIS_KINDS), 2.0, 1.0)
             dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
 
     def finish(self) -> Timed | None:

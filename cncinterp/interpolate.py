@@ -12,12 +12,14 @@ the knots never drift. Increments are shortened where the chord of a curved segm
 leave the path by more than ``CHORD_TOL``.
 
 At a junction where the path turns (a G1 discontinuity), the knot at the corner is flanked by
-two knots at distance ``l_c`` on each leg. The output blends the corner with a parabola
-whose width is set by these increments, and its distance from the corner is
-sin(theta/2) * l_c / 4 (theta the turn angle), so l_c = 4 * CORNER_TOL / sin(theta/2) keeps
-every programmed corner within ``CORNER_TOL``; l_c is shortened further to what the corner
-speed needs, and to half of each leg. Those flanking increments are marked ``exact``: later
-stages keep them as they are.
+two knots at distance ``l_c`` on each leg. The output blends the corner with a parabola: the
+velocity ramp centred on the corner (window kind WIDE) spans both flanks but the share s / 2
+of each left to the ramps at their outer ends (EDGE_IN, EDGE_OUT; s is feedrate.EDGE_SHARE,
+or CURVED_EDGE_SHARE next to a curve), so little of a flank is crossed at a constant speed.
+The blend's distance from the corner is at most (2 - s) sin(theta/2) l_c / 4 (theta the turn
+angle), so l_c = 4 CORNER_TOL / ((2 - s) sin(theta/2)) keeps every programmed corner within
+``CORNER_TOL``; l_c is shortened further to what the corner speed needs, and to half of each
+leg. Those flanking increments are marked ``exact``: later stages keep them as they are.
 
 The fields of the increments (units and shapes) are those of records.Increments; each
 increment carries its segment, so the stage that samples the geometry (resample.TimeLaw)
@@ -31,7 +33,8 @@ import math
 import numpy as np
 
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
-from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP, LeadHold, Stop  # noqa: F401
+from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
+from .motion_types import CURVED, EDGE, HALF_NEXT, HALF_PREV, MEAN, WIDE, LeadHold, Stop
 from .records import Increments
 
 #: Largest distance (mm) from the programmed path allowed for a chord between knots.
@@ -51,6 +54,8 @@ SAG_BISECTIONS = 6
 #: regular step in a grid period (a grid next to a join passed near the feed buys nothing and
 #: adds knots whose short windows the optimizer's greedy passes handle worse).
 SLOW_JOIN = 0.1
+#: Least length of a corner flank, in servo periods at the feed.
+FLANK_PERIODS = 1.0
 
 
 def _base_speed(seg: Segment, machine) -> float:
@@ -141,12 +146,14 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     if theta < SMOOTH_TURN:
         return 0.0, np.inf
     period = machine.servo_period
-    flank = 4.0 * corner_tol / math.sin(0.5 * theta)
-    # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W),
-    # but at least a servo period at the feed, so that the blend spans a servo sample.
+    share = _corner_share(seg_in, seg_out)  # of a flank's time in the corner's ramp
+    flank = 4.0 * corner_tol / (share * math.sin(0.5 * theta))
+    # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W,
+    # W = share * flank / v), but at least a servo period at the feed, so that the blend spans
+    # a servo sample.
     v = min(_path_speed(seg_in, machine), _path_speed(seg_out, machine))
-    need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax))
-    flank = min(flank, max(need, v * period, 1e-9))
+    need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax)) / share
+    flank = min(flank, max(need, FLANK_PERIODS * v * period, 1e-9))
     for seg in (seg_in, seg_out):
         flank = min(flank, 0.5 * seg.length)
         if seg.curvature > 0:
@@ -154,20 +161,26 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
     if flank <= 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3:
         return 0.0, np.inf
-    # The chords between servo samples on the blend (curvature 2 sin(theta/2) / flank) must
-    # sag by CORNER_SAG at most.
-    bend = 2.0 * math.sin(0.5 * theta) / flank
+    # The chords between servo samples on the blend (curvature 2 sin(theta/2) / (share
+    # flank)) must sag by CORNER_SAG at most.
+    bend = 2.0 * math.sin(0.5 * theta) / (share * flank)
     # A servo period's chord that jumps the whole blend cuts the corner by (v T / 2)
     # sin(theta/2) at most: that too stays within CORNER_SAG.
     jump = 2.0 * CORNER_SAG / (period * math.sin(0.5 * theta))
     return flank, min(sag_speed(bend, period, CORNER_SAG), jump)
 
 
+def _corner_share(seg_in, seg_out) -> float:
+    """The share of an exact corner's flanks that its ramp spans (2 - s, motion_types)."""
+    curved = seg_in.curvature > 0 or seg_out.curvature > 0
+    return 2.0 - (CURVED_EDGE_SHARE if curved else EDGE_SHARE)
+
+
 def _join_speed(seg_in, seg_out, flank, corner_speed, machine) -> float:
     """Estimated path speed (mm/s) at which the path passes the join of ``seg_in`` and
     ``seg_out``: the lower feed, the corner's speed cap, what the axes' accelerations allow
     over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
-    about flank / v), and the centripetal limit of a curved neighbour. It sets how finely
+    about (2 - s) flank / v), and the centripetal limit of a curved neighbour. It sets how finely
     the knots next to the join are spaced (``_end_grid``), not the speed itself."""
     _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
     cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
@@ -175,7 +188,8 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine) -> float:
     amax = machine.amax
     if flank > 0:
         turn = np.abs(seg_out.tangent(0.0) - seg_in.tangent(seg_in.length))
-        v = min(v, math.sqrt(float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
+        share = _corner_share(seg_in, seg_out)
+        v = min(v, math.sqrt(share * float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
     for kappa in (kappa_in, kappa_out):
         if kappa > 0:
             v = min(v, math.sqrt(float(np.min(amax)) / kappa))
@@ -308,6 +322,7 @@ class NominalInterpolator:
         self._seg_id = 0
         self._start_at_rest = True
         self._prev_speed = np.inf    # mm/s: path speed of the segment before, inf after a stop
+        self._next_curved = False    # the segment after the one emitted is curved
 
     def push(self, item):
         if isinstance(item, Stop):
@@ -317,6 +332,7 @@ class NominalInterpolator:
         if self._prev is not None:
             flank, corner_speed = _flank_length(self._prev, item, self.machine, self.corner_tol)
             join = _join_speed(self._prev, item, flank, corner_speed, self.machine)
+            self._next_curved = item.curvature > 0
             self._emit(self._prev, flank, False, 0.0, _end_caps(item, self.machine)[0],
                        corner_speed, join)
             self._pending_flank = flank
@@ -393,7 +409,8 @@ class NominalInterpolator:
         segment.fill(seg)
         self._buf.append(Increments(
             dx=dx, pos=pos, rest_after=rest, hold=holds, line=np.full(m, seg.line),
-            feed=feed, kind=_window_kinds(exact, flank_end > 0, rest),
+            feed=feed, kind=_window_kinds(exact, flank_end > 0, rest, seg.curvature > 0,
+                                          seg.curvature > 0 or self._next_curved),
             s_start=self._s_total + starts, s_end=self._s_total + s,
             exact=exact, fixed=fixed, seg=np.full(m, self._seg_id), segment=segment,
             seg_s0=np.full(m, self._s_total)))
@@ -438,12 +455,15 @@ def _drop_twins(seg, s, exact):
     return s, exact, pos, dx
 
 
-def _window_kinds(exact, flank_end, rest):
-    """Window kind (m,) of the knot at the end of each increment, from the exact flags."""
+def _window_kinds(exact, flank_end, rest, curved, curved_end):
+    """Window kind (m,) of the knot at the end of each increment, from the exact flags;
+    ``curved``: the segment is curved, ``curved_end``: so is one side of its end corner."""
     nxt = np.append(exact[1:], flank_end)
     kind = np.full(len(exact), MEAN)
-    kind[exact & nxt] = RAMP
+    kind[exact & nxt] = EDGE + CURVED * curved    # two flanks of neighbouring corners meet
     kind[~exact & nxt] = HALF_PREV
     kind[exact & ~nxt] = HALF_NEXT
+    if flank_end and exact[-1]:
+        kind[-1] = WIDE + CURVED * curved_end     # the corner, between its two flanks
     kind[rest] = MEAN
     return kind

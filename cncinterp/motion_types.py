@@ -7,7 +7,8 @@ accelerations in mm/s^2, angles in rad, curvature in 1/mm; arrays of increments 
     Stop(line, hold)      come to rest at the end of the motion before it, then dwell hold s
     Event(line, word)     a non-motion word carried through (tool, spindle, coolant)
     LeadHold(hold)        hold s of rest before any motion (a G4 before the first move)
-    MEAN, RAMP, HALF_PREV, HALF_NEXT   window kinds of a knot (feedrate.py)
+    MEAN, RAMP, HALF_PREV, HALF_NEXT, EDGE_IN, EDGE_OUT, EDGE, WIDE (+ CURVED)
+                          window kinds of a knot (feedrate.py)
 """
 
 from __future__ import annotations
@@ -20,6 +21,15 @@ MEAN = 0       # (a + b) / 2, the thesis's parabola (4.7)
 RAMP = 1       # min(a, b), a ramp centred on the knot (servo-rate output)
 HALF_PREV = 2  # a / 2: increment i+1 keeps a constant speed, the change is in increment i
 HALF_NEXT = 3  # b / 2: increment i keeps a constant speed, the change is in increment i+1
+# The kinds around an exact corner's flanks (interpolate.py), ramps centred on the knot that
+# never overlap: a flank's outer end takes at most the share s of the flank's time, the
+# corner the rest of both flanks. s is feedrate.EDGE_SHARE, or feedrate.CURVED_EDGE_SHARE
+# for the kind + CURVED, where a flank is a chord of a curve.
+EDGE_IN = 4    # min(a, s b): into a flank (increment i+1)
+EDGE_OUT = 5   # min(s a, b): out of a flank (increment i)
+EDGE = 6       # s min(a, b): between the flanks of two corners
+WIDE = 7       # (2 - s) min(a, b): the corner, between its two flanks
+CURVED = 4     # added to the four kinds above where a flank lies on a curve
 
 
 @dataclass

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
-from .feedrate import FeedrateStage
+from .feedrate import FeedrateStage, ramp_widths
 from .interpolate import CORNER_TOL, NominalInterpolator
 from .geometry import Segment
 from .motion_types import RAMP, LeadHold
@@ -76,7 +76,7 @@ class Pipeline:
             AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
         self.stage2 = FeedrateStage(
             (AxisVelocity(machine.vmax * (1.0 - 1e-7) - slack), feed, GridTime()),
-            AxisAcceleration(machine.amax * (1.0 - STAGE2_MARGIN)), window, kind=RAMP)
+            AxisAcceleration(machine.amax * (1.0 - STAGE2_MARGIN)), window)
         self.timelaw = self.resampler = None    # built at the first increment (its start)
         self.lead_hold = 0.0                    # s of rest before the first motion
 
@@ -143,6 +143,7 @@ class KnotClock:
         self._at_rest = True
         self._w_prev = np.zeros_like(self.start)
         self._dt_prev = 0.0
+        self._kind_prev = RAMP
         self.max_v = np.zeros_like(self.start)
         self.max_a = np.zeros_like(self.start)
         self.max_speed = 0.0
@@ -189,7 +190,8 @@ class KnotClock:
         w = inc.dx / dt[:, None]
         w_in = np.vstack([self._w_prev[None, :], w[:-1]])
         w_in[start_rest] = 0.0
-        width = np.minimum(np.concatenate([[self._dt_prev], dt[:-1]]), dt)
+        kind_in = np.concatenate([[self._kind_prev], inc.kind[:-1]])
+        width = ramp_widths(np.concatenate([[self._dt_prev], dt[:-1]]), dt, kind_in)
         width[start_rest] = dt[start_rest]
         acc = np.max(np.abs(w - w_in) / width[:, None], axis=0)
         rest = inc.rest_after
@@ -201,6 +203,7 @@ class KnotClock:
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(np.max(step / dt)))
         self._w_prev, self._dt_prev = w[-1].copy(), float(dt[-1])
+        self._kind_prev = int(inc.kind[-1])
         self.end = inc.pos[-1].copy()
 
     def finish(self):

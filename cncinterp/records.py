@@ -76,6 +76,8 @@ class ServoIncrements(Record):
     feed: np.ndarray        # (m,) mm/s: path-speed cap of the nominal increment it lies in
     dt_grid: np.ndarray     # (m,) s: its time on the time law's grid: the servo period, or
     #                         graded so that the samples land on a fixed knot
+    kind: np.ndarray        # (m,) int64: window kind of the knot at its end (RAMP, or EDGE
+    #                         and WIDE around an exact corner: motion_types)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@
 2. ``ServoResampler``: the guarded increments become positions at t = j * T. Between knots the
    motion has the constant velocity w_i = dX_i / dt_i; around knot i the velocity changes
    linearly from w_i to w_{i+1} over a ramp of width W_i = min(dt_i, dt_{i+1}) centred on
-   the knot (W = dt for a start from or a stop at rest). The ramp is symmetric, so every
+   the knot (W = dt for a start from or a stop at rest; around an exact corner the windows
+   of motion_types' EDGE_IN ... WIDE kinds, which do not overlap either). The ramp is symmetric, so every
    position after it is exactly the polyline's: no drift, and rest points are reached exactly.
    Its acceleration is (w_{i+1} - w_i) / W_i, the quantity the optimizer bounds; a servo-rate
    second difference is a weighted mean of that acceleration and a first difference a mean
@@ -25,9 +26,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .feedrate import ramp_widths
 from .geometry import Line
-from .motion_types import MEAN, RAMP
+from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
 from .records import ServoIncrements, Ticks, Timed
+
+#: The window kinds of a ramp centred on its knot (feedrate.window).
+RAMP_KINDS = (RAMP, EDGE_IN, EDGE_OUT, EDGE, WIDE) + tuple(
+    k + CURVED for k in (EDGE_IN, EDGE_OUT, EDGE, WIDE))
 
 
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
@@ -138,8 +144,8 @@ class TimeLaw:
         dt_before = np.concatenate([[dt_prev], dt[:-1]])
         dt_after = np.concatenate([dt[1:], [np.inf]])
         last = n if closes else n - 1        # increments whose right node is known
-        left = np.where(kind_before == RAMP, 0.5 * np.minimum(dt_before, dt), 0.0) * u
-        right = np.where(kind == RAMP, 0.5 * np.minimum(dt, dt_after), 0.0) * u
+        left = self._half_ramp(dt_before, dt, kind_before) * u
+        right = self._half_ramp(dt, dt_after, kind) * u
         first = np.where(exact, s_start + left, 0.5 * (s_start + s_end))
         second = np.where(exact, s_end - right, np.nan)
         pos = np.stack([first, second], axis=1)
@@ -161,7 +167,13 @@ class TimeLaw:
         # An exact last increment waits for its right node: it is not complete yet.
         self._open_inc = n - 1 if not closes and exact[n - 1] else -1
         self._node_state = (dt, kind)
+        self._kind_before = kind_before
         return _Law(c, un, s_nodes)
+
+    def _half_ramp(self, a, b, kind):
+        """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others)."""
+        return np.where(np.isin(kind, RAMP_KINDS), 0.5 * ramp_widths(a, b, kind),
+                        0.0)
 
     def _carry(self, law, t_done):
         """After a piece that does not close its block: carry the last complete node at or
@@ -182,8 +194,9 @@ class TimeLaw:
     def _fixed_knots(self, inc, closes, s_limit):
         """Fixed knots after the last one emitted, up to ``s_limit`` (mm): both ends of exact
         increments, feed changes and the stop. Returns their path positions (mm), increment
-        indices, whether each is the start of its increment, and whether an exact increment
-        starts there (no samples until the next fixed knot)."""
+        indices, whether each is the start of its increment, whether an exact increment
+        starts there (no samples until the next fixed knot), and whether it is an exact
+        corner (its stage-1 window kind WIDE)."""
         exact = inc.exact
         n = len(exact)
         ex = np.flatnonzero(exact)
@@ -196,18 +209,21 @@ class TimeLaw:
                                   np.zeros(len(ex) + len(fx) + closes, bool)])
         f_opens = np.concatenate([np.ones(len(ex), bool), nxt_exact[ex], nxt_exact[fx],
                                   np.zeros(int(closes), bool)])
+        kind = inc.kind
+        f_wide = np.isin(np.concatenate([self._kind_before[ex], kind[ex], kind[fx],
+                                         kind[-1:] if closes else []]), (WIDE, WIDE + CURVED))
         order = np.lexsort((~f_opens, fs))
-        fs, fk, f_start, f_opens = fs[order], fk[order], f_start[order], f_opens[order]
+        knots = [a[order] for a in (fs, fk, f_start, f_opens, f_wide)]
         if len(fs):   # the corner is the end of one exact increment and the start of the next
-            dup = np.concatenate([[False], np.diff(fs) <= 1e-12])
-            fs, fk, f_start, f_opens = fs[~dup], fk[~dup], f_start[~dup], f_opens[~dup]
-        sel = (fs > self._last_s + 1e-12) & (fs <= s_limit + 1e-12)
-        return fs[sel], fk[sel], f_start[sel], f_opens[sel]
+            dup = np.concatenate([[False], np.diff(knots[0]) <= 1e-12])
+            knots = [a[~dup] for a in knots]
+        sel = (knots[0] > self._last_s + 1e-12) & (knots[0] <= s_limit + 1e-12)
+        return tuple(a[sel] for a in knots)
 
     def _samples(self, law, knots, closes):
         """Sample path positions (mm) and times (s), span by span between the fixed knots,
         with per sample: fixed, start flag, and the increment index of the fixed ones."""
-        fs, fk, f_start, f_opens = knots
+        fs, fk, f_start, f_opens, _ = knots
         ft = law.t_at(fs)
         if closes and len(fs):
             ft[-1] = law.c[-1]
@@ -262,17 +278,20 @@ class TimeLaw:
         inc = p.inc
         n = len(p)
         law = self._nodes(p, closes)
-        s_all, t_all, fixed, start_flag, fk = self._samples(
-            law, self._fixed_knots(inc, closes, law.s[-1]), closes)
+        knots = self._fixed_knots(inc, closes, law.s[-1])
+        span_exact = self._span_exact
+        s_all, t_all, fixed, start_flag, fk = self._samples(law, knots, closes)
         k_all = np.minimum(np.searchsorted(inc.s_end, s_all, side="left"), n - 1)
         k_all[fixed] = fk
+        opens, wide = np.zeros(len(s_all), bool), np.zeros(len(s_all), bool)
+        opens[fixed], wide[fixed] = knots[3], knots[4]
         # Keep the path position increasing (a drifted sample never passes a fixed knot).
         prev_s = np.concatenate([[self._last_s], s_all[:-1]])
         keep = fixed | (s_all > prev_s + 1e-12)
         nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s_all, np.inf)[::-1])[::-1]
         keep &= fixed | (s_all < nxt_fixed_s - 1e-12)
         s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
-        fixed, start_flag = fixed[keep], start_flag[keep]
+        fixed, start_flag, opens, wide = fixed[keep], start_flag[keep], opens[keep], wide[keep]
         pos = self._positions(inc, s_all, k_all, fixed, start_flag)
         owner = np.where(start_flag, np.maximum(k_all - 1, 0), k_all)
         prev = np.vstack([self._last_pos[None, :], pos[:-1]]) if len(pos) else pos
@@ -283,7 +302,10 @@ class TimeLaw:
             rest[-1] = True
             hold[-1] = inc.hold[-1]
         result = ServoIncrements(dx=pos - prev, pos=pos, rest_after=rest, hold=hold,
-                                 line=inc.line[owner], feed=inc.feed[owner], dt_grid=dt_grid)
+                                 line=inc.line[owner], feed=inc.feed[owner], dt_grid=dt_grid,
+                                 kind=_servo_kinds(span_exact, opens, wide, rest,
+                                                   _curved_flanks(inc, k_all, start_flag,
+                                                                  owner, span_exact, opens)))
         self._advance(law, s_all, t_all, pos, closes)
         return result
 
@@ -326,6 +348,32 @@ class TimeLaw:
         return t_a + period * np.arange(1, m + 1)
 
 
+def _curved_flanks(inc, k_all, start_flag, owner, span_exact, opens):
+    """Per servo sample: whether an exact increment (a flank) that ends or starts there lies
+    on a curved segment (its knot's kind then gets CURVED)."""
+    exact = np.concatenate([[span_exact], opens[:-1]])
+    after = np.where(start_flag, k_all, np.minimum(k_all + 1, len(inc) - 1))
+    curved = np.zeros(len(opens), bool)
+    for j in np.flatnonzero(exact | opens):
+        flanks = ([owner[j]] if exact[j] else []) + ([after[j]] if opens[j] else [])
+        curved[j] = any(inc.segment[k].curvature > 0 for k in flanks)
+    return curved
+
+
+def _servo_kinds(span_exact, opens, wide, rest, curved):
+    """Window kind (m,) of the knot at the end of each servo increment: WIDE at an exact
+    corner, EDGE_IN / EDGE_OUT / EDGE where an exact increment (a flank, kept whole) starts,
+    ends, or both (+ CURVED where such a flank is on a curve), RAMP elsewhere and at rest.
+    ``opens``: an exact increment starts at the sample; ``span_exact``: one starts at the
+    sample before the first."""
+    exact = np.concatenate([[span_exact], opens[:-1]])      # the increment is exact
+    kind = np.select([exact & opens, opens, exact], [EDGE, EDGE_IN, EDGE_OUT], RAMP)
+    kind[wide] = WIDE
+    kind[(kind != RAMP) & curved] += CURVED
+    kind[rest] = RAMP
+    return kind.astype(np.int64)
+
+
 def _line_points(lines, count, s):
     """Points (m, d) mm of several geometry.Line at once, ``count`` arc lengths ``s`` (mm) on
     each in turn: what ``Line.points`` gives, value for value."""
@@ -356,6 +404,7 @@ class ServoResampler:
         self._x_prev = np.asarray(start_pos, float)
         self._w_prev = np.zeros_like(self._x_prev)
         self._dt_prev = 0.0
+        self._kind_prev = RAMP
         self._at_rest = True
         self._t_free = float(lead_hold)  # at rest: time when the next start ramp may begin
         self._t_knot = 0.0               # moving: time of the knot before the next increment
@@ -403,8 +452,9 @@ class ServoResampler:
         start_rest[1:] = rest[:-1]
         next_dt = np.concatenate([dt[1:], [self._pending.dt[0] if self._pending is not None
                                            else dt[-1]]])
-        width_end = np.where(rest, dt, np.minimum(dt, next_dt))
-        width_start = np.concatenate([[min(self._dt_prev, dt[0])], width_end[:-1]])
+        width_end = np.where(rest, dt, ramp_widths(dt, next_dt, inc.kind))
+        first = ramp_widths(self._dt_prev, dt[0], self._kind_prev)
+        width_start = np.concatenate([[first], width_end[:-1]])
         width_start[start_rest] = dt[start_rest]
         w_in = np.vstack([self._w_prev[None, :], w[:-1]])
         w_in[start_rest] = 0.0
@@ -458,6 +508,7 @@ class ServoResampler:
         self._x_prev = inc.pos[-1].copy()
         self._w_prev = w[-1].copy()
         self._dt_prev = dt[-1]
+        self._kind_prev = int(inc.kind[-1])
         self._at_rest = bool(rest[-1])
         self._t_knot = t_end[-1]
         if t_free is not None:

@@ -15,7 +15,7 @@ def record(dx, feed, dt_grid):
     return ServoIncrements(dx=np.asarray(dx, float), pos=np.cumsum(dx, axis=0),
                            rest_after=np.arange(n) == n - 1, hold=np.zeros(n),
                            line=np.ones(n, np.int64), feed=np.full(n, feed),
-                           dt_grid=np.full(n, dt_grid))
+                           dt_grid=np.full(n, dt_grid), kind=np.full(n, RAMP))
 
 
 def test_each_constraint_and_their_maximum():

@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from cncinterp.constraints import AxisAcceleration, GridTime
-from cncinterp.feedrate import FeedrateStage, solve_knot, window
-from cncinterp.motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP
+from cncinterp.feedrate import (CURVED_EDGE_SHARE, EDGE_SHARE, FeedrateStage, ramp_widths,
+                                solve_knot, window)
+from cncinterp.motion_types import (CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN,
+                                    RAMP, WIDE)
 from cncinterp.records import ServoIncrements
 
 A = 5000.0
@@ -81,6 +83,48 @@ def test_every_kind_ends_on_or_inside_the_limit(kind, x0, x1):
     assert g.max() >= 1 - 1e-6          # on the limit: no time was given away
 
 
+@pytest.mark.parametrize("kind", [EDGE_IN, EDGE_OUT, EDGE, WIDE, WIDE + CURVED])
+@pytest.mark.parametrize("x0,x1", [([1e-3, 0], [4e-3, 0]), ([4e-3, 1e-3], [1e-3, 3e-3]),
+                                   ([2e-3, -1e-3], [-2e-3, 1e-3]), ([3e-3, 0], [0, 3e-3]),
+                                   ([2e-3, 2e-3], [-2e-3, 2e-3]), ([1e-3, 0], [1e-5, 1e-5])])
+@pytest.mark.parametrize("a0,b0", [(2e-5, 3e-5), (1e-3, 1e-6), (1e-6, 1e-3)])
+def test_corner_kinds_end_on_the_limit(kind, x0, x1, a0, b0):
+    """The windows around an exact corner are piecewise in the times: their search still
+    ends on the limit, no sample time lowered."""
+    x0, x1 = np.array(x0, float), np.array(x1, float)
+    a, b = solve_knot(a0, b0, x0, x1, INV, kind)
+    assert a >= a0 and b >= b0
+    g = np.abs(accel(a, b, x0, x1, kind)) / A
+    assert g.max() <= 1 + 1e-9
+    assert g.max() >= 1 - 1e-6 or (a, b) == (a0, b0)
+
+
+def test_edge_knot_matches_the_speed_of_a_sliver():
+    """Out of a flank at 44.6 mm/s into a 75 nm sliver: the least change is the sliver's
+    time making its speed the flank's (within A W), not a slower flank, although that
+    interval of feasible times is narrow (a stepped search would jump over it)."""
+    a, x0, x1 = 0.97e-3, np.array([0.04330, 0.0]), np.array([7.5e-5, 0.0])
+    na, nb = solve_knot(a, 1e-6, x0, x1, INV, EDGE_OUT)
+    assert na == a
+    assert nb == pytest.approx(7.5e-5 / (0.04330 / a), rel=1e-3)
+    assert np.abs(accel(na, nb, x0, x1, EDGE_OUT)).max() <= A * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("curved", [0, CURVED])
+def test_corner_windows_share_the_flanks(curved):
+    """A flank's outer ramp takes at most its share s of it, the corner's the rest; on a
+    curve the share is larger."""
+    s = CURVED_EDGE_SHARE if curved else EDGE_SHARE
+    a, b = 1e-3, 2e-3
+    assert window(a, b, EDGE_IN + curved) == pytest.approx(min(a, s * b))
+    assert window(a, b, EDGE_OUT + curved) == pytest.approx(s * a)
+    assert window(a, b, EDGE + curved) == pytest.approx(s * a)
+    assert window(a, b, WIDE + curved) == pytest.approx((2 - s) * a)
+    kinds = np.array([RAMP, EDGE_IN, EDGE_OUT, EDGE, WIDE]) + np.array([0, 1, 1, 1, 1]) * curved
+    widths = ramp_widths(np.full(5, a), np.full(5, b), kinds)
+    assert np.allclose(widths, [window(a, b, k) for k in kinds])
+
+
 def test_corner_with_ramp_window_takes_the_symmetric_solution():
     # A right-angle corner between two equal increments: equal times sqrt(l / A).
     x0, x1 = np.array([2.8e-3, 0.0]), np.array([0.0, 2.8e-3])
@@ -103,7 +147,7 @@ def servo_record(dx, dt0, rest):
     n = len(dx)
     return ServoIncrements(dx=dx, pos=np.cumsum(dx, axis=0), rest_after=rest,
                            hold=np.zeros(n), line=np.ones(n, np.int64),
-                           feed=np.full(n, np.inf), dt_grid=dt0)
+                           feed=np.full(n, np.inf), dt_grid=dt0, kind=np.full(n, RAMP))
 
 
 def run(dx, dt0, rest, kind, chunk=None, window_mm=3.0):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import cncinterp.interpolate as interp
+from cncinterp.feedrate import EDGE_SHARE
 from cncinterp.interpolate import NominalInterpolator
 from cncinterp.motion_types import LeadHold
 from cncinterp.records import Increments
@@ -98,8 +99,9 @@ def test_knots_next_to_a_slow_corner_are_finer_than_the_feed_step(xy):
     flank = np.flatnonzero(rec.exact)
     before, after = flank[0] - 1, flank[-1] + 1
     assert length[before] < 0.1 * step and length[after] < 0.1 * step
-    # speeds from v_c = sqrt(amax / |t_out - t_in| * flank) up to the feed, one servo period each
-    v_c = np.sqrt(5000.0 * length[flank[0]])
+    # speeds from v_c = sqrt((2 - s) amax / |t_out - t_in| * flank) (the corner's ramp spans
+    # both flanks but their outer shares s / 2) up to the feed, one servo period each
+    v_c = np.sqrt((2.0 - EDGE_SHARE) * 5000.0 * length[flank[0]])
     assert length[before] == pytest.approx(v_c * xy.servo_period + 0.5 * 5000 * 1.6e-9,
                                            rel=1e-6)
 

@@ -4,8 +4,9 @@ at coarse servo periods, samples on the curve on a fast machine, the feed at cra
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict
+from cncinterp.config import machine_from_dict, preset
 from cncinterp.geometry import Segment
+from cncinterp.interpolate import CORNER_SAG, CORNER_TOL
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -217,3 +218,36 @@ def test_time_only_refuses_outputs():
 
     with pytest.raises(ValueError, match="time-only"):
         plan_program(lines_of("G1 X1 F600"), preset("table5.1"), io.BytesIO(), time_only=True)
+
+
+EXACT_CORNERS = {
+    "right angle": "G21 G90 G1 X2.5 F7200\nY2.5\nM2",
+    "right angle at 45 deg": f"G21 G90 G1 X{2.5 / 2**0.5:.6f} Y{2.5 / 2**0.5:.6f} F7200\n"
+                             f"X0 Y{5 / 2**0.5:.6f}\nM2",
+    "acute": "G21 G90 G1 X2.5 F7200\nX0.2 Y1\nM2",
+    "polygon": "G21 G90 G1 X2.5 Y0.3 F6000\nX2.6 Y2\nX0 Y2.2\nX0.1 Y0.1\nX3 Y3\nM2",
+}
+
+
+@pytest.mark.parametrize("machine_name", ["table5.1", "router1k"])
+@pytest.mark.parametrize("name", list(EXACT_CORNERS))
+def test_exact_corners_stay_within_their_tolerance(name, machine_name):
+    """The corner's ramp spans most of both flanks (kinds EDGE_IN ... WIDE): the blend stays
+    within CORNER_TOL of the corner, the servo chords within CORNER_SAG more (at 25 kHz they
+    add almost nothing), and every limit holds."""
+    machine = preset(machine_name)
+    segs, summary, cols = planned(EXACT_CORNERS[name], machine)
+    bound = CORNER_TOL * 1.02 if machine.servo_period < 1e-4 else CORNER_TOL + CORNER_SAG
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs}, path_tol=bound,
+                     corner_tol=bound)
+
+
+def test_right_angle_at_45_degrees_is_within_half_a_percent_of_the_optimum():
+    """Issue 10 item 6: both axes move on both legs, so they brake together at sqrt(2) amax
+    along the path; the exact path's optimum stops at the corner. The flanks next to the
+    corner are not crossed at a constant speed, which cost 1.3 % before."""
+    machine = preset("table5.1")
+    _, summary, _ = planned(EXACT_CORNERS["right angle at 45 deg"], machine)
+    accel, feed, leg = 2**0.5 * 5000.0, 120.0, 2.5
+    optimum = 2 * (2 * feed / accel + (leg - feed**2 / accel) / feed)      # 0.07561 s
+    assert optimum * 0.995 <= summary["cycle_time_s"] <= optimum * 1.005

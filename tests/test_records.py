@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from cncinterp.motion_types import RAMP
 from cncinterp.records import ServoIncrements, Timed
 
 
@@ -9,7 +10,7 @@ def record(n, first=0):
     k = np.arange(first, first + n)
     return ServoIncrements(dx=np.ones((n, 2)) * k[:, None], pos=np.zeros((n, 2)),
                            rest_after=k % 3 == 0, hold=k * 0.1, line=k, feed=np.full(n, 5.0),
-                           dt_grid=np.full(n, 1e-3))
+                           dt_grid=np.full(n, 1e-3), kind=np.full(n, RAMP))
 
 
 def test_slice_then_concat_gives_back_the_record():

@@ -76,7 +76,8 @@ def guarded(dx, dt0, rest):
     """Servo increments through the servo-rate guard (ramp windows), as one records.Timed."""
     n = len(dx)
     rec = ServoIncrements(dx=dx, pos=np.cumsum(dx, axis=0), rest_after=rest, hold=np.zeros(n),
-                          line=np.ones(n, np.int64), feed=np.full(n, np.inf), dt_grid=dt0)
+                          line=np.ones(n, np.int64), feed=np.full(n, np.inf), dt_grid=dt0,
+                          kind=np.full(n, RAMP))
     opt = FeedrateStage((GridTime(),), AxisAcceleration([5000.0, 5000.0]), 3.0, kind=RAMP)
     return Timed.concat([opt.push(rec), opt.finish()])
 

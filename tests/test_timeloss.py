@@ -65,11 +65,13 @@ def test_dwell_counts_as_a_stop_on_its_own_line(xy):
 
 
 def test_corner_slowdown_is_at_the_join(xy):
-    # exact-mode 90 degree corner (within 0.5 um): each leg brakes from 100 mm/s to nearly
-    # rest over one braking distance (1 mm), 2 v / a = 0.04 s at the join; the ramps from and
-    # to rest at the program's ends take as long again
+    # exact-mode 90 degree corner (within 0.5 um): each leg brakes from 100 mm/s to the
+    # corner's few mm/s over one braking distance (1 mm), at most 2 v / a = 0.04 s at the
+    # join; the corner's ramp spans most of its two flanks, so the speed there is about
+    # sqrt((2 - s) A l / sqrt(2)) = 3.2 mm/s (flank l = 4 x 0.5 um / ((2 - s) sin 45)); the
+    # ramps from and to rest at the ends take 0.04 s
     tl = split("G1 X10 F6000\nG1 Y10\nM2", xy)
-    assert tl["joins_corners_s"] == pytest.approx(2 * 100 / A, abs=5 * T)
+    assert 2 * (100 - 3.2) / A - 5 * T <= tl["joins_corners_s"] <= 2 * 100 / A
     assert tl["accel_curves_s"] == pytest.approx(0.04, abs=5 * T)
     assert tl["at_feed_s"] == pytest.approx(0.16, rel=2e-3)
     assert tl["lost_s"]["joins_corners_s"] == pytest.approx(0.5 * tl["joins_corners_s"],
