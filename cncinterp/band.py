@@ -25,9 +25,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .geometry import Line
+from .jit import kernel
 from .motion_types import Stop
 
 #: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
@@ -133,7 +133,7 @@ def _running_average(vertices, s_vert, h):
     return (_integral(vertices, s_vert, hi) - _integral(vertices, s_vert, lo)) / width
 
 
-@njit(cache=True)
+@kernel
 def _distance_to_run(points, vertices, near, reach):
     """Distance (mm) of each point to the programmed polyline's segments whose index lies
     within ``reach`` of ``near`` (the segment each point belongs to). Compiled, with numpy's

@@ -378,6 +378,7 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     _check_summary_target(output, summary_file)
     machine = _machine(machine_file, preset_name)
     stream, name, size = _open_input(program)
+    _short_program(size)
     try:
         with _progress(size, quiet, "planning") as progress:
             summary = _produce(output, lambda out: _parquet_or(
@@ -389,6 +390,18 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
         if stream is not sys.stdin.buffer:
             stream.close()
     _report(summary, name, None if quiet else _human_summary(summary))
+
+
+#: Programs up to this size (bytes) start with the kernels run as Python (jit.python_first).
+SHORT_PROGRAM_BYTES = 4096
+
+
+def _short_program(size):
+    """Let a program of ``size`` bytes (None: stdin, size unknown) run its kernels as Python
+    first (jit.python_first): a short one then plans without numba's start-up."""
+    if size is None or size <= SHORT_PROGRAM_BYTES:
+        from .jit import python_first
+        python_first()
 
 
 def _check_summary_target(output, summary_file):

@@ -34,9 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .constraints import least_times
+from .jit import kernel
 from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP  # noqa: F401  (window kinds)
 from .records import Record, Timed
 
@@ -44,7 +44,7 @@ from .records import Record, Timed
 _GROW = 1e-12
 
 
-@njit(cache=True)
+@kernel
 def window(a, b, kind):
     """Duration (s) over which the velocity changes at a knot."""
     if kind == MEAN:
@@ -56,7 +56,7 @@ def window(a, b, kind):
     return 0.5 * b
 
 
-@njit(cache=True)
+@kernel
 def _stable_root(p, c):
     """Positive root of x^2 + p x - c = 0 for c >= 0, without cancellation."""
     disc = np.sqrt(p * p + 4.0 * c)
@@ -65,7 +65,7 @@ def _stable_root(p, c):
     return 0.5 * (disc - p)
 
 
-@njit(cache=True)
+@kernel
 def _root_next(a, q0, q1, kind):
     """Least b with q1/b - q0/a <= W(a, b), for q1 > 0 and a^2 > -q0 (rule 2x, 2xc)."""
     if kind == MEAN:
@@ -82,7 +82,7 @@ def _root_next(a, q0, q1, kind):
     return _stable_root(2.0 * q0 / a, 2.0 * q1)   # b^2/2 + (q0/a) b - q1 = 0
 
 
-@njit(cache=True)
+@kernel
 def _root_prev(b, p0, p1, kind):
     """Least a with p0/a - p1/b <= W(a, b), for p0 > 0 and p1 >= 0 (rule 2xb)."""
     if kind == MEAN:
@@ -98,7 +98,7 @@ def _root_prev(b, p0, p1, kind):
     return p0 / (p1 / b + 0.5 * b)
 
 
-@njit(cache=True)
+@kernel
 def _reversal_time(q0, q1, kind):
     """Equal sample times a = b that put the knot on the limit (4.16 for a reversal)."""
     d = max(q1 - q0, 0.0)
@@ -107,7 +107,7 @@ def _reversal_time(q0, q1, kind):
     return np.sqrt(2.0 * d)
 
 
-@njit(cache=True)
+@kernel
 def _knot_ratio(a, b, x0, x1, inv_amax, kind):
     """Largest |acceleration| / amax over the axes at a knot (1 means on the limit)."""
     w = window(a, b, kind)
@@ -119,13 +119,13 @@ def _knot_ratio(a, b, x0, x1, inv_amax, kind):
     return worst
 
 
-@njit(cache=True)
+@kernel
 def _axis_ratio(a, b, x0, x1, inv_amax, kind):
     """|acceleration| / amax of one axis at a knot."""
     return abs((x1 / b - x0 / a) * inv_amax / window(a, b, kind))
 
 
-@njit(cache=True)
+@kernel
 def _corner(ja, jb, x0, x1, inv_amax, kind):
     """Rule 2xy: the times at which axis ``ja`` (that needs a longer dt_i) and axis ``jb``
     (that needs a longer dt_{i+1}) are both on their limit. Every acceleration scales as
@@ -154,7 +154,7 @@ def _corner(ja, jb, x0, x1, inv_amax, kind):
     return r * s, s
 
 
-@njit(cache=True)
+@kernel
 def solve_knot(a, b, x0, x1, inv_amax, kind):
     """Least sample times (a', b') >= (a, b) that keep every axis within amax at the knot
     joining increments x0 (time a) and x1 (time b). Returns (a', b')."""
@@ -214,7 +214,7 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
     return a, b
 
 
-@njit(cache=True)
+@kernel
 def rest_time(x, inv_amax, kind):
     """Least sample time (s) of an increment that starts or ends at rest: the window is the
     half increment next to the stop (MEAN: the thesis's zero increment with dt = 0) or the
@@ -227,12 +227,12 @@ def rest_time(x, inv_amax, kind):
     return np.sqrt(q_scale(kind) * worst)
 
 
-@njit(cache=True)
+@kernel
 def q_scale(kind):
     return 1.0 if kind == RAMP else 2.0
 
 
-@njit(cache=True)
+@kernel
 def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
     """Apply the chapter-4 rules in place to the knots from ``start`` on.
 

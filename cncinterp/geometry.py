@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import kernel
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
 
@@ -354,7 +355,7 @@ class Parabola(Segment):
         return d / n if n > 0 else super().tangent(s)
 
 
-@njit(cache=True)
+@kernel
 def _newton_terms(u, coef, q, lin, arg):
     """For the closed form of ``Parabola._arc_length`` at ``u`` (m,): q, the term before the
     log and the log's argument, into ``q``, ``lin`` and ``arg`` (m,); ``coef`` is a, b, c and
@@ -369,7 +370,7 @@ def _newton_terms(u, coef, q, lin, arg):
         arg[i] = (t + two_ra * qi) / log_den
 
 
-@njit(cache=True)
+@kernel
 def _newton_step(u, s, coef, q, lin, log):
     """One Newton step on ``u`` (m,) towards arc lengths ``s`` (mm), given the terms of
     ``_newton_terms`` with the log taken; the terms for the new ``u`` replace them. Returns
@@ -384,7 +385,7 @@ def _newton_step(u, s, coef, q, lin, log):
     return worst
 
 
-@njit(cache=True)
+@kernel
 def _parabola_points(u, s, length, start, end, a_vec, b_vec):
     """Points (m, d) mm of the parabola at parameters ``u`` (m,), start + 2 u A + u^2 B, and
     exactly ``start`` / ``end`` where ``s`` (mm) is at or beyond an end."""

@@ -23,9 +23,9 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .geometry import Line
+from .jit import kernel
 from .motion_types import MEAN, RAMP
 from .records import ServoIncrements, Ticks, Timed
 
@@ -466,7 +466,7 @@ class ServoResampler:
         return Ticks(pos, lines)
 
 
-@njit(cache=True)
+@kernel
 def _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1, x_before):
     """Positions (m, d) mm at the tick times ``tau`` (s), tick i on the ramp ``r[i]`` (the
     last starting at or before it; -1: before the first, at ``x_before``): inside the ramp

@@ -30,10 +30,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .geometry import Arc, Line, Parabola, Trimmed, turn_angle
 from .interpolate import SERVO_SAG
+from .jit import kernel
 from .motion_types import Stop
 
 #: What the blends leave of the tolerance (mm) at least: the servo samples on a curve may sag
@@ -216,7 +216,7 @@ def _two_way_deviation(drawn, replaced):
                _farthest_from_polyline(replaced, drawn))
 
 
-@njit(cache=True)
+@kernel
 def _farthest_from_polyline(points, poly):
     """Largest distance (mm) of any of ``points`` (m, d) from the polyline ``poly`` (k, d):
     each point's distance is to the nearest point of the nearest piece (the parameter along

@@ -41,8 +41,8 @@ import heapq
 from collections import deque
 
 import numpy as np
-from numba import njit
 
+from .jit import kernel
 from .motion_types import Stop
 
 #: Relative shortfall of the speed under the reference still counted as at the feed: the
@@ -298,7 +298,7 @@ class TimeLoss:
                 "worst_lines": worst}
 
 
-@njit(cache=True)
+@kernel
 def classify_intervals(dx, d, k, s_tab, first, last, line, s0, s1, v_seg, e0, e1, l0, l1,
                        vmax, amax, dt, ratio, part, ideal, eff_line, vref):
     """The module docstring's rules, interval by interval: increments dx (m, n) mm of length

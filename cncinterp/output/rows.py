@@ -7,12 +7,13 @@ costliest part of writing a CSV (benchmarks/plan_speed.py).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from ..jit import kernel
 
 _PAIRS = np.array([ord(c) for i in range(100) for c in f"{i:02d}"], np.uint8)
 
 
-@njit(cache=True)
+@kernel
 def format_rows(vals, decimals, out, pairs):
     """Write the int64 matrix ``vals`` (m, c) as CSV rows into the uint8 buffer ``out``; the
     value v in column j stands for v * 10**-decimals[j]. Trailing fraction zeros are dropped.

@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from .rows import time_decimals, write_rows
 
 VEL_DECIMALS = 6
@@ -137,7 +137,7 @@ class TrajectoryWriter:
         return out
 
 
-@njit(cache=True)
+@kernel
 def _rows(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_unit, period,
           t_scale, exact_t, line, v_dec, a_dec):
     """Position counts (m, n) of ``pos`` (mm) at the resolution ``q`` (mm) and their

@@ -1,0 +1,115 @@
+"""Kernels run as Python first, compiled later (cncinterp/jit.py): the same bits either way,
+the switch rules, and a short program's plan without numba."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from itertools import islice
+
+import numpy as np
+import pytest
+
+from cncinterp import jit
+from cncinterp.config import load_machine, preset
+from cncinterp.gcode import read_lines
+
+from .conftest import DATA, SAMPLES
+from .test_byte_identity import csv_hash
+
+
+@pytest.fixture
+def python_kernels(monkeypatch):
+    """Every kernel run as Python, whatever the budget."""
+    monkeypatch.setattr(jit._State, "compiled", False)
+    monkeypatch.setattr(jit._State, "pinned", True)
+
+
+SMALL = [(p.name, 0.0) for p in sorted(SAMPLES.glob("*.nc")) if p.name != "hsm_pocket.nc"] + \
+    [("corner.nc", 0.02)]
+
+
+@pytest.mark.parametrize("name,tolerance", SMALL)
+def test_python_kernels_write_the_golden_bytes(python_kernels, name, tolerance):
+    golden = json.loads((DATA / "byte_identity.json").read_text())
+    key = f"samples/{name}" + ("@0.02" if tolerance else "")
+    assert csv_hash(SAMPLES / name, preset, tolerance, None) == golden[key]
+    assert not jit.compiled()
+
+
+def _hsm_head(tmp_path, lines):
+    """The first ``lines`` lines of samples/hsm_pocket.nc, then M2."""
+    with open(SAMPLES / "hsm_pocket.nc", "rb") as f:
+        head = [text for _, text in islice(read_lines(f, "hsm"), lines)]
+    path = tmp_path / "head.nc"
+    path.write_text("\n".join(head + ["M2"]) + "\n")
+    return path
+
+
+def test_python_and_compiled_kernels_agree_on_a_cam_program_with_a_band(tmp_path, monkeypatch):
+    """Every kernel of the band, the corners and the Parabola: 20 lines of hsm_pocket at
+    0.02 mm."""
+    path = _hsm_head(tmp_path, 20)
+    mill = lambda: load_machine(SAMPLES / "mill3.toml")  # noqa: E731
+    monkeypatch.setattr(jit._State, "pinned", True)
+    monkeypatch.setattr(jit._State, "compiled", True)
+    compiled = csv_hash(path, mill, 0.02, None)
+    monkeypatch.setattr(jit._State, "compiled", False)
+    assert csv_hash(path, mill, 0.02, None) == compiled
+
+
+@pytest.fixture
+def fresh_state(monkeypatch):
+    """The Python phase from the start, with no budget spent and numba not yet used."""
+    for name, value in (("pinned", False), ("compiled", True), ("spent", 0.0),
+                        ("numba", False)):
+        monkeypatch.setattr(jit._State, name, value)
+
+
+@jit.kernel
+def _double_sum(x):
+    """Twice the sum of ``x`` (a loop, so both modes add in the same order)."""
+    acc = 0.0
+    for v in x:
+        acc += v
+    return _twice(acc)
+
+
+@jit.kernel
+def _twice(v):
+    return 2.0 * v
+
+
+def test_the_python_phase_lasts_until_a_long_call(fresh_state, monkeypatch):
+    jit.python_first()
+    assert not jit.compiled()
+    assert _double_sum(np.arange(3.0)) == 6.0
+    assert not jit.compiled() and jit._State.spent > 0.0
+    monkeypatch.setattr(jit, "MAX_ROWS", 10)
+    assert _double_sum(np.arange(11.0)) == 110.0             # compiled: 11 rows > 10
+    assert jit.compiled() and jit._State.numba
+    jit.python_first()                                        # numba's start-up is paid
+    assert jit.compiled()
+
+
+def test_the_python_phase_ends_when_its_budget_is_spent(fresh_state, monkeypatch):
+    jit.python_first()
+    monkeypatch.setattr(jit._State, "spent", jit.BUDGET_S + 1e-6)
+    assert _twice(1.5) == 3.0
+    assert jit.compiled()
+
+
+def test_a_short_program_plans_without_numba_or_scipy(tmp_path):
+    """The start-up the Python phase saves: numba and scipy.linalg are never imported."""
+    prog = tmp_path / "one.nc"
+    prog.write_text("G21 G90\nG1 X1 F600\nM2\n")
+    child = ("import sys\nfrom cncinterp.cli import main\n"
+             f"try:\n    main(['plan', {str(prog)!r}, '-o', {str(tmp_path / 'o.csv')!r}, '-q'])\n"
+             "except SystemExit as exc:\n    assert exc.code == 0, exc.code\n"
+             "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy'}))\n")
+    r = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True,
+                       check=True, env={**os.environ, "CNCINTERP_KERNELS": ""})
+    assert r.stdout.strip() == "[]"
+    assert (tmp_path / "o.csv").read_text().count("\n") > 2000
