@@ -57,10 +57,13 @@ def _rows(args) -> int:
 
 class Kernel:
     """A function run as Python or by numba (see the module docstring); ``py_func`` is the
-    Python function, ``dispatcher`` numba's (created, and numba imported, on first use)."""
+    Python function, ``dispatcher`` numba's (created, and numba imported, on first use).
+    ``python`` (default ``py_func``) is what the Python phase runs: a numpy twin where the
+    loop would be slow as Python, giving the same results."""
 
-    def __init__(self, func):
+    def __init__(self, func, python=None):
         self.py_func = func
+        self.python = python or func
         self._dispatcher = None
         self.__name__, self.__qualname__ = func.__name__, func.__qualname__
         self.__doc__, self.__module__ = func.__doc__, func.__module__
@@ -80,22 +83,25 @@ class Kernel:
         return self.dispatcher._numba_type_
 
     def __call__(self, *args):
+        if _State.compiled:
+            return (self._dispatcher or self.dispatcher)(*args)
         if _State.depth:
             return self.py_func(*args)
-        if not _State.compiled and not _State.pinned and (
-                _State.spent > BUDGET_S or _rows(args) > MAX_ROWS):
+        if not _State.pinned and (_State.spent > BUDGET_S or _rows(args) > MAX_ROWS):
             _State.compiled = True
-        if _State.compiled:
             return self.dispatcher(*args)
         t0 = time.process_time()
         _State.depth += 1
         try:
-            return self.py_func(*args)
+            return self.python(*args)
         finally:
             _State.depth -= 1
             _State.spent += time.process_time() - t0
 
 
-def kernel(func) -> Kernel:
-    """Decorator: ``func`` as a :class:`Kernel`."""
-    return Kernel(func)
+def kernel(func=None, *, python=None):
+    """Decorator: ``func`` as a :class:`Kernel`; ``@kernel(python=twin)`` gives its Python
+    phase a numpy twin."""
+    if func is None:
+        return lambda f: Kernel(f, python)
+    return Kernel(func, python)

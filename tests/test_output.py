@@ -25,6 +25,35 @@ def test_format_rows_matches_exact_decimal_text():
             assert not (("." in text) and text.endswith("0"))     # no trailing zeros
 
 
+def test_the_numpy_twins_give_the_kernels_bytes_and_numbers():
+    """The Python phase (jit.py) runs numpy twins of the CSV kernels: the same results as the
+    compiled kernels on random rows (zeros, negatives, 0 to 12 decimals, 1 to 19 digits)."""
+    from cncinterp.output.rows import _format_rows_numpy
+    from cncinterp.output.trajectory import _rows, _rows_numpy
+
+    rng = np.random.default_rng(3)
+    for trial in range(200):
+        m, c = int(rng.integers(0, 30)), int(rng.integers(1, 15))
+        vals = rng.integers(-10 ** int(rng.integers(0, 19)), 10**18, size=(m, c))
+        vals[rng.random((m, c)) < 0.2] = 0
+        decimals = rng.integers(0, 13, size=c)
+        bufs = [np.zeros(vals.size * 24, np.uint8) for _ in range(2)]
+        n = [f(vals, decimals, b, _PAIRS) for f, b in zip((format_rows, _format_rows_numpy),
+                                                          bufs, strict=True)]
+        assert n[0] == n[1] and bufs[0][:n[0]].tobytes() == bufs[1][:n[1]].tobytes()
+        n_axes, period, q = 1 + trial % 3, (4e-5, 1e-3, 1 / 3000)[trial % 3], 1e-10
+        pos = np.cumsum(rng.normal(0, 1e-3, (m + 1, n_axes)), axis=0) + rng.random(n_axes)
+        out = []
+        for f in (_rows, _rows_numpy):
+            vals = np.zeros((m + 1 if trial % 4 else 0, 2 + 4 * n_axes), np.int64)
+            peaks = np.full(n_axes, 0.5), np.full(n_axes, 3.0)
+            got = f(pos, q, np.rint(pos[0] / q).astype(np.int64) - 3, np.full(n_axes, 2),
+                    q / period, q / period**2, *peaks, vals, 7, 4, period, 1e5,
+                    trial % 2 == 0, np.arange(m + 1), 1e6, 1e3)
+            out.append((vals, *peaks, *got))
+        assert all(np.array_equal(x, y) for x, y in zip(*out, strict=True))
+
+
 def test_position_resolution_is_fine_enough_for_the_acceleration_limit():
     m = preset()
     q = 10.0 ** -position_decimals(m)

@@ -13,7 +13,39 @@ from ..jit import kernel
 _PAIRS = np.array([ord(c) for i in range(100) for c in f"{i:02d}"], np.uint8)
 
 
-@kernel
+def _format_rows_numpy(vals, decimals, out, pairs):
+    """``format_rows`` in numpy (the same bytes) for the kernels' Python phase (jit.py): each
+    value gets k + 3 slots (sign, digits k-1 .. d, '.', digits d-1 .. 0, separator), and the
+    slots kept are written in order: a digit q where zeros <= q < max(digits, d + 1) (zeros:
+    the fraction's trailing zeros), the '.' unless the fraction is all zeros."""
+    m, c = vals.shape
+    a = np.abs(vals)
+    dec = np.asarray(decimals, np.int64)
+    half = (max(len(str(int(a.max()))) if a.size else 1, int(dec.max(initial=0)) + 1) + 1) // 2
+    k = 2 * half                                        # digits per value, two at a time
+    two = a[:, :, None] // 100 ** np.arange(half, dtype=np.int64) % 100
+    digits = np.asarray(pairs).reshape(100, 2)[two][..., ::-1].reshape(m, c, k)  # digit q
+    nonzero = digits != 48
+    ndig = np.where(a == 0, 0, k - np.argmax(nonzero[:, :, ::-1], axis=2))
+    zeros = np.where(a == 0, dec, np.minimum(np.argmax(nonzero, axis=2), dec))
+    slot = np.arange(k + 3)
+    point = (k + 1 - dec)[:, None]                      # (c, 1): the '.' slot
+    q = np.where(slot < point, k - slot, k + 1 - slot)  # (c, k + 3): digit at each slot
+    chars = np.take_along_axis(digits, np.clip(q, 0, k - 1)[None], axis=2)
+    chars[:, :, 0] = 45
+    chars[:, slot == point] = 46
+    chars[:, :, k + 2] = 44
+    chars[:, -1, k + 2] = 10
+    q[slot == point] = dec - 1                          # kept iff zeros <= d - 1
+    q[:, k + 2] = dec                                   # the separator: always kept
+    keep = (zeros[:, :, None] <= q) & (q < np.maximum(ndig, dec + 1)[:, :, None])
+    keep[:, :, 0] = vals < 0
+    text = chars[keep]
+    out[:len(text)] = text
+    return len(text)
+
+
+@kernel(python=_format_rows_numpy)
 def format_rows(vals, decimals, out, pairs):
     """Write the int64 matrix ``vals`` (m, c) as CSV rows into the uint8 buffer ``out``; the
     value v in column j stands for v * 10**-decimals[j]. Trailing fraction zeros are dropped.

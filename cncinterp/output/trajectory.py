@@ -137,7 +137,27 @@ class TrajectoryWriter:
         return out
 
 
-@kernel
+def _rows_numpy(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_unit,
+                period, t_scale, exact_t, line, v_dec, a_dec):
+    """``_rows`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    n = pos.shape[1]
+    counts = np.rint(pos / q).astype(np.int64)
+    dx = np.diff(counts, axis=0, prepend=last[None, :])
+    v = dx * v_scale
+    a = np.diff(dx, axis=0, prepend=last_dx[None, :]) * a_scale
+    np.maximum(max_v, np.abs(v).max(axis=0), out=max_v)
+    np.maximum(max_a, np.abs(a).max(axis=0), out=max_a)
+    if len(vals):
+        j = np.arange(j0, j0 + len(pos))
+        vals[:, 0] = j * t_unit if exact_t else np.rint(j * period * t_scale)
+        vals[:, 1:1 + n], vals[:, 1 + n:1 + 2 * n] = counts, dx
+        vals[:, 1 + 2 * n:1 + 3 * n] = np.rint(v * v_dec)
+        vals[:, 1 + 3 * n:1 + 4 * n] = np.rint(a * a_dec)
+        vals[:, 1 + 4 * n] = line
+    return counts, dx
+
+
+@kernel(python=_rows_numpy)
 def _rows(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_unit, period,
           t_scale, exact_t, line, v_dec, a_dec):
     """Position counts (m, n) of ``pos`` (mm) at the resolution ``q`` (mm) and their
