@@ -5,9 +5,10 @@ them, scipy.linalg) take about 0.5 s of CPU with the cache warm: more than the w
 a short program. A ``@kernel`` function is ``numba.njit(cache=True)``'s kernel, compiled (or
 loaded from numba's cache) when first called. After ``python_first()`` (the CLI calls it for
 a short program) the kernels run as plain Python until they have spent ``BUDGET_S`` of CPU
-time (s) in Python or a call's first array has more than ``MAX_ROWS`` rows, and compiled from
-then on. Both give the same bits: the kernels use only what Python and numba compute alike
-(IEEE arithmetic, libm, no sums that numpy would take pairwise); tests/test_jit.py plans the
+time (s), and compiled from then on: a CPU-time timer stops the call that runs over, puts
+back the arrays it was given and runs it compiled, so a long program loses at most the budget.
+Both give the same bits: the kernels use only what Python and numba compute alike (IEEE
+arithmetic, libm, no sums that numpy would take pairwise); tests/test_jit.py plans the
 samples both ways.
 
     from .jit import kernel
@@ -16,17 +17,21 @@ samples both ways.
     def f(x, out): ...      # called as before; nested kernel calls stay inside numba
 
 The environment variable ``CNCINTERP_KERNELS`` pins one mode: ``python`` or ``compiled``.
+The Python phase needs the main thread and ``signal.setitimer`` (POSIX); elsewhere kernels
+run compiled.
 """
 
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 
+import numpy as np
+
 #: Python-phase budget: CPU time (s) of top-level kernel calls before compiling.
-BUDGET_S = 0.25
-#: A call whose first array has more rows than this is run compiled.
-MAX_ROWS = 8000
+BUDGET_S = 0.15
 
 
 class _State:
@@ -34,25 +39,34 @@ class _State:
     compiled = os.environ.get("CNCINTERP_KERNELS", "") != "python"
     spent = 0.0              # s of CPU in top-level kernel calls run as Python
     depth = 0                # > 0 inside a kernel running as Python
+    armed = False            # the budget timer may stop the running kernel
     numba = False            # whether a kernel has been handed to numba (its start-up paid)
 
 
+class _OverBudget(Exception):
+    """Raised by the budget timer inside a kernel running as Python."""
+
+
+def _on_timer(signum, frame):
+    if _State.armed:
+        _State.armed = False
+        raise _OverBudget()
+
+
 def python_first():
-    """Run the kernels as Python until the budget is spent (unless pinned, or numba is
-    already in use)."""
-    if not _State.pinned and not _State.numba and _State.spent <= BUDGET_S:
-        _State.compiled = False
+    """Run the kernels as Python until the budget is spent (unless pinned, numba already in
+    use, or no timer can stop a kernel here)."""
+    if _State.pinned or _State.numba or _State.spent >= BUDGET_S or \
+            not hasattr(signal, "setitimer") or \
+            threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGVTALRM, _on_timer)
+    _State.compiled = False
 
 
 def compiled() -> bool:
     """Whether the kernels run compiled now."""
     return _State.compiled
-
-
-def _rows(args) -> int:
-    """Rows of the first array argument (the kernels' first array is the one they loop
-    over; an output buffer after it may be larger)."""
-    return next((len(a) for a in args if getattr(a, "ndim", 0)), 0)
 
 
 class Kernel:
@@ -87,16 +101,42 @@ class Kernel:
             return (self._dispatcher or self.dispatcher)(*args)
         if _State.depth:
             return self.py_func(*args)
-        if not _State.pinned and (_State.spent > BUDGET_S or _rows(args) > MAX_ROWS):
+        if _State.pinned:
+            return self._timed(args, None)
+        saved = [(a, a.copy()) for a in args if isinstance(a, np.ndarray) and a.flags.writeable]
+        try:
+            return self._timed(args, BUDGET_S - _State.spent)
+        except _OverBudget:
+            _settle(0.0, 0.0)
+            for a, copy in saved:
+                np.copyto(a, copy)
             _State.compiled = True
             return self.dispatcher(*args)
+
+    def _timed(self, args, limit):
+        """``python(*args)`` counted in the budget; with a ``limit`` (s), stopped by
+        _OverBudget once it has run that long."""
         t0 = time.process_time()
-        _State.depth += 1
         try:
+            _State.depth = 1
+            if limit is not None:
+                if limit <= 0.0:
+                    raise _OverBudget()
+                _State.armed = True
+                signal.setitimer(signal.ITIMER_VIRTUAL, limit)
             return self.python(*args)
         finally:
-            _State.depth -= 1
-            _State.spent += time.process_time() - t0
+            _settle(t0, time.process_time())
+
+
+def _settle(t0, t1):
+    """End a Python-phase call (also after _OverBudget cut its ``finally`` short): the
+    timer off, depth 0, the CPU time from ``t0`` to ``t1`` (s) spent."""
+    _State.armed = False
+    if hasattr(signal, "setitimer"):
+        signal.setitimer(signal.ITIMER_VIRTUAL, 0.0)
+    _State.depth = 0
+    _State.spent += t1 - t0
 
 
 def kernel(func=None, *, python=None):

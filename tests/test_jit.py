@@ -82,23 +82,40 @@ def _twice(v):
     return 2.0 * v
 
 
-def test_the_python_phase_lasts_until_a_long_call(fresh_state, monkeypatch):
+@jit.kernel
+def _running_sum(x, out):
+    """Adds x[0] + ... + x[i] onto out[i] in place (a restart must find ``out`` put back);
+    returns the sum."""
+    acc = 0.0
+    for i in range(len(x)):
+        acc += x[i]
+        out[i] += acc
+    return acc
+
+
+def test_the_python_phase_lasts_until_its_budget_is_spent(fresh_state, monkeypatch):
     jit.python_first()
     assert not jit.compiled()
     assert _double_sum(np.arange(3.0)) == 6.0
-    assert not jit.compiled() and jit._State.spent > 0.0
-    monkeypatch.setattr(jit, "MAX_ROWS", 10)
-    assert _double_sum(np.arange(11.0)) == 110.0             # compiled: 11 rows > 10
+    assert not jit.compiled() and 0.0 < jit._State.spent < jit.BUDGET_S
+    monkeypatch.setattr(jit._State, "spent", jit.BUDGET_S)
+    assert _double_sum(np.arange(4.0)) == 12.0              # compiled, nested call included
     assert jit.compiled() and jit._State.numba
     jit.python_first()                                        # numba's start-up is paid
     assert jit.compiled()
 
 
-def test_the_python_phase_ends_when_its_budget_is_spent(fresh_state, monkeypatch):
+def test_a_call_that_runs_over_the_budget_is_redone_compiled(fresh_state, monkeypatch):
+    """The timer stops the Python loop (seconds of it) after 0.05 s of CPU; ``out`` is put
+    back before the compiled run, which adds onto it once."""
+    monkeypatch.setattr(jit, "BUDGET_S", 0.05)
     jit.python_first()
-    monkeypatch.setattr(jit._State, "spent", jit.BUDGET_S + 1e-6)
-    assert _twice(1.5) == 3.0
-    assert jit.compiled()
+    x = np.arange(6e6) / 7.0
+    out = np.ones_like(x)
+    total = _running_sum(x, out)
+    assert jit.compiled() and not jit._State.armed and jit._State.depth == 0
+    assert jit._State.spent < 0.5                            # not the Python loop's seconds
+    assert np.array_equal(out, 1.0 + np.cumsum(x)) and total == np.cumsum(x)[-1]
 
 
 def test_a_short_program_plans_without_numba_or_scipy(tmp_path):
