@@ -6,6 +6,7 @@ program and the same program repeated 8 times.
     python benchmarks/plan_speed.py --command-only  # only the whole-command table
     python benchmarks/plan_speed.py --stages        # in-process CPU time of each stage
     python benchmarks/plan_speed.py --time-only     # only the time-only table
+    python benchmarks/plan_speed.py --startup       # only the start-up of a one-line plan
 
 Each measurement runs in a fresh subprocess (peak RSS from getrusage), best of three, after
 one warm-up run that fills numba's cache. Program: samples/hsm_pocket.nc (grbl's high-speed pocketing test,
@@ -156,6 +157,55 @@ def command_table(machine: Path, tmp: Path):
               f"{r['cpu_s']:7.2f} {r['motion_s'] / r['cpu_s']:11.1f}")
 
 
+#: --startup's child: the import of cncinterp.cli, then the plan command, in process (s).
+STARTUP_CHILD = r"""
+import json, sys, time
+t0 = time.process_time()
+from cncinterp.cli import main
+t1 = time.process_time()
+try:
+    main(["plan", sys.argv[1], "-o", sys.argv[2], "-q"])
+except SystemExit as exc:
+    assert not exc.code, exc.code
+t2 = time.process_time()
+print(json.dumps({"import_s": t1 - t0, "plan_s": t2 - t1, "numba": "numba" in sys.modules}))
+"""
+
+
+def _child_cpu(cmd, env) -> tuple[float, float, str]:
+    """CPU s (user + system), wall s and stdout of the subprocess ``cmd``."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    out = subprocess.run(cmd, check=True, cwd=ROOT, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), wall, \
+        out.stdout
+
+
+def startup_table(tmp: Path, runs: int = 5):
+    """Start-up of `python -m cncinterp.cli plan` on a one-line program (default preset,
+    25 kHz, CSV to a file), best of ``runs`` after a warm-up: the whole command with the
+    kernels' Python phase (jit.py) and with them compiled from the first call, and in
+    process the CPU s of importing cncinterp.cli and of the plan command."""
+    prog, out = tmp / "one.nc", str(tmp / "one.csv")
+    prog.write_text("G21 G90\nG1 X1 F600\nM2\n")
+    print(f"\nstart-up of `plan` on a one-line program, best of {runs} (load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    print(f"{'kernels':12s} {'CPU s':>6s} {'wall s':>6s} {'import CPU s':>12s} "
+          f"{'plan CPU s':>10s} {'numba imported':>14s}")
+    for mode in ("python first", "compiled"):
+        env = {**os.environ, "CNCINTERP_KERNELS": "compiled" if mode == "compiled" else ""}
+        whole = [sys.executable, "-m", "cncinterp.cli", "plan", str(prog), "-o", out, "-q"]
+        inner = [sys.executable, "-c", STARTUP_CHILD, str(prog), out]
+        _child_cpu(whole, env)                                 # warm-up (numba cache)
+        cpu, wall, _ = min(_child_cpu(whole, env) for _ in range(runs))
+        parts = min((json.loads(_child_cpu(inner, env)[2]) for _ in range(runs)),
+                    key=lambda r: r["import_s"] + r["plan_s"])
+        print(f"{mode:12s} {cpu:6.2f} {wall:6.2f} {parts['import_s']:12.3f} "
+              f"{parts['plan_s']:10.3f} {str(parts['numba']):>14s}")
+
+
 #: Stages timed by --stages: (label, module, class or None, method), CPU s inside each call.
 STAGES = (("interpolate", "interpolate", "NominalInterpolator", "push"),
           ("feedrate (both)", "feedrate", "FeedrateStage", "push"),
@@ -223,12 +273,14 @@ def main():
                         help="only the in-process CPU time of each stage")
     parser.add_argument("--time-only", action="store_true",
                         help="only the time-only table (issue 12 item 2)")
+    parser.add_argument("--startup", action="store_true",
+                        help="only the start-up of `plan` on a one-line program")
     args = parser.parse_args()
     machine = ROOT / "samples" / "mill3.toml"
     short = ROOT / "samples" / "hsm_pocket.nc"
-    if args.stages:
+    if args.stages or args.startup:
         with tempfile.TemporaryDirectory() as tmp:
-            stage_table(machine, Path(tmp))
+            stage_table(machine, Path(tmp)) if args.stages else startup_table(Path(tmp))
         return
     if args.command_only or args.time_only:
         with tempfile.TemporaryDirectory() as tmp:
@@ -261,6 +313,7 @@ def main():
         print(f"servo rate {rate:.0f} Hz")
         command_table(machine, tmp)
         time_only_table(machine, tmp)
+        startup_table(tmp)
 
 
 if __name__ == "__main__":

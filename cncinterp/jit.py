@@ -43,7 +43,7 @@ class _State:
     numba = False            # whether a kernel has been handed to numba (its start-up paid)
 
 
-class _OverBudget(Exception):
+class _OverBudget(BaseException):
     """Raised by the budget timer inside a kernel running as Python."""
 
 
