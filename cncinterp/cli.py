@@ -16,9 +16,14 @@ import os
 import signal
 import sys
 
-import click
+#: One BLAS thread: numpy's (and scipy's) OpenBLAS otherwise starts a thread per core when
+#: imported, 40 ms of CPU and more of wall time on 2 cores, for matrices far too small to
+#: share out. A value the user sets is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from . import config
+import click  # noqa: E402  (after the BLAS setting: numpy is imported below)
+
+from . import config  # noqa: E402
 
 
 class _Failure(click.ClickException):
