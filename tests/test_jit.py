@@ -62,7 +62,8 @@ def test_python_and_compiled_kernels_agree_on_a_cam_program_with_a_band(tmp_path
 
 @pytest.fixture
 def fresh_state(monkeypatch):
-    """The Python phase from the start, with no budget spent and numba not yet used."""
+    """Nothing pinned, no budget spent, numba not yet used: ``python_first()`` may start
+    the Python phase."""
     for name, value in (("pinned", False), ("compiled", True), ("spent", 0.0),
                         ("numba", False)):
         monkeypatch.setattr(jit._State, name, value)
