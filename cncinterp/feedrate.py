@@ -34,9 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .constraints import least_times
+from .jit import kernel
 from .motion_types import (CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN, RAMP,
                            WIDE)
 from .records import Record, Timed
@@ -69,7 +69,7 @@ def ramp_widths(a, b, kind):
                       (2.0 - share) * m], m)
 
 
-@njit(cache=True)
+@kernel
 def window(a, b, kind):
     """Duration (s) over which the velocity changes at a knot (motion_types' kinds)."""
     if kind == MEAN:
@@ -91,7 +91,7 @@ def window(a, b, kind):
     return (2.0 - share) * min(a, b)       # WIDE
 
 
-@njit(cache=True)
+@kernel
 def _stable_root(p, c):
     """Positive root of x^2 + p x - c = 0 for c >= 0, without cancellation."""
     disc = np.sqrt(p * p + 4.0 * c)
@@ -100,7 +100,7 @@ def _stable_root(p, c):
     return 0.5 * (disc - p)
 
 
-@njit(cache=True)
+@kernel
 def _root_next(a, q0, q1, kind):
     """Least b with q1/b - q0/a <= W(a, b), for q1 > 0 and a^2 > -q0 (rule 2x, 2xc)."""
     if kind == MEAN:
@@ -117,7 +117,7 @@ def _root_next(a, q0, q1, kind):
     return _stable_root(2.0 * q0 / a, 2.0 * q1)   # b^2/2 + (q0/a) b - q1 = 0
 
 
-@njit(cache=True)
+@kernel
 def _root_prev(b, p0, p1, kind):
     """Least a with p0/a - p1/b <= W(a, b), for p0 > 0 and p1 >= 0 (rule 2xb)."""
     if kind == MEAN:
@@ -133,7 +133,7 @@ def _root_prev(b, p0, p1, kind):
     return p0 / (p1 / b + 0.5 * b)
 
 
-@njit(cache=True)
+@kernel
 def _reversal_time(q0, q1, kind):
     """Equal sample times a = b that put the knot on the limit (4.16 for a reversal)."""
     d = max(q1 - q0, 0.0)
@@ -142,7 +142,7 @@ def _reversal_time(q0, q1, kind):
     return np.sqrt(2.0 * d)
 
 
-@njit(cache=True)
+@kernel
 def _knot_ratio(a, b, x0, x1, inv_amax, kind):
     """Largest |acceleration| / amax over the axes at a knot (1 means on the limit)."""
     w = window(a, b, kind)
@@ -154,13 +154,13 @@ def _knot_ratio(a, b, x0, x1, inv_amax, kind):
     return worst
 
 
-@njit(cache=True)
+@kernel
 def _axis_ratio(a, b, x0, x1, inv_amax, kind):
     """|acceleration| / amax of one axis at a knot."""
     return abs((x1 / b - x0 / a) * inv_amax / window(a, b, kind))
 
 
-@njit(cache=True)
+@kernel
 def _corner(ja, jb, x0, x1, inv_amax, kind):
     """Rule 2xy: the times at which axis ``ja`` (that needs a longer dt_i) and axis ``jb``
     (that needs a longer dt_{i+1}) are both on their limit. Every acceleration scales as
@@ -189,7 +189,7 @@ def _corner(ja, jb, x0, x1, inv_amax, kind):
     return r * s, s
 
 
-@njit(cache=True)
+@kernel
 def solve_knot(a, b, x0, x1, inv_amax, kind):
     """Least sample times (a', b') >= (a, b) that keep every axis within amax at the knot
     joining increments x0 (time a) and x1 (time b). Returns (a', b')."""
@@ -251,7 +251,7 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
     return a, b
 
 
-@njit(cache=True)
+@kernel
 def _roots(qa, qb, qc, out, n):
     """Append the positive real roots of qa x^2 + qb x + qc = 0 to ``out[n:]``; new n."""
     if qa == 0.0:
@@ -271,7 +271,7 @@ def _roots(qa, qb, qc, out, n):
     return n
 
 
-@njit(cache=True)
+@kernel
 def _least_along(a, b, x0, x1, inv_amax, kind, mode):
     """Least x at which the knot is within the limits when ``mode`` moves the times: 0 b = x
     (a kept), 1 a = x (b kept), 2 a = b = x, 3 (a, b) scaled by x; inf if none. On every
@@ -315,7 +315,7 @@ def _least_along(a, b, x0, x1, inv_amax, kind, mode):
     return np.inf
 
 
-@njit(cache=True)
+@kernel
 def _solve_searched(a, b, x0, x1, inv_amax, kind):
     """solve_knot for the kinds around an exact corner (EDGE_IN ... WIDE, + CURVED), whose
     window is piecewise in the times: the cheapest of raising b alone (2x), a alone (2xb), both to
@@ -334,7 +334,7 @@ def _solve_searched(a, b, x0, x1, inv_amax, kind):
     return best_a, best_b
 
 
-@njit(cache=True)
+@kernel
 def rest_time(x, inv_amax, kind):
     """Least sample time (s) of an increment that starts or ends at rest: the window is the
     half increment next to the stop (MEAN: the thesis's zero increment with dt = 0) or the
@@ -347,14 +347,14 @@ def rest_time(x, inv_amax, kind):
     return np.sqrt(q_scale(kind) * worst)
 
 
-@njit(cache=True)
+@kernel
 def q_scale(kind):
     """2 for the thesis's windows (a zero increment of time 0 before a start), 1 for the
     ramps, whose window at rest is the whole increment."""
     return 2.0 if kind == MEAN or kind == HALF_PREV or kind == HALF_NEXT else 1.0
 
 
-@njit(cache=True)
+@kernel
 def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
     """Apply the chapter-4 rules in place to the knots from ``start`` on.
 

@@ -1,0 +1,147 @@
+"""Kernels that numba compiles only once a program turns out to need it.
+
+numba's import and its first call of any kernel (which loads numba's tables and, through
+them, scipy.linalg) take about 0.5 s of CPU with the cache warm: more than the whole plan of
+a short program. A ``@kernel`` function is ``numba.njit(cache=True)``'s kernel, compiled (or
+loaded from numba's cache) when first called. After ``python_first()`` (the CLI calls it for
+a short program) the kernels run as plain Python until they have spent ``BUDGET_S`` of CPU
+time (s), and compiled from then on: a CPU-time timer stops the call that runs over, puts
+back the arrays it was given and runs it compiled, so a long program loses at most the budget.
+Both give the same bits: the kernels use only what Python and numba compute alike (IEEE
+arithmetic, libm, no sums that numpy would take pairwise); tests/test_jit.py plans the
+samples both ways.
+
+    from .jit import kernel
+
+    @kernel
+    def f(x, out): ...      # called as before; nested kernel calls stay inside numba
+
+The environment variable ``CNCINTERP_KERNELS`` pins one mode: ``python`` or ``compiled``.
+The Python phase needs the main thread and ``signal.setitimer`` (POSIX); elsewhere kernels
+run compiled.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+
+#: Python-phase budget: CPU time (s) of top-level kernel calls before compiling.
+BUDGET_S = 0.15
+
+
+class _State:
+    pinned = os.environ.get("CNCINTERP_KERNELS", "") in ("python", "compiled")
+    compiled = os.environ.get("CNCINTERP_KERNELS", "") != "python"
+    spent = 0.0              # s of CPU in top-level kernel calls run as Python
+    depth = 0                # > 0 inside a kernel running as Python
+    armed = False            # the budget timer may stop the running kernel
+    numba = False            # whether a kernel has been handed to numba (its start-up paid)
+
+
+class _OverBudget(BaseException):
+    """Raised by the budget timer inside a kernel running as Python."""
+
+
+def _on_timer(signum, frame):
+    if _State.armed:
+        _State.armed = False
+        raise _OverBudget()
+
+
+def python_first():
+    """Run the kernels as Python until the budget is spent (unless pinned, numba already in
+    use, or no timer can stop a kernel here)."""
+    if _State.pinned or _State.numba or _State.spent >= BUDGET_S or \
+            not hasattr(signal, "setitimer") or \
+            threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGVTALRM, _on_timer)
+    _State.compiled = False
+
+
+def compiled() -> bool:
+    """Whether the kernels run compiled now."""
+    return _State.compiled
+
+
+class Kernel:
+    """A function run as Python or by numba (see the module docstring); ``py_func`` is the
+    Python function, ``dispatcher`` numba's (created, and numba imported, on first use).
+    ``python`` (default ``py_func``) is what the Python phase runs: a numpy twin where the
+    loop would be slow as Python, giving the same results."""
+
+    def __init__(self, func, python=None):
+        self.py_func = func
+        self.python = python or func
+        self._dispatcher = None
+        self.__name__, self.__qualname__ = func.__name__, func.__qualname__
+        self.__doc__, self.__module__ = func.__doc__, func.__module__
+        self.__wrapped__ = func
+
+    @property
+    def dispatcher(self):
+        if self._dispatcher is None:
+            from numba import njit
+            _State.numba = True
+            self._dispatcher = njit(cache=True)(self.py_func)
+        return self._dispatcher
+
+    @property
+    def _numba_type_(self):
+        """What numba sees where a compiled kernel calls this one: its dispatcher."""
+        return self.dispatcher._numba_type_
+
+    def __call__(self, *args):
+        if _State.compiled:
+            return (self._dispatcher or self.dispatcher)(*args)
+        if _State.depth:
+            return self.py_func(*args)
+        if _State.pinned:
+            return self._timed(args, None)
+        saved = [(a, a.copy()) for a in args if isinstance(a, np.ndarray) and a.flags.writeable]
+        try:
+            return self._timed(args, BUDGET_S - _State.spent)
+        except _OverBudget:
+            _settle(0.0, 0.0)
+            for a, copy in saved:
+                np.copyto(a, copy)
+            _State.compiled = True
+            return self.dispatcher(*args)
+
+    def _timed(self, args, limit):
+        """``python(*args)`` counted in the budget; with a ``limit`` (s), stopped by
+        _OverBudget once it has run that long."""
+        t0 = time.process_time()
+        try:
+            _State.depth = 1
+            if limit is not None:
+                if limit <= 0.0:
+                    raise _OverBudget()
+                _State.armed = True
+                signal.setitimer(signal.ITIMER_VIRTUAL, limit)
+            return self.python(*args)
+        finally:
+            _settle(t0, time.process_time())
+
+
+def _settle(t0, t1):
+    """End a Python-phase call (also after _OverBudget cut its ``finally`` short): the
+    timer off, depth 0, the CPU time from ``t0`` to ``t1`` (s) spent."""
+    _State.armed = False
+    if hasattr(signal, "setitimer"):
+        signal.setitimer(signal.ITIMER_VIRTUAL, 0.0)
+    _State.depth = 0
+    _State.spent += t1 - t0
+
+
+def kernel(func=None, *, python=None):
+    """Decorator: ``func`` as a :class:`Kernel`; ``@kernel(python=twin)`` gives its Python
+    phase a numpy twin."""
+    if func is None:
+        return lambda f: Kernel(f, python)
+    return Kernel(func, python)
