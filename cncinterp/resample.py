@@ -496,7 +496,7 @@ class ServoResampler:
         tau = js * period
         r = np.searchsorted(r_start, tau, side="right") - 1
         before = r < 0
-        pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1, x_start[0])
+        pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1)
         # The line of the increment being traversed at each tick (before the first one
         # starts, the line of the motion that came before).
         lines = inc.line[np.minimum(np.searchsorted(t_end, tau, side="right"), n - 1)]
@@ -518,17 +518,20 @@ class ServoResampler:
 
 
 @kernel
-def _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1, x_before):
+def _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1):
     """Positions (m, d) mm at the tick times ``tau`` (s), tick i on the ramp ``r[i]`` (the
-    last starting at or before it; -1: before the first, at ``x_before``): inside the ramp
-    x_c + v0 h + (v1 - v0) hr^2 / (2 W), after it x_c + v1 h, with h the time from the
-    ramp's centre and hr from its start (s)."""
+    last starting at or before it): inside the ramp x_c + v0 h + (v1 - v0) hr^2 / (2 W),
+    after it x_c + v1 h, with h the time from the ramp's centre and hr from its start (s).
+    Before the first ramp (-1) the motion has the first ramp's incoming velocity: the
+    previous chunk stops one tick short of that ramp's start, which rounding can put just
+    after the tick."""
     m, d = len(tau), x_c.shape[1]
     pos = np.empty((m, d))
     for i in range(m):
         k = r[i]
         if k < 0:
-            pos[i] = x_before
+            for j in range(d):
+                pos[i, j] = x_c[0, j] + v0[0, j] * (tau[i] - centre[0])
             continue
         h = tau[i] - centre[k]
         hr = tau[i] - r_start[k]

@@ -12,7 +12,8 @@ from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
 from cncinterp.resample import ServoResampler, TimeLaw
 
-from .conftest import segments
+from .conftest import run_plan, segments
+from .guarantees import check_trajectory
 
 PROGRAM = "G1 X3 F7200\nG2 X5 Y2 I0 J2\nG1 Y4 F3000\nG4 P0.01\nG1 X0 Y0 F9000\nM2"
 
@@ -104,3 +105,15 @@ def test_resampler_chunks_exact_knots_and_limits(chunk):
     # the stop in the middle is reached exactly and held for the dwell
     assert np.any(np.all(pos == f.inc.pos[149], axis=1))
     assert np.sum(np.all(pos == f.inc.pos[149], axis=1)) >= 1e-3 / 4e-5
+
+
+def test_tick_just_before_a_chunks_first_ramp_is_on_the_incoming_line(xy):
+    """A chunk's first tick may fall a rounding error before its first ramp (the previous
+    chunk stopped one tick short of that ramp's start): it lies on the incoming straight
+    motion, not at the knot. Found by the property test: this arc got one step of 30 mm/s
+    and one of 10 mm/s at 20 mm/s, 98 times the acceleration limit."""
+    text = ("G21 G90 G17\nG0 X0 Y0\nG2 X-5.165969 Y-0.269254 I-2.590000 J-0.000026 F1200\n"
+            "G1 X-5.166 Y-0.269 F300\nM2")
+    summary, cols = run_plan(text, xy)
+    segs = [s for s in segments(text, xy) if hasattr(s, "length")]
+    check_trajectory(cols, xy, segs, {s.line: s.feed for s in segs})
