@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
 from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP, LeadHold, Stop  # noqa: F401
@@ -79,11 +80,13 @@ def _local_caps(seg: Segment, machine, s0, s1) -> np.ndarray:
     curvature within one servo period's chord of the span, elsewhere ``_path_speed``. A
     chord near a knot then runs at no more than the caps on both sides allow, each of which
     covers it."""
-    s0, s1 = np.atleast_1d(s0), np.atleast_1d(s1)
     speed = _path_speed(seg, machine)
+    if not isinstance(seg, Parabola):
+        return np.full(np.size(s0), speed)
     base = _base_speed(seg, machine)
-    if not isinstance(seg, Parabola) or speed >= base:
-        return np.full(len(s0), speed)     # the apex's cap already allows the feed
+    if speed >= base:
+        return np.full(np.size(s0), speed)     # the apex's cap already allows the feed
+    s0, s1 = np.atleast_1d(s0), np.atleast_1d(s1)
     period = machine.servo_period
 
     def cap(speed):
@@ -383,20 +386,24 @@ class NominalInterpolator:
         rest[-1] = rest_after
         holds = np.zeros(m)
         holds[-1] = hold
-        starts = np.concatenate([[0.0], s[:-1]])
+        starts = np.empty(m)
+        starts[0] = 0.0
+        starts[1:] = s[:-1]
         caps = _local_caps(seg, self.machine, starts, s)
         feed = self._feeds(caps, flank_end, next_speed, corner_speed)
         # Where the feed changes the join is a fixed knot: no ramp may straddle it.
         fixed = np.zeros(m, bool)
-        fixed[-1] = not rest_after and np.isfinite(next_speed) and next_speed != caps[-1]
-        segment = np.empty(m, object)
-        segment.fill(seg)
+        fixed[-1] = not rest_after and math.isfinite(next_speed) and next_speed != caps[-1]
+        line, ordinal, segment, seg_s0 = (np.empty(m, np.int64), np.empty(m, np.int64),
+                                          np.empty(m, object), np.empty(m))
+        for a, v in ((line, seg.line), (ordinal, self._seg_id), (segment, seg),
+                     (seg_s0, self._s_total)):
+            a.fill(v)
         self._buf.append(Increments(
-            dx=dx, pos=pos, rest_after=rest, hold=holds, line=np.full(m, seg.line),
-            feed=feed, kind=_window_kinds(exact, flank_end > 0, rest),
-            s_start=self._s_total + starts, s_end=self._s_total + s,
-            exact=exact, fixed=fixed, seg=np.full(m, self._seg_id), segment=segment,
-            seg_s0=np.full(m, self._s_total)))
+            dx=dx, pos=pos, rest_after=rest, hold=holds, line=line, feed=feed,
+            kind=_window_kinds(exact, flank_end > 0, rest), s_start=self._s_total + starts,
+            s_end=self._s_total + s, exact=exact, fixed=fixed, seg=ordinal, segment=segment,
+            seg_s0=seg_s0))
         self._n_buf += m
         self._s_total += seg.length
         self._seg_id += 1
@@ -424,18 +431,35 @@ def _drop_twins(seg, s, exact):
     """Knots (s, exact), positions (m, d) mm and increments (m, d) mm of ``seg``, without
     knots that coincide (a degenerate curve); the segment end stays."""
     pos = seg.points(s)
-    start = seg.start[None, :]
-    dx = np.diff(np.vstack([start, pos]), axis=0)
-    moving = np.any(dx != 0.0, axis=1)
-    if not moving.all():
+    dx, still = _increments(seg.start, pos)
+    if still:
+        moving = np.any(dx != 0.0, axis=1)
         if not moving[-1]:               # keep the segment end, drop its twin before it
             twin = np.flatnonzero(moving[:-1])
             if len(twin):
                 moving[twin[-1]] = False
             moving[-1] = True
         s, exact, pos = s[moving], exact[moving], pos[moving]
-        dx = np.diff(np.vstack([start, pos]), axis=0)
+        dx, _ = _increments(seg.start, pos)
     return s, exact, pos, dx
+
+
+@njit(cache=True)
+def _increments(start, pos):
+    """The increments (m, d) mm from ``start`` (d,) through the knots ``pos`` (m, d) mm, each
+    the difference of its end and its start (``np.diff``'s values), and whether one of them
+    is zero in every axis."""
+    m, d = pos.shape
+    dx = np.empty((m, d))
+    still = False
+    for i in range(m):
+        moved = False
+        for j in range(d):
+            v = pos[i, j] - (start[j] if i == 0 else pos[i - 1, j])
+            dx[i, j] = v
+            moved = moved or v != 0.0
+        still = still or not moved
+    return dx, still
 
 
 def _window_kinds(exact, flank_end, rest):
