@@ -258,7 +258,10 @@ class Parabola(Segment):
         (2 q^1.5), q = |B'|^2 / 4. A float is kept a scalar: numpy's array power may differ
         from the scalar one in the last bit."""
         a, b, c = self._abc
-        return self._cross / (2.0 * np.maximum(a * u * u + b * u + c, 1e-300) ** 1.5)
+        q = a * u * u + b * u + c
+        if isinstance(q, float) and 1e-200 <= q <= 1e200:    # no clamp, no under/overflow
+            return self._cross / (2.0 * q ** 1.5)
+        return self._cross / (2.0 * np.maximum(q, 1e-300) ** 1.5)
 
     def end_curvatures(self):
         """Curvature (1/mm) at the start and at the end (u = 0 and 1)."""
@@ -295,9 +298,9 @@ class Parabola(Segment):
             return self._quadrature(u)              # nearly straight: the closed form cancels
         # closed form, u (m,): 2 [F(u) - F(0)], F(x) = t q / (4a) + disc / (8 a^1.5)
         # ln(t + 2 sqrt(a) q), q = sqrt(a x^2 + b x + c), t = 2 a x + b, disc = 4 a c - b^2
-        q, lin, arg = np.empty((3, len(u)))
-        _newton_terms(u, self._coef, q, lin, arg)
-        return lin + self._form[4] * np.log(arg)
+        terms = np.empty((3, len(u)))
+        _newton_terms(u, self._coef, terms)
+        return terms[1] + self._form[4] * np.log(terms[2])
 
     def _quadrature(self, u):
         """Arc length by 8-point Gauss-Legendre (a fallback for degenerate parabolas)."""
@@ -308,13 +311,14 @@ class Parabola(Segment):
 
     def _u_of_s(self, s):
         """Bezier parameter at arc length ``s`` (mm) by safeguarded Newton iterations."""
-        s = np.minimum(np.maximum(np.asarray(s, float), 0.0), self.length)
+        s = np.asarray(s, float)
+        tol = 1e-13 * max(self.length, 1.0)
+        if self._form is not None and self.length > 0:
+            return self._closed_newton(s.reshape(-1), tol).reshape(s.shape)
+        s = np.minimum(np.maximum(s, 0.0), self.length)
         if self.length <= 0:
             return np.zeros_like(s)
         u = np.interp(s, self._s_tab, self._u_tab)
-        tol = 1e-13 * max(self.length, 1.0)
-        if self._form is not None:
-            return self._closed_newton(s.reshape(-1), u.reshape(-1), tol).reshape(s.shape)
         for _ in range(8):
             f = self._arc_length(u) - s
             u = np.minimum(np.maximum(u - f / np.maximum(self._speed(u), 1e-300), 0.0), 1.0)
@@ -322,15 +326,16 @@ class Parabola(Segment):
                 break
         return u
 
-    def _closed_newton(self, s, u, tol):
-        """Newton on the closed form, in place on ``u`` (m,): compiled steps around numpy's
-        log (the same values as ``_arc_length``, bit for bit)."""
+    def _closed_newton(self, s, tol):
+        """Newton on the closed form from the table's guess at arc lengths ``s`` (m,) mm:
+        compiled steps around numpy's log (the same values as ``_arc_length``, bit for
+        bit). Returns u (m,)."""
         coef = self._coef
-        q, lin, arg = np.empty((3, len(u)))
-        _newton_terms(u, coef, q, lin, arg)
+        s, u, terms = _newton_start(s, self.length, self._s_tab, self._u_tab, coef)
+        log = terms[2]
         for _ in range(8):
-            np.log(arg, out=arg)
-            if _newton_step(u, s, coef, q, lin, arg) <= tol:
+            np.log(log, out=log)
+            if _newton_step(u, s, coef, terms) <= tol:
                 break
         return u
 
@@ -355,32 +360,68 @@ class Parabola(Segment):
 
 
 @njit(cache=True)
-def _newton_terms(u, coef, q, lin, arg):
+def _newton_terms(u, coef, terms):
     """For the closed form of ``Parabola._arc_length`` at ``u`` (m,): q, the term before the
-    log and the log's argument, into ``q``, ``lin`` and ``arg`` (m,); ``coef`` is a, b, c and
+    log and the log's argument, into the rows of ``terms`` (3, m); ``coef`` is a, b, c and
     ``_closed_form``'s constants."""
     a, b, c, two_a, b_rc, two_ra, log_den = coef[0], coef[1], coef[2], coef[3], coef[4], \
         coef[5], coef[6]
     for i in range(len(u)):
         qi = math.sqrt(max(a * u[i] * u[i] + b * u[i] + c, 0.0))
         t = two_a * u[i] + b
-        q[i] = qi
-        lin[i] = (t * qi - b_rc) / two_a
-        arg[i] = (t + two_ra * qi) / log_den
+        terms[0, i] = qi
+        terms[1, i] = (t * qi - b_rc) / two_a
+        terms[2, i] = (t + two_ra * qi) / log_den
 
 
 @njit(cache=True)
-def _newton_step(u, s, coef, q, lin, log):
+def _newton_start(s, length, s_tab, u_tab, coef):
+    """Newton's start at arc lengths ``s`` (m,) mm: s clipped to [0, length] (np.minimum /
+    np.maximum's values), u from the table (np.interp's: its search and its slope formula),
+    and ``_newton_terms`` there. Returns (s, u, terms)."""
+    m, last = len(s), len(s_tab) - 1
+    s_out, u = np.empty(m), np.empty(m)
+    for i in range(m):
+        x = s[i]
+        if x < 0.0:
+            x = 0.0
+        if x > length:
+            x = length
+        s_out[i] = x
+        if x != x:
+            u[i] = x
+        elif x < s_tab[0]:
+            u[i] = u_tab[0]
+        elif x >= s_tab[last]:
+            u[i] = u_tab[last]
+        else:
+            j = np.searchsorted(s_tab, x, side="right") - 1
+            if s_tab[j] == x:
+                u[i] = u_tab[j]
+            else:
+                slope = (u_tab[j + 1] - u_tab[j]) / (s_tab[j + 1] - s_tab[j])
+                u[i] = slope * (x - s_tab[j]) + u_tab[j]
+                if u[i] != u[i]:
+                    u[i] = slope * (x - s_tab[j + 1]) + u_tab[j + 1]
+                    if u[i] != u[i] and u_tab[j] == u_tab[j + 1]:
+                        u[i] = u_tab[j]
+    terms = np.empty((3, m))
+    _newton_terms(u, coef, terms)
+    return s_out, u, terms
+
+
+@njit(cache=True)
+def _newton_step(u, s, coef, terms):
     """One Newton step on ``u`` (m,) towards arc lengths ``s`` (mm), given the terms of
     ``_newton_terms`` with the log taken; the terms for the new ``u`` replace them. Returns
     the largest |arc length - s| (mm) before the step."""
     log_k = coef[7]
     worst = 0.0
     for i in range(len(u)):
-        f = lin[i] + log_k * log[i] - s[i]
-        u[i] = min(max(u[i] - f / max(2.0 * q[i], 1e-300), 0.0), 1.0)
+        f = terms[1, i] + log_k * terms[2, i] - s[i]
+        u[i] = min(max(u[i] - f / max(2.0 * terms[0, i], 1e-300), 0.0), 1.0)
         worst = max(worst, abs(f))
-    _newton_terms(u, coef, q, lin, log)
+    _newton_terms(u, coef, terms)
     return worst
 
 
