@@ -116,9 +116,9 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
     """Yield ``items`` (segments and Stops) with every roundable corner (see ``_roundable``)
     replaced by leg, blend, leg. Between two straight XY moves ``shape(corner, t_in, t_out,
     theta, budget, reach, feed, line)`` returns (distance of the tangent points from the
-    corner, blend segment, distance of the corner from the blend), with ``budget`` the usable
-    tolerance and ``reach`` how far along each leg the blend may go (mm); elsewhere a parabola
-    of half-length ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band.
+    corner, blend segment or a parabola's arguments, distance of the corner from the blend;
+    see ``_line_blend``), with ``budget`` the usable tolerance and ``reach`` how far along
+    each leg the blend may go (mm); elsewhere a parabola of half-length ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band.
     ``margin`` (mm) is what the blends leave of each tolerance (``tolerance_margin``)."""
     report = report if report is not None else CornerReport()
     pending = None                     # the last move, possibly shortened at its start
@@ -148,12 +148,8 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
         if isinstance(pending, Line) and isinstance(item, Line):
             if shape is None or not (_in_plane_line(pending) and _in_plane_line(item)):
                 shape = _parabola_of(half_length)
-            d, blend, deviation = shape(pending.end, t_in, t_out, theta, budget, min(reach),
-                                        feed, item.line)
-            d_in = d_out = d
-            if shape is not _arc_shape and 0.0 < reach[0] - d < SLIVER * d:
-                d_in, blend, deviation = _take_sliver(pending.end, t_in, t_out, reach[0], d,
-                                                      budget, blend, deviation)
+            d_in, d_out, blend, deviation = _line_blend(shape, pending.end, corner_at, budget,
+                                                        reach, feed, item.line)
         else:
             d_in, d_out, blend, deviation = _curve_blend(
                 pending, item, half_length(budget, theta, len(t_in)), budget, reach, feed)
@@ -176,22 +172,39 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
         yield pending
 
 
+def _line_blend(shape, corner, corner_at, budget, reach, feed, line):
+    """(d_in, d_out, blend, deviation) at the ``corner`` (d,) mm between two straight moves
+    (``_roundable``'s ``corner_at``): ``shape``'s blend, or for a parabola shape (which gives
+    its Parabola's arguments, built here once) ``_take_sliver``'s where the incoming leg's
+    rest would be a sliver."""
+    _, theta, t_in, t_out = corner_at
+    d, blend, deviation = shape(corner, t_in, t_out, theta, budget, min(reach), feed, line)
+    if shape is _arc_shape:
+        return d, d, blend, deviation
+    if 0.0 < reach[0] - d < SLIVER * d:
+        d_in, blend, deviation = _take_sliver(corner, t_in, t_out, reach[0], d, budget, blend,
+                                              deviation)
+        return d_in, d, blend, deviation
+    return d, d, Parabola(*blend), deviation
+
+
 #: A leg shorter than this share of the blend next to it is taken into the blend: such a
 #: sliver between two blends would leave a servo increment of next to no length and a jump
 #: in direction the guard could only pass by slowing to a crawl.
 SLIVER = 0.5
 
 
-def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, blend, deviation):
+def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, symmetric, deviation):
     """The parabola from ``d_in`` before the corner to ``d_out`` after it (mm), unequal legs,
-    if it stays within ``budget`` of them; else the symmetric ``blend`` as it was."""
+    if it stays within ``budget`` of them; else the blend ``symmetric`` builds (a
+    ``_parabola_shape``'s), and its ``deviation``."""
     p_in, p_out = corner - d_in * t_in, corner + d_out * t_out
-    longer = Parabola(p_in, corner, p_out, blend.feed, blend.line)
-    legs = np.vstack([_samples(p_in, corner), _samples(corner, p_out)[1:]])
+    longer = Parabola(p_in, corner, p_out, *symmetric[3:])   # its feed and line
+    legs = _polyline_samples(np.array([p_in, corner, p_out]))
     drawn = longer.points(_samples(0.0, longer.length))
     dev = _two_way_deviation(drawn, legs)
     if dev > budget:
-        return d_out, blend, deviation
+        return d_out, Parabola(*symmetric), deviation
     return d_in, longer, dev
 
 
@@ -209,6 +222,7 @@ def _trim(seg, s0, s1):
     return out
 
 
+@njit(cache=True)
 def _two_way_deviation(drawn, replaced):
     """Largest distance (mm) of the sampled blend ``drawn`` from the sampled path it replaces,
     and of that path from the blend (both (k, d) polylines): the band checked both ways."""
@@ -250,24 +264,36 @@ def _farthest_from_polyline(points, poly):
 
 #: Samples per blend (and per replaced piece) when a curved corner is checked against the band.
 BAND_SAMPLES = 33
-_STEPS = np.arange(BAND_SAMPLES, dtype=float)[:, None]
-_STEPS.flags.writeable = False
 
 
 def _samples(start, stop):
     """``np.linspace(start, stop, BAND_SAMPLES)`` for numbers or (d,) points (mm), the same
     values by the same steps (including its zero-step case), without its overhead."""
-    start, stop = np.asarray(start, float), np.asarray(stop, float)
-    delta = stop - start
-    step = delta / (BAND_SAMPLES - 1)
-    steps = _STEPS if delta.ndim else _STEPS[:, 0]
-    if (step == 0).any():
-        y = steps / (BAND_SAMPLES - 1) * delta
-    else:
-        y = steps * step
-    y = y + start
-    y[-1] = stop
-    return y
+    if np.ndim(start) == 0:
+        return _polyline_samples(np.array([[start], [stop]], float))[:, 0]
+    return _polyline_samples(np.array([start, stop], float))
+
+
+@njit(cache=True)
+def _polyline_samples(ends):
+    """``np.linspace(ends[k], ends[k + 1], BAND_SAMPLES)`` along each piece of the polyline
+    ``ends`` (n, d) mm, joined without repeating the shared ends: (n - 1) (BAND_SAMPLES - 1)
+    + 1 rows. Each piece by linspace's steps: i * (delta / div), or (i / div) * delta where
+    a step is zero in some axis, plus the start; its last row the end itself."""
+    div = BAND_SAMPLES - 1
+    n, d = ends.shape
+    out = np.empty(((n - 1) * div + 1, d))
+    for k in range(n - 1):
+        zero = False
+        for j in range(d):
+            zero = zero or (ends[k + 1, j] - ends[k, j]) / div == 0
+        for i in range(0 if k == 0 else 1, div):
+            for j in range(d):
+                delta = ends[k + 1, j] - ends[k, j]
+                y = (i / div) * delta if zero else i * (delta / div)
+                out[k * div + i, j] = y + ends[k, j]
+        out[(k + 1) * div] = ends[k + 1]
+    return out
 
 
 def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
@@ -350,12 +376,13 @@ def _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line)
     of length 2D, slid along two straight legs, leaves the legs where the window holds one of
     them and, around the corner, the parabola tangent to both legs at D from it (the quadratic
     Bezier with the corner as control point; the limit of the thesis's N-sample filter, 5.4,
-    as the samples get dense). Shortened to reach, and checked against the band."""
+    as the samples get dense). Shortened to reach, and checked against the band. The blend
+    is returned as its ``Parabola`` arguments (start, corner, end, feed, line)."""
     half = min(half, reach)
     if parabola_deviation(half, theta) > budget:    # the band is checked, not assumed
         half = budget / parabola_deviation(1.0, theta)
     p_in, p_out = corner - half * t_in, corner + half * t_out
-    return half, Parabola(p_in, corner, p_out, feed, line), parabola_deviation(half, theta)
+    return half, (p_in, corner, p_out, feed, line), parabola_deviation(half, theta)
 
 
 def average_half(budget, theta, n_axes):
