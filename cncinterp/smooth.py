@@ -235,7 +235,11 @@ def _farthest_from_polyline(points, poly):
     """Largest distance (mm) of any of ``points`` (m, d) from the polyline ``poly`` (k, d):
     each point's distance is to the nearest point of the nearest piece (the parameter along
     the piece clipped to [0, 1]), in the order numpy's sums take (a compiled loop; the band
-    check runs at every corner)."""
+    check runs at every corner). Each point's distance to one piece (found by walking on
+    from the piece of the point before while the distance falls) bounds its distance from
+    above; the points are measured to every piece from the largest bound down, and one
+    whose bound is no more than the largest distance so far is not: it cannot change it.
+    The same value, exactly, as measuring every point."""
     m, d = points.shape
     k = poly.shape[0] - 1
     den = np.empty(k)
@@ -245,21 +249,39 @@ def _farthest_from_polyline(points, poly):
             e = poly[j + 1, i] - poly[j, i]
             acc += e * e
         den[j] = max(acc, 1e-300)
-    far = 0.0
+    bound = np.empty(m)
+    best = 0
     for p in range(m):
+        bound[p] = _gap2(points, p, poly, best, den)
+        while best + 1 < k:
+            ahead = _gap2(points, p, poly, best + 1, den)
+            if not ahead <= bound[p]:
+                break
+            best, bound[p] = best + 1, ahead
+    far = 0.0
+    for p in np.argsort(-bound):
+        if math.sqrt(bound[p]) <= far:
+            continue
         near = np.inf
         for j in range(k):
-            dot = 0.0
-            for i in range(d):
-                dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
-            u = min(max(dot / den[j], 0.0), 1.0)
-            gap2 = 0.0
-            for i in range(d):
-                g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
-                gap2 += g * g
-            near = min(near, gap2)
+            near = min(near, _gap2(points, p, poly, j, den))
         far = max(far, math.sqrt(near))
     return far
+
+
+@njit(cache=True, inline="always")
+def _gap2(points, p, poly, j, den):
+    """Squared distance (mm^2) of ``points[p]`` from the piece j of ``poly`` (``den[j]`` its
+    squared length, at least 1e-300)."""
+    dot = 0.0
+    for i in range(points.shape[1]):
+        dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
+    u = min(max(dot / den[j], 0.0), 1.0)
+    gap2 = 0.0
+    for i in range(points.shape[1]):
+        g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
+        gap2 += g * g
+    return gap2
 
 
 #: Samples per blend (and per replaced piece) when a curved corner is checked against the band.
