@@ -88,6 +88,7 @@ _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
              "M62": "P", "M63": "P", "M64": "P", "M65": "P", "M66": "PELQ", "M67": "EQ",
              "M68": "EQ", "M50": "P", "M51": "P", "M52": "P", "M53": "P",
              **{f"M{n}": "PQ" for n in range(100, 200)}}
+_WORK_OFFSETS = frozenset(WORK_OFFSET_CODES)
 # Codes other than motion that use the axis words.
 _AXIS_USERS = ("G10", "G28", "G30", "G52", "G92", "G43.1")
 
@@ -166,17 +167,21 @@ class Interpreter(OffsetCodes):
             target = self.to_machine(prog)
             self._check_travel(line, target[None, :])
             return target
-        target = self.pos.copy()
-        off = np.zeros(3) if machine_coords else self._offset()
+        target = self.pos.tolist()          # floats: numpy's values, without its scalars
+        off = (0.0, 0.0, 0.0) if machine_coords else self._offset().tolist()
+        scale, absolute = self._scale(), self.absolute or machine_coords
         for letter, value in axes.items():
             i = self._axis(line, letter)
-            v = value * self._scale()
-            target[i] = v + off[i] if (self.absolute or machine_coords) else self.pos[i] + v
+            v = value * scale
+            target[i] = v + off[i] if absolute else target[i] + v
+        target = np.array(target)
         self._check_travel(line, target[None, :])
         return target
 
     def _check_travel(self, line: int, points: np.ndarray):
         """Refuse points (mm, shape (m, 3)) outside the machine's travel or the sanity bound."""
+        if len(points) == 1 and self._inside(points[0]):
+            return
         lo, hi = self.machine.travel_min, self.machine.travel_max
         if self._unbounded and float(np.abs(points).max()) <= COORDINATE_LIMIT:
             return
@@ -189,6 +194,16 @@ class Interpreter(OffsetCodes):
             if max(-a, b) > COORDINATE_LIMIT:
                 raise GCodeError(line, f"axis {AXES[i]} would move to {max(-a, b):.10g} mm, "
                                        f"beyond the sanity bound of {COORDINATE_LIMIT:g} mm")
+
+    def _inside(self, point) -> bool:
+        """Whether one point (mm, shape (3,)) is inside the travel and the sanity bound, the
+        tests of ``_check_travel`` on floats (its numpy reductions cost more than a line's
+        other work)."""
+        for v, lo, hi in zip(point.tolist()[: self.n], self.machine.travel_min.tolist(),
+                             self.machine.travel_max.tolist()):
+            if not (lo - 1e-9 <= v <= hi + 1e-9 and abs(v) <= COORDINATE_LIMIT):
+                return False
+        return True
 
     # -- one line ----------------------------------------------------------------------
     def run(self, lines, expanded=False):
@@ -268,9 +283,8 @@ class Interpreter(OffsetCodes):
                                      "system (G10 L2 R) is not supported")
         axes = {k: v for k, v in words.items() if k in AXES}
         self._tool_length(number, block.g, words, axes if "G43.1" in block.g else {})
-        for code in WORK_OFFSET_CODES:
-            if code in names:
-                self._select_work(number, code)
+        for code in _WORK_OFFSETS.intersection(names):   # one at most (one modal group)
+            self._select_work(number, code)
         self._path_control(number, names, words)
         consumed = self._axis_codes(block, axes, items)
         self._moves(block, consumed, items)
@@ -439,8 +453,8 @@ class Interpreter(OffsetCodes):
             self._check_feed(number)
         start = self.pos.copy()
         self.pos = target
-        if max(abs(start[0] - target[0]), abs(start[1] - target[1]),
-               abs(start[2] - target[2])) <= 1e-12:
+        (x0, y0, z0), (x1, y1, z1) = start.tolist(), target.tolist()
+        if max(abs(x0 - x1), abs(y0 - y1), abs(z0 - z1)) <= 1e-12:
             return []
         return [Line(start[: self.n], target[: self.n], self.feed or 0.0, number, rapid=rapid)]
 
