@@ -40,7 +40,8 @@ class Segment:
         raise NotImplementedError
 
     def tangent(self, s: float) -> np.ndarray:
-        """Unit tangent at arc length ``s`` (finite difference of ``points``)."""
+        """Unit tangent at arc length ``s`` (finite difference of ``points``). A segment may
+        keep the array it returns and return it again: callers must not modify it."""
         h = min(1e-6, self.length * 1e-3)
         a, b = max(0.0, s - h), min(self.length, s + h)
         p = self.points(np.array([a, b]))
@@ -85,7 +86,13 @@ class Line(Segment):
         return self.start + (s / self.length) * self.delta
 
     def tangent(self, s):
-        return self.delta / self.length if self.length > 0 else self.delta
+        """The unit direction (the same at every ``s``), computed once and kept."""
+        if self.length <= 0:
+            return self.delta
+        t = self.__dict__.get("_unit")
+        if t is None:
+            t = self._unit = self.delta / self.length
+        return t
 
 
 class Arc(Segment):
@@ -350,13 +357,26 @@ class Parabola(Segment):
         return self._exact_ends(s, out)
 
     def tangent(self, s):
+        """Unit tangent at ``s`` (mm); at the ends (asked at every join) computed once and
+        kept."""
+        end = None
         if self._form is not None and (s <= 0.0 or s >= self.length):
-            u = 0.0 if s <= 0.0 else 1.0    # Newton starts on a table node, where f = 0
+            end = 0 if s <= 0.0 else 1       # Newton starts on a table node, where f = 0
+            kept = self.__dict__.get("_end_tangents")
+            if kept is not None and kept[end] is not None:
+                return kept[end]
+            u = float(end)
         else:
             u = float(self._u_of_s(np.array([s]))[0])
         d = self._a_vec + u * self._b_vec
         n = math.sqrt(d.dot(d))              # np.linalg.norm's value
-        return d / n if n > 0 else super().tangent(s)
+        if n <= 0:
+            return super().tangent(s)
+        t = d / n
+        if end is not None:
+            kept = self.__dict__.setdefault("_end_tangents", [None, None])
+            kept[end] = t
+        return t
 
 
 @njit(cache=True)
