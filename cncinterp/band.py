@@ -57,8 +57,10 @@ def _member(seg, default):
     """The band budget ``q`` (mm) of a straight feed move that may join a run, else None."""
     if not isinstance(seg, Line) or seg.rapid or seg.length <= 0:
         return None
-    if len(seg.start) > 2 and not np.any(seg.delta[:2]):
-        return None                              # a plunge
+    if len(seg.start) > 2:
+        dx, dy = seg.delta[:2].tolist()
+        if not (dx or dy):
+            return None                          # a plunge
     tol = _tolerance(seg, default)
     if tol <= 0:
         return None
@@ -79,7 +81,7 @@ def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
         q = None if isinstance(item, Stop) else _member(item, tolerance_mm)
         this = None if q is None else (q, _tolerance(item, tolerance_mm), item.feed)
         if run and (this != key or len(run) >= MAX_RUN or
-                    not np.array_equal(run[-1].end, item.start)):
+                    run[-1].end.tolist() != item.start.tolist()):   # np.array_equal's test
             yield from _smoothed(run, key, report, amax)
             run = []
         if this is None:

@@ -130,9 +130,14 @@ class OffsetCodes:
         fast = getattr(p, "numbered", None)       # macro.Parameters: its list directly
         if fast is None:
             fast = p
-        x, y, z = self.program_position().tolist()
+        pos = self.pos.tolist()
+        if self.rotations[self.work] == 0.0:     # program_position's values, on floats
+            off = self._offset().tolist()
+            x, y, z = [(q - o) / s for q, o in zip(pos, off)]
+        else:
+            x, y, z = self.program_position().tolist()
         fast[5420], fast[5421], fast[5422] = x, y, z
-        fast[5021], fast[5022], fast[5023] = (self.pos / s).tolist()
+        fast[5021], fast[5022], fast[5023] = [q / s for q in pos]
         fast[5400] = float(self.tool)
         if not (everything or self._offsets_changed or self.tool != self._params_tool):
             return
