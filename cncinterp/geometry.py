@@ -397,10 +397,11 @@ def _newton_terms(u, coef, terms):
 @njit(cache=True)
 def _newton_start(s, length, s_tab, u_tab, coef):
     """Newton's start at arc lengths ``s`` (m,) mm: s clipped to [0, length] (np.minimum /
-    np.maximum's values), u from the table (np.interp's: its search and its slope formula),
+    np.maximum's values), u from the table (np.interp's node and slope formula),
     and ``_newton_terms`` there. Returns (s, u, terms)."""
     m, last = len(s), len(s_tab) - 1
     s_out, u = np.empty(m), np.empty(m)
+    j = 0
     for i in range(m):
         x = s[i]
         if x < 0.0:
@@ -414,8 +415,11 @@ def _newton_start(s, length, s_tab, u_tab, coef):
             u[i] = u_tab[0]
         elif x >= s_tab[last]:
             u[i] = u_tab[last]
-        else:
-            j = np.searchsorted(s_tab, x, side="right") - 1
+        else:       # the last node at or before x, walking from the one before
+            while j > 0 and s_tab[j] > x:
+                j -= 1
+            while j + 1 < last and s_tab[j + 1] <= x:
+                j += 1
             if s_tab[j] == x:
                 u[i] = u_tab[j]
             else:
