@@ -60,13 +60,10 @@ def ramp_widths(a, b, kind):
     times ``a`` and ``b`` (s)."""
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
     kind = np.broadcast_to(kind, a.shape)
-    curved = kind >= EDGE_IN + CURVED
-    share = np.where(curved, CURVED_EDGE_SHARE, EDGE_SHARE)
-    base = np.where(curved, kind - CURVED, kind)
-    m = np.minimum(a, b)
-    return np.select([base == EDGE_IN, base == EDGE_OUT, base == EDGE, base == WIDE],
-                     [np.minimum(a, share * b), np.minimum(share * a, b), share * m,
-                      (2.0 - share) * m], m)
+    width = np.minimum(a, b)
+    for i in np.flatnonzero(kind >= EDGE_IN):      # the few knots around exact corners
+        width.flat[i] = window(float(a.flat[i]), float(b.flat[i]), int(kind.flat[i]))
+    return width
 
 
 @kernel

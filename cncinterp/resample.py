@@ -31,9 +31,6 @@ from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
 from .records import ServoIncrements, Ticks, Timed
 
-#: The window kinds of a ramp centred on its knot (feedrate.window).
-RAMP_KINDS = (RAMP, EDGE_IN, EDGE_OUT, EDGE, WIDE) + tuple(
-    k + CURVED for k in (EDGE_IN, EDGE_OUT, EDGE, WIDE))
 
 
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
@@ -172,8 +169,7 @@ class TimeLaw:
 
     def _half_ramp(self, a, b, kind):
         """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others)."""
-        return np.where(np.isin(kind, RAMP_KINDS), 0.5 * ramp_widths(a, b, kind),
-                        0.0)
+        return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
 
     def _carry(self, law, t_done):
         """After a piece that does not close its block: carry the last complete node at or
