@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .records import row_max
+
 
 class AxisVelocity:
     """|dX_ij| / dt_i <= vmax_j on every axis j (mm/s)."""
@@ -27,7 +29,7 @@ class AxisVelocity:
         self.vmax = np.asarray(vmax, float)
 
     def least_times(self, rec, length):
-        return np.max(np.abs(rec.dx) / self.vmax, axis=1)
+        return row_max(np.abs(rec.dx) / self.vmax)
 
 
 class PathSpeed:

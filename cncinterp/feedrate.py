@@ -38,7 +38,7 @@ from numba import njit
 
 from .constraints import least_times
 from .motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP  # noqa: F401  (window kinds)
-from .records import Record, Timed
+from .records import Record, Timed, row_norms
 
 # Relative amount by which a sample time must grow to count as a change.
 _GROW = 1e-12
@@ -314,7 +314,7 @@ class FeedrateStage:
     def push(self, rec) -> Timed | None:
         if rec is None or len(rec) == 0:
             return None
-        length = np.linalg.norm(rec.dx, axis=1)
+        length = row_norms(rec.dx)
         dt_min = least_times(self.velocity, rec, length)
         kind = rec.kind if self.kind is None else np.full(len(rec), self.kind)
         dt = np.array(dt_min, float)

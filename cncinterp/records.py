@@ -7,6 +7,9 @@ arrays with one row per increment, sliced and concatenated as a whole.
 
 Shapes: m increments, d axes. Units: mm, s, mm/s (motion_types.py). The numba kernels take
 the flat arrays of a record, never the record.
+
+    row_norms(rec.dx)            |dX_i| (m,) mm, value for value np.linalg.norm(dx, axis=1)
+    row_max(np.abs(rec.dx) / v)  largest of each row (m,), as np.max(..., axis=1)
 """
 
 from __future__ import annotations
@@ -14,6 +17,31 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+#: Up to this many columns numpy reduces a row one element after the other (no pairwise
+#: blocks), so adding the columns in turn gives the same doubles.
+_SEQUENTIAL = 8
+
+
+def row_norms(x):
+    """Euclidean length of each row of ``x`` (m, d), bit for bit np.linalg.norm(x, axis=1):
+    column by column, which is several times faster for a few columns."""
+    if x.ndim != 2 or x.shape[1] >= _SEQUENTIAL:
+        return np.linalg.norm(x, axis=1)
+    acc = x[:, 0] * x[:, 0]
+    for j in range(1, x.shape[1]):
+        acc += x[:, j] * x[:, j]
+    return np.sqrt(acc, out=acc)
+
+
+def row_max(x):
+    """Largest value of each row of ``x`` (m, d), as np.max(x, axis=1) (NaN propagates)."""
+    if x.ndim != 2 or x.shape[1] == 0:
+        return np.max(x, axis=1)
+    acc = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        np.maximum(acc, x[:, j], out=acc)
+    return acc
 
 
 class Record:

@@ -27,7 +27,7 @@ from numba import njit
 
 from .geometry import Line
 from .motion_types import MEAN, RAMP
-from .records import ServoIncrements, Ticks, Timed
+from .records import ServoIncrements, Ticks, Timed, row_norms
 
 
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
@@ -127,7 +127,7 @@ class TimeLaw:
         """
         dt, inc = p.dt, p.inc
         n = len(dt)
-        length = np.linalg.norm(inc.dx, axis=1)
+        length = row_norms(inc.dx)
         exact, kind, s_end, s_start = inc.exact, inc.kind, inc.s_end, inc.s_start
         if self._carried is None:            # block start: at rest
             c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, s_start[0], 0.0, MEAN

@@ -44,6 +44,7 @@ import numpy as np
 from numba import njit
 
 from .motion_types import Stop
+from .records import row_norms
 
 #: Relative shortfall of the speed under the reference still counted as at the feed: the
 #: planner keeps the speed 1e-4 below the axis limits, and the servo resampler's ramps
@@ -163,7 +164,7 @@ class TimeLoss:
     def _account(self, dx, line, dt, duration):
         """Classify the intervals ``dx`` and add them to the parts and the lines; each counts
         one servo period (``duration`` None) or its ``duration``. Returns v / v_ref."""
-        d = np.sqrt(np.sum(dx * dx, axis=1))
+        d = row_norms(dx)
         cum = self.s_tick + np.cumsum(d)
         self.s_tick = float(cum[-1])
         k, s_tab, first, last = self._locate(line, cum - d, cum - 0.5 * d)

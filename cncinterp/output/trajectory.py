@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..records import row_norms
 from .rows import time_decimals, write_rows
 
 VEL_DECIMALS = 6
@@ -100,7 +101,7 @@ class TrajectoryWriter:
                            self.t_unit, self.period, float(10**self.tdec), self.exact_t,
                            np.asarray(line, np.int64), float(10**VEL_DECIMALS),
                            float(10**ACC_DECIMALS))
-        step = np.sqrt(np.sum((dx * self.q) ** 2, axis=1))
+        step = row_norms(dx * self.q)
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(step.max()) / self.period)
         if self.sink:
