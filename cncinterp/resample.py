@@ -417,13 +417,10 @@ class ServoResampler:
         t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
         t_end = t_start + dt
         x_start = np.vstack([self._x_prev[None, :], inc.pos[:-1]])
-        centre = np.concatenate([t_start, t_end[rest]])
-        width = np.concatenate([width_start, width_end[rest]])
-        x_c = np.concatenate([x_start, inc.pos[rest]])
-        v0 = np.concatenate([w_in, w[rest]])
-        v1 = np.concatenate([w, np.zeros((int(rest.sum()), w.shape[1]))])
-        order = np.argsort(centre, kind="stable")
-        ramps = (centre[order], width[order], x_c[order], v0[order], v1[order])
+        ramps = (t_start, width_start, x_start, w_in, w)    # t_start never decreases: in order
+        if rest.any():
+            ramps = _with_stop_ramps(ramps, t_end[rest], width_end[rest], inc.pos[rest],
+                                     w[rest])
         return ramps, t_start, t_end, width_start, width_end, x_start, w
 
     def _ramps(self, it: Timed, final):
@@ -464,6 +461,20 @@ class ServoResampler:
             self._t_free = t_free
         self._line = int(inc.line[-1])
         return Ticks(pos, lines)
+
+
+def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
+    """The start ramps ``ramps`` (centre s, width s, position mm, velocities before and after
+    mm/s, in order of time) with the ramps to rest at the stops added (their centre and width
+    s, position mm and the velocity before mm/s), sorted by centre time."""
+    centre, width, x_c, v0, v1 = ramps
+    centre = np.concatenate([centre, centre_stop])
+    width = np.concatenate([width, width_stop])
+    x_c = np.concatenate([x_c, x_stop])
+    v0 = np.concatenate([v0, w_stop])
+    v1 = np.concatenate([v1, np.zeros_like(w_stop)])
+    order = np.argsort(centre, kind="stable")
+    return centre[order], width[order], x_c[order], v0[order], v1[order]
 
 
 @njit(cache=True)
