@@ -142,16 +142,10 @@ class TimeLaw:
         right = np.where(kind == RAMP, 0.5 * np.minimum(dt, dt_after), 0.0) * u
         first = np.where(exact, s_start + left, 0.5 * (s_start + s_end))
         second = np.where(exact, s_end - right, np.nan)
-        pos = np.stack([first, second], axis=1)
-        pos[last:, 1] = np.nan                   # the last increment's right node waits
-        flat = pos.ravel()
-        ok = ~np.isnan(flat)
-        node_inc = np.repeat(np.arange(n), 2)[ok]
-        s_nodes = np.concatenate([[s0], flat[ok]])
-        un = np.concatenate([[u0], np.repeat(u, 2)[ok]])
-        if closes:
-            s_nodes = np.append(s_nodes, s_end[-1])
-            un = np.append(un, 0.0)
+        second[last:] = np.nan                   # the last increment's right node waits
+        node_inc, s_nodes, un = _interleaved(first, second, u)
+        s_nodes = np.concatenate([[s0], s_nodes, s_end[-1:] if closes else []])
+        un = np.concatenate([[u0], un, [0.0] if closes else []])
         ds = np.maximum(np.diff(s_nodes), 0.0)
         both = un[:-1] + un[1:]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -324,6 +318,16 @@ class TimeLaw:
         if m <= 0:
             return np.empty(0)
         return t_a + period * np.arange(1, m + 1)
+
+
+def _interleaved(first, second, u):
+    """Each increment's nodes in order: its ``first`` then its ``second`` path position (mm;
+    NaN: no node), as (increment index, position, the increment's speed ``u`` mm/s)."""
+    if np.isnan(second).all() and not np.isnan(first).any():     # no exact increment
+        return np.arange(len(first)), first, u
+    flat = np.stack([first, second], axis=1).ravel()
+    ok = ~np.isnan(flat)
+    return np.repeat(np.arange(len(first)), 2)[ok], flat[ok], np.repeat(u, 2)[ok]
 
 
 def _line_points(lines, count, s):
