@@ -445,12 +445,12 @@ class ServoResampler:
             j_end = int(np.ceil((t_end[-1] - 0.5 * width_end[-1]) / period)) - 1
         js = np.arange(self._next_j, j_end + 1)
         tau = js * period
-        r = np.searchsorted(r_start, tau, side="right") - 1
+        r = _rank(r_start, tau) - 1
         before = r < 0
         pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1, x_start[0])
         # The line of the increment being traversed at each tick (before the first one
         # starts, the line of the motion that came before).
-        lines = inc.line[np.minimum(np.searchsorted(t_end, tau, side="right"), n - 1)]
+        lines = inc.line[np.minimum(_rank(t_end, tau), n - 1)]
         if self._next_j and before.any():
             lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self._line
         # State for the next chunk.
@@ -479,6 +479,30 @@ def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
     v1 = np.concatenate([v1, np.zeros_like(w_stop)])
     order = np.argsort(centre, kind="stable")
     return centre[order], width[order], x_c[order], v0[order], v1[order]
+
+
+def _rank(edges, keys):
+    """np.searchsorted(edges, keys, side="right") for increasing ``keys`` (tick times, s): a
+    merge when ``edges`` (s) never decrease, as the ramps' and knots' times do."""
+    out = np.empty(len(keys), np.int64)
+    return out if _merge_rank(edges, keys, out) else np.searchsorted(edges, keys, side="right")
+
+
+@njit(cache=True)
+def _merge_rank(edges, keys, out):
+    """Into ``out``: how many ``edges`` are at or before each key, walking both in order.
+    Returns False (``out`` unusable) when ``edges`` or ``keys`` decrease somewhere (or hold a
+    NaN)."""
+    for a in (edges, keys):
+        for i in range(len(a) - 1):
+            if not a[i] <= a[i + 1]:
+                return False
+    k = 0
+    for i in range(len(keys)):
+        while k < len(edges) and edges[k] <= keys[i]:
+            k += 1
+        out[i] = k
+    return True
 
 
 @njit(cache=True)

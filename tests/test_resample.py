@@ -10,7 +10,7 @@ from cncinterp.interpolate import NominalInterpolator
 from cncinterp.motion_types import RAMP
 from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
-from cncinterp.resample import ServoResampler, TimeLaw
+from cncinterp.resample import ServoResampler, TimeLaw, _rank
 
 from .conftest import segments
 
@@ -103,3 +103,13 @@ def test_resampler_chunks_exact_knots_and_limits(chunk):
     # the stop in the middle is reached exactly and held for the dwell
     assert np.any(np.all(pos == f.inc.pos[149], axis=1))
     assert np.sum(np.all(pos == f.inc.pos[149], axis=1)) >= 1e-3 / 4e-5
+
+
+def test_rank_is_searchsorted_right():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        edges = np.sort(rng.integers(0, 50, rng.integers(0, 40)).astype(float))
+        keys = np.sort(rng.integers(-5, 60, rng.integers(0, 40)).astype(float))
+        assert np.array_equal(_rank(edges, keys), np.searchsorted(edges, keys, side="right"))
+    unsorted = rng.random(30)                       # the fallback
+    assert np.array_equal(_rank(unsorted, keys), np.searchsorted(unsorted, keys, side="right"))
