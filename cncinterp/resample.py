@@ -48,7 +48,7 @@ class _Law:
     def s_at(self, tau):
         """Path positions (mm) at times ``tau`` (s)."""
         c, width = self.c, self.width
-        i = np.clip(np.searchsorted(c, tau, side="right") - 1, 0, len(width) - 1)
+        i = np.clip(_rank(c, tau) - 1, 0, len(width) - 1)
         h = np.minimum(tau - c[i], width[i])
         return self.s[i] + self.un[i] * h + 0.5 * self.slope[i] * h * h
 
@@ -482,8 +482,9 @@ def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
 
 
 def _rank(edges, keys):
-    """np.searchsorted(edges, keys, side="right") for increasing ``keys`` (tick times, s): a
-    merge when ``edges`` (s) never decrease, as the ramps' and knots' times do."""
+    """np.searchsorted(edges, keys, side="right") for increasing ``keys`` (sample times, s):
+    a merge when ``edges`` (s) never decrease, as the time law's nodes and the ramps' and
+    knots' times do."""
     out = np.empty(len(keys), np.int64)
     return out if _merge_rank(edges, keys, out) else np.searchsorted(edges, keys, side="right")
 
