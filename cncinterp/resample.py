@@ -245,8 +245,10 @@ class TimeLaw:
             segs = inc.segment[ks[first]]
             local = s_all[samp] - np.repeat(inc.seg_s0[ks[first]], count)
             line = np.array([type(g) is Line and g.length > 0 for g in segs], bool)
-            for a, c, g in zip(first[~line], count[~line], segs[~line]):
-                pos[samp[a:a + c]] = g.points(local[a:a + c])
+            for a, c, g in zip(first[~line].tolist(), count[~line].tolist(), segs[~line]):
+                lo, hi = samp[a], samp[a + c - 1] + 1
+                rows = slice(lo, hi) if hi - lo == c else samp[a:a + c]   # a slice: no gather
+                pos[rows] = g.points(local[a:a + c])
             if line.any():
                 on_line = np.repeat(line, count)
                 pos[samp[on_line]] = _line_points(segs[line], count[line], local[on_line])
