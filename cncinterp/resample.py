@@ -260,7 +260,7 @@ class TimeLaw:
         law = self._nodes(p, closes)
         s_all, t_all, fixed, start_flag, fk = self._samples(
             law, self._fixed_knots(inc, closes, law.s[-1]), closes)
-        k_all = np.minimum(np.searchsorted(inc.s_end, s_all, side="left"), n - 1)
+        k_all = np.minimum(_rank(inc.s_end, s_all, side="left"), n - 1)
         k_all[fixed] = fk
         # Keep the path position increasing (a drifted sample never passes a fixed knot).
         prev_s = np.concatenate([[self._last_s], s_all[:-1]])
@@ -483,26 +483,28 @@ def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
     return centre[order], width[order], x_c[order], v0[order], v1[order]
 
 
-def _rank(edges, keys):
-    """np.searchsorted(edges, keys, side="right") for increasing ``keys`` (sample times, s):
-    a merge when ``edges`` (s) never decrease, as the time law's nodes and the ramps' and
-    knots' times do."""
+def _rank(edges, keys, side="right"):
+    """np.searchsorted(edges, keys, side) for increasing ``keys`` (sample times, s, or path
+    positions, mm): a merge when ``edges`` never decrease, as the time law's nodes, the
+    ramps' and knots' times and the increments' ends do."""
     out = np.empty(len(keys), np.int64)
-    return out if _merge_rank(edges, keys, out) else np.searchsorted(edges, keys, side="right")
+    if _merge_rank(edges, keys, out, side == "right"):
+        return out
+    return np.searchsorted(edges, keys, side=side)
 
 
 @njit(cache=True)
-def _merge_rank(edges, keys, out):
-    """Into ``out``: how many ``edges`` are at or before each key, walking both in order.
-    Returns False (``out`` unusable) when ``edges`` or ``keys`` decrease somewhere (or hold a
-    NaN)."""
+def _merge_rank(edges, keys, out, at_too):
+    """Into ``out``: how many ``edges`` are before each key (``at_too``: or at it), walking
+    both in order. Returns False (``out`` unusable) when ``edges`` or ``keys`` decrease
+    somewhere (or hold a NaN)."""
     for a in (edges, keys):
         for i in range(len(a) - 1):
             if not a[i] <= a[i + 1]:
                 return False
     k = 0
     for i in range(len(keys)):
-        while k < len(edges) and edges[k] <= keys[i]:
+        while k < len(edges) and (edges[k] < keys[i] or at_too and edges[k] == keys[i]):
             k += 1
         out[i] = k
     return True

@@ -105,11 +105,12 @@ def test_resampler_chunks_exact_knots_and_limits(chunk):
     assert np.sum(np.all(pos == f.inc.pos[149], axis=1)) >= 1e-3 / 4e-5
 
 
-def test_rank_is_searchsorted_right():
+def test_rank_is_searchsorted():
     rng = np.random.default_rng(3)
     for _ in range(100):
         edges = np.sort(rng.integers(0, 50, rng.integers(0, 40)).astype(float))
         keys = np.sort(rng.integers(-5, 60, rng.integers(0, 40)).astype(float))
-        assert np.array_equal(_rank(edges, keys), np.searchsorted(edges, keys, side="right"))
+        for side in ("left", "right"):
+            assert np.array_equal(_rank(edges, keys, side), np.searchsorted(edges, keys, side))
     unsorted = rng.random(30)                       # the fallback
     assert np.array_equal(_rank(unsorted, keys), np.searchsorted(unsorted, keys, side="right"))
