@@ -18,8 +18,7 @@ limit fits in.
 from __future__ import annotations
 
 import numpy as np
-
-from .records import row_max
+from numba import njit
 
 
 class AxisVelocity:
@@ -29,7 +28,23 @@ class AxisVelocity:
         self.vmax = np.asarray(vmax, float)
 
     def least_times(self, rec, length):
-        return row_max(np.abs(rec.dx) / self.vmax)
+        return _axis_times(np.ascontiguousarray(rec.dx, float), self.vmax)
+
+
+@njit(cache=True)
+def _axis_times(dx, vmax):
+    """max_j |dx_ij| / vmax_j (s) of each increment of ``dx`` (m, d) mm, as
+    np.max(np.abs(dx) / vmax, axis=1) (NaN propagates), in one pass."""
+    m, d = dx.shape
+    out = np.empty(m)
+    for i in range(m):
+        t = abs(dx[i, 0]) / vmax[0]
+        for j in range(1, d):
+            x = abs(dx[i, j]) / vmax[j]
+            if x > t or x != x:
+                t = x
+        out[i] = t
+    return out
 
 
 class PathSpeed:

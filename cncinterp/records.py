@@ -9,7 +9,6 @@ Shapes: m increments, d axes. Units: mm, s, mm/s (motion_types.py). The numba ke
 the flat arrays of a record, never the record.
 
     row_norms(rec.dx)            |dX_i| (m,) mm, value for value np.linalg.norm(dx, axis=1)
-    row_max(np.abs(rec.dx) / v)  largest of each row (m,), as np.max(..., axis=1)
 """
 
 from __future__ import annotations
@@ -32,16 +31,6 @@ def row_norms(x):
     for j in range(1, x.shape[1]):
         acc += x[:, j] * x[:, j]
     return np.sqrt(acc, out=acc)
-
-
-def row_max(x):
-    """Largest value of each row of ``x`` (m, d), as np.max(x, axis=1) (NaN propagates)."""
-    if x.ndim != 2 or x.shape[1] == 0:
-        return np.max(x, axis=1)
-    acc = x[:, 0].copy()
-    for j in range(1, x.shape[1]):
-        np.maximum(acc, x[:, j], out=acc)
-    return acc
 
 
 class Record:

@@ -44,3 +44,15 @@ def test_a_new_velocity_constraint_is_one_more_object():
     a = plain.push(rec) or plain.finish()
     b = slow.push(rec) or slow.finish()
     assert np.allclose(b.dt_min, 2e-5) and np.allclose(a.dt_min, 1e-5 * (1 + 1e-7))
+
+
+def test_axis_velocity_is_numpys_largest_ratio():
+    rng = np.random.default_rng(5)
+    dx = rng.standard_normal((500, 3)) * 1e-3
+    dx[::7, 1] = 0.0
+    vmax = np.array([200.0, 150.0, 100.0])
+    rec = record(dx, feed=100.0, dt_grid=1e-6)
+    got = AxisVelocity(vmax).least_times(rec, None)
+    assert np.array_equal(got, np.max(np.abs(dx) / vmax, axis=1))
+    dx[3, 2] = np.nan
+    assert np.isnan(AxisVelocity(vmax).least_times(record(dx, 100.0, 1e-6), None)[3])

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from cncinterp.records import ServoIncrements, Timed, row_max, row_norms
+from cncinterp.records import ServoIncrements, Timed, row_norms
 
 
 def record(n, first=0):
@@ -23,12 +23,10 @@ def test_slice_then_concat_gives_back_the_record():
     assert Timed.concat([None]) is None
 
 
-def test_row_norms_and_row_max_give_numpys_doubles():
+def test_row_norms_gives_numpys_doubles():
     rng = np.random.default_rng(7)
     for d in (1, 2, 3, 6, 9):
         x = rng.standard_normal((2000, d)) * rng.uniform(1e-7, 1e3, (2000, 1))
         x[::4, 0] = 0.0
         assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1))
-        assert np.array_equal(row_max(x), np.max(x, axis=1))
-    assert np.isnan(row_max(np.array([[1.0, np.nan, 0.0]])))[0]
     assert row_norms(np.zeros((0, 3))).shape == (0,)
