@@ -24,7 +24,6 @@ import math
 import numpy as np
 from numba import njit
 
-from ..records import row_norms
 from .rows import time_decimals, write_rows
 
 VEL_DECIMALS = 6
@@ -96,12 +95,11 @@ class TrajectoryWriter:
             self.start = self.last * self.q
         rows = self.stream is not None
         vals = np.empty((m if rows else 0, len(self.columns)), np.int64)
-        counts, dx = _rows(pos, self.q, self.last, self.last_dx, self.q / self.period,
-                           self.q / self.period**2, self.max_v, self.max_a, vals, self.j,
-                           self.t_unit, self.period, float(10**self.tdec), self.exact_t,
-                           np.asarray(line, np.int64), float(10**VEL_DECIMALS),
-                           float(10**ACC_DECIMALS))
-        step = row_norms(dx * self.q)
+        counts, dx, step, written = _rows(
+            pos, self.q, self.last, self.last_dx, self.q / self.period, self.q / self.period**2,
+            self.max_v, self.max_a, vals, self.j, self.t_unit, self.period,
+            float(10**self.tdec), self.exact_t, np.asarray(line, np.int64),
+            float(10**VEL_DECIMALS), float(10**ACC_DECIMALS), 10.0**self.pdec)
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(step.max()) / self.period)
         if self.sink:
@@ -112,7 +110,7 @@ class TrajectoryWriter:
         self.last = counts[-1].copy()
         self.last_dx = dx[-1].copy()
         self.end = counts[-1] * self.q
-        return counts / 10.0**self.pdec
+        return written
 
     def summary(self, **extra) -> dict:
         """Cycle time (s), path length (mm), samples, per-axis peak |v| and |a| as fractions
@@ -140,24 +138,31 @@ class TrajectoryWriter:
 
 @njit(cache=True)
 def _rows(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_unit, period,
-          t_scale, exact_t, line, v_dec, a_dec):
+          t_scale, exact_t, line, v_dec, a_dec, p_scale):
     """Position counts (m, n) of ``pos`` (mm) at the resolution ``q`` (mm) and their
     differences dx, after the counts ``last`` and the difference ``last_dx`` before them;
-    the peak |v| and |a| (mm/s, mm/s^2: dx times ``v_scale``, its difference times
-    ``a_scale``) raised in ``max_v`` and ``max_a``; the integer rows of the CSV in ``vals``
-    unless it has no rows (t from tick ``j0``: j ``t_unit``, or rint(j ``period``
-    ``t_scale``) where the period has no exact decimal; v, a scaled by ``v_dec``,
-    ``a_dec``)."""
+    the length (m,) mm of each step (np.linalg.norm's value, to 7 axes) and the positions
+    as written (counts / ``p_scale``, mm); the peak |v| and |a| (mm/s, mm/s^2: dx times
+    ``v_scale``, its difference times ``a_scale``) raised in ``max_v`` and ``max_a``; the
+    integer rows of the CSV in ``vals`` unless it has no rows (t from tick ``j0``: j
+    ``t_unit``, or rint(j ``period`` ``t_scale``) where the period has no exact decimal; v, a
+    scaled by ``v_dec``, ``a_dec``)."""
     m, n = pos.shape
     counts = np.empty((m, n), np.int64)
     dx = np.empty((m, n), np.int64)
+    step = np.empty(m)
+    written = np.empty((m, n))
     for i in range(m):
+        sq = 0.0
         for k in range(n):
             c = np.int64(np.rint(pos[i, k] / q))
             d = c - (last[k] if i == 0 else counts[i - 1, k])
             dd = d - (last_dx[k] if i == 0 else dx[i - 1, k])
             counts[i, k] = c
             dx[i, k] = d
+            written[i, k] = c / p_scale
+            x = d * q
+            sq = x * x if k == 0 else sq + x * x
             v = d * v_scale
             a = dd * a_scale
             max_v[k] = max(max_v[k], abs(v))
@@ -171,4 +176,5 @@ def _rows(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_uni
             j = j0 + i
             vals[i, 0] = j * t_unit if exact_t else np.int64(np.rint(j * period * t_scale))
             vals[i, 1 + 4 * n] = line[i]
-    return counts, dx
+        step[i] = np.sqrt(sq)
+    return counts, dx, step, written
