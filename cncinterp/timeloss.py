@@ -146,7 +146,9 @@ class TimeLoss:
             self.prev, pos, line, lead = pos[0].copy(), pos[1:], line[1:], np.ones(1)
         if not len(pos):
             return lead
-        dx = np.diff(np.vstack([self.prev[None, :], pos]), axis=0)
+        dx = np.empty_like(pos)
+        np.subtract(pos[0], self.prev, out=dx[0])
+        np.subtract(pos[1:], pos[:-1], out=dx[1:])
         self.prev = pos[-1].copy()
         ratio = self._account(dx, line, np.full(len(dx), self.T), None)
         return np.concatenate([lead, ratio])
@@ -215,10 +217,11 @@ class TimeLoss:
         s_tab = s_mid + np.repeat(offset, reps)
         s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
         known = np.isfinite(s_tab)
-        k = np.clip(np.searchsorted(s1, np.where(known, s_tab, 0.0)), np.repeat(lo, reps),
-                    np.repeat(hi, reps))
+        s_tab = np.where(known, s_tab, 0.0)
+        first, last = np.repeat(lo, reps), np.repeat(hi, reps)
+        k = np.clip(np.searchsorted(s1, s_tab), first, last)
         k[~known] = -1
-        return k, np.where(known, s_tab, 0.0), np.repeat(lo, reps), np.repeat(hi, reps)
+        return k, s_tab, first, last
 
     def _classify(self, dx, d, dt, k, s_tab, first, last, line, tab):
         """Per interval (of ``dt`` s): v / v_ref, part (index into PARTS), ideal time d / v_ref (s), the
