@@ -276,6 +276,36 @@ def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
     return k, overflow
 
 
+@njit(cache=True)
+def _final_rows(length, dt_start, rest_after, done, window_mm, inv_amax_max):
+    """FeedrateStage._cut over the buffer's arrays (length mm, dt_start s, rest_after), with
+    ``done`` knots processed: one past the last processed full stop, or past the last
+    increment (but for the last 16 processed) whose path to the end (mm, summed from the
+    end as np.cumsum of the reversed lengths) exceeds the backtracking's reach."""
+    cut = 0
+    for i in range(min(done, len(rest_after)) - 1, -1, -1):
+        if rest_after[i]:
+            cut = i + 1
+            break
+    # The backtracking reaches at most the stopping distance from the speeds in the
+    # buffer (4.18, 4.19): sample times only grow, so length / dt_start bounds them.
+    v = -np.inf
+    for i in range(len(length)):
+        r = length[i] / dt_start[i]
+        if r > v or r != r:               # as np.max: a NaN wins
+            v = r
+            if v != v:
+                break
+    far = 1.5 * v * v * inv_amax_max / 2.0 + 1e-6
+    reach = far if far < window_mm else window_mm
+    tail = 0.0
+    for i in range(len(length) - 1, -1, -1):
+        tail += length[i]
+        if i < done - 16 and tail > reach:   # and a few increments always
+            return max(cut, i + 1)
+    return cut
+
+
 @dataclass(frozen=True)
 class _Window(Record):
     """The look-ahead buffer of a feedrate stage: the record and its per-increment state."""
@@ -344,19 +374,8 @@ class FeedrateStage:
     def _cut(self, b):
         """Index up to which the buffer is final: the last processed full stop, or what lies
         more than the backtracking's reach behind the newest increment."""
-        done = self._processed
-        stops = np.flatnonzero(b.inc.rest_after[:done])
-        cut = int(stops[-1]) + 1 if len(stops) else 0
-        # The backtracking reaches at most the stopping distance from the speeds in the
-        # buffer (4.18, 4.19): sample times only grow, so length / dt_start bounds them.
-        v = float(np.max(b.length / b.dt_start))
-        reach = min(self.window_mm, 1.5 * v * v * self.inv_amax.max() / 2.0 + 1e-6)
-        tail = np.cumsum(b.length[::-1])[::-1]      # length from i to the end
-        far = np.flatnonzero(tail[:done] > reach)
-        far = far[far < done - 16]                       # and a few increments always
-        if len(far):
-            cut = max(cut, int(far[-1]) + 1)
-        return cut
+        return _final_rows(b.length, b.dt_start, b.inc.rest_after, self._processed,
+                           self.window_mm, self.inv_amax.max())
 
     def _run(self, final):
         b = self._buf

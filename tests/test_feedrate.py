@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cncinterp.constraints import AxisAcceleration, GridTime
-from cncinterp.feedrate import FeedrateStage, solve_knot, window
+from cncinterp.feedrate import FeedrateStage, _final_rows, solve_knot, window
 from cncinterp.motion_types import HALF_NEXT, HALF_PREV, MEAN, RAMP
 from cncinterp.records import ServoIncrements
 
@@ -141,3 +141,28 @@ def test_rest_to_rest_line_is_time_optimal(length):
     v = 120.0
     best = length / v + v / A if length >= v * v / A else 2 * math.sqrt(length / A)
     assert dt.sum() == pytest.approx(best, rel=2e-3)
+
+
+def _cut_by_numpy(length, dt_start, rest_after, done, window_mm, inv_amax_max):
+    """FeedrateStage._cut's rule in numpy, as it was written before _final_rows."""
+    stops = np.flatnonzero(rest_after[:done])
+    cut = int(stops[-1]) + 1 if len(stops) else 0
+    v = float(np.max(length / dt_start))
+    reach = min(window_mm, 1.5 * v * v * inv_amax_max / 2.0 + 1e-6)
+    tail = np.cumsum(length[::-1])[::-1]
+    far = np.flatnonzero(tail[:done] > reach)
+    far = far[far < done - 16]
+    return max(cut, int(far[-1]) + 1) if len(far) else cut
+
+
+def test_final_rows_is_the_cut_rule():
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n = int(rng.integers(1, 200))
+        length = rng.uniform(0.0, 0.01, n)
+        dt_start = rng.uniform(2e-5, 1e-4, n)
+        rest = rng.random(n) < rng.choice([0.0, 0.02])
+        done = int(rng.integers(0, n + 1))
+        reach_mm, inv = float(rng.uniform(0.05, 2.0)), float(rng.uniform(1e-4, 1e-3))
+        assert _final_rows(length, dt_start, rest, done, reach_mm, inv) == \
+            _cut_by_numpy(length, dt_start, rest, done, reach_mm, inv)
