@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import kernel
+
 
 class AxisVelocity:
     """|dX_ij| / dt_i <= vmax_j on every axis j (mm/s)."""
@@ -27,7 +29,23 @@ class AxisVelocity:
         self.vmax = np.asarray(vmax, float)
 
     def least_times(self, rec, length):
-        return np.max(np.abs(rec.dx) / self.vmax, axis=1)
+        return _axis_times(np.ascontiguousarray(rec.dx, float), self.vmax)
+
+
+@kernel
+def _axis_times(dx, vmax):
+    """max_j |dx_ij| / vmax_j (s) of each increment of ``dx`` (m, d) mm, as
+    np.max(np.abs(dx) / vmax, axis=1) (NaN propagates), in one pass."""
+    m, d = dx.shape
+    out = np.empty(m)
+    for i in range(m):
+        t = abs(dx[i, 0]) / vmax[0]
+        for j in range(1, d):
+            x = abs(dx[i, j]) / vmax[j]
+            if x > t or x != x:
+                t = x
+        out[i] = t
+    return out
 
 
 class PathSpeed:

@@ -7,6 +7,8 @@ arrays with one row per increment, sliced and concatenated as a whole.
 
 Shapes: m increments, d axes. Units: mm, s, mm/s (motion_types.py). The numba kernels take
 the flat arrays of a record, never the record.
+
+    row_norms(rec.dx)            |dX_i| (m,) mm, value for value np.linalg.norm(dx, axis=1)
 """
 
 from __future__ import annotations
@@ -14,6 +16,21 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+#: Up to this many columns numpy reduces a row one element after the other (no pairwise
+#: blocks), so adding the columns in turn gives the same doubles.
+_SEQUENTIAL = 8
+
+
+def row_norms(x):
+    """Euclidean length of each row of ``x`` (m, d), bit for bit np.linalg.norm(x, axis=1):
+    column by column, which is several times faster for a few columns."""
+    if x.ndim != 2 or x.shape[1] >= _SEQUENTIAL:
+        return np.linalg.norm(x, axis=1)
+    acc = x[:, 0] * x[:, 0]
+    for j in range(1, x.shape[1]):
+        acc += x[:, j] * x[:, j]
+    return np.sqrt(acc, out=acc)
 
 
 class Record:

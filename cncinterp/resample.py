@@ -29,7 +29,7 @@ from .feedrate import ramp_widths
 from .geometry import Line
 from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
-from .records import ServoIncrements, Ticks, Timed
+from .records import ServoIncrements, Ticks, Timed, row_norms
 
 
 
@@ -51,7 +51,7 @@ class _Law:
     def s_at(self, tau):
         """Path positions (mm) at times ``tau`` (s)."""
         c, width = self.c, self.width
-        i = np.clip(np.searchsorted(c, tau, side="right") - 1, 0, len(width) - 1)
+        i = np.clip(_rank(c, tau) - 1, 0, len(width) - 1)
         h = np.minimum(tau - c[i], width[i])
         return self.s[i] + self.un[i] * h + 0.5 * self.slope[i] * h * h
 
@@ -130,7 +130,7 @@ class TimeLaw:
         """
         dt, inc = p.dt, p.inc
         n = len(dt)
-        length = np.linalg.norm(inc.dx, axis=1)
+        length = row_norms(inc.dx)
         exact, kind, s_end, s_start = inc.exact, inc.kind, inc.s_end, inc.s_start
         if self._carried is None:            # block start: at rest
             c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, s_start[0], 0.0, MEAN
@@ -145,16 +145,10 @@ class TimeLaw:
         right = self._half_ramp(dt, dt_after, kind) * u
         first = np.where(exact, s_start + left, 0.5 * (s_start + s_end))
         second = np.where(exact, s_end - right, np.nan)
-        pos = np.stack([first, second], axis=1)
-        pos[last:, 1] = np.nan                   # the last increment's right node waits
-        flat = pos.ravel()
-        ok = ~np.isnan(flat)
-        node_inc = np.repeat(np.arange(n), 2)[ok]
-        s_nodes = np.concatenate([[s0], flat[ok]])
-        un = np.concatenate([[u0], np.repeat(u, 2)[ok]])
-        if closes:
-            s_nodes = np.append(s_nodes, s_end[-1])
-            un = np.append(un, 0.0)
+        second[last:] = np.nan                   # the last increment's right node waits
+        node_inc, s_nodes, un = _interleaved(first, second, u)
+        s_nodes = np.concatenate([[s0], s_nodes, s_end[-1:] if closes else []])
+        un = np.concatenate([[u0], un, [0.0] if closes else []])
         ds = np.maximum(np.diff(s_nodes), 0.0)
         both = un[:-1] + un[1:]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -263,8 +257,10 @@ class TimeLaw:
             segs = inc.segment[ks[first]]
             local = s_all[samp] - np.repeat(inc.seg_s0[ks[first]], count)
             line = np.array([type(g) is Line and g.length > 0 for g in segs], bool)
-            for a, c, g in zip(first[~line], count[~line], segs[~line]):
-                pos[samp[a:a + c]] = g.points(local[a:a + c])
+            for a, c, g in zip(first[~line].tolist(), count[~line].tolist(), segs[~line]):
+                lo, hi = samp[a], samp[a + c - 1] + 1
+                rows = slice(lo, hi) if hi - lo == c else samp[a:a + c]   # a slice: no gather
+                pos[rows] = g.points(local[a:a + c])
             if line.any():
                 on_line = np.repeat(line, count)
                 pos[samp[on_line]] = _line_points(segs[line], count[line], local[on_line])
@@ -277,7 +273,7 @@ class TimeLaw:
         knots = self._fixed_knots(inc, closes, law.s[-1])
         span_exact = self._span_exact
         s_all, t_all, fixed, start_flag, fk = self._samples(law, knots, closes)
-        k_all = np.minimum(np.searchsorted(inc.s_end, s_all, side="left"), n - 1)
+        k_all = np.minimum(_rank(inc.s_end, s_all, side="left"), n - 1)
         k_all[fixed] = fk
         opens, wide = np.zeros(len(s_all), bool), np.zeros(len(s_all), bool)
         opens[fixed], wide[fixed] = knots[3], knots[4]
@@ -368,6 +364,16 @@ def _servo_kinds(span_exact, opens, wide, rest, curved):
     kind[(kind != RAMP) & curved] += CURVED
     kind[rest] = RAMP
     return kind.astype(np.int64)
+
+
+def _interleaved(first, second, u):
+    """Each increment's nodes in order: its ``first`` then its ``second`` path position (mm;
+    NaN: no node), as (increment index, position, the increment's speed ``u`` mm/s)."""
+    if np.isnan(second).all() and not np.isnan(first).any():     # no exact increment
+        return np.arange(len(first)), first, u
+    flat = np.stack([first, second], axis=1).ravel()
+    ok = ~np.isnan(flat)
+    return np.repeat(np.arange(len(first)), 2)[ok], flat[ok], np.repeat(u, 2)[ok]
 
 
 def _line_points(lines, count, s):
@@ -463,13 +469,10 @@ class ServoResampler:
         t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
         t_end = t_start + dt
         x_start = np.vstack([self._x_prev[None, :], inc.pos[:-1]])
-        centre = np.concatenate([t_start, t_end[rest]])
-        width = np.concatenate([width_start, width_end[rest]])
-        x_c = np.concatenate([x_start, inc.pos[rest]])
-        v0 = np.concatenate([w_in, w[rest]])
-        v1 = np.concatenate([w, np.zeros((int(rest.sum()), w.shape[1]))])
-        order = np.argsort(centre, kind="stable")
-        ramps = (centre[order], width[order], x_c[order], v0[order], v1[order])
+        ramps = (t_start, width_start, x_start, w_in, w)    # t_start never decreases: in order
+        if rest.any():
+            ramps = _with_stop_ramps(ramps, t_end[rest], width_end[rest], inc.pos[rest],
+                                     w[rest])
         return ramps, t_start, t_end, width_start, width_end, x_start, w
 
     def _ramps(self, it: Timed, final):
@@ -490,12 +493,12 @@ class ServoResampler:
             j_end = int(np.ceil((t_end[-1] - 0.5 * width_end[-1]) / period)) - 1
         js = np.arange(self._next_j, j_end + 1)
         tau = js * period
-        r = np.searchsorted(r_start, tau, side="right") - 1
+        r = _rank(r_start, tau) - 1
         before = r < 0
         pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1)
         # The line of the increment being traversed at each tick (before the first one
         # starts, the line of the motion that came before).
-        lines = inc.line[np.minimum(np.searchsorted(t_end, tau, side="right"), n - 1)]
+        lines = inc.line[np.minimum(_rank(t_end, tau), n - 1)]
         if self._next_j and before.any():
             lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self._line
         # State for the next chunk.
@@ -511,6 +514,47 @@ class ServoResampler:
             self._t_free = t_free
         self._line = int(inc.line[-1])
         return Ticks(pos, lines)
+
+
+def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
+    """The start ramps ``ramps`` (centre s, width s, position mm, velocities before and after
+    mm/s, in order of time) with the ramps to rest at the stops added (their centre and width
+    s, position mm and the velocity before mm/s), sorted by centre time."""
+    centre, width, x_c, v0, v1 = ramps
+    centre = np.concatenate([centre, centre_stop])
+    width = np.concatenate([width, width_stop])
+    x_c = np.concatenate([x_c, x_stop])
+    v0 = np.concatenate([v0, w_stop])
+    v1 = np.concatenate([v1, np.zeros_like(w_stop)])
+    order = np.argsort(centre, kind="stable")
+    return centre[order], width[order], x_c[order], v0[order], v1[order]
+
+
+def _rank(edges, keys, side="right"):
+    """np.searchsorted(edges, keys, side) for increasing ``keys`` (sample times, s, or path
+    positions, mm): a merge when ``edges`` never decrease, as the time law's nodes, the
+    ramps' and knots' times and the increments' ends do."""
+    out = np.empty(len(keys), np.int64)
+    if _merge_rank(edges, keys, out, side == "right"):
+        return out
+    return np.searchsorted(edges, keys, side=side)
+
+
+@kernel
+def _merge_rank(edges, keys, out, at_too):
+    """Into ``out``: how many ``edges`` are before each key (``at_too``: or at it), walking
+    both in order. Returns False (``out`` unusable) when ``edges`` or ``keys`` decrease
+    somewhere (or hold a NaN)."""
+    for a in (edges, keys):
+        for i in range(len(a) - 1):
+            if not a[i] <= a[i + 1]:
+                return False
+    k = 0
+    for i in range(len(keys)):
+        while k < len(edges) and (edges[k] < keys[i] or at_too and edges[k] == keys[i]):
+            k += 1
+        out[i] = k
+    return True
 
 
 @kernel

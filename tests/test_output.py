@@ -49,7 +49,7 @@ def test_the_numpy_twins_give_the_kernels_bytes_and_numbers():
             peaks = np.full(n_axes, 0.5), np.full(n_axes, 3.0)
             got = f(pos, q, np.rint(pos[0] / q).astype(np.int64) - 3, np.full(n_axes, 2),
                     q / period, q / period**2, *peaks, vals, 7, 4, period, 1e5,
-                    trial % 2 == 0, np.arange(m + 1), 1e6, 1e3)
+                    trial % 2 == 0, np.arange(m + 1), 1e6, 1e3, 1e10)
             out.append((vals, *peaks, *got))
         assert all(np.array_equal(x, y) for x, y in zip(*out, strict=True))
 

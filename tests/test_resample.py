@@ -10,7 +10,7 @@ from cncinterp.interpolate import NominalInterpolator
 from cncinterp.motion_types import RAMP
 from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
-from cncinterp.resample import ServoResampler, TimeLaw
+from cncinterp.resample import ServoResampler, TimeLaw, _rank
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -117,3 +117,14 @@ def test_tick_just_before_a_chunks_first_ramp_is_on_the_incoming_line(xy):
     summary, cols = run_plan(text, xy)
     segs = [s for s in segments(text, xy) if hasattr(s, "length")]
     check_trajectory(cols, xy, segs, {s.line: s.feed for s in segs})
+
+
+def test_rank_is_searchsorted():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        edges = np.sort(rng.integers(0, 50, rng.integers(0, 40)).astype(float))
+        keys = np.sort(rng.integers(-5, 60, rng.integers(0, 40)).astype(float))
+        for side in ("left", "right"):
+            assert np.array_equal(_rank(edges, keys, side), np.searchsorted(edges, keys, side))
+    unsorted = rng.random(30)                       # the fallback
+    assert np.array_equal(_rank(unsorted, keys), np.searchsorted(unsorted, keys, side="right"))
