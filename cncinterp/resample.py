@@ -13,8 +13,9 @@
    motion has the constant velocity w_i = dX_i / dt_i; around knot i the velocity changes
    linearly from w_i to w_{i+1} over a ramp of width W_i = min(dt_i, dt_{i+1}) centred on
    the knot (W = dt for a start from or a stop at rest; around an exact corner the windows
-   of motion_types' EDGE_IN ... WIDE kinds, which do not overlap either). The ramp is symmetric, so every
-   position after it is exactly the polyline's: no drift, and rest points are reached exactly.
+   of motion_types' EDGE_IN ... WIDE kinds, which do not overlap either). The ramp is
+   symmetric, so every position after it is exactly the polyline's: no drift, and rest
+   points are reached exactly.
    Its acceleration is (w_{i+1} - w_i) / W_i, the quantity the optimizer bounds; a servo-rate
    second difference is a weighted mean of that acceleration and a first difference a mean
    of the velocity, so the sampled trajectory keeps every limit. Inside the ramp the path

@@ -118,7 +118,8 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
     theta, budget, reach, feed, line)`` returns (distance of the tangent points from the
     corner, blend segment or a parabola's arguments, distance of the corner from the blend;
     see ``_line_blend``), with ``budget`` the usable tolerance and ``reach`` how far along
-    each leg the blend may go (mm); elsewhere a parabola of half-length ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band.
+    each leg the blend may go (mm); elsewhere a parabola of half-length
+    ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band.
     ``margin`` (mm) is what the blends leave of each tolerance (``tolerance_margin``)."""
     report = report if report is not None else CornerReport()
     pending = None                     # the last move, possibly shortened at its start
