@@ -46,7 +46,7 @@ _GROW = 1e-12
 #: The share of an exact corner's flank that the ramp at its outer end may take (EDGE_IN,
 #: EDGE_OUT, EDGE); the corner's ramp (WIDE) takes the rest. On a curve a flank is a chord,
 #: which turns from the curve's tangent by curvature * length / 2 at its outer end: the half
-#: share passes that turn at the curve's own centripetal speed, sqrt(2 share amax kappa).
+#: share passes that turn at the curve's own centripetal speed, sqrt(2 s amax / kappa).
 #: Defined here, beside the kernels that read them: numba's cache only sees this file.
 EDGE_SHARE = 0.25
 CURVED_EDGE_SHARE = 0.5
@@ -60,7 +60,7 @@ def ramp_widths(a, b, kind):
     times ``a`` and ``b`` (s)."""
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
     kind = np.broadcast_to(kind, a.shape)
-    width = np.minimum(a, b)
+    width = np.array(np.minimum(a, b), dtype=float)   # an array even for scalars: written below
     for i in np.flatnonzero(kind >= EDGE_IN):      # the few knots around exact corners
         width.flat[i] = window(float(a.flat[i]), float(b.flat[i]), int(kind.flat[i]))
     return width

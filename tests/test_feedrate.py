@@ -123,6 +123,8 @@ def test_corner_windows_share_the_flanks(curved):
     kinds = np.array([RAMP, EDGE_IN, EDGE_OUT, EDGE, WIDE]) + np.array([0, 1, 1, 1, 1]) * curved
     widths = ramp_widths(np.full(5, a), np.full(5, b), kinds)
     assert np.allclose(widths, [window(a, b, k) for k in kinds])
+    # scalars too: the resampler asks for the first ramp of a chunk that way
+    assert [float(ramp_widths(a, b, k)) for k in kinds] == pytest.approx(widths)
 
 
 def test_corner_with_ramp_window_takes_the_symmetric_solution():

@@ -128,3 +128,23 @@ def test_rank_is_searchsorted():
             assert np.array_equal(_rank(edges, keys, side), np.searchsorted(edges, keys, side))
     unsorted = rng.random(30)                       # the fallback
     assert np.array_equal(_rank(unsorted, keys), np.searchsorted(unsorted, keys, side="right"))
+
+
+CHUNK_AFTER_A_CORNER = """G21 G90 G17 G1 X-0.13818 Y-0.04552 F6000
+X0.61358 Y-0.59559\nX0.16425 Y-0.48440\nX0.31423 Y-0.20766\nX0.86197 Y-0.46226
+X0.86551 Y-0.51131\nX0.84100 Y-0.45138\nX0.77403 Y-0.40437\nX0.80791 Y-0.40174
+X0.68233 Y-0.26919\nX0.63091 Y-0.07034\nX0.63607 Y-0.07112\nX0.68281 Y-0.01622
+X0.74284 Y-0.20011\nX1.56441 Y-0.64479\nX1.53153 Y-0.68742\nX1.62317 Y-0.82264
+X1.48624 Y-0.07334\nX1.44994 Y-0.11263\nX0.70005 Y-0.34609\nX0.63469 Y-0.42665
+X0.59608 Y-0.45882\nX0.57832 Y-0.43613\nX0.54039 Y-0.58876\nX0.50628 Y-0.56261
+X0.61113 Y0.33146\nX0.46195 Y0.41000\nX0.47246 Y0.14282\nX-0.17774 Y-0.19939
+X-0.29424 Y-0.10773\nX-0.30105 Y-0.12393\nM2"""
+
+
+def test_a_chunk_that_starts_after_an_exact_corner_keeps_its_ramp(xy):
+    """A resampler chunk that begins just after an exact corner's knot sizes that knot's ramp
+    from scalars (the last increment before, the first after): it must be the corner's wide
+    ramp, not min(a, b). Found in review: this polyline reached 157 % of amax on Y."""
+    summary, cols = run_plan(CHUNK_AFTER_A_CORNER, xy)
+    segs = [s for s in segments(CHUNK_AFTER_A_CORNER, xy) if hasattr(s, "length")]
+    check_trajectory(cols, xy, segs, {s.line: s.feed for s in segs})
