@@ -315,8 +315,11 @@ def _least_along(a, b, x0, x1, inv_amax, kind, mode):
 @kernel
 def _solve_searched(a, b, x0, x1, inv_amax, kind):
     """solve_knot for the kinds around an exact corner (EDGE_IN ... WIDE, + CURVED), whose
-    window is piecewise in the times: the cheapest of raising b alone (2x), a alone (2xb), both to
-    one time (2xc) and both in proportion, each the least such change (``_least_along``)."""
+    window is piecewise in the times: the cheapest of raising b alone (2x), a alone (2xb),
+    both to one time (2xc) and both in proportion, each the least change along its direction
+    (``_least_along``). There is no two-axis rule (2xy): the least pair in the plane can be
+    cheaper (in review, up to 20x on random curved EDGE knots with sliver increments; on real
+    plans it changed a cycle time by 0.15 % at most)."""
     if _knot_ratio(a, b, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
         return a, b
     best_a, best_b = np.inf, np.inf

@@ -149,13 +149,13 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     if theta < SMOOTH_TURN:
         return 0.0, np.inf
     period = machine.servo_period
-    share = _corner_share(seg_in, seg_out)  # of a flank's time in the corner's ramp
-    flank = 4.0 * corner_tol / (share * math.sin(0.5 * theta))
+    span = _ramp_span(seg_in, seg_out)    # flank times in the corner's ramp
+    flank = 4.0 * corner_tol / (span * math.sin(0.5 * theta))
     # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W,
-    # W = share * flank / v), but at least a servo period at the feed, so that the blend spans
+    # W = span * flank / v), but at least a servo period at the feed, so that the blend spans
     # a servo sample.
     v = min(_path_speed(seg_in, machine), _path_speed(seg_out, machine))
-    need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax)) / share
+    need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax)) / span
     flank = min(flank, max(need, FLANK_PERIODS * v * period, 1e-9))
     for seg in (seg_in, seg_out):
         flank = min(flank, 0.5 * seg.length)
@@ -164,17 +164,19 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
     if flank <= 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3:
         return 0.0, np.inf
-    # The chords between servo samples on the blend (curvature 2 sin(theta/2) / (share
+    # The chords between servo samples on the blend (curvature 2 sin(theta/2) / (span
     # flank)) must sag by CORNER_SAG at most.
-    bend = 2.0 * math.sin(0.5 * theta) / (share * flank)
+    bend = 2.0 * math.sin(0.5 * theta) / (span * flank)
     # A servo period's chord that jumps the whole blend cuts the corner by (v T / 2)
     # sin(theta/2) at most: that too stays within CORNER_SAG.
     jump = 2.0 * CORNER_SAG / (period * math.sin(0.5 * theta))
     return flank, min(sag_speed(bend, period, CORNER_SAG), jump)
 
 
-def _corner_share(seg_in, seg_out) -> float:
-    """The share of an exact corner's flanks that its ramp spans (2 - s, motion_types)."""
+def _ramp_span(seg_in, seg_out) -> float:
+    """How many flank times the ramp of an exact corner spans, 2 - s (motion_types' WIDE):
+    s = CURVED_EDGE_SHARE where either leg is curved (the corner is then WIDE + CURVED), else
+    EDGE_SHARE."""
     curved = seg_in.curvature > 0 or seg_out.curvature > 0
     return 2.0 - (CURVED_EDGE_SHARE if curved else EDGE_SHARE)
 
@@ -191,8 +193,8 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine) -> float:
     amax = machine.amax
     if flank > 0:
         turn = np.abs(seg_out.tangent(0.0) - seg_in.tangent(seg_in.length))
-        share = _corner_share(seg_in, seg_out)
-        v = min(v, math.sqrt(share * float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
+        span = _ramp_span(seg_in, seg_out)
+        v = min(v, math.sqrt(span * float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
     for kappa in (kappa_in, kappa_out):
         if kappa > 0:
             v = min(v, math.sqrt(float(np.min(amax)) / kappa))

@@ -30,6 +30,11 @@ EDGE_OUT = 5   # min(s a, b): out of a flank (increment i)
 EDGE = 6       # s min(a, b): between the flanks of two corners
 WIDE = 7       # (2 - s) min(a, b): the corner, between its two flanks
 CURVED = 4     # added to the four kinds above where a flank lies on a curve
+# Stage 1 (interpolate) marks a corner WIDE and the flanks' outer ends HALF_PREV / HALF_NEXT
+# (their ramps lie outside the flank); EDGE_IN and EDGE_OUT are the servo level's names for
+# those knots (resample._servo_kinds). Every kind from EDGE_IN up is a corner kind: feedrate
+# (window, solve_knot, ramp_widths) and resample test ``kind >= EDGE_IN``, so a new kind of
+# another sort goes below EDGE_IN.
 
 
 @dataclass

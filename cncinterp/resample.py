@@ -271,8 +271,8 @@ class TimeLaw:
         inc = p.inc
         n = len(p)
         law = self._nodes(p, closes)
-        knots = self._fixed_knots(inc, closes, law.s[-1])
-        span_exact = self._span_exact
+        knots = self._fixed_knots(inc, closes, law.s[-1])   # reads _nodes' _kind_before
+        span_exact = self._span_exact                       # before _samples moves it on
         s_all, t_all, fixed, start_flag, fk = self._samples(law, knots, closes)
         k_all = np.minimum(_rank(inc.s_end, s_all, side="left"), n - 1)
         k_all[fixed] = fk
@@ -343,7 +343,9 @@ class TimeLaw:
 
 def _curved_flanks(inc, k_all, start_flag, owner, span_exact, opens):
     """Per servo sample: whether an exact increment (a flank) that ends or starts there lies
-    on a curved segment (its knot's kind then gets CURVED)."""
+    on a curved segment (its knot's kind then gets CURVED). At a corner this is the stage-1
+    rule (either leg curved); at a flank's outer end only that flank counts, so a straight
+    flank next to a curved corner keeps EDGE_SHARE there (its ramps still do not overlap)."""
     exact = np.concatenate([[span_exact], opens[:-1]])
     after = np.where(start_flag, k_all, np.minimum(k_all + 1, len(inc) - 1))
     curved = np.zeros(len(opens), bool)
