@@ -331,6 +331,60 @@ def _solve_searched(a, b, x0, x1, inv_amax, kind):
         tb = b if mode == 1 else x if mode < 3 else b * x
         if ta + tb < best_a + best_b:
             best_a, best_b = ta, tb
+    return _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b)
+
+
+@kernel
+def _on_ray(a, b, x0, x1, inv_amax, kind, r):
+    """The cheapest point (r s, s) >= (a, b) of the ray a = r b within the limits: these
+    windows are homogeneous (every acceleration scales as 1/s^2 with both times), so the
+    knot is within them from s = sqrt(ratio at (r, 1)) on (2xy, 4.29-4.30). Returns a + b."""
+    s = max(a / r, b, np.sqrt(_knot_ratio(r, 1.0, x0, x1, inv_amax, kind)) * (1.0 + 1e-12))
+    return s * (r + 1.0)
+
+
+@kernel
+def _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b):
+    """Two axes in conflict (2xy): the cheapest ray a = r b, from the best of the single
+    directions, the rays on which an axis keeps its velocity (r = x0_j / x1_j) and a log
+    grid around a / b, each refined by golden-section search on log r; the cheaper of that
+    and (best_a, best_b)."""
+    d = x0.shape[0]
+    base = np.log(a / b)
+    cands = np.empty(d + 2 + 65)
+    n = 0
+    if best_a < np.inf:
+        cands[n] = np.log(best_a / best_b)
+        n += 1
+    cands[n] = base
+    n += 1
+    for j in range(d):
+        if x0[j] * x1[j] > 0.0:
+            cands[n] = np.log(x0[j] / x1[j])
+            n += 1
+    for k in range(65):
+        cands[n] = base - 8.0 + 0.25 * k
+        n += 1
+    cost, at = np.inf, 0.0
+    for i in range(n):
+        c = _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(cands[i]))
+        if c < cost:
+            cost, at = c, cands[i]
+    lo, hi = at - 0.25, at + 0.25
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    for _ in range(40):
+        m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        if _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(m1)) < \
+                _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(m2)):
+            hi = m2
+        else:
+            lo = m1
+    for u in (at, 0.5 * (lo + hi)):
+        r = np.exp(u)
+        s = max(a / r, b, np.sqrt(_knot_ratio(r, 1.0, x0, x1, inv_amax, kind)) * (1.0 + 1e-12))
+        if s * (r + 1.0) < best_a + best_b and \
+                _knot_ratio(r * s, s, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
+            best_a, best_b = max(r * s, a), max(s, b)
     return best_a, best_b
 
 

@@ -212,3 +212,28 @@ def test_final_rows_is_the_cut_rule():
         reach_mm, inv = float(rng.uniform(0.05, 2.0)), float(rng.uniform(1e-4, 1e-3))
         assert _final_rows(length, dt_start, rest, done, reach_mm, inv) == \
             _cut_by_numpy(length, dt_start, rest, done, reach_mm, inv)
+
+
+def _grid_least(a, b, x0, x1, kind, n=500):
+    """Brute force: the cheapest a' + b' over a log grid of (a', b') >= (a, b) within the
+    limit."""
+    sa = a * np.logspace(0, 4, n)[:, None]
+    sb = b * np.logspace(0, 4, n)[None, :]
+    w = np.vectorize(window)(sa, sb, kind)
+    g = np.max([np.abs((x1[j] / sb - x0[j] / sa) / w) for j in range(len(x0))], axis=0) / A
+    cost = np.where(g <= 1.0, sa + sb, np.inf)
+    return cost.min()
+
+
+@pytest.mark.parametrize("kind", [EDGE_IN + CURVED, EDGE_OUT + CURVED, WIDE])
+def test_two_axes_in_conflict_at_a_corner_kind_take_the_cheapest_ray(kind):
+    """Rule 2xy for the corner kinds: with two axes almost collinear (a flank into a sliver)
+    neither time alone nor both in proportion is the cheapest change; the search over rays
+    a = r b (these windows are homogeneous) is, within the brute force's grid. Found in
+    review: the four directions alone gave 26x the cost here."""
+    a, b = 1.4766e-5, 1.8576e-6
+    x0, x1 = np.array([-1.43186e-3, 4.14863e-4]), np.array([-1.19198e-4, 3.45134e-5])
+    na, nb = solve_knot(a, b, x0, x1, INV, kind)
+    assert na >= a and nb >= b
+    assert np.abs(accel(na, nb, x0, x1, kind)).max() <= A * (1 + 1e-9)
+    assert na + nb <= _grid_least(a, b, x0, x1, kind) * 1.01
