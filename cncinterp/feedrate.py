@@ -317,9 +317,8 @@ def _solve_searched(a, b, x0, x1, inv_amax, kind):
     """solve_knot for the kinds around an exact corner (EDGE_IN ... WIDE, + CURVED), whose
     window is piecewise in the times: the cheapest of raising b alone (2x), a alone (2xb),
     both to one time (2xc) and both in proportion, each the least change along its direction
-    (``_least_along``). There is no two-axis rule (2xy): the least pair in the plane can be
-    cheaper (in review, up to 20x on random curved EDGE knots with sliver increments; on real
-    plans it changed a cycle time by 0.15 % at most)."""
+    (``_least_along``), and of the rays a = r b for two axes in conflict (2xy, ``_best_ray``;
+    least to within its search, checked against a brute-force grid in the tests)."""
     if _knot_ratio(a, b, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
         return a, b
     best_a, best_b = np.inf, np.inf
