@@ -50,6 +50,9 @@ _GROW = 1e-12
 #: Defined here, beside the kernels that read them: numba's cache only sees this file.
 EDGE_SHARE = 0.25
 CURVED_EDGE_SHARE = 0.5
+#: The corner kinds' two-axis search (``_best_ray``) runs only where the single directions
+#: raise a + b by more than this share: it could save less than that of a smaller raise.
+RAY_SKIP = 1e-3
 #: The thesis's windows, whose start from rest has a zero increment of time 0 before it.
 THESIS_KINDS = (MEAN, HALF_PREV, HALF_NEXT)
 
@@ -330,6 +333,8 @@ def _solve_searched(a, b, x0, x1, inv_amax, kind):
         tb = b if mode == 1 else x if mode < 3 else b * x
         if ta + tb < best_a + best_b:
             best_a, best_b = ta, tb
+    if best_a + best_b <= (a + b) * (1.0 + RAY_SKIP):
+        return best_a, best_b        # a small raise: the rays could save little of it
     return _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b)
 
 
@@ -350,7 +355,7 @@ def _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b):
     and (best_a, best_b)."""
     d = x0.shape[0]
     base = np.log(a / b)
-    cands = np.empty(d + 2 + 65)
+    cands = np.empty(d + 2 + 33)
     n = 0
     if best_a < np.inf:
         cands[n] = np.log(best_a / best_b)
@@ -361,15 +366,15 @@ def _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b):
         if x0[j] * x1[j] > 0.0:
             cands[n] = np.log(x0[j] / x1[j])
             n += 1
-    for k in range(65):
-        cands[n] = base - 8.0 + 0.25 * k
+    for k in range(33):
+        cands[n] = base - 8.0 + 0.5 * k
         n += 1
     cost, at = np.inf, 0.0
     for i in range(n):
         c = _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(cands[i]))
         if c < cost:
             cost, at = c, cands[i]
-    lo, hi = at - 0.25, at + 0.25
+    lo, hi = at - 0.5, at + 0.5
     g = 0.5 * (np.sqrt(5.0) - 1.0)
     for _ in range(40):
         m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
