@@ -342,9 +342,17 @@ def _solve_searched(a, b, x0, x1, inv_amax, kind):
 def _on_ray(a, b, x0, x1, inv_amax, kind, r):
     """The cheapest point (r s, s) >= (a, b) of the ray a = r b within the limits: these
     windows are homogeneous (every acceleration scales as 1/s^2 with both times), so the
-    knot is within them from s = sqrt(ratio at (r, 1)) on (2xy, 4.29-4.30). Returns a + b."""
+    knot is within them from s = sqrt(ratio at (r, 1)) on (2xy, 4.29-4.30). Returns
+    (r s, s)."""
     s = max(a / r, b, np.sqrt(_knot_ratio(r, 1.0, x0, x1, inv_amax, kind)) * (1.0 + 1e-12))
-    return s * (r + 1.0)
+    return r * s, s
+
+
+@kernel
+def _ray_cost(a, b, x0, x1, inv_amax, kind, u):
+    """a + b (s) of ``_on_ray`` on the ray r = exp(u), as s (r + 1)."""
+    r = np.exp(u)
+    return _on_ray(a, b, x0, x1, inv_amax, kind, r)[1] * (r + 1.0)
 
 
 @kernel
@@ -371,24 +379,23 @@ def _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b):
         n += 1
     cost, at = np.inf, 0.0
     for i in range(n):
-        c = _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(cands[i]))
+        c = _ray_cost(a, b, x0, x1, inv_amax, kind, cands[i])
         if c < cost:
             cost, at = c, cands[i]
     lo, hi = at - 0.5, at + 0.5
     g = 0.5 * (np.sqrt(5.0) - 1.0)
     for _ in range(40):
         m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        if _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(m1)) < \
-                _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(m2)):
+        if _ray_cost(a, b, x0, x1, inv_amax, kind, m1) < \
+                _ray_cost(a, b, x0, x1, inv_amax, kind, m2):
             hi = m2
         else:
             lo = m1
     for u in (at, 0.5 * (lo + hi)):
-        r = np.exp(u)
-        s = max(a / r, b, np.sqrt(_knot_ratio(r, 1.0, x0, x1, inv_amax, kind)) * (1.0 + 1e-12))
-        if s * (r + 1.0) < best_a + best_b and \
-                _knot_ratio(r * s, s, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
-            best_a, best_b = max(r * s, a), max(s, b)
+        ta, tb = _on_ray(a, b, x0, x1, inv_amax, kind, np.exp(u))
+        if _ray_cost(a, b, x0, x1, inv_amax, kind, u) < best_a + best_b and \
+                _knot_ratio(ta, tb, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
+            best_a, best_b = max(ta, a), max(tb, b)
     return best_a, best_b
 
 

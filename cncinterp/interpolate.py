@@ -55,8 +55,6 @@ SAG_BISECTIONS = 6
 #: regular step in a grid period (a grid next to a join passed near the feed buys nothing and
 #: adds knots whose short windows the optimizer's greedy passes handle worse).
 SLOW_JOIN = 0.1
-#: Least length of a corner flank, in servo periods at the feed.
-FLANK_PERIODS = 1.0
 
 
 def _base_speed(seg: Segment, machine) -> float:
@@ -156,7 +154,7 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
     # a servo sample.
     v = min(_path_speed(seg_in, machine), _path_speed(seg_out, machine))
     need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax)) / span
-    flank = min(flank, max(need, FLANK_PERIODS * v * period, 1e-9))
+    flank = min(flank, max(need, v * period, 1e-9))
     for seg in (seg_in, seg_out):
         flank = min(flank, 0.5 * seg.length)
         if seg.curvature > 0:
@@ -185,8 +183,8 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine) -> float:
     """Estimated path speed (mm/s) at which the path passes the join of ``seg_in`` and
     ``seg_out``: the lower feed, the corner's speed cap, what the axes' accelerations allow
     over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
-    about (2 - s) flank / v), and the centripetal limit of a curved neighbour. It sets how finely
-    the knots next to the join are spaced (``_end_grid``), not the speed itself."""
+    about (2 - s) flank / v), and the centripetal limit of a curved neighbour. It sets how
+    finely the knots next to the join are spaced (``_end_grid``), not the speed itself."""
     _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
     cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
     v = min(cap_in, cap_out, corner_speed)
@@ -327,7 +325,6 @@ class NominalInterpolator:
         self._seg_id = 0
         self._start_at_rest = True
         self._prev_speed = np.inf    # mm/s: path speed of the segment before, inf after a stop
-        self._next_curved = False    # the segment after the one emitted is curved
 
     def push(self, item):
         if isinstance(item, Stop):
@@ -337,9 +334,8 @@ class NominalInterpolator:
         if self._prev is not None:
             flank, corner_speed = _flank_length(self._prev, item, self.machine, self.corner_tol)
             join = _join_speed(self._prev, item, flank, corner_speed, self.machine)
-            self._next_curved = item.curvature > 0
             self._emit(self._prev, flank, False, 0.0, _end_caps(item, self.machine)[0],
-                       corner_speed, join)
+                       corner_speed, join, item.curvature > 0)
             self._pending_flank = flank
             self._pending_join = join
         self._prev = item
@@ -393,8 +389,9 @@ class NominalInterpolator:
         return step, tuple(ends)
 
     def _emit(self, seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf,
-              join_speed=np.inf):
-        """Append the increments of ``seg`` to the buffer."""
+              join_speed=np.inf, next_curved=False):
+        """Append the increments of ``seg`` to the buffer (``next_curved``: the segment after
+        it, across the corner at its end, is curved)."""
         step, ends = self._grid(seg, rest_after, join_speed)
         s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank, flank_end,
                                        ends)
@@ -420,7 +417,7 @@ class NominalInterpolator:
         self._buf.append(Increments(
             dx=dx, pos=pos, rest_after=rest, hold=holds, line=line, feed=feed,
             kind=_window_kinds(exact, flank_end > 0, rest, seg.curvature > 0,
-                               seg.curvature > 0 or self._next_curved),
+                               seg.curvature > 0 or next_curved),
             s_start=self._s_total + starts, s_end=self._s_total + s, exact=exact, fixed=fixed,
             seg=ordinal, segment=segment, seg_s0=seg_s0))
         self._n_buf += m

@@ -33,7 +33,6 @@ from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
 from .records import ServoIncrements, Ticks, Timed, row_norms
 
 
-
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
 #: intervals the spacing changes by at most T / K^2 per step.
 GRADE = 64
@@ -294,11 +293,11 @@ class TimeLaw:
         if closes and len(s_all):
             rest[-1] = True
             hold[-1] = inc.hold[-1]
+        exact = np.concatenate([[span_exact], opens[:-1]])   # the servo increment is a flank
+        curved = _curved_flanks(inc, k_all, start_flag, owner, exact, opens)
         result = ServoIncrements(dx=pos - prev, pos=pos, rest_after=rest, hold=hold,
                                  line=inc.line[owner], feed=inc.feed[owner], dt_grid=dt_grid,
-                                 kind=_servo_kinds(span_exact, opens, wide, rest,
-                                                   _curved_flanks(inc, k_all, start_flag,
-                                                                  owner, span_exact, opens)))
+                                 kind=_servo_kinds(exact, opens, wide, rest, curved))
         self._advance(law, s_all, t_all, pos, closes)
         return result
 
@@ -341,12 +340,12 @@ class TimeLaw:
         return t_a + period * np.arange(1, m + 1)
 
 
-def _curved_flanks(inc, k_all, start_flag, owner, span_exact, opens):
-    """Per servo sample: whether an exact increment (a flank) that ends or starts there lies
-    on a curved segment (its knot's kind then gets CURVED). At a corner this is the stage-1
-    rule (either leg curved); at a flank's outer end only that flank counts, so a straight
-    flank next to a curved corner keeps EDGE_SHARE there (its ramps still do not overlap)."""
-    exact = np.concatenate([[span_exact], opens[:-1]])
+def _curved_flanks(inc, k_all, start_flag, owner, exact, opens):
+    """Per servo sample: whether an exact increment (a flank) that ends (``exact``) or starts
+    (``opens``) there lies on a curved segment (its knot's kind then gets CURVED). At a corner
+    this is the stage-1 rule (either leg curved); at a flank's outer end only that flank
+    counts, so a straight flank next to a curved corner keeps EDGE_SHARE there (its ramps
+    still do not overlap)."""
     after = np.where(start_flag, k_all, np.minimum(k_all + 1, len(inc) - 1))
     curved = np.zeros(len(opens), bool)
     for j in np.flatnonzero(exact | opens):
@@ -355,13 +354,11 @@ def _curved_flanks(inc, k_all, start_flag, owner, span_exact, opens):
     return curved
 
 
-def _servo_kinds(span_exact, opens, wide, rest, curved):
+def _servo_kinds(exact, opens, wide, rest, curved):
     """Window kind (m,) of the knot at the end of each servo increment: WIDE at an exact
     corner, EDGE_IN / EDGE_OUT / EDGE where an exact increment (a flank, kept whole) starts,
     ends, or both (+ CURVED where such a flank is on a curve), RAMP elsewhere and at rest.
-    ``opens``: an exact increment starts at the sample; ``span_exact``: one starts at the
-    sample before the first."""
-    exact = np.concatenate([[span_exact], opens[:-1]])      # the increment is exact
+    ``exact``: the increment is exact; ``opens``: an exact one starts at its end."""
     kind = np.select([exact & opens, opens, exact], [EDGE, EDGE_IN, EDGE_OUT], RAMP)
     kind[wide] = WIDE
     kind[(kind != RAMP) & curved] += CURVED
