@@ -86,8 +86,9 @@ class Kernel:
     @property
     def dispatcher(self):
         if self._dispatcher is None:
+            if not _State.numba:
+                _load_numba()
             from numba import njit
-            _State.numba = True
             self._dispatcher = njit(cache=True)(self.py_func)
         return self._dispatcher
 
@@ -127,6 +128,37 @@ class Kernel:
             return self.python(*args)
         finally:
             _settle(t0, time.process_time())
+
+
+class _ScipyLinalgAbsent:
+    """Import hook that fails ``import scipy.linalg`` (and its submodules) while installed."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+            raise ImportError("scipy.linalg is not loaded for numba's BLAS probe")
+        return None
+
+
+def _load_numba():
+    """Import numba and load its tables, once. Loading them probes for BLAS by importing
+    scipy.linalg (0.15-0.2 s of CPU, a quarter of numba's start-up) so that np.dot and its
+    kin may call BLAS in compiled code; no kernel calls them, so unless scipy.linalg is
+    loaded already the probe is answered "absent". Only numba's choice of its own loop over
+    BLAS in such calls depends on it; scipy.linalg imports as usual afterwards."""
+    import sys
+
+    from numba.core.registry import cpu_target
+
+    probe = "scipy.linalg" not in sys.modules
+    if probe:
+        sys.meta_path.insert(0, _ScipyLinalgAbsent)
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        if probe:
+            sys.meta_path.remove(_ScipyLinalgAbsent)
+    _State.numba = True
 
 
 def _settle(t0, t1):
