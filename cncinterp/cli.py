@@ -297,6 +297,10 @@ def _remember(ctx, param, value):
     return value
 
 
+#: Programs up to this size (bytes) start with the kernels run as Python (jit.python_first).
+SHORT_PROGRAM_BYTES = 4096
+
+
 def _common_options(output_help):
     """Options shared by ``plan`` and ``simulate``."""
     options = [
@@ -327,6 +331,12 @@ def _common_options(output_help):
                      callback=_remember,
                      help="Skip lines that start with '/' (LinuxCNC's block-delete switch; "
                           "without it they run)."),
+        click.option("--processes", type=click.Choice(["auto", "1", "2"]), default="auto",
+                     show_default=True, expose_value=False, callback=_remember,
+                     help="Plan in two processes (the interpreter, smoother and nominal "
+                          "interpolator in one, the rest in the other: the same output, on "
+                          "two cores) or one. auto: two for a program file over "
+                          f"{SHORT_PROGRAM_BYTES} bytes where two CPUs are free to use."),
     ]
 
     def decorate(f):
@@ -351,7 +361,24 @@ def _macro_options(program, subroutine_path):
     meta = click.get_current_context().meta
     return {"program_dir": folder, "subroutine_path": dirs,
             "block_delete": meta.get("block_delete", False), "exact": meta.get("exact", False),
-            "feed_override": meta.get("feed_override", 100.0) / 100.0}
+            "feed_override": meta.get("feed_override", 100.0) / 100.0,
+            "processes": _processes(program, meta.get("processes", "auto"))}
+
+
+def _processes(program, choice) -> int:
+    """How many processes plan ``program`` (--processes ``choice``): auto gives two for a
+    file over SHORT_PROGRAM_BYTES where os.fork exists and two CPUs are ours, else one."""
+    if not hasattr(os, "fork"):
+        if choice == "2":
+            raise _Failure("--processes 2 needs os.fork, which this system lacks")
+        return 1
+    if choice != "auto":
+        return int(choice)
+    if program == "-" or not os.path.isfile(program) or \
+            os.path.getsize(program) <= SHORT_PROGRAM_BYTES:
+        return 1
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return 2 if (cpus or 1) >= 2 else 1
 
 
 #: --time-only's help: what it prints and how each figure relates to the full plan's.
@@ -395,10 +422,6 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
         if stream is not sys.stdin.buffer:
             stream.close()
     _report(summary, name, None if quiet else _human_summary(summary))
-
-
-#: Programs up to this size (bytes) start with the kernels run as Python (jit.python_first).
-SHORT_PROGRAM_BYTES = 4096
 
 
 def _short_program(size):

@@ -64,6 +64,13 @@ def python_first():
     _State.compiled = False
 
 
+def load_numba():
+    """Import numba and load its tables now if the kernels run compiled (a process about to
+    fork does, so that its child inherits them)."""
+    if _State.compiled and not _State.numba:
+        _load_numba()
+
+
 def compiled() -> bool:
     """Whether the kernels run compiled now."""
     return _State.compiled

@@ -55,57 +55,104 @@ class PlanStats:
     guard_raised: int = 0
 
 
-class Pipeline:
-    """The stages in a row: ``push(item)`` takes a Segment or Stop and ``finish()`` ends the
-    program; both return the list of records.Ticks now known (``time_only``: of KnotSpans,
-    from a KnotClock in the resampler's place). ``stats`` counts as it goes."""
+def _limits(machine):
+    """Feedrate stage 1's and the guard's constraints and their look-ahead window (mm)."""
+    window = 1.5 * machine.stopping_distance + 1e-3
+    # Rounding the written positions to their resolution q changes an increment by up to
+    # q per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
+    slack = 10.0 ** -position_decimals(machine) / machine.servo_period
+    feed = PathSpeed(slack * math.sqrt(machine.n_axes))
+    first = ((AxisVelocity(machine.vmax * (1.0 - 1e-4) - slack), feed),
+             AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
+    guard = ((AxisVelocity(machine.vmax * (1.0 - 1e-7) - slack), feed, GridTime()),
+             AxisAcceleration(machine.amax * (1.0 - STAGE2_MARGIN)), window)
+    return first, guard
 
-    def __init__(self, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None,
-                 time_only: bool = False):
+
+@dataclass(frozen=True)
+class MotionStart:
+    """Stage1's first output once motion begins: the start position (d,) mm."""
+
+    start: np.ndarray
+
+
+@dataclass(frozen=True)
+class Stage1End:
+    """Stage1's last output: the final records.Timed (or None) and its counts."""
+
+    timed: object
+    nominal_increments: int
+    stops: int
+    overflow: int
+
+
+class Stage1:
+    """Feedrate stage 1, the chapter-4 pass, over the nominal interpolator's records
+    (records.Increments, motion_types.LeadHold): ``push(rec)`` and ``finish()`` return the
+    list of what ServoStages takes: LeadHold, a MotionStart before the first records.Timed,
+    the Timed records, and last a Stage1End."""
+
+    def __init__(self, machine):
+        self.stage = FeedrateStage(*_limits(machine)[0])
+        self.started = False
+        self.nominal_increments = self.stops = 0
+
+    def push(self, rec) -> list:
+        if isinstance(rec, LeadHold):
+            return [rec]
+        out = []
+        if not self.started:
+            self.started = True
+            out.append(MotionStart(rec.pos[0] - rec.dx[0]))
+        self.nominal_increments += len(rec)
+        self.stops += int(np.sum(rec.rest_after))
+        timed = self.stage.push(rec)
+        return out + [timed] if timed is not None else out
+
+    def finish(self) -> list:
+        timed = self.stage.finish() if self.started else None
+        return [Stage1End(timed, self.nominal_increments, self.stops, self.stage.overflow)]
+
+
+def stage1_outputs(records, machine):
+    """Stage1 over the interpolator's ``records``: its outputs in order."""
+    stage = Stage1(machine)
+    for rec in records:
+        yield from stage.push(rec)
+    yield from stage.finish()
+
+
+class ServoStages:
+    """The stages after Stage1 in a row: the time law, the servo-rate guard (feedrate stage
+    2) and the servo resampler. ``push(x)`` takes each Stage1 output and returns the list of
+    records.Ticks now known (``time_only``: of KnotSpans, from a KnotClock in the
+    resampler's place). ``stats`` counts as it goes."""
+
+    def __init__(self, machine, stats: PlanStats | None = None, time_only: bool = False):
         self.time_only = time_only
         self.stats = stats if stats is not None else PlanStats()
         self.period = machine.servo_period
-        window = 1.5 * machine.stopping_distance + 1e-3
-        # Rounding the written positions to their resolution q changes an increment by up to
-        # q per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
-        slack = 10.0 ** -position_decimals(machine) / self.period
-        feed = PathSpeed(slack * math.sqrt(machine.n_axes))
-        self.interp = NominalInterpolator(machine, corner_tol)
-        self.stage1 = FeedrateStage(
-            (AxisVelocity(machine.vmax * (1.0 - 1e-4) - slack), feed),
-            AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
-        self.stage2 = FeedrateStage(
-            (AxisVelocity(machine.vmax * (1.0 - 1e-7) - slack), feed, GridTime()),
-            AxisAcceleration(machine.amax * (1.0 - STAGE2_MARGIN)), window)
-        self.timelaw = self.resampler = None    # built at the first increment (its start)
+        self.stage2 = FeedrateStage(*_limits(machine)[1])
+        self.timelaw = self.resampler = None    # built at the MotionStart
         self.lead_hold = 0.0                    # s of rest before the first motion
 
-    def push(self, item) -> list:
-        return self._nominal(self.interp.push(item))
-
-    def finish(self) -> list:
-        out = self._nominal(self.interp.finish())
-        if self.timelaw is None:
-            return out
-        out += self._servo(self.stage1.finish(), final=True)
-        self.stats.window_overflows = self.stage1.overflow + self.stage2.overflow
-        return out
-
-    def _nominal(self, rec) -> list:
-        if rec is None:
+    def push(self, x) -> list:
+        if isinstance(x, LeadHold):
+            self.lead_hold += x.hold
             return []
-        if isinstance(rec, LeadHold):
-            self.lead_hold += rec.hold
-            return []
-        if self.timelaw is None:
-            start = rec.pos[0] - rec.dx[0]
-            self.timelaw = TimeLaw(self.period, start)
+        if isinstance(x, MotionStart):
+            self.timelaw = TimeLaw(self.period, x.start)
             last = KnotClock if self.time_only else ServoResampler
-            self.resampler = last(self.period, start, self.lead_hold)
-        self.stats.nominal_increments += len(rec)
-        self.stats.stops += int(np.sum(rec.rest_after))
-        timed = self.stage1.push(rec)
-        return self._servo(timed, final=False) if timed is not None else []
+            self.resampler = last(self.period, x.start, self.lead_hold)
+            return []
+        if isinstance(x, Stage1End):
+            self.stats.nominal_increments, self.stats.stops = x.nominal_increments, x.stops
+            if self.timelaw is None:
+                return []
+            out = self._servo(x.timed, final=True)
+            self.stats.window_overflows = x.overflow + self.stage2.overflow
+            return out
+        return self._servo(x, final=False)
 
     def _servo(self, timed, final) -> list:
         servo = self.timelaw.push(timed)
@@ -242,6 +289,20 @@ class KnotSpans(Record):
                    np.array([max(duration, 0.0)]))
 
 
+def nominal_records(items, machine, corner_tol: float = CORNER_TOL):
+    """The nominal interpolator over ``items`` (geometry ``Segment`` objects and
+    ``motion_types.Stop`` markers, in program order): its records (records.Increments,
+    motion_types.LeadHold) in order, for Stage1.push."""
+    interp = NominalInterpolator(machine, corner_tol)
+    for item in items:
+        rec = interp.push(item)
+        if rec is not None:
+            yield rec
+    rec = interp.finish()
+    if rec is not None:
+        yield rec
+
+
 def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None):
     """Yield (pos (m, d) mm, line (m,)) for consecutive servo ticks, t = j * servo_period.
 
@@ -249,12 +310,16 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     order. The first tick is the program's start position, the last its end position, both at
     rest.
     """
-    pipe = Pipeline(machine, corner_tol, stats)
-    for item in items:
-        for ticks in pipe.push(item):
+    records = nominal_records(items, machine, corner_tol)
+    yield from _ticks(stage1_outputs(records, machine), machine, stats)
+
+
+def _ticks(outputs, machine, stats):
+    """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``."""
+    servo = ServoStages(machine, stats)
+    for x in outputs:
+        for ticks in servo.push(x):
             yield ticks.pos, ticks.line
-    for ticks in pipe.finish():
-        yield ticks.pos, ticks.line
 
 
 def _overridden(items, exact, feed_scale):
@@ -279,11 +344,50 @@ def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact,
     return smoother(items, tolerance, corners, machine=machine)
 
 
+class Front:
+    """The pipeline's front, from source lines to feedrate stage 1: the macro layer, the
+    interpreter, the band stage, the corner smoother, the nominal interpolator and Stage1.
+    ``outputs()`` yields Stage1's outputs (for ServoStages); ``reports()`` then gives what
+    the summary takes from the front. ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and
+    the segments on their way; ``options`` are plan_program's keywords of the front."""
+
+    def __init__(self, lines, machine, program_side, options: dict):
+        self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
+
+    def outputs(self):
+        from .band import BandReport
+        from .gcode import Interpreter
+        from .macro import Parameters, expand
+        from .smooth import SMOOTHERS, CornerReport
+
+        o = self.opt
+        params = Parameters()              # the interpreter keeps #5420... current in it
+        self.interp = Interpreter(self.machine, params)
+        self.corners, self.band = CornerReport(), BandReport()
+        source = self.side.lines(expand(self.lines, params, o["program_dir"],
+                                        o["subroutine_path"], o["block_delete"]))
+        shaped = _band_and_corners(
+            self.interp.run(source, expanded=True), self.machine,
+            0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
+            self.corners, o["exact"], o["feed_override"])
+        records = nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
+        yield from stage1_outputs(records, self.machine)
+
+    def close(self):
+        """Nothing to stop (ForkedFront's stops its process)."""
+
+    def reports(self) -> dict:
+        """The interpreter's events and path tolerance, the smoother's and band's reports."""
+        return {"events": [{"line": e.line, "word": e.word} for e in self.interp.events],
+                "path_tolerance": self.interp.path_tolerance,
+                "corners": self.corners, "band": self.band}
+
+
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0,
-                 time_only=False) -> dict:
+                 time_only=False, processes: int = 1) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
@@ -291,45 +395,45 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     ``timeloss`` (default a new ``timeloss.TimeLoss``) splits the cycle time ("time_lost").
     The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
     and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
-    ``feed_override`` scales the feeds. Raises gcode.GCodeError."""
-    from .gcode import Interpreter
-    from .macro import Parameters, expand
+    ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
+    (front_process.py: the same output, on two cores). Raises gcode.GCodeError."""
     from .output import TrajectoryWriter
-    from .band import BandReport
-    from .smooth import SMOOTHERS, CornerReport
+    from .smooth import SMOOTHERS
     from .timeloss import TimeLoss
 
     if time_only and (stream, sink, observer) != (None, None, None):
         raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
-    params = Parameters()                  # the interpreter keeps #5420... current in it
-    interp = Interpreter(machine, params)
     writer = TrajectoryWriter(stream, machine)
     stats = PlanStats()
-    corners = CornerReport()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
-    source = tl.lines(expand(lines, params, program_dir, subroutine_path, block_delete))
-    band = BandReport()
-    shaped = _band_and_corners(interp.run(source, expanded=True), machine,
-                               0.0 if exact else tolerance, SMOOTHERS[smoother], band, corners,
-                               exact, feed_override)
-    items = tl.watch(shaped)
-    if time_only:
-        _time_only(items, machine, corner_tol, stats, writer, tl)
-    for pos, line in () if time_only else plan_positions(items, machine, corner_tol, stats):
-        written = writer.write(pos, line)
-        tl.add(written, line)
-        if sink is not None:
-            sink(written)
-        if observer is not None:
-            observer(written, line)
+    options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
+               "program_dir": program_dir, "subroutine_path": subroutine_path,
+               "block_delete": block_delete, "exact": exact, "feed_override": feed_override}
+    if processes > 1:
+        from .front_process import ForkedFront
+        front = ForkedFront(lines, machine, tl, options)
+    else:
+        front = Front(lines, machine, tl, options)
+    try:
+        if time_only:
+            _time_only(front.outputs(), machine, stats, writer, tl)
+        for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
+            written = writer.write(pos, line)
+            tl.add(written, line)
+            if sink is not None:
+                sink(written)
+            if observer is not None:
+                observer(written, line)
+    finally:
+        front.close()
+    rep = front.reports()
     return writer.summary(
-        warnings=_no_motion(writer, machine, sink), stops=stats.stops,
-        events=[{"line": e.line, "word": e.word} for e in interp.events],
-        exact_corner_tolerance_mm=corner_tol, program_path_tolerance_mm=interp.path_tolerance,
+        warnings=_no_motion(writer, machine, sink), stops=stats.stops, events=rep["events"],
+        exact_corner_tolerance_mm=corner_tol, program_path_tolerance_mm=rep["path_tolerance"],
         smoother=smoother, tolerance_default_mm=tolerance,
-        **_stage_figures(corners, band, stats), time_lost=tl.summary(),
+        **_stage_figures(rep["corners"], rep["band"], stats), time_lost=tl.summary(),
         **({"time_only": True} if time_only else {}))
 
 
@@ -345,17 +449,15 @@ def _stage_figures(corners, band, stats) -> dict:
             "window_overflows": stats.window_overflows}
 
 
-def _time_only(items, machine, corner_tol, stats, writer, tl):
-    """Plan ``items`` up to the guard with a ``KnotClock`` at the end, feeding ``tl`` the
+def _time_only(outputs, machine, stats, writer, tl):
+    """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding ``tl`` the
     knots, and put the clock's figures into ``writer`` (which writes nothing), rounded to its
     resolution as the samples would be."""
-    pipe = Pipeline(machine, corner_tol, stats, time_only=True)
-    for item in items:
-        for spans in pipe.push(item):
+    servo = ServoStages(machine, stats, time_only=True)
+    for x in outputs:
+        for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
-    for spans in pipe.finish():
-        tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
-    clock = pipe.resampler
+    clock = servo.resampler
     if clock is None:
         return                                   # no motion: _no_motion writes the row
     q = writer.q

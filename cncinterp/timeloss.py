@@ -62,7 +62,56 @@ STOP, JOIN = 0, 1
 PARTS = ("at_feed_s", "accel_curves_s", "joins_corners_s", "stops_dwells_s")
 
 
-class TimeLoss:
+class _ProgramSide:
+    """What TimeLoss learns from the program on its way to the planner, told to the
+    ``note_text``, ``stop_at`` and ``extent`` methods of the class it is mixed into."""
+
+    def watch(self, items):
+        """Pass ``items`` (segments and Stops) through, recording each segment's extent and
+        reference speed and which ends are joins."""
+        for item in items:
+            if isinstance(item, Stop):
+                self.stop_at(item.line)
+            elif item.length > 0.0:
+                self.extent(item.line, item.length,
+                            item.feed if not item.rapid else self._rapid_speed(item))
+            yield item
+
+    def _rapid_speed(self, seg):
+        t = np.abs(seg.tangent(0.0))
+        moving = t > 1e-12
+        return float(np.min(self.rapid[moving] / t[moving])) if moving.any() else np.inf
+
+    def lines(self, lines):
+        """Pass (number, text) pairs through, noting their text."""
+        for number, text in lines:
+            self.note_text(number, text)
+            yield number, text
+
+
+class ProgramEvents(_ProgramSide):
+    """The program side of a TimeLoss kept in another process: ``lines`` and ``watch``
+    record their events, ``take()`` hands them over (and forgets them) for TimeLoss.replay."""
+
+    def __init__(self, machine):
+        self.rapid = np.asarray(machine.rapid, float)
+        self._events = []
+
+    def note_text(self, number, text):
+        self._events.append(("note_text", number, text))
+
+    def stop_at(self, line):
+        self._events.append(("stop_at", line))
+
+    def extent(self, line, length, v_ref):
+        self._events.append(("extent", line, length, v_ref))
+
+    def take(self) -> list:
+        events, self._events = self._events, []
+        return events
+
+
+class TimeLoss(_ProgramSide):
     """Streaming accumulator of the cycle-time split (see the module docstring)."""
 
     def __init__(self, machine):
@@ -89,49 +138,37 @@ class TimeLoss:
         self.per_line: dict = {}      # line -> [time s, ideal s, length mm, v_ref mm/s]
         self.texts: dict = {}
 
-    # -- what the program asks for -------------------------------------------------------
+    # -- what the program asks for (see _ProgramSide) -----------------------------------
 
-    def watch(self, items):
-        """Pass ``items`` (segments and Stops) through, recording each segment's extent and
-        reference speed and which ends are joins."""
-        for item in items:
-            if isinstance(item, Stop):
-                if self.segs and self.segs[-1][4] == JOIN:
-                    s0, s1, v, e0, _, l0, _ = self.segs[-1]
-                    self.segs[-1] = (s0, s1, v, e0, STOP, l0, item.line)
-                self.start_event, self.last_stop_line = STOP, item.line
-            elif item.length > 0.0:
-                self._append(item)
-            yield item
+    def stop_at(self, line):
+        """A Stop on ``line``: the last segment's end and the next one's start are stops."""
+        if self.segs and self.segs[-1][4] == JOIN:
+            s0, s1, v, e0, _, l0, _ = self.segs[-1]
+            self.segs[-1] = (s0, s1, v, e0, STOP, l0, line)
+        self.start_event, self.last_stop_line = STOP, line
 
-    def _append(self, seg):
-        v_ref = seg.feed if not seg.rapid else self._rapid_speed(seg)
+    def extent(self, line, length, v_ref):
+        """A segment of ``length`` mm on ``line`` at the reference speed ``v_ref`` mm/s."""
         s0 = self.s_table
-        self.s_table += seg.length
+        self.s_table += length
         self.segs.append((s0, self.s_table, v_ref, self.start_event, JOIN,
                           self.last_stop_line, None))
         idx = self.n_segs
         self.n_segs += 1
-        if self.spans and self.spans[-1][0] == seg.line and self.spans[-1][2] == idx - 1:
+        if self.spans and self.spans[-1][0] == line and self.spans[-1][2] == idx - 1:
             self.spans[-1][2] = idx
         else:
-            self.spans.append([seg.line, idx, idx])
+            self.spans.append([line, idx, idx])
         self.start_event = JOIN
-
-    def _rapid_speed(self, seg):
-        t = np.abs(seg.tangent(0.0))
-        moving = t > 1e-12
-        return float(np.min(self.rapid[moving] / t[moving])) if moving.any() else np.inf
 
     def note_text(self, number, text):
         """Remember the source text of line ``number`` (pruned with the per-line figures)."""
         self.texts[number] = text.strip()
 
-    def lines(self, lines):
-        """Pass (number, text) pairs through, noting their text."""
-        for number, text in lines:
-            self.note_text(number, text)
-            yield number, text
+    def replay(self, events):
+        """Apply the events a ProgramEvents recorded (in another process)."""
+        for name, *args in events:
+            getattr(self, name)(*args)
 
     # -- what the planner made of it -----------------------------------------------------
 

@@ -69,6 +69,9 @@ class GCodeError(ValueError):
         self.line = line
         self.message = message
 
+    def __reduce__(self):
+        return type(self), (self.line, self.message)
+
 
 @dataclass
 class Block:

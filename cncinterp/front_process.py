@@ -1,0 +1,343 @@
+"""The pipeline's front in a second process, so that a long program plans on two cores.
+
+    front = ForkedFront(lines, machine, timeloss, options)   # forks; as planner.Front
+    for x in front.outputs(): ...       # feedrate stage 1's outputs, in order
+    front.reports(); front.close()
+
+The child (os.fork) runs planner.Front: the macro layer, interpreter, band stage, corner
+smoother, nominal interpolator and feedrate stage 1. It sends each of stage 1's outputs down
+a pipe; the calling process runs the stages after it (planner.ServoStages) and writes the
+output. The outputs arrive as they were made, so the output is the same bits as in one
+process. Each message (see _Channel for how it travels) is a pickle (protocol 5) of
+``(kind, events, segments, payload)``:
+
+- ``events``: what the program side of the caller's timeloss.TimeLoss learnt meanwhile
+  (timeloss.ProgramEvents), replayed into it before the payload is used;
+- ``"output"``: a Stage1 output; the ``segment`` column of its records.Increments (the
+  geometry the time law samples) travels as ``segments``, each Segment once, as
+  (ordinal, object) pairs;
+- ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
+  by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
+  exceptions, as a signal noted before the fork is the child's too), else a
+  FrontProcessError with the child's traceback.
+
+Memory stays bounded: the child waits once it is _Channel.WINDOW messages ahead, and the
+caller keeps only the segments of the output in hand. POSIX only (os.fork, Unix sockets).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+import mmap
+import os
+import pickle
+import signal
+import socket
+import struct
+import sys
+import tempfile
+import traceback
+
+import numpy as np
+
+from .records import Increments
+
+
+class FrontProcessError(RuntimeError):
+    """The front's process failed outside the program's own errors (its traceback)."""
+
+
+class ForkedFront:
+    """planner.Front run in a child process (see the module docstring); ``timeloss`` gets
+    the program side's events."""
+
+    def __init__(self, lines, machine, timeloss, options: dict):
+        from .jit import load_numba
+
+        load_numba()                       # once, here: the child inherits it
+        sys.stdout.flush()                 # nothing buffered to be written twice
+        sys.stderr.flush()
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        pid = os.fork()
+        if pid == 0:                       # the child: never returns
+            ours.close()
+            _serve(_Channel(theirs), lines, machine, options)
+        theirs.close()
+        self._pid = pid
+        self._channel = _Channel(ours)
+        self._tl = timeloss
+        self._segments: dict = {}          # ordinal -> Segment, of the records in hand
+        self._reports = None
+
+    def outputs(self):
+        """Stage 1's outputs as the child sends them."""
+        try:
+            while True:
+                try:
+                    kind, events, segments, payload = self._channel.receive()
+                except EOFError:
+                    raise FrontProcessError(
+                        f"the front process ended without finishing ({self._status()})")
+                self._tl.replay(events)
+                if kind == "end":
+                    self._reports = payload
+                    return
+                if kind == "error":
+                    raise payload
+                yield self._restored(payload, segments)
+        finally:
+            self.close()
+
+    def reports(self) -> dict:
+        """planner.Front.reports() of the child, once the records have all arrived."""
+        return self._reports
+
+    def close(self):
+        """Stop the child (if still running) and reap it."""
+        if self._pid:
+            pid, self._pid = self._pid, 0
+            if self._reports is None:
+                os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            self._channel.close()
+
+    def _status(self) -> str:
+        pid, self._pid = self._pid, 0
+        _, status = os.waitpid(pid, 0)
+        self._channel.close()
+        return f"wait status {status}"
+
+    def _restored(self, x, segments):
+        """Stage 1's output ``x`` with its segment column rebuilt from the segments sent."""
+        inc = _increments(x)
+        if inc is None:
+            return x
+        table = self._segments
+        table.update(segments)
+        ordinals = np.unique(inc.seg)
+        for k in [k for k in table if k < ordinals[0]]:
+            del table[k]                   # behind every output still to come
+        column = np.empty(len(ordinals), object)
+        for i, k in enumerate(ordinals.tolist()):
+            column[i] = table[k]
+        index = np.searchsorted(ordinals, inc.seg)
+        return _with_increments(x, dataclasses.replace(inc, segment=column[index]))
+
+
+def _increments(x):
+    """The records.Increments inside a Stage1 output (None if it has none)."""
+    from .planner import Stage1End
+
+    timed = x.timed if isinstance(x, Stage1End) else x
+    inc = getattr(timed, "inc", None)
+    return inc if isinstance(inc, Increments) and len(inc) else None
+
+
+def _with_increments(x, inc):
+    """The Stage1 output ``x`` with ``inc`` in place of its Increments."""
+    from .planner import Stage1End
+
+    if isinstance(x, Stage1End):
+        return dataclasses.replace(x, timed=dataclasses.replace(x.timed, inc=inc))
+    return dataclasses.replace(x, inc=inc)
+
+
+def _serve(channel, lines, machine, options):
+    """The child: run the Front, send its outputs on ``channel``, exit."""
+    from .planner import Front
+    from .timeloss import ProgramEvents
+
+    code = 1
+    try:
+        with channel:
+            send = _Sender(channel)
+            side = ProgramEvents(machine)
+            front = Front(lines, machine, side, options)
+            try:
+                for x in front.outputs():
+                    send("output", side.take(), x)
+                send("end", side.take(), front.reports())
+            except BaseException as exc:   # the caller raises it (a signal's too)
+                send("error", side.take(), _transportable(exc))
+            channel.drain()
+        code = 0
+    except (BrokenPipeError, EOFError):    # the caller stopped reading
+        code = 0
+    finally:
+        try:
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+
+
+def _transportable(exc):
+    """``exc`` if it survives pickling, else a FrontProcessError with its traceback."""
+    text = "".join(traceback.format_exception(exc))
+    try:
+        pickle.loads(pickle.dumps(exc))
+        exc.__notes__ = [*getattr(exc, "__notes__", []), "in the front process:\n" + text]
+        return exc
+    except Exception:
+        return FrontProcessError(text)
+
+
+class _Sender:
+    """Pickles messages onto the pipe, each Segment of an Increments' column once."""
+
+    def __init__(self, channel):
+        self.channel = channel
+        self.last = -1                     # highest segment ordinal sent
+
+    def __call__(self, kind, events, payload):
+        segments = []
+        inc = _increments(payload)
+        if inc is not None:
+            inc, segments = self._split(inc)
+            payload = _with_increments(payload, inc)
+        self.channel.send((kind, events, segments, payload))
+
+    def _split(self, rec):
+        """``rec`` without its segment column, and the (ordinal, Segment) pairs not sent."""
+        seg = rec.seg
+        new = np.flatnonzero(seg > self.last)
+        if len(new):
+            ordinals, first = np.unique(seg[new], return_index=True)
+            pairs = list(zip(ordinals.tolist(), rec.segment[new[first]]))
+            self.last = max(self.last, int(ordinals[-1]))
+        else:
+            pairs = []
+        return dataclasses.replace(rec, segment=None), pairs
+
+
+class _SegmentPickler(pickle.Pickler):
+    """A pickler that packs a geometry.Segment's float arrays into one buffer: pickling them
+    one by one (a segment has about ten of three to nine elements) costs some 50 us a segment,
+    most of the transport's time on a program of short moves."""
+
+    def reducer_override(self, obj):
+        from .geometry import Segment
+
+        if not isinstance(obj, Segment) or not hasattr(obj, "__dict__"):
+            return NotImplemented
+        names, shapes, parts, rest = [], [], [], {}
+        for name, value in obj.__dict__.items():
+            if type(value) is np.ndarray and value.dtype == np.float64:
+                names.append(name)
+                shapes.append(value.shape)
+                parts.append(value.ravel())
+            else:
+                rest[name] = value
+        data = np.concatenate(parts).tobytes() if parts else b""
+        return _segment, (type(obj), rest, names, shapes, data)
+
+
+def _segment(cls, rest, names, shapes, data):
+    """A Segment from _SegmentPickler's pieces, its arrays views of one writable buffer."""
+    obj = cls.__new__(cls)
+    flat = np.frombuffer(data, np.float64).copy()
+    at = 0
+    for name, shape in zip(names, shapes):
+        n = math.prod(shape)
+        obj.__dict__[name] = flat[at:at + n].reshape(shape)
+        at += n
+    obj.__dict__.update(rest)
+    return obj
+
+
+class _Channel:
+    """One end of the child-to-caller channel: a Unix SEQPACKET socket that carries, per
+    message, a header and the descriptor of an unlinked file in memory (os.memfd_create)
+    holding the message's pickle and its out-of-band array buffers (pickle protocol 5), each
+    at a multiple of ALIGN bytes. The receiver maps the file and unpickles the arrays in
+    place: no copy through a pipe (which cost more than a third of a second of CPU on
+    hsm_pocket). It acknowledges each message; the sender waits once WINDOW are unread."""
+
+    WINDOW = 3
+    ALIGN = 64
+
+    def __init__(self, sock):
+        self.sock = sock
+        self.ahead = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        self.sock.close()
+
+    def send(self, obj):
+        buffers = []
+        head = io.BytesIO()
+        _SegmentPickler(head, protocol=5, buffer_callback=buffers.append).dump(obj)
+        parts = [head.getbuffer()] + [b.raw() for b in buffers]
+        spans, chunks, at = [], [], 0
+        for part in parts:
+            pad = -at % self.ALIGN
+            if pad:
+                chunks.append(bytes(pad))
+            spans += [at + pad, part.nbytes]
+            chunks.append(part)
+            at += pad + part.nbytes
+        fd = _memory_file()
+        try:
+            _write_all(fd, chunks)
+            socket.send_fds(self.sock, [struct.pack(f"<{len(spans)}q", *spans)], [fd])
+        finally:
+            os.close(fd)
+        self.ahead += 1
+        self._await(self.WINDOW)
+
+    def drain(self):
+        """Wait until every message sent has been received (then closing loses none)."""
+        self._await(0)
+
+    def _await(self, ahead):
+        while self.ahead > ahead:
+            if not self.sock.recv(1):
+                raise EOFError("the receiver has gone")
+            self.ahead -= 1
+
+    def receive(self):
+        """The next message; EOFError when the sender has closed its end."""
+        header, fds, _, _ = socket.recv_fds(self.sock, 1 << 16, 1)
+        if not header or not fds:
+            for fd in fds:
+                os.close(fd)
+            raise EOFError("the sender has gone")
+        spans = struct.unpack(f"<{len(header) // 8}q", header)
+        try:
+            view = memoryview(mmap.mmap(fds[0], spans[-2] + spans[-1]))
+        finally:
+            os.close(fds[0])
+        pieces = [view[at:at + n] for at, n in zip(spans[::2], spans[1::2])]
+        obj = pickle.loads(pieces[0], buffers=pieces[1:])
+        self.sock.send(b"k")
+        return obj
+
+
+def _memory_file() -> int:
+    """A descriptor of an unlinked file, in memory where the system has memfd_create."""
+    if hasattr(os, "memfd_create"):
+        return os.memfd_create("cncinterp-front", os.MFD_CLOEXEC)
+    f = tempfile.TemporaryFile()
+    fd = os.dup(f.fileno())
+    f.close()
+    return fd
+
+
+def _write_all(fd, chunks):
+    """Write the buffers ``chunks`` to ``fd`` in order (os.writev, as often as it takes)."""
+    pending = [memoryview(c).cast("B") for c in chunks]
+    limit = getattr(os, "IOV_MAX", None) or os.sysconf("SC_IOV_MAX")
+    while pending:
+        n = os.writev(fd, pending[:limit])
+        while pending and n >= len(pending[0]):
+            n -= len(pending[0])
+            pending.pop(0)
+        if n:
+            pending[0] = pending[0][n:]

@@ -1,0 +1,180 @@
+"""The pipeline's front in a second process (front_process.py): the same bytes and summary as
+in one process, the program's errors as in one process, no child left behind, bounded
+look-ahead."""
+
+import io
+import os
+import socket
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cncinterp.front_process import ForkedFront, _Channel
+from cncinterp.gcode import GCodeError
+from cncinterp.planner import plan_program
+
+from .conftest import lines_of
+
+pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+
+HSM = os.path.join(os.path.dirname(__file__), "..", "samples", "hsm_pocket.nc")
+
+#: Lines, arcs in two planes, a helix, a spline, a dwell before the first move, a stop, a
+#: feed change and G64 blending: every kind of Stage1 output and of segment crosses over.
+MIXED = """G21 G90 G17 G64 P0.05
+G4 P0.2
+G0 X0 Y0 Z0
+G1 X5 F900
+G3 X10 Y5 I0 J5.004
+G1 Y10 F600
+G2 X14 Y14 Z-1 I4 J0
+G5 X20 Y14 I2 J2 P2 Q-2
+M0
+G18 G2 X24 Z-1 I2 K0
+G17 G1 X0 Y0 F1200
+M2
+"""
+
+
+def _plan(text, machine, processes, **kw):
+    buf = io.BytesIO()
+    summary = plan_program(lines_of(text), machine, buf if not kw.get("time_only") else None,
+                           processes=processes, **kw)
+    return buf.getvalue(), summary
+
+
+def _no_children():
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 0.05])
+def test_two_processes_write_the_same_bytes_and_summary(xyz, tolerance):
+    one = _plan(MIXED, xyz, 1, tolerance=tolerance)
+    two = _plan(MIXED, xyz, 2, tolerance=tolerance)
+    assert one[0] == two[0] and len(one[0]) > 10_000
+    assert one[1] == two[1]
+    _no_children()
+
+
+def test_a_long_program_is_the_same_in_two_processes(xyz):
+    with open(HSM) as f:
+        text = f.read()
+    one = _plan(text, xyz, 1, tolerance=0.02)
+    two = _plan(text, xyz, 2, tolerance=0.02)
+    assert one == two
+    assert one[1]["nominal_increments"] > 10_000         # several messages crossed over
+
+
+def test_time_only_is_the_same_in_two_processes(xyz):
+    assert _plan(MIXED, xyz, 1, time_only=True)[1] == _plan(MIXED, xyz, 2, time_only=True)[1]
+
+
+def test_the_programs_error_comes_back_as_in_one_process(xyz):
+    bad = MIXED.replace("G1 Y10 F600", "G1 Y10 F600 Q")
+    with pytest.raises(GCodeError) as one:
+        _plan(bad, xyz, 1)
+    with pytest.raises(GCodeError) as two:
+        _plan(bad, xyz, 2)
+    assert (two.value.line, two.value.message) == (one.value.line, one.value.message)
+    _no_children()
+
+
+def test_a_failure_of_the_caller_stops_the_child(xyz):
+    """The observer raises at the first chunk: the child is killed and reaped."""
+    def observer(pos, line):
+        raise RuntimeError("stop here")
+
+    with open(HSM) as f:
+        text = f.read()
+    with pytest.raises(RuntimeError, match="stop here"):
+        plan_program(lines_of(text), xyz, io.BytesIO(), observer=observer, processes=2)
+    _no_children()
+
+
+def test_the_sender_waits_once_a_window_of_messages_is_unread():
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    sender, receiver = _Channel(a), _Channel(b)
+    for i in range(_Channel.WINDOW):
+        sender.send(("msg", i, np.arange(1000.0)))
+    a.settimeout(0.2)
+    with pytest.raises(TimeoutError):
+        sender.send(("one too many", np.zeros(3)))
+    got = receiver.receive()
+    assert got[:2] == ("msg", 0) and np.array_equal(got[2], np.arange(1000.0))
+    assert got[2].flags.writeable
+    sender.close()
+    receiver.close()
+
+
+def test_the_front_stops_when_the_caller_does(xyz):
+    """Closing the ForkedFront before reading to the end kills and reaps the child."""
+    from cncinterp.timeloss import TimeLoss
+
+    with open(HSM) as f:
+        text = f.read()
+    options = {"tolerance": 0.0, "smoother": "adaptive", "corner_tol": 5e-4, "program_dir": None,
+               "subroutine_path": (), "block_delete": False, "exact": False,
+               "feed_override": 1.0}
+    front = ForkedFront(lines_of(text), xyz, TimeLoss(xyz), options)
+    next(iter(front.outputs()))
+    front.close()
+    _no_children()
+
+
+_MOVE = st.tuples(st.sampled_from(["G1", "G2", "G3"]), st.integers(-20, 20),
+                  st.integers(-20, 20), st.integers(200, 3000))
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", 12)) // 2 + 4, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(moves=st.lists(_MOVE, min_size=1, max_size=8),
+       tolerance=st.sampled_from([0.0, 0.01, 0.1]))
+def test_random_programs_are_the_same_in_two_processes(xyz, moves, tolerance):
+    text = ["G21 G90 G17 G0 X0 Y0"]
+    for code, x, y, feed in moves:
+        arc = f" R{abs(x) + abs(y) + 5}" if code != "G1" else ""
+        text.append(f"{code} X{x} Y{y}{arc} F{feed}")
+    text = "\n".join(text + ["M2"])
+    try:
+        one = _plan(text, xyz, 1, tolerance=tolerance)
+    except GCodeError as exc:
+        with pytest.raises(GCodeError) as two:
+            _plan(text, xyz, 2, tolerance=tolerance)
+        assert two.value.message == exc.message
+        return
+    assert _plan(text, xyz, 2, tolerance=tolerance) == one
+
+
+def test_the_command_in_two_processes(tmp_path):
+    """plan --processes 2 writes plan --processes 1's bytes; a bad program gives one
+    FILE:LINE line, exit code 2 and no output file."""
+    from click.testing import CliRunner
+
+    from cncinterp.cli import main
+
+    with open(HSM) as f:
+        text = f.read()
+    program = tmp_path / "hsm.nc"
+    program.write_text(text)
+    runner = CliRunner()
+    outs = []
+    for n in ("1", "2"):
+        out = tmp_path / f"p{n}.csv"
+        result = runner.invoke(main, ["plan", str(program), "-o", str(out), "-q",
+                                      "--processes", n])
+        assert result.exit_code == 0, result.output
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+    lines = text.splitlines()
+    lines[1500] += " Q"
+    program.write_text("\n".join(lines))
+    out = tmp_path / "bad.csv"
+    result = runner.invoke(main, ["plan", str(program), "-o", str(out), "--processes", "2"])
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [f"{program}:1501: " +
+                                                  result.output.split(":1501: ", 1)[1].strip()]
+    assert not out.exists()
+    _no_children()
