@@ -1,21 +1,23 @@
 """The pipeline's front in a second process, so that a long program plans on two cores.
 
     front = ForkedFront(lines, machine, timeloss, options)   # forks; as planner.Front
-    for x in front.outputs(): ...       # feedrate stage 1's outputs, in order
+    for rec in front.records(): ...     # the nominal interpolator's records, in order
     front.reports(); front.close()
 
 The child (os.fork) runs planner.Front: the macro layer, interpreter, band stage, corner
-smoother, nominal interpolator and feedrate stage 1. It sends each of stage 1's outputs down
-a pipe; the calling process runs the stages after it (planner.ServoStages) and writes the
-output. The outputs arrive as they were made, so the output is the same bits as in one
-process. Each message (see _Channel for how it travels) is a pickle (protocol 5) of
+smoother and nominal interpolator. It sends each of the interpolator's records to the
+calling process, which runs the stages after it (planner.Stage1 and ServoStages) and writes
+the output. The records arrive as they were made, so the output is the same bits as in one
+process. (Stage 1 on the caller's side balances the two processes best: on hsm_pocket the
+front and stage 1 each take about 0.2 s of CPU, the stages after them 0.35 s; on the
+CAM-like program of benchmarks/cases.py the front takes 1.1 s.) Each message (see _Channel for how it travels) is a pickle (protocol 5) of
 ``(kind, events, segments, payload)``:
 
 - ``events``: what the program side of the caller's timeloss.TimeLoss learnt meanwhile
   (timeloss.ProgramEvents), replayed into it before the payload is used;
-- ``"output"``: a Stage1 output; the ``segment`` column of its records.Increments (the
-  geometry the time law samples) travels as ``segments``, each Segment once, as
-  (ordinal, object) pairs;
+- ``"record"``: a record (records.Increments or motion_types.LeadHold); the ``segment``
+  column of an Increments (the geometry the time law samples) travels as ``segments``,
+  each Segment once, as (ordinal, object) pairs;
 - ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
   by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
   exceptions, as a signal noted before the fork is the child's too), else a
@@ -71,8 +73,8 @@ class ForkedFront:
         self._segments: dict = {}          # ordinal -> Segment, of the records in hand
         self._reports = None
 
-    def outputs(self):
-        """Stage 1's outputs as the child sends them."""
+    def records(self):
+        """The interpolator's records as the child sends them."""
         try:
             while True:
                 try:
@@ -109,43 +111,24 @@ class ForkedFront:
         self._channel.close()
         return f"wait status {status}"
 
-    def _restored(self, x, segments):
-        """Stage 1's output ``x`` with its segment column rebuilt from the segments sent."""
-        inc = _increments(x)
-        if inc is None:
-            return x
+    def _restored(self, rec, segments):
+        """``rec`` with its segment column rebuilt from the segments sent so far."""
+        if not isinstance(rec, Increments):
+            return rec
         table = self._segments
         table.update(segments)
-        ordinals = np.unique(inc.seg)
+        ordinals = np.unique(rec.seg)
         for k in [k for k in table if k < ordinals[0]]:
-            del table[k]                   # behind every output still to come
+            del table[k]                   # behind every record still to come
         column = np.empty(len(ordinals), object)
         for i, k in enumerate(ordinals.tolist()):
             column[i] = table[k]
-        index = np.searchsorted(ordinals, inc.seg)
-        return _with_increments(x, dataclasses.replace(inc, segment=column[index]))
-
-
-def _increments(x):
-    """The records.Increments inside a Stage1 output (None if it has none)."""
-    from .planner import Stage1End
-
-    timed = x.timed if isinstance(x, Stage1End) else x
-    inc = getattr(timed, "inc", None)
-    return inc if isinstance(inc, Increments) and len(inc) else None
-
-
-def _with_increments(x, inc):
-    """The Stage1 output ``x`` with ``inc`` in place of its Increments."""
-    from .planner import Stage1End
-
-    if isinstance(x, Stage1End):
-        return dataclasses.replace(x, timed=dataclasses.replace(x.timed, inc=inc))
-    return dataclasses.replace(x, inc=inc)
+        index = np.searchsorted(ordinals, rec.seg)
+        return dataclasses.replace(rec, segment=column[index])
 
 
 def _serve(channel, lines, machine, options):
-    """The child: run the Front, send its outputs on ``channel``, exit."""
+    """The child: run the Front, send its records on ``channel``, exit."""
     from .planner import Front
     from .timeloss import ProgramEvents
 
@@ -156,8 +139,8 @@ def _serve(channel, lines, machine, options):
             side = ProgramEvents(machine)
             front = Front(lines, machine, side, options)
             try:
-                for x in front.outputs():
-                    send("output", side.take(), x)
+                for rec in front.records():
+                    send("record", side.take(), rec)
                 send("end", side.take(), front.reports())
             except BaseException as exc:   # the caller raises it (a signal's too)
                 send("error", side.take(), _transportable(exc))
@@ -192,10 +175,8 @@ class _Sender:
 
     def __call__(self, kind, events, payload):
         segments = []
-        inc = _increments(payload)
-        if inc is not None:
-            inc, segments = self._split(inc)
-            payload = _with_increments(payload, inc)
+        if isinstance(payload, Increments):
+            payload, segments = self._split(payload)
         self.channel.send((kind, events, segments, payload))
 
     def _split(self, rec):
@@ -311,13 +292,17 @@ class _Channel:
             raise EOFError("the sender has gone")
         spans = struct.unpack(f"<{len(header) // 8}q", header)
         try:
-            view = memoryview(mmap.mmap(fds[0], spans[-2] + spans[-1]))
+            view = memoryview(mmap.mmap(fds[0], spans[-2] + spans[-1], flags=_MAP_FLAGS))
         finally:
             os.close(fds[0])
         pieces = [view[at:at + n] for at, n in zip(spans[::2], spans[1::2])]
         obj = pickle.loads(pieces[0], buffers=pieces[1:])
         self.sock.send(b"k")
         return obj
+
+
+#: The receiver's mapping: shared, its pages mapped in one go where Linux offers it.
+_MAP_FLAGS = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
 
 
 def _memory_file() -> int:

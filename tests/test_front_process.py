@@ -119,7 +119,7 @@ def test_the_front_stops_when_the_caller_does(xyz):
                "subroutine_path": (), "block_delete": False, "exact": False,
                "feed_override": 1.0}
     front = ForkedFront(lines_of(text), xyz, TimeLoss(xyz), options)
-    next(iter(front.outputs()))
+    next(iter(front.records()))
     front.close()
     _no_children()
 
