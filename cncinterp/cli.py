@@ -367,15 +367,19 @@ def _macro_options(program, subroutine_path):
 
 def _processes(program, choice) -> int:
     """How many processes plan ``program`` (--processes ``choice``): auto gives two for a
-    file over SHORT_PROGRAM_BYTES where os.fork exists and two CPUs are ours, else one."""
+    program over SHORT_PROGRAM_BYTES (a file's size; for stdin, the bytes waiting when plan
+    began: _short_program) where os.fork exists and two CPUs are ours, else one."""
     if not hasattr(os, "fork"):
         if choice == "2":
             raise _Failure("--processes 2 needs os.fork, which this system lacks")
         return 1
     if choice != "auto":
         return int(choice)
-    if program == "-" or not os.path.isfile(program) or \
-            os.path.getsize(program) <= SHORT_PROGRAM_BYTES:
+    if program == "-":
+        size = click.get_current_context().meta.get("stdin_bytes")
+    else:
+        size = os.path.getsize(program) if os.path.isfile(program) else None
+    if size is None or size <= SHORT_PROGRAM_BYTES:
         return 1
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return 2 if (cpus or 1) >= 2 else 1
@@ -410,7 +414,7 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     _check_summary_target(output, summary_file)
     machine = _machine(machine_file, preset_name)
     stream, name, size = _open_input(program)
-    _short_program(size)
+    _short_program(stream, size)
     try:
         with _progress(size, quiet, "planning") as progress:
             summary = _produce(output, lambda out: _parquet_or(
@@ -424,9 +428,14 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     _report(summary, name, None if quiet else _human_summary(summary))
 
 
-def _short_program(size):
-    """Let a program of ``size`` bytes (None: stdin, size unknown) run its kernels as Python
-    first (jit.python_first): a short one then plans without numba's start-up."""
+def _short_program(stream, size):
+    """Let a program of ``size`` bytes run its kernels as Python first (jit.python_first): a
+    short one then plans without numba's start-up. For stdin (``size`` None) the bytes
+    already waiting stand for the size: up to SHORT_PROGRAM_BYTES + 1 of them are peeked (a
+    CAM pipeline's long program is then planned compiled, in two processes)."""
+    if size is None and hasattr(stream, "peek"):
+        size = len(stream.peek(SHORT_PROGRAM_BYTES + 1))
+        click.get_current_context().meta["stdin_bytes"] = size
     if size is None or size <= SHORT_PROGRAM_BYTES:
         from .jit import python_first
         python_first()

@@ -30,6 +30,7 @@ caller keeps only the segments of the output in hand. POSIX only (os.fork, Unix 
 from __future__ import annotations
 
 import dataclasses
+import gc
 import io
 import math
 import mmap
@@ -61,6 +62,9 @@ class ForkedFront:
         load_numba()                       # once, here: the child inherits it
         sys.stdout.flush()                 # nothing buffered to be written twice
         sys.stderr.flush()
+        # Python's advice before a fork; here it also spares both processes' full
+        # collections numba's 10^5 objects (a full collection took 0.07 s on hsm_pocket).
+        gc.freeze()
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         pid = os.fork()
         if pid == 0:                       # the child: never returns
@@ -97,8 +101,9 @@ class ForkedFront:
         return self._reports
 
     def close(self):
-        """Stop the child (if still running) and reap it."""
+        """Stop the child (if still running) and reap it; unfreeze the collector."""
         if self._pid:
+            gc.unfreeze()
             pid, self._pid = self._pid, 0
             if self._reports is None:
                 os.kill(pid, signal.SIGKILL)
@@ -106,6 +111,7 @@ class ForkedFront:
             self._channel.close()
 
     def _status(self) -> str:
+        gc.unfreeze()
         pid, self._pid = self._pid, 0
         _, status = os.waitpid(pid, 0)
         self._channel.close()

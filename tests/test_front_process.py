@@ -178,3 +178,25 @@ def test_the_command_in_two_processes(tmp_path):
                                                   result.output.split(":1501: ", 1)[1].strip()]
     assert not out.exists()
     _no_children()
+
+
+def test_a_long_program_on_stdin_plans_in_two_processes(monkeypatch):
+    """For stdin the bytes already waiting stand for the size: a long program's first 4 KB
+    are there at once, a short one is all there is (and runs its kernels as Python first)."""
+    import click
+
+    from cncinterp import cli, jit
+
+    called = []
+    monkeypatch.setattr(jit, "python_first", lambda: called.append(True))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    with open(HSM, "rb") as f:
+        long_text = f.read()
+    for data, processes, python_first in ((long_text, 2, []), (long_text[:3000], 1, [True])):
+        called.clear()
+        with click.Context(cli.plan):
+            stream = io.BufferedReader(io.BytesIO(data))
+            cli._short_program(stream, None)
+            assert cli._processes("-", "auto") == processes
+            assert stream.read() == data                  # peeking consumed nothing
+        assert called == python_first
