@@ -1,22 +1,20 @@
 """The pipeline's front in a second process, so that a long program plans on two cores.
 
     front = ForkedFront(lines, machine, timeloss, options)   # forks; as planner.Front
-    for rec in front.records(): ...     # the nominal interpolator's records, in order
+    for x in front.outputs(): ...       # feedrate stage 1's outputs, in order
     front.reports(); front.close()
 
 The child (os.fork) runs planner.Front: the macro layer, interpreter, band stage, corner
-smoother and nominal interpolator. It sends each of the interpolator's records to the
-calling process, which runs the stages after it (planner.Stage1 and ServoStages) and writes
-the output. The records arrive as they were made, so the output is the same bits as in one
-process. (Stage 1 on the caller's side balances the two processes best: on hsm_pocket the
-front and stage 1 each take about 0.2 s of CPU, the stages after them 0.35 s; on the
-CAM-like program of benchmarks/cases.py the front takes 1.1 s.) Each message (see _Channel for how it travels) is a pickle (protocol 5) of
+smoother and nominal interpolator, and feedrate stage 1 where STAGE1_IN_CHILD says. It sends
+what it makes (the interpolator's records, or stage 1's outputs) to the calling process,
+which runs the stages after it (planner.Stage1 and ServoStages) and writes the output. The
+records arrive as they were made, so the output is the same bits as in one process. Each message (see _Channel for how it travels) is a pickle (protocol 5) of
 ``(kind, events, segments, payload)``:
 
 - ``events``: what the program side of the caller's timeloss.TimeLoss learnt meanwhile
   (timeloss.ProgramEvents), replayed into it before the payload is used;
-- ``"record"``: a record (records.Increments or motion_types.LeadHold); the ``segment``
-  column of an Increments (the geometry the time law samples) travels as ``segments``,
+- ``"record"``: an interpolator record or a Stage1 output; the ``segment`` column of the
+  records.Increments in it (the geometry the time law samples) travels as ``segments``,
   each Segment once, as (ordinal, object) pairs;
 - ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
   by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
@@ -47,6 +45,12 @@ import numpy as np
 
 from .records import Increments
 
+#: Whether the child runs feedrate stage 1 too. On hsm_pocket the front (parsing to the
+#: nominal interpolator) and stage 1 take about 0.2 s of CPU each and the stages after them
+#: 0.35 s; on the CAM-like program of benchmarks/cases.py the front takes 1.1 s: stage 1 on
+#: the caller's side balances the two processes best.
+STAGE1_IN_CHILD = False
+
 
 class FrontProcessError(RuntimeError):
     """The front's process failed outside the program's own errors (its traceback)."""
@@ -73,12 +77,20 @@ class ForkedFront:
         theirs.close()
         self._pid = pid
         self._channel = _Channel(ours)
-        self._tl = timeloss
+        self._tl, self._machine = timeloss, machine
         self._segments: dict = {}          # ordinal -> Segment, of the records in hand
         self._reports = None
 
-    def records(self):
-        """The interpolator's records as the child sends them."""
+    def outputs(self):
+        """Stage 1's outputs: sent by the child (STAGE1_IN_CHILD) or made here of the
+        records it sends."""
+        from .planner import stage1_outputs
+
+        received = self._received()
+        return received if STAGE1_IN_CHILD else stage1_outputs(received, self._machine)
+
+    def _received(self):
+        """What the child sends, in order."""
         try:
             while True:
                 try:
@@ -117,25 +129,47 @@ class ForkedFront:
         self._channel.close()
         return f"wait status {status}"
 
-    def _restored(self, rec, segments):
-        """``rec`` with its segment column rebuilt from the segments sent so far."""
-        if not isinstance(rec, Increments):
-            return rec
+    def _restored(self, x, segments):
+        """``x`` with the segment column of its Increments rebuilt from the segments sent."""
+        inc = _increments(x)
+        if inc is None:
+            return x
         table = self._segments
         table.update(segments)
-        ordinals = np.unique(rec.seg)
+        ordinals = np.unique(inc.seg)
         for k in [k for k in table if k < ordinals[0]]:
             del table[k]                   # behind every record still to come
         column = np.empty(len(ordinals), object)
         for i, k in enumerate(ordinals.tolist()):
             column[i] = table[k]
-        index = np.searchsorted(ordinals, rec.seg)
-        return dataclasses.replace(rec, segment=column[index])
+        index = np.searchsorted(ordinals, inc.seg)
+        return _with_increments(x, dataclasses.replace(inc, segment=column[index]))
+
+
+def _increments(x):
+    """The records.Increments in what the child sends (itself, a Timed's or a Stage1End's
+    Timed's), or None."""
+    from .planner import Stage1End
+
+    inc = x.timed if isinstance(x, Stage1End) else x
+    inc = getattr(inc, "inc", inc)
+    return inc if isinstance(inc, Increments) and len(inc) else None
+
+
+def _with_increments(x, inc):
+    """``x`` with ``inc`` in place of its Increments."""
+    from .planner import Stage1End
+
+    if isinstance(x, Increments):
+        return inc
+    if isinstance(x, Stage1End):
+        return dataclasses.replace(x, timed=dataclasses.replace(x.timed, inc=inc))
+    return dataclasses.replace(x, inc=inc)
 
 
 def _serve(channel, lines, machine, options):
     """The child: run the Front, send its records on ``channel``, exit."""
-    from .planner import Front
+    from .planner import Front, stage1_outputs
     from .timeloss import ProgramEvents
 
     code = 1
@@ -145,8 +179,9 @@ def _serve(channel, lines, machine, options):
             side = ProgramEvents(machine)
             front = Front(lines, machine, side, options)
             try:
-                for rec in front.records():
-                    send("record", side.take(), rec)
+                made = front.records()
+                for x in stage1_outputs(made, machine) if STAGE1_IN_CHILD else made:
+                    send("record", side.take(), x)
                 send("end", side.take(), front.reports())
             except BaseException as exc:   # the caller raises it (a signal's too)
                 send("error", side.take(), _transportable(exc))
@@ -181,8 +216,10 @@ class _Sender:
 
     def __call__(self, kind, events, payload):
         segments = []
-        if isinstance(payload, Increments):
-            payload, segments = self._split(payload)
+        inc = _increments(payload)
+        if inc is not None:
+            inc, segments = self._split(inc)
+            payload = _with_increments(payload, inc)
         self.channel.send((kind, events, segments, payload))
 
     def _split(self, rec):

@@ -310,14 +310,14 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     order. The first tick is the program's start position, the last its end position, both at
     rest.
     """
-    yield from _ticks(nominal_records(items, machine, corner_tol), machine, stats)
+    records = nominal_records(items, machine, corner_tol)
+    yield from _ticks(stage1_outputs(records, machine), machine, stats)
 
 
-def _ticks(records, machine, stats):
-    """(pos, line) of the servo ticks that Stage1 and ServoStages make of the nominal
-    interpolator's ``records``."""
+def _ticks(outputs, machine, stats):
+    """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``."""
     servo = ServoStages(machine, stats)
-    for x in stage1_outputs(records, machine):
+    for x in outputs:
         for ticks in servo.push(x):
             yield ticks.pos, ticks.line
 
@@ -347,8 +347,8 @@ def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact,
 class Front:
     """The pipeline's front, from source lines to the nominal interpolator's records: the
     macro layer, the interpreter, the band stage, the corner smoother and the interpolator.
-    ``records()`` yields the records (for Stage1); ``reports()`` then gives what the summary
-    takes from the front. ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and
+    ``records()`` yields the records, ``outputs()`` Stage1's outputs of them (for
+    ServoStages); ``reports()`` then gives what the summary takes from the front. ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and
     the segments on their way; ``options`` are plan_program's keywords of the front."""
 
     def __init__(self, lines, machine, program_side, options: dict):
@@ -371,6 +371,9 @@ class Front:
             0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
             self.corners, o["exact"], o["feed_override"])
         yield from nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
+
+    def outputs(self):
+        yield from stage1_outputs(self.records(), self.machine)
 
     def close(self):
         """Nothing to stop (ForkedFront's stops its process)."""
@@ -417,8 +420,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         front = Front(lines, machine, tl, options)
     try:
         if time_only:
-            _time_only(front.records(), machine, stats, writer, tl)
-        for pos, line in () if time_only else _ticks(front.records(), machine, stats):
+            _time_only(front.outputs(), machine, stats, writer, tl)
+        for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
             written = writer.write(pos, line)
             tl.add(written, line)
             if sink is not None:
@@ -448,12 +451,12 @@ def _stage_figures(corners, band, stats) -> dict:
             "window_overflows": stats.window_overflows}
 
 
-def _time_only(records, machine, stats, writer, tl):
-    """Plan the nominal interpolator's ``records`` up to the guard with a ``KnotClock`` at the end, feeding ``tl`` the
+def _time_only(outputs, machine, stats, writer, tl):
+    """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding ``tl`` the
     knots, and put the clock's figures into ``writer`` (which writes nothing), rounded to its
     resolution as the samples would be."""
     servo = ServoStages(machine, stats, time_only=True)
-    for x in stage1_outputs(records, machine):
+    for x in outputs:
         for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
     clock = servo.resampler
