@@ -69,11 +69,16 @@ def _base_speed(seg: Segment, machine) -> float:
 
 def _path_speed(seg: Segment, machine) -> float:
     """Nominal path speed (mm/s): ``_base_speed``, capped on a curved segment so that a servo
-    period's chord sags by at most ``SERVO_SAG`` where the segment is most curved."""
+    period's chord sags by at most ``SERVO_SAG`` where the segment is most curved; kept on
+    ``seg`` for ``machine``."""
+    cached = seg.__dict__.get("_path_speed")
+    if cached is not None and cached[0] is machine:
+        return cached[1]
     speed = _base_speed(seg, machine)
     if seg.curvature > 0:
         circle = isinstance(seg.base if isinstance(seg, Trimmed) else seg, Arc)
         speed = min(speed, sag_speed(seg.curvature, machine.servo_period, circle=circle))
+    seg._path_speed = (machine, speed)
     return speed
 
 
@@ -271,6 +276,9 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), 
     """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
     increments that end there; returns (s, exact, carry_out)."""
     length = seg.length
+    if flank_start <= 0 and flank_end <= 0 and not any(sc > 0 and _slow(lead, step)
+                                                       for sc, lead in ends):
+        return _plain_knots(step - carry, length, step)    # no flank, no end grid
     first = flank_start + step if flank_start > 0 else step - carry
     lo = flank_start
     hi = length - flank_end
@@ -302,6 +310,42 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), 
     return s, ex, carry_out
 
 
+def _plain_knots_numpy(first, length, step):
+    """``_plain_knots`` by numpy (its Python phase): the same values."""
+    tiny = 1e-6 * step
+    regular = np.arange(first, length, step) if first < length else np.empty(0)
+    regular = regular[(regular > tiny) & (regular < length - tiny)]
+    s = np.append(regular, length)
+    keep = np.diff(s, prepend=0.0) > tiny
+    keep[-1] = True
+    carry = length - regular[-1] if len(regular) else 0.0
+    return s[keep], np.zeros(int(np.count_nonzero(keep)), np.bool_), carry
+
+
+@kernel(python=_plain_knots_numpy)
+def _plain_knots(first, length, step):
+    """``_knots`` of a segment of ``length`` mm without flanks or end grids: the regular
+    knots from ``first`` every ``step`` mm (np.arange's values, start + i ((start + step) -
+    start)) strictly inside it, those within 1e-6 step of the knot before (or of 0) dropped,
+    then the end. Returns (s, exact, carry_out)."""
+    tiny = 1e-6 * step
+    n = int(math.ceil((length - first) / step)) if first < length else 0
+    delta = (first + step) - first
+    out = np.empty(n + 1)
+    k = 0
+    prev = 0.0
+    last = -1.0
+    for i in range(n):
+        v = first + i * delta
+        if v > tiny and v < length - tiny:
+            if v - prev > tiny:
+                out[k] = v
+                k += 1
+            prev = last = v
+    out[k] = length
+    carry = length - last if last >= 0.0 else 0.0
+    return out[:k + 1], np.zeros(k + 1, np.bool_), carry
+
 
 class NominalInterpolator:
     """Stage 0: ``push(item)`` takes a Segment or a Stop, in program order, and returns a
@@ -320,7 +364,7 @@ class NominalInterpolator:
         self._pending_speed = np.inf  # mm/s: corner speed of that flank
         self._pending_join = np.inf   # mm/s: estimated speed at the start of the next segment
         self._prev: Segment | None = None
-        self._buf: list[Increments] = []
+        self._buf: list[_Piece] = []  # the segments' increments not yet handed on
         self._n_buf = 0
         self._seg_id = 0
         self._start_at_rest = True
@@ -346,7 +390,7 @@ class NominalInterpolator:
             self._emit(self._prev, 0.0, True, 0.0)
             self._prev = None
         elif self._buf:
-            self._buf[-1].rest_after[-1] = True
+            self._buf[-1].rest = True
         return self._flush()
 
     def _stop(self, item: Stop):
@@ -355,14 +399,14 @@ class NominalInterpolator:
             self._prev = None
             self._carry = 0.0
         elif self._buf:
-            self._buf[-1].rest_after[-1] = True
-            self._buf[-1].hold[-1] += item.hold
+            self._buf[-1].rest = True
+            self._buf[-1].hold += item.hold
         else:
             return LeadHold(item.hold)
         return None
 
     def _flush(self) -> Increments | None:
-        out = Increments.concat(self._buf)
+        out = _increments_of(self._buf)
         self._buf, self._n_buf = [], 0
         return out
 
@@ -396,31 +440,15 @@ class NominalInterpolator:
         s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank, flank_end,
                                        ends)
         s, exact, pos, dx = _drop_twins(seg, s, exact)
-        m = len(s)
-        rest = np.zeros(m, bool)
-        rest[-1] = rest_after
-        holds = np.zeros(m)
-        holds[-1] = hold
-        starts = np.empty(m)
-        starts[0] = 0.0
-        starts[1:] = s[:-1]
-        caps = _local_caps(seg, self.machine, starts, s)
+        caps = _knot_caps(seg, self.machine, s)
         feed = self._feeds(caps, flank_end, next_speed, corner_speed)
         # Where the feed changes the join is a fixed knot: no ramp may straddle it.
-        fixed = np.zeros(m, bool)
-        fixed[-1] = not rest_after and math.isfinite(next_speed) and next_speed != caps[-1]
-        line, ordinal, segment, seg_s0 = (np.empty(m, np.int64), np.empty(m, np.int64),
-                                          np.empty(m, object), np.empty(m))
-        for a, v in ((line, seg.line), (ordinal, self._seg_id), (segment, seg),
-                     (seg_s0, self._s_total)):
-            a.fill(v)
-        self._buf.append(Increments(
-            dx=dx, pos=pos, rest_after=rest, hold=holds, line=line, feed=feed,
-            kind=_window_kinds(exact, flank_end > 0, rest, seg.curvature > 0,
-                               seg.curvature > 0 or next_curved),
-            s_start=self._s_total + starts, s_end=self._s_total + s, exact=exact, fixed=fixed,
-            seg=ordinal, segment=segment, seg_s0=seg_s0))
-        self._n_buf += m
+        fixed = not rest_after and math.isfinite(next_speed) and next_speed != caps[-1]
+        curved = seg.curvature > 0
+        self._buf.append(_Piece(dx, pos, feed, s, exact, seg, self._seg_id, self._s_total,
+                                rest_after, hold, fixed, flank_end > 0, curved,
+                                curved or next_curved))
+        self._n_buf += len(s)
         self._s_total += seg.length
         self._seg_id += 1
         self._pending_flank = 0.0
@@ -441,6 +469,76 @@ class NominalInterpolator:
         if flank_end > 0:
             feed[-1] = min(feed[-1], corner_speed)
         return feed
+
+
+def _knot_caps(seg, machine, s):
+    """``_local_caps`` over the increments that end at the knots ``s`` (m,) mm of ``seg``."""
+    if isinstance(seg, Parabola) and _path_speed(seg, machine) < _base_speed(seg, machine):
+        starts = np.empty(len(s))
+        starts[0] = 0.0
+        starts[1:] = s[:-1]
+        return _local_caps(seg, machine, starts, s)
+    return np.full(len(s), _path_speed(seg, machine))
+
+
+class _Piece:
+    """One segment's increments in the interpolator's buffer: the arrays (records.Increments'
+    ``dx``, ``pos``, ``feed``, and ``s`` / ``exact``: knots' arc lengths in the segment, mm,
+    and flags), the segment, its ordinal and path position (mm), and what holds for its last
+    knot: a stop (``rest``; ``rest_kind`` as its window kind was set), ``hold`` s, ``fixed``,
+    a corner's flank after it (``flank_end``); ``curved``, ``curved_end``: the segment, and
+    one side of its end corner, is curved."""
+
+    __slots__ = ("dx", "pos", "feed", "s", "exact", "seg", "ordinal", "s0", "rest",
+                 "rest_kind", "hold", "fixed", "flank_end", "curved", "curved_end")
+
+    def __init__(self, dx, pos, feed, s, exact, seg, ordinal, s0, rest, hold, fixed,
+                 flank_end, curved, curved_end):
+        self.dx, self.pos, self.feed, self.s, self.exact = dx, pos, feed, s, exact
+        self.seg, self.ordinal, self.s0 = seg, ordinal, s0
+        self.rest = self.rest_kind = rest
+        self.hold, self.fixed, self.flank_end = hold, fixed, flank_end
+        self.curved, self.curved_end = curved, curved_end
+
+
+def _increments_of(pieces) -> Increments | None:
+    """The records.Increments of the buffered ``pieces`` (None if there are none): the
+    arrays joined, the per-segment fields spread over each segment's increments."""
+    if not pieces:
+        return None
+    counts = np.array([len(p.s) for p in pieces])
+    ends = np.cumsum(counts) - 1
+    total = int(ends[-1]) + 1
+
+    def joined(name):
+        return np.concatenate([getattr(p, name) for p in pieces])
+
+    def spread(name, dtype):
+        return np.repeat(np.array([getattr(p, name) for p in pieces], dtype), counts)
+
+    def at_ends(name, dtype):
+        out = np.zeros(total, dtype)
+        out[ends] = [getattr(p, name) for p in pieces]
+        return out
+    s, exact = joined("s"), joined("exact")
+    seg_s0 = spread("s0", float)
+    starts = np.empty(total)
+    starts[1:] = s[:-1]
+    starts[ends[:-1] + 1] = 0.0
+    starts[0] = 0.0
+    segments = np.empty(len(pieces), object)
+    segments[:] = [p.seg for p in pieces]
+    flank_end = np.array([p.flank_end for p in pieces], bool)
+    kind = _window_kinds(exact, ends, flank_end, at_ends("rest_kind", bool),
+                         spread("curved", bool),
+                         np.array([p.curved_end for p in pieces], bool))
+    return Increments(
+        dx=joined("dx"), pos=joined("pos"), rest_after=at_ends("rest", bool),
+        hold=at_ends("hold", float), line=np.repeat(np.array([p.seg.line for p in pieces],
+                                                             np.int64), counts),
+        feed=joined("feed"), kind=kind, s_start=seg_s0 + starts, s_end=seg_s0 + s,
+        exact=exact, fixed=at_ends("fixed", bool), seg=spread("ordinal", np.int64),
+        segment=np.repeat(segments, counts), seg_s0=seg_s0)
 
 
 def _drop_twins(seg, s, exact):
@@ -478,15 +576,20 @@ def _increments(start, pos):
     return dx, still
 
 
-def _window_kinds(exact, flank_end, rest, curved, curved_end):
-    """Window kind (m,) of the knot at the end of each increment, from the exact flags;
-    ``curved``: the segment is curved, ``curved_end``: so is one side of its end corner."""
-    nxt = np.append(exact[1:], flank_end)
+def _window_kinds(exact, ends, flank_end, rest, curved, curved_end):
+    """Window kind (m,) of the knot at the end of each increment, from the exact flags, for
+    the segments whose last increments are at ``ends``: ``flank_end`` (per segment) a
+    corner's flank follows, ``rest`` (m,) a stop, ``curved`` (m,) the segment is curved,
+    ``curved_end`` (per segment) so is one side of its end corner."""
+    nxt = np.empty(len(exact), bool)
+    nxt[:-1] = exact[1:]
+    nxt[ends] = flank_end
     kind = np.full(len(exact), MEAN)
-    kind[exact & nxt] = EDGE + CURVED * curved    # two flanks of neighbouring corners meet
+    both = exact & nxt
+    kind[both] = EDGE + CURVED * curved[both]    # two flanks of neighbouring corners meet
     kind[~exact & nxt] = HALF_PREV
     kind[exact & ~nxt] = HALF_NEXT
-    if flank_end and exact[-1]:
-        kind[-1] = WIDE + CURVED * curved_end     # the corner, between its two flanks
+    wide = flank_end & exact[ends]
+    kind[ends[wide]] = WIDE + CURVED * curved_end[wide]   # the corner, between its flanks
     kind[rest] = MEAN
     return kind
