@@ -121,12 +121,16 @@ def _end_caps(seg: Segment, machine) -> tuple:
     cached = getattr(seg, "_end_caps", None)
     if cached is not None and cached[0] is machine:
         return cached[1]
+    speed = _path_speed(seg, machine)
     if isinstance(seg, Parabola):
-        ends = np.array([0.0, seg.length])
-        caps = _local_caps(seg, machine, ends, ends)
+        if speed < _base_speed(seg, machine):
+            ends = np.array([0.0, seg.length])
+            caps = _local_caps(seg, machine, ends, ends)
+        else:
+            caps = (speed, speed)      # _local_caps' where the apex's cap allows the feed
         kappa = seg.end_curvatures()
     else:
-        caps = (_path_speed(seg, machine),) * 2
+        caps = (speed, speed)
         kappa = (seg.curvature, seg.curvature)
     figures = (float(caps[0]), float(caps[1]), float(kappa[0]), float(kappa[1]))
     seg._end_caps = (machine, figures)
@@ -184,12 +188,13 @@ def _ramp_span(seg_in, seg_out) -> float:
     return 2.0 - (CURVED_EDGE_SHARE if curved else EDGE_SHARE)
 
 
-def _join_speed(seg_in, seg_out, flank, corner_speed, machine) -> float:
+def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin=None) -> float:
     """Estimated path speed (mm/s) at which the path passes the join of ``seg_in`` and
     ``seg_out``: the lower feed, the corner's speed cap, what the axes' accelerations allow
     over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
-    about (2 - s) flank / v), and the centripetal limit of a curved neighbour. It sets how
-    finely the knots next to the join are spaced (``_end_grid``), not the speed itself."""
+    about (2 - s) flank / v), and the centripetal limit of a curved neighbour (``amin``:
+    the smallest axis limit, mm/s^2, if known). It sets how finely the knots next to the
+    join are spaced (``_end_grid``), not the speed itself."""
     _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
     cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
     v = min(cap_in, cap_out, corner_speed)
@@ -200,8 +205,16 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine) -> float:
         v = min(v, math.sqrt(span * float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
     for kappa in (kappa_in, kappa_out):
         if kappa > 0:
-            v = min(v, math.sqrt(float(np.min(amax)) / kappa))
+            amin = float(np.min(amax)) if amin is None else amin
+            v = min(v, math.sqrt(amin / kappa))
     return v
+
+
+def _accel_along(t, amax) -> float:
+    """The path acceleration (mm/s^2) the axis limits ``amax`` allow along the unit tangent
+    ``t``."""
+    t = np.abs(t)
+    return float(np.min(np.where(t > 1e-12, amax / np.maximum(t, 1e-300), np.inf)))
 
 
 def _slow(lead, step) -> bool:
@@ -358,6 +371,7 @@ class NominalInterpolator:
         self.machine = machine
         self.period = machine.servo_period
         self.corner_tol = corner_tol
+        self._amin = float(np.min(machine.amax))     # mm/s^2: the smallest axis limit
         self._s_total = 0.0          # mm of path before the next segment
         self._carry = 0.0            # mm of the current nominal increment already travelled
         self._pending_flank = 0.0    # mm: flank that starts the next segment
@@ -377,7 +391,8 @@ class NominalInterpolator:
             return None
         if self._prev is not None:
             flank, corner_speed = _flank_length(self._prev, item, self.machine, self.corner_tol)
-            join = _join_speed(self._prev, item, flank, corner_speed, self.machine)
+            join = _join_speed(self._prev, item, flank, corner_speed, self.machine,
+                               self._amin)
             self._emit(self._prev, flank, False, 0.0, _end_caps(item, self.machine)[0],
                        corner_speed, join, item.curvature > 0)
             self._pending_flank = flank
@@ -418,17 +433,13 @@ class NominalInterpolator:
         step = _path_speed(seg, self.machine) * self.period
         if seg.curvature > 0:
             step = min(step, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
-        amax = self.machine.amax
-
-        def accel_along(t):
-            t = np.abs(t)
-            return float(np.min(np.where(t > 1e-12, amax / np.maximum(t, 1e-300), np.inf)))
         ends = []
         for rest, v, at in ((self._start_at_rest, self._pending_join, 0.0),
                             (rest_after, join_speed, seg.length)):
             lead = 0.0 if rest else (v * self.period if seg.curvature == 0 else np.inf)
             # only straight moves get a grid next to a slow join; none where it is not slow
-            scale = accel_along(seg.tangent(at)) * self.period**2 if _slow(lead, step) else 0.0
+            scale = _accel_along(seg.tangent(at), self.machine.amax) * self.period**2 \
+                if _slow(lead, step) else 0.0
             ends.append((scale, lead))
         return step, tuple(ends)
 
