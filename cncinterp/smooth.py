@@ -250,12 +250,25 @@ def _farthest_from_polyline(points, poly):
             e = poly[j + 1, i] - poly[j, i]
             acc += e * e
         den[j] = max(acc, 1e-300)
+
+    def gap2(p, j):
+        """Squared distance (mm^2) of ``points[p]`` from the piece j (an inner function:
+        numba inlines it, where a call to another kernel would not be)."""
+        dot = 0.0
+        for i in range(d):
+            dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
+        u = min(max(dot / den[j], 0.0), 1.0)
+        out = 0.0
+        for i in range(d):
+            g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
+            out += g * g
+        return out
     bound = np.empty(m)
     best = 0
     for p in range(m):
-        bound[p] = _gap2(points, p, poly, best, den)
+        bound[p] = gap2(p, best)
         while best + 1 < k:
-            ahead = _gap2(points, p, poly, best + 1, den)
+            ahead = gap2(p, best + 1)
             if not ahead <= bound[p]:
                 break
             best, bound[p] = best + 1, ahead
@@ -265,24 +278,9 @@ def _farthest_from_polyline(points, poly):
             continue
         near = np.inf
         for j in range(k):
-            near = min(near, _gap2(points, p, poly, j, den))
+            near = min(near, gap2(p, j))
         far = max(far, math.sqrt(near))
     return far
-
-
-@kernel
-def _gap2(points, p, poly, j, den):
-    """Squared distance (mm^2) of ``points[p]`` from the piece j of ``poly`` (``den[j]`` its
-    squared length, at least 1e-300)."""
-    dot = 0.0
-    for i in range(points.shape[1]):
-        dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
-    u = min(max(dot / den[j], 0.0), 1.0)
-    gap2 = 0.0
-    for i in range(points.shape[1]):
-        g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
-        gap2 += g * g
-    return gap2
 
 
 #: Samples per blend (and per replaced piece) when a curved corner is checked against the band.
