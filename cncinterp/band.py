@@ -107,10 +107,11 @@ def _smoothed(run, key, report, amax):
     report.max_deviation = max(report.max_deviation, float(moved.max()))
     report.max_allowed = max(report.max_allowed, tol)
     out = []
+    moved = moved.tolist()                        # floats: the same values, without numpy's scalars
     for k, seg in enumerate(run):
         line = Line(new[k], new[k + 1], feed, seg.line)
         line.blend = tol - max(moved[k], moved[k + 1])
-        line.band_moved = float(moved[k + 1])     # how far its end vertex moved (mm)
+        line.band_moved = moved[k + 1]            # how far its end vertex moved (mm)
         line.band_tol = tol                       # the tolerance before the band's share
         if line.length > 1e-12:
             out.append(line)

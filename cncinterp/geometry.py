@@ -342,12 +342,17 @@ class Parabola(Segment):
         s, u, terms = _newton_start(s, self.length, self._s_tab, self._u_tab, coef)
         log = terms[2]
         for _ in range(8):
-            np.log(log, out=log)
+            np.log(log, log)
             if _newton_step(u, s, coef, terms) <= tol:
                 break
         return u
 
     def points(self, s):
+        if self._form is not None and self.length > 0 and s.__class__ is np.ndarray and \
+                s.ndim == 1 and s.dtype == np.float64:       # _u_of_s's path, without its checks
+            u = self._closed_newton(s, 1e-13 * max(self.length, 1.0))
+            return _parabola_points(u, s, self.length, self.start, self.end, self._a_vec,
+                                    self._b_vec)
         s = np.asarray(s, float)
         u = self._u_of_s(s)
         if self._form is not None and s.ndim == 1:
