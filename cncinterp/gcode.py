@@ -91,6 +91,51 @@ _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
 _WORK_OFFSETS = frozenset(WORK_OFFSET_CODES)
 # Codes other than motion that use the axis words.
 _AXIS_USERS = ("G10", "G28", "G30", "G52", "G92", "G43.1")
+# The codes _axis_codes acts on besides _AXIS_USERS, and those of _tool_length.
+_AXIS_CODES = frozenset(_AXIS_USERS) | {"G92", "G52", "G92.1", "G92.2", "G92.3", "G28.1",
+                                        "G30.1"}
+_TOOL_LENGTH = frozenset({"G43", "G43.1", "G49"})
+
+
+class _Steps:
+    """What ``Interpreter._execute`` does for a block's codes ``names`` (G then M, in
+    order), worked out once per set of codes: the feed mode set (the last of G93-G95, or
+    None), a dwell, the modal settings in order, whether tool length, path control (G64)
+    and the axis-word codes have work, the work offset codes, the motion code, G53, the
+    letters other codes take, the stop and end codes in order."""
+
+    __slots__ = ("feed_mode", "dwell", "modal", "tool_length", "work", "path", "axis_codes",
+                 "motion", "g53", "taken", "stops")
+
+    def __init__(self, g, m):
+        names = [*g, *m]
+        modes = [n for n in names if n in ("G93", "G94", "G95")]
+        self.feed_mode = modes[-1] if modes else None
+        self.dwell = "G4" in names
+        self.modal = [_MODAL_SETTINGS[n] for n in names if n in _MODAL_SETTINGS]
+        self.tool_length = bool(_TOOL_LENGTH.intersection(g))
+        self.work = tuple(_WORK_OFFSETS.intersection(names))
+        self.path = "G64" in names
+        motions = [n for n in g if n in MOTION_CODES and n != "G80"]
+        self.axis_codes = bool(_AXIS_CODES.intersection(g)) or len(motions) > 1
+        self.motion = next((n for n in g if n in MOTION_CODES), None)
+        self.g53 = "G53" in g
+        self.taken = set("FSTN").union(*(_CONSUMES.get(n, "") for n in names))
+        self.stops = [n for n in names if n in _STOP_M or n in _END_M]
+
+
+_STEPS: dict = {}       # (G codes, M codes) -> _Steps
+
+
+def _steps(block) -> _Steps:
+    """The block's _Steps, kept in _STEPS (up to 10 000 sets of codes)."""
+    key = (tuple(block.g), tuple(block.m))
+    steps = _STEPS.get(key)
+    if steps is None:
+        steps = _Steps(block.g, block.m)
+        if len(_STEPS) < 10_000:
+            _STEPS[key] = steps
+    return steps
 
 
 class Interpreter(OffsetCodes):
@@ -265,29 +310,29 @@ class Interpreter(OffsetCodes):
 
     def _execute(self, block):
         """One block in LinuxCNC's order of execution; returns its segments and stops."""
-        number, names, words = block.line, [*block.g, *block.m], block.words
+        number, words = block.line, block.words
+        steps = _steps(block)
         items = []
-        for name in names:                # feed mode first: F is read in it
-            if name in ("G93", "G94", "G95"):
-                self.feed_mode = name
+        if steps.feed_mode is not None:    # feed mode first: F is read in it
+            self.feed_mode = steps.feed_mode
         self._settings(block)
-        if "G4" in names:
+        if steps.dwell:
             items.append(self._dwell(number, words))
-        for name in names:                # plane, units, path mode, distance modes
-            if name in _MODAL_SETTINGS:
-                attr, value = _MODAL_SETTINGS[name]
-                setattr(self, attr, value)
+        for attr, value in steps.modal:    # plane, units, path mode, distance modes
+            setattr(self, attr, value)
         comp_block(self.cutter, self, block)
         if self.cutter.active and self.plane[:2] != (0, 1) and self.rotation:
             raise GCodeError(number, "cutter radius compensation in G18 in a rotated coordinate "
                                      "system (G10 L2 R) is not supported")
         axes = {k: v for k, v in words.items() if k in AXES}
-        self._tool_length(number, block.g, words, axes if "G43.1" in block.g else {})
-        for code in _WORK_OFFSETS.intersection(names):   # one at most (one modal group)
+        if steps.tool_length:
+            self._tool_length(number, block.g, words, axes if "G43.1" in block.g else {})
+        for code in steps.work:            # one at most (one modal group)
             self._select_work(number, code)
-        self._path_control(number, names, words)
-        consumed = self._axis_codes(block, axes, items)
-        self._moves(block, consumed, items)
+        if steps.path:
+            self._path_control(number, block.g, words)
+        consumed = steps.axis_codes and self._axis_codes(block, axes, items)
+        self._moves(block, consumed, items, steps)
         blend = 0.0 if self.motion in _CYCLES else self._blend_tolerance()
         for item in items:
             if not isinstance(item, Stop):
@@ -295,9 +340,8 @@ class Interpreter(OffsetCodes):
                 item.merge = self.merge_tolerance if blend != 0.0 else 0.0
         if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
             items.append(Stop(number, reason="exact stop"))
-        for name in names:
-            if name in _STOP_M or name in _END_M:
-                items.append(Stop(number, reason=name))
+        for name in steps.stops:
+            items.append(Stop(number, reason=name))
             self.ended = self.ended or name in _END_M
         return self.cutter.process(items)
 
@@ -377,12 +421,10 @@ class Interpreter(OffsetCodes):
                 items.extend(self._home(number, name, axes))
         return bool(users)
 
-    def _moves(self, block, consumed, items):
+    def _moves(self, block, consumed, items, steps):
         number, words = block.line, block.words
-        g53 = "G53" in block.g
-        motion_code = next((n for n in block.g if n in MOTION_CODES), None)
-        taken = set("FSTN").union(*(_CONSUMES.get(n, "") for n in block.g + block.m))
-        args = {k: v for k, v in words.items() if k not in taken}
+        g53, motion_code = steps.g53, steps.motion
+        args = {k: v for k, v in words.items() if k not in steps.taken}
         if consumed:
             args = {k: v for k, v in args.items() if k not in AXES}
         if motion_code == "G80":
