@@ -247,8 +247,8 @@ class Parabola(Segment):
         self.feed, self.line = feed, line
         self._a_vec = self.ctrl - self.start
         self._b_vec = self.end - 2.0 * self.ctrl + self.start
-        a, b, c = (float(self._b_vec @ self._b_vec), 2.0 * float(self._a_vec @ self._b_vec),
-                   float(self._a_vec @ self._a_vec))
+        a_vec, b_vec = self._a_vec, self._b_vec          # .dot: @'s values, sooner
+        a, b, c = float(b_vec.dot(b_vec)), 2.0 * float(a_vec.dot(b_vec)), float(a_vec.dot(a_vec))
         self._abc = a, b, c
         self._form = _closed_form(a, b, c)
         if self._form is not None:

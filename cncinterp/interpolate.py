@@ -289,8 +289,9 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), 
     """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
     increments that end there; returns (s, exact, carry_out)."""
     length = seg.length
-    if flank_start <= 0 and flank_end <= 0 and not any(sc > 0 and _slow(lead, step)
-                                                       for sc, lead in ends):
+    (sc0, lead0), (sc1, lead1) = ends
+    if flank_start <= 0 and flank_end <= 0 and not (sc0 > 0 and _slow(lead0, step)) and \
+            not (sc1 > 0 and _slow(lead1, step)):
         return _plain_knots(step - carry, length, step)    # no flank, no end grid
     first = flank_start + step if flank_start > 0 else step - carry
     lo = flank_start

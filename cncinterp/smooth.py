@@ -287,9 +287,19 @@ def _farthest_from_polyline(points, poly):
 BAND_SAMPLES = 33
 
 
+#: 0, 1, ..., BAND_SAMPLES - 1 (read-only): the steps of ``_samples``' arc lengths from 0.
+_STEPS = np.arange(float(BAND_SAMPLES))
+_STEPS.flags.writeable = False
+
+
 def _samples(start, stop):
     """``np.linspace(start, stop, BAND_SAMPLES)`` for numbers or (d,) points (mm), the same
     values by the same steps (including its zero-step case), without its overhead."""
+    if start.__class__ is float and start == 0.0 and stop.__class__ is float and \
+            0.0 < stop / (BAND_SAMPLES - 1) < math.inf:
+        out = _STEPS * (stop / (BAND_SAMPLES - 1))    # _polyline_samples' i * (delta / div)
+        out[-1] = stop
+        return out
     if np.ndim(start) == 0:
         return _polyline_samples(np.array([[start], [stop]], float))[:, 0]
     return _polyline_samples(np.array([start, stop], float))
