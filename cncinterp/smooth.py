@@ -147,8 +147,9 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
         budget = tol - margin
         feed = min(pending.feed, item.feed)
         if isinstance(pending, Line) and isinstance(item, Line):
-            if shape is None or not (_in_plane_line(pending) and _in_plane_line(item)):
-                shape = _parabola_of(half_length)
+            if shape is None or shape is _arc_shape and not (_in_plane_line(pending) and
+                                                             _in_plane_line(item)):
+                shape = _parabola_of(half_length)    # (a parabola shape stays one)
             d_in, d_out, blend, deviation = _line_blend(shape, pending.end, corner_at, budget,
                                                         reach, feed, item.line)
         else:
@@ -198,8 +199,8 @@ SLIVER = 0.5
 def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, symmetric, deviation):
     """The parabola from ``d_in`` before the corner to ``d_out`` after it (mm), unequal legs,
     if it stays within ``budget`` of them; else the blend ``symmetric`` builds (a
-    ``_parabola_shape``'s), and its ``deviation``."""
-    p_in, p_out = corner - d_in * t_in, corner + d_out * t_out
+    ``_parabola_shape``'s, whose end is corner + d_out t_out), and its ``deviation``."""
+    p_in, p_out = corner - d_in * t_in, symmetric[2]
     longer = Parabola(p_in, corner, p_out, *symmetric[3:])   # its feed and line
     legs = _polyline_samples(np.array([p_in, corner, p_out]))
     drawn = longer.points(_samples(0.0, longer.length))
