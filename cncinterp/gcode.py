@@ -98,17 +98,22 @@ _TOOL_LENGTH = frozenset({"G43", "G43.1", "G49"})
 
 
 class _Steps:
-    """What ``Interpreter._execute`` does for a block's codes ``names`` (G then M, in
-    order), worked out once per set of codes: the feed mode set (the last of G93-G95, or
-    None), a dwell, the modal settings in order, whether tool length, path control (G64)
-    and the axis-word codes have work, the work offset codes, the motion code, G53, the
-    letters other codes take, the stop and end codes in order."""
+    """What ``Interpreter._check_words`` and ``_execute`` do for a block's codes ``g`` and
+    ``m`` (in order), worked out once per set of codes: the first code refused (or None),
+    the units the words are in (G20 "inch", G21 "mm", else None: the modal units), whether
+    E may be given (M66-M68); the feed mode set (the last of G93-G95, or None), a dwell,
+    the modal settings in order, whether tool length, path control (G64) and the
+    axis-word codes have work, the work offset codes, the motion code, G53, the letters
+    other codes take, the stop and end codes in order."""
 
-    __slots__ = ("feed_mode", "dwell", "modal", "tool_length", "work", "path", "axis_codes",
-                 "motion", "g53", "taken", "stops")
+    __slots__ = ("refused", "units", "takes_e", "feed_mode", "dwell", "modal", "tool_length",
+                 "work", "path", "axis_codes", "motion", "g53", "taken", "stops")
 
     def __init__(self, g, m):
         names = [*g, *m]
+        self.refused = next((n for n in names if n not in _ACCEPTED), None)
+        self.units = "inch" if "G20" in g else "mm" if "G21" in g else None
+        self.takes_e = bool({"M66", "M67", "M68"}.intersection(m))
         modes = [n for n in names if n in ("G93", "G94", "G95")]
         self.feed_mode = modes[-1] if modes else None
         self.dwell = "G4" in names
@@ -279,19 +284,19 @@ class Interpreter(OffsetCodes):
         block = read_block(number, text)
         if block is None or (block.delete and self.block_delete):
             return []
-        self._check_words(block)
-        items = self._execute(block)
+        steps = _steps(block)
+        self._check_words(block, steps)
+        items = self._execute(block, steps)
         self._write_parameters()
         return items
 
-    def _check_words(self, block):
+    def _check_words(self, block, steps):
         """Refuse codes and words this interpreter does not run, and values out of bounds."""
         number = block.line
-        for name in [*block.g, *block.m]:
-            if name not in _ACCEPTED:
-                raise GCodeError(number, _unsupported(name))
-        scale = INCH if "G20" in block.g else 1.0 if "G21" in block.g else self._scale()
-        takes_e = {"M66", "M67", "M68"} & set(block.m)
+        if steps.refused is not None:
+            raise GCodeError(number, _unsupported(steps.refused))
+        scale = INCH if steps.units == "inch" else 1.0 if steps.units == "mm" else self._scale()
+        takes_e = steps.takes_e
         for letter, value in block.words.items():
             if not math.isfinite(value):
                 raise GCodeError(number, f"word {letter} has a non-finite value")
@@ -308,10 +313,10 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, f"feed F{f:g} is beyond the sanity bound of "
                                      f"{FEED_LIMIT:g} mm/min")
 
-    def _execute(self, block):
-        """One block in LinuxCNC's order of execution; returns its segments and stops."""
+    def _execute(self, block, steps):
+        """One block in LinuxCNC's order of execution (``steps``: its ``_Steps``); returns
+        its segments and stops."""
         number, words = block.line, block.words
-        steps = _steps(block)
         items = []
         if steps.feed_mode is not None:    # feed mode first: F is read in it
             self.feed_mode = steps.feed_mode

@@ -226,7 +226,8 @@ class Bezier(Segment):
 def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
     """Angle (rad) between the unit tangents at a junction: 0 for a smooth join, pi for a
     reversal."""
-    return math.acos(min(max(float(np.dot(t_in, t_out)), -1.0), 1.0))
+    dot = t_in.dot(t_out) if t_in.__class__ is np.ndarray else np.dot(t_in, t_out)
+    return math.acos(min(max(float(dot), -1.0), 1.0))
 
 
 
