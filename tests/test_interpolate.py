@@ -133,3 +133,21 @@ def test_end_caps_are_kept_per_machine(xy):
     fast = interp._end_caps(blend, xy)
     assert interp._end_caps(blend, slow) != fast and interp._end_caps(blend, xy) == fast
     assert interp._end_caps(blend, slow)[0] < fast[0]       # the coarser servo period sags more
+
+
+def test_plain_knots_kernel_gives_np_aranges_knots():
+    """The compiled knots of a segment without flanks or end grids, its loop run as Python,
+    and its numpy twin (np.arange, the filters of _knots) agree bit for bit, carry too, on
+    random lengths, steps and carries, ends near a knot included."""
+    rng = np.random.default_rng(4)
+    cases = [(step * rng.random(), length, step) for step, length in
+             zip(10.0 ** rng.uniform(-5, -1, 3000), 10.0 ** rng.uniform(-6, 1, 3000))]
+    cases += [(s - s * 1e-7, 3 * s + s * 1e-7, s) for s in (1e-3, 0.017, 2.5e-4)]
+    cases += [(1e-3, 5e-4, 1e-3), (1e-3, 1e-3, 1e-3), (1e-3 * (1 - 1e-7), 1e-3, 1e-3)]
+    for first, length, step in cases:
+        want = interp._plain_knots_numpy(first, length, step)
+        for got in (interp._plain_knots.dispatcher(first, length, step),
+                    interp._plain_knots.py_func(first, length, step)):
+            assert np.array_equal(got[0], want[0]) and got[0].dtype == want[0].dtype
+            assert np.array_equal(got[1], want[1]) and got[1].dtype == want[1].dtype
+            assert got[2] == want[2]
