@@ -226,7 +226,8 @@ class Bezier(Segment):
 def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
     """Angle (rad) between the unit tangents at a junction: 0 for a smooth join, pi for a
     reversal."""
-    return math.acos(min(max(float(np.dot(t_in, t_out)), -1.0), 1.0))
+    dot = t_in.dot(t_out) if t_in.__class__ is np.ndarray else np.dot(t_in, t_out)
+    return math.acos(min(max(float(dot), -1.0), 1.0))
 
 
 
@@ -247,8 +248,8 @@ class Parabola(Segment):
         self.feed, self.line = feed, line
         self._a_vec = self.ctrl - self.start
         self._b_vec = self.end - 2.0 * self.ctrl + self.start
-        a, b, c = (float(self._b_vec @ self._b_vec), 2.0 * float(self._a_vec @ self._b_vec),
-                   float(self._a_vec @ self._a_vec))
+        a_vec, b_vec = self._a_vec, self._b_vec          # .dot: @'s values, sooner
+        a, b, c = float(b_vec.dot(b_vec)), 2.0 * float(a_vec.dot(b_vec)), float(a_vec.dot(a_vec))
         self._abc = a, b, c
         self._form = _closed_form(a, b, c)
         if self._form is not None:
@@ -342,12 +343,17 @@ class Parabola(Segment):
         s, u, terms = _newton_start(s, self.length, self._s_tab, self._u_tab, coef)
         log = terms[2]
         for _ in range(8):
-            np.log(log, out=log)
+            np.log(log, log)
             if _newton_step(u, s, coef, terms) <= tol:
                 break
         return u
 
     def points(self, s):
+        if self._form is not None and self.length > 0 and s.__class__ is np.ndarray and \
+                s.ndim == 1 and s.dtype == np.float64:       # _u_of_s's path, without its checks
+            u = self._closed_newton(s, 1e-13 * max(self.length, 1.0))
+            return _parabola_points(u, s, self.length, self.start, self.end, self._a_vec,
+                                    self._b_vec)
         s = np.asarray(s, float)
         u = self._u_of_s(s)
         if self._form is not None and s.ndim == 1:

@@ -147,8 +147,9 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
         budget = tol - margin
         feed = min(pending.feed, item.feed)
         if isinstance(pending, Line) and isinstance(item, Line):
-            if shape is None or not (_in_plane_line(pending) and _in_plane_line(item)):
-                shape = _parabola_of(half_length)
+            if shape is None or shape is _arc_shape and not (_in_plane_line(pending) and
+                                                             _in_plane_line(item)):
+                shape = _parabola_of(half_length)    # (a parabola shape stays one)
             d_in, d_out, blend, deviation = _line_blend(shape, pending.end, corner_at, budget,
                                                         reach, feed, item.line)
         else:
@@ -198,8 +199,8 @@ SLIVER = 0.5
 def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, symmetric, deviation):
     """The parabola from ``d_in`` before the corner to ``d_out`` after it (mm), unequal legs,
     if it stays within ``budget`` of them; else the blend ``symmetric`` builds (a
-    ``_parabola_shape``'s), and its ``deviation``."""
-    p_in, p_out = corner - d_in * t_in, corner + d_out * t_out
+    ``_parabola_shape``'s, whose end is corner + d_out t_out), and its ``deviation``."""
+    p_in, p_out = corner - d_in * t_in, symmetric[2]
     longer = Parabola(p_in, corner, p_out, *symmetric[3:])   # its feed and line
     legs = _polyline_samples(np.array([p_in, corner, p_out]))
     drawn = longer.points(_samples(0.0, longer.length))
@@ -250,12 +251,25 @@ def _farthest_from_polyline(points, poly):
             e = poly[j + 1, i] - poly[j, i]
             acc += e * e
         den[j] = max(acc, 1e-300)
+
+    def gap2(p, j):
+        """Squared distance (mm^2) of ``points[p]`` from the piece j (an inner function:
+        numba inlines it, where a call to another kernel would not be)."""
+        dot = 0.0
+        for i in range(d):
+            dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
+        u = min(max(dot / den[j], 0.0), 1.0)
+        out = 0.0
+        for i in range(d):
+            g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
+            out += g * g
+        return out
     bound = np.empty(m)
     best = 0
     for p in range(m):
-        bound[p] = _gap2(points, p, poly, best, den)
+        bound[p] = gap2(p, best)
         while best + 1 < k:
-            ahead = _gap2(points, p, poly, best + 1, den)
+            ahead = gap2(p, best + 1)
             if not ahead <= bound[p]:
                 break
             best, bound[p] = best + 1, ahead
@@ -265,33 +279,28 @@ def _farthest_from_polyline(points, poly):
             continue
         near = np.inf
         for j in range(k):
-            near = min(near, _gap2(points, p, poly, j, den))
+            near = min(near, gap2(p, j))
         far = max(far, math.sqrt(near))
     return far
-
-
-@kernel
-def _gap2(points, p, poly, j, den):
-    """Squared distance (mm^2) of ``points[p]`` from the piece j of ``poly`` (``den[j]`` its
-    squared length, at least 1e-300)."""
-    dot = 0.0
-    for i in range(points.shape[1]):
-        dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
-    u = min(max(dot / den[j], 0.0), 1.0)
-    gap2 = 0.0
-    for i in range(points.shape[1]):
-        g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
-        gap2 += g * g
-    return gap2
 
 
 #: Samples per blend (and per replaced piece) when a curved corner is checked against the band.
 BAND_SAMPLES = 33
 
 
+#: 0, 1, ..., BAND_SAMPLES - 1 (read-only): the steps of ``_samples``' arc lengths from 0.
+_STEPS = np.arange(float(BAND_SAMPLES))
+_STEPS.flags.writeable = False
+
+
 def _samples(start, stop):
     """``np.linspace(start, stop, BAND_SAMPLES)`` for numbers or (d,) points (mm), the same
     values by the same steps (including its zero-step case), without its overhead."""
+    if start.__class__ is float and start == 0.0 and stop.__class__ is float and \
+            0.0 < stop / (BAND_SAMPLES - 1) < math.inf:
+        out = _STEPS * (stop / (BAND_SAMPLES - 1))    # _polyline_samples' i * (delta / div)
+        out[-1] = stop
+        return out
     if np.ndim(start) == 0:
         return _polyline_samples(np.array([[start], [stop]], float))[:, 0]
     return _polyline_samples(np.array([start, stop], float))
