@@ -11,11 +11,7 @@ characters outside comments is refused at once. Numbers are in program units (mm
 this module does not know units.
 
 pygcode is the block parser: ``pygcode.words.text2words`` tokenises each line (once) into its
-words, and pygcode's G-code classes give the modal groups (:data:`GROUP`). On a line that
-``_READABLE`` matches whole (nearly every line) each letter's value pattern takes the whole
-number up to the next letter, so the words are read here in one regex pass with the values
-pygcode's tokenizer gives (tests/test_words.py checks both readings agree); the tokenizer
-runs per word, and costs a third of the interpreter's time. This module keeps
+words, and pygcode's G-code classes give the modal groups (:data:`GROUP`). This module keeps
 what pygcode lacks: LinuxCNC's checks above, the number syntax checked before pygcode reads
 the line (pygcode skips what it cannot read: ``X1..2Y3`` would be X1 Y3), words pygcode's
 value syntax cannot hold (``+`` signs, G and M codes with two decimals, fractional or negative
@@ -174,7 +170,7 @@ def read_block(number: int, text: str) -> Block | None:
         raise GCodeError(number, f"line too long ({len(compact)} characters outside comments; "
                                 f"at most {MAX_BLOCK})")
     if _READABLE.fullmatch(compact) is not None:      # nearly every line: pygcode reads it all
-        return _block(number, _readable_words(compact), delete)
+        return _block(number, text2words(compact), delete)
     if _ALLOWED.fullmatch(compact) is None:
         _bad_character(number, compact)
     if compact[0] in "Oo":
@@ -182,16 +178,13 @@ def read_block(number: int, text: str) -> Block | None:
     return _block(number, _checked_words(number, compact), delete)
 
 
-#: A word of a line that ``_READABLE`` matches whole: its letter and its number's text.
-_TOKEN = re.compile(r"([A-Za-z])([^A-Za-z]*)")
+class _Word:
+    """A word pygcode's value syntax cannot hold, read here: ``letter``, ``value``."""
 
+    __slots__ = ("letter", "value")
 
-def _readable_words(compact):
-    """(letter, value) of the words of a line that ``_READABLE`` matches whole: what
-    pygcode's ``text2words`` reads there (each letter's value pattern takes the whole number
-    up to the next letter), its value as a float (pygcode's float, int L and N, digit-string
-    T, all of which ``_block`` takes as that float)."""
-    return [(letter.upper(), float(text)) for letter, text in _TOKEN.findall(compact)]
+    def __init__(self, letter: str, value: float):
+        self.letter, self.value = letter, value
 
 
 def _checked_words(number, compact):
@@ -209,16 +202,15 @@ def _checked_words(number, compact):
             letter = m.group(1).upper()
             if letter == "O":
                 raise GCodeError(number, "O-words (subroutines, loops) are not supported")
-            yield letter, float(m.group(2))
+            yield _Word(letter, float(m.group(2)))
             start = m.end()
         prev, pos = pos, m.end()
     yield from _pygcode_run(compact[start:])
 
 
 def _pygcode_run(text):
-    """(letter, value) of pygcode's words of a run of checked words it reads exactly, '+'
-    signs dropped."""
-    return [(w.letter, w.value) for w in text2words(text.replace("+", ""))] if text else ()
+    """pygcode's words of a run of checked words it reads exactly, '+' signs dropped."""
+    return text2words(text.replace("+", "")) if text else ()
 
 
 _CODES: dict = {}       # (letter, value) -> (name, group key): G and M codes seen
@@ -237,10 +229,10 @@ def _code(number, letter, value):
 
 
 def _block(number, words, delete):
-    """The Block of ``words`` ((letter, value) pairs in order, the value pygcode's), with
-    LinuxCNC's checks."""
+    """The Block of ``words`` (pygcode Words, or _Word, in order), with LinuxCNC's checks."""
     block, groups = Block(number, delete=delete), {}
-    for letter, value in words:
+    for w in words:
+        letter, value = w.letter, w.value
         if letter not in "GM":
             if letter in block.words:
                 raise GCodeError(number, f"word {letter} appears twice")

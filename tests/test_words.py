@@ -1,6 +1,5 @@
-"""The block reader: pygcode's tokens (read by pygcode, or by words.py's own tokenizer where a
-line is one pygcode reads exactly) and pygcode's modal groups; words.py's own checks and its
-work-arounds for what pygcode reads wrongly, each against pygcode's reading."""
+"""The block reader: pygcode tokenises each block and gives the modal groups; words.py's own
+checks and its work-arounds for what pygcode reads wrongly, each against pygcode's reading."""
 
 import random
 import time
@@ -47,26 +46,21 @@ def refusal(text):
 
 # -- pygcode is the tokenizer ---------------------------------------------------------------
 
-def test_a_readable_lines_words_are_pygcodes_tokens(monkeypatch):
-    """On a line ``_READABLE`` matches whole, read_block's own tokenizer gives exactly the
-    words and values pygcode's text2words gives (as the floats _block keeps), without
-    calling it; random lines, lower case, leading zeros, long digit runs."""
-    rng = random.Random(5)
-    letters = "ABCDEFGHIJKLMNPQRSTUVWXYZabcdefghijklmnpqrstuvwxyz"
-    checked = 0
-    for _ in range(6000):
-        text = "".join(rng.choice(letters) + "".join(
-            rng.choice("0123456789.-") for _ in range(rng.randint(1, 25)))
-            for _ in range(rng.randint(1, 5)))
-        if words._READABLE.fullmatch(text) is None:
-            continue
-        checked += 1
-        expected = [(l, float(v)) for l, v in pygcode_reads(text)]
-        assert words._readable_words(text) == expected, text
-    assert checked > 300
-    monkeypatch.setattr(words, "text2words", None)          # not called on such a line
+def test_the_words_are_pygcodes_tokens(monkeypatch):
+    """read_block calls pygcode's text2words once, on the block without spaces or comments,
+    and the values it returns are the ones pygcode's tokenizer gave."""
+    assert words.text2words is pygcode.words.text2words
+    calls = []
+
+    def doubling_x(text):
+        calls.append(text)
+        for w in pygcode.words.text2words(text):
+            yield pygcode.words.Word("X", 2 * w.value) if w.letter == "X" else w
+
+    monkeypatch.setattr(words, "text2words", doubling_x)
     block = read_block(3, "N3 g1 X1.5 (cut) y2 F600 ; end")
-    assert block.g == ["G1"] and block.words == {"N": 3.0, "X": 1.5, "Y": 2.0, "F": 600.0}
+    assert calls == ["N3g1X1.5y2F600"]
+    assert block.g == ["G1"] and block.words == {"N": 3.0, "X": 3.0, "Y": 2.0, "F": 600.0}
 
 
 def test_lines_pygcode_cannot_read_whole_still_go_through_it(monkeypatch):
