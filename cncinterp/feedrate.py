@@ -195,15 +195,26 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
     joining increments x0 (time a) and x1 (time b). Returns (a', b')."""
     if kind >= EDGE_IN:
         return _solve_searched(a, b, x0, x1, inv_amax, kind)
+    rows = np.empty((2, x0.shape[0]))
+    rows[0] = x0
+    rows[1] = x1
+    return _solve_rows(a, b, rows, 0, inv_amax, kind)
+
+
+@kernel
+def _solve_rows(a, b, dx, k, inv_amax, kind):
+    """solve_knot for the kinds below EDGE_IN at the knot between rows k (time a) and k + 1
+    (time b) of ``dx`` (mm), read in place: no row is copied or sliced unless two axes are
+    in conflict. Returns (a', b') s."""
     for _ in range(64):
         na, nb = a, b
         ok = True
         w = window(a, b, kind)
         need_a, need_b = -1, -1              # axes that ask only for a longer a (or b)
         grow_a, grow_b = 0.0, 0.0
-        for j in range(x0.shape[0]):
-            q0 = x0[j] * inv_amax[j]
-            q1 = x1[j] * inv_amax[j]
+        for j in range(dx.shape[1]):
+            q0 = dx[k, j] * inv_amax[j]
+            q1 = dx[k + 1, j] * inv_amax[j]
             g = (q1 / b - q0 / a) / w
             if abs(g) <= 1.0 + 1e-12:
                 continue
@@ -237,14 +248,14 @@ def solve_knot(a, b, x0, x1, inv_amax, kind):
         if need_a >= 0 and need_b >= 0:
             # 2xy: one axis asks for a longer dt_i, another for a longer dt_{i+1}; raising
             # both by their own rule would overshoot.
-            ca, cb = _corner(need_a, need_b, x0, x1, inv_amax, kind)
+            ca, cb = _corner(need_a, need_b, dx[k], dx[k + 1], inv_amax, kind)
             if ca > 0.0:
                 na, nb = max(a, ca), max(b, cb)
                 if na == a and nb == b:
                     na, nb = a * (1 + 1e-9), b * (1 + 1e-9)
         a, b = na, nb
     # Fallback (thesis 4.29-4.30): scaling both times by s divides every acceleration by s^2.
-    s = np.sqrt(_knot_ratio(a, b, x0, x1, inv_amax, kind)) * (1.0 + 1e-12)
+    s = np.sqrt(_knot_ratio(a, b, dx[k], dx[k + 1], inv_amax, kind)) * (1.0 + 1e-12)
     if s > 1.0:
         a *= s
         b *= s
@@ -420,6 +431,18 @@ def q_scale(kind):
 
 
 @kernel
+def _within(a, b, dx, k, inv_amax, kind):
+    """Whether the knot between rows k and k + 1 of ``dx`` (mm; times a, b s) passes
+    _solve_rows' first check (the same arithmetic), which then returns (a, b) unchanged."""
+    w = window(a, b, kind)
+    for j in range(dx.shape[1]):
+        g = (dx[k + 1, j] * inv_amax[j] / b - dx[k, j] * inv_amax[j] / a) / w
+        if not abs(g) <= 1.0 + 1e-12:     # (a NaN fails, as there)
+            return False
+    return True
+
+
+@kernel
 def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
     """Apply the chapter-4 rules in place to the knots from ``start`` on.
 
@@ -439,7 +462,11 @@ def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
         else:
             if k + 1 >= n:
                 break                    # knot k waits for increment k+1
-            a, b = solve_knot(dt[k], dt[k + 1], dx[k], dx[k + 1], inv_amax, kinds[k])
+            a, b = dt[k], dt[k + 1]
+            if kinds[k] >= EDGE_IN:
+                a, b = _solve_searched(a, b, dx[k], dx[k + 1], inv_amax, kinds[k])
+            elif not _within(a, b, dx, k, inv_amax, kinds[k]):
+                a, b = _solve_rows(a, b, dx, k, inv_amax, kinds[k])
             if b > dt[k + 1] * (1.0 + _GROW):
                 dt[k + 1] = b
                 b_grew = True
