@@ -42,11 +42,9 @@ class _Law:
     """A piece of the time law: nodes at times ``c`` (s) with path speeds ``un`` (mm/s) and
     path positions ``s`` (mm); the speed is linear in time between nodes."""
 
-    def __init__(self, c, un, s_nodes):
+    def __init__(self, c, un, s_nodes, width, slope):
         self.c, self.un, self.s = c, un, s_nodes
-        self.width = np.diff(c)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            self.slope = np.where(self.width > 0, (un[1:] - un[:-1]) / self.width, 0.0)
+        self.width, self.slope = width, slope      # (s) of each window, (mm/s^2) in it
 
     def s_at(self, tau):
         """Path positions (mm) at times ``tau`` (s)."""
@@ -130,40 +128,24 @@ class TimeLaw:
         """
         dt, inc = p.dt, p.inc
         n = len(dt)
-        length = row_norms(inc.dx)
-        exact, kind, s_end, s_start = inc.exact, inc.kind, inc.s_end, inc.s_start
+        exact, kind = inc.exact, inc.kind
         if self._carried is None:            # block start: at rest
-            c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, s_start[0], 0.0, MEAN
+            c0, u0, s0, dt_prev, kind_prev = 0.0, 0.0, inc.s_start[0], 0.0, MEAN
         else:
             c0, u0, s0, dt_prev, kind_prev = self._carried
-        u = length / dt
-        kind_before = np.concatenate([[kind_prev], kind[:-1]])
-        dt_before = np.concatenate([[dt_prev], dt[:-1]])
-        dt_after = np.concatenate([dt[1:], [np.inf]])
-        last = n if closes else n - 1        # increments whose right node is known
-        left = self._half_ramp(dt_before, dt, kind_before) * u
-        right = self._half_ramp(dt, dt_after, kind) * u
-        first = np.where(exact, s_start + left, 0.5 * (s_start + s_end))
-        second = np.where(exact, s_end - right, np.nan)
-        second[last:] = np.nan                   # the last increment's right node waits
-        node_inc, s_nodes, un = _interleaved(first, second, u)
-        s_nodes = np.concatenate([[s0], s_nodes, s_end[-1:] if closes else []])
-        un = np.concatenate([[u0], un, [0.0] if closes else []])
-        ds = np.maximum(np.diff(s_nodes), 0.0)
-        both = un[:-1] + un[1:]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            width = np.where(both > 0, 2.0 * ds / both, 0.0)
-        c = c0 + np.concatenate([[0.0], np.cumsum(width)])
-        self._node_inc = np.concatenate([[-1], node_inc, [n] if closes else []]).astype(int)
+        ex = np.flatnonzero(exact)           # the ramps at the ends of exact increments
+        left = _half_ramps(np.where(ex > 0, dt[ex - 1], dt_prev), dt[ex],
+                           np.where(ex > 0, kind[ex - 1], kind_prev))
+        right = _half_ramps(dt[ex], np.append(dt, np.inf)[ex + 1], kind[ex])
+        c, un, s_nodes, node_inc, width, slope = _law_nodes(
+            dt, row_norms(inc.dx) / dt, exact, left, right, inc.s_start, inc.s_end,
+            float(c0), float(u0), float(s0), bool(closes))
+        self._node_inc = node_inc
         # An exact last increment waits for its right node: it is not complete yet.
         self._open_inc = n - 1 if not closes and exact[n - 1] else -1
         self._node_state = (dt, kind)
-        self._kind_before = kind_before
-        return _Law(c, un, s_nodes)
-
-    def _half_ramp(self, a, b, kind):
-        """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others)."""
-        return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
+        self._kind_before = np.concatenate([[kind_prev], kind[:-1]])
+        return _Law(c, un, s_nodes, width, slope)
 
     def _carry(self, law, t_done):
         """After a piece that does not close its block: carry the last complete node at or
@@ -366,14 +348,86 @@ def _servo_kinds(exact, opens, wide, rest, curved):
     return kind.astype(np.int64)
 
 
-def _interleaved(first, second, u):
-    """Each increment's nodes in order: its ``first`` then its ``second`` path position (mm;
-    NaN: no node), as (increment index, position, the increment's speed ``u`` mm/s)."""
-    if np.isnan(second).all() and not np.isnan(first).any():     # no exact increment
-        return np.arange(len(first)), first, u
+def _half_ramps(a, b, kind):
+    """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others), between
+    sample times ``a`` and ``b`` (s)."""
+    return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
+
+
+def _law_nodes_numpy(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
+    """``_law_nodes`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    n = len(dt)
+    ex = np.flatnonzero(exact)
+    first = 0.5 * (s_start + s_end)
+    first[ex] = s_start[ex] + left * u[ex]
+    second = np.full(n, np.nan)
+    second[ex] = s_end[ex] - right * u[ex]
+    second[n if closes else n - 1:] = np.nan     # the last increment's right node waits
     flat = np.stack([first, second], axis=1).ravel()
-    ok = ~np.isnan(flat)
-    return np.repeat(np.arange(len(first)), 2)[ok], flat[ok], np.repeat(u, 2)[ok]
+    ok = ~np.isnan(flat)                         # each increment's nodes in order
+    s_nodes = np.concatenate([[s0], flat[ok], s_end[-1:] if closes else []])
+    un = np.concatenate([[u0], np.repeat(u, 2)[ok], [0.0] if closes else []])
+    node_inc = np.concatenate([[-1], np.repeat(np.arange(n), 2)[ok], [n] if closes else []])
+    ds = np.maximum(np.diff(s_nodes), 0.0)
+    both = un[:-1] + un[1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        width = np.where(both > 0, 2.0 * ds / both, 0.0)
+        c = c0 + np.concatenate([[0.0], np.cumsum(width)])
+        width = np.diff(c)
+        slope = np.where(width > 0, (un[1:] - un[:-1]) / width, 0.0)
+    return c, un, s_nodes, node_inc.astype(np.int64), width, slope
+
+
+@kernel(python=_law_nodes_numpy)
+def _law_nodes(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
+    """The time law's nodes (TimeLaw._nodes) of increments with sample times ``dt`` (s), path
+    speeds ``u`` (mm/s), path positions ``s_start``, ``s_end`` (mm), flags ``exact`` and the
+    half ramps (s) at the ``left`` and ``right`` end of each exact one, after the carried node
+    (time c0 s, speed u0 mm/s, position s0 mm); ``closes``: the last ends at rest. Returns
+    node times c (s), speeds un (mm/s), positions (mm), the increment of each node (-1: the
+    carried one, n: the stop), and each window's width (s) and speed slope (mm/s^2)."""
+    n = len(dt)
+    last = n if closes else n - 1        # increments whose right node is known
+    s_nodes, un = np.empty(2 * n + 2), np.empty(2 * n + 2)
+    node_inc = np.empty(2 * n + 2, np.int64)
+    s_nodes[0], un[0], node_inc[0] = s0, u0, -1
+    m, e = 1, 0
+    for i in range(n):
+        x = 0.5 * (s_start[i] + s_end[i])
+        y = np.nan                       # the right node: exact increments only
+        if exact[i]:
+            x = s_start[i] + left[e] * u[i]
+            if i < last:
+                y = s_end[i] - right[e] * u[i]
+            e += 1
+        for v in (x, y):
+            if v == v:                   # a NaN is no node
+                s_nodes[m], un[m], node_inc[m] = v, u[i], i
+                m += 1
+    if closes:
+        s_nodes[m], un[m], node_inc[m] = s_end[n - 1], 0.0, n
+        m += 1
+    c = np.empty(m)
+    c[0] = c0 + 0.0
+    acc = 0.0
+    for i in range(m - 1):
+        d = s_nodes[i + 1] - s_nodes[i]
+        ds = 0.0 if d < 0.0 else d       # as np.maximum(d, 0.0)
+        both = un[i] + un[i + 1]
+        w = 2.0 * ds / both if both > 0 else 0.0
+        acc = w if i == 0 else acc + w   # as np.cumsum
+        c[i + 1] = c0 + acc
+    width, slope = np.empty(m - 1), np.empty(m - 1)
+    for i in range(m - 1):
+        width[i] = c[i + 1] - c[i]
+        slope[i] = (un[i + 1] - un[i]) / width[i] if width[i] > 0 else 0.0
+    return c, un[:m], s_nodes[:m], node_inc[:m], width, slope
+
+
+def _half_ramps(a, b, kind):
+    """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others), between
+    sample times ``a`` and ``b`` (s)."""
+    return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
 
 
 def _line_points(lines, count, s):
