@@ -48,10 +48,11 @@ class _Law:
 
     def s_at(self, tau):
         """Path positions (mm) at times ``tau`` (s)."""
-        c, width = self.c, self.width
-        i = np.clip(_rank(c, tau) - 1, 0, len(width) - 1)
-        h = np.minimum(tau - c[i], width[i])
-        return self.s[i] + self.un[i] * h + 0.5 * self.slope[i] * h * h
+        out = np.empty(len(tau))
+        args = (self.c, self.width, self.s, self.un, self.slope, tau, out)
+        if not _law_positions(*args):
+            _law_positions_numpy(*args)
+        return out
 
     def t_at(self, s):
         """Times (s) at path positions ``s`` (mm)."""
@@ -62,6 +63,41 @@ class _Law:
         with np.errstate(divide="ignore", invalid="ignore"):
             h = np.where(un[i] + disc > 0, 2.0 * ds / (un[i] + disc), 0.0)
         return c[i] + np.minimum(h, width[i])
+
+
+def _law_positions_numpy(c, width, s, un, slope, tau, out):
+    """``_law_positions`` in numpy (the same numbers, for any ``c`` and ``tau``) for the
+    kernels' Python phase (jit.py) and where the kernel declines."""
+    i = np.clip(np.searchsorted(c, tau, side="right") - 1, 0, len(width) - 1)
+    h = np.minimum(tau - c[i], width[i])
+    out[:] = s[i] + un[i] * h + 0.5 * slope[i] * h * h
+    return True
+
+
+@kernel(python=_law_positions_numpy)
+def _law_positions(c, width, s, un, slope, tau, out):
+    """Into ``out``: the path positions (mm) of the law with nodes at times ``c`` (s),
+    positions ``s`` (mm), speeds ``un`` (mm/s) and each window's ``width`` (s) and
+    ``slope`` (mm/s^2), at the times ``tau`` (s), walking both in order. Returns False
+    (``out`` unusable) when ``c`` or ``tau`` decrease somewhere (or hold a NaN) or the law
+    has no window."""
+    n = len(width)
+    if n == 0:
+        return False
+    for a in (c, tau):
+        for i in range(len(a) - 1):
+            if not a[i] <= a[i + 1]:
+                return False
+    k = 0
+    for t in range(len(tau)):
+        while k < len(c) and c[k] <= tau[t]:
+            k += 1
+        i = min(max(k - 1, 0), n - 1)
+        h = tau[t] - c[i]
+        if not (h <= width[i] or h != h):     # as np.minimum (a NaN wins)
+            h = width[i]
+        out[t] = s[i] + un[i] * h + 0.5 * slope[i] * h * h
+    return True
 
 
 class TimeLaw:
@@ -264,8 +300,10 @@ class TimeLaw:
         keep = fixed | (s_all > prev_s + 1e-12)
         nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s_all, np.inf)[::-1])[::-1]
         keep &= fixed | (s_all < nxt_fixed_s - 1e-12)
-        s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
-        fixed, start_flag, opens, wide = fixed[keep], start_flag[keep], opens[keep], wide[keep]
+        if not keep.all():
+            s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
+            fixed, start_flag, opens, wide = fixed[keep], start_flag[keep], opens[keep], \
+                wide[keep]
         pos = self._positions(inc, s_all, k_all, fixed, start_flag)
         owner = np.where(start_flag, np.maximum(k_all - 1, 0), k_all)
         prev = np.vstack([self._last_pos[None, :], pos[:-1]]) if len(pos) else pos

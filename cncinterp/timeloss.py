@@ -199,21 +199,21 @@ class TimeLoss:
         first and last segment of its line, of each interval; the tick path is re-aligned
         with the table where each line begins."""
         m = len(line)
-        starts = np.flatnonzero(np.r_[True, line[1:] != line[:-1]])
-        offset = np.full(len(starts), np.nan)
-        lo = np.zeros(len(starts), np.int64)
-        hi = np.zeros(len(starts), np.int64)
+        starts = _run_starts(line)
+        offset, lo, hi = [], [], []          # per run of one line
         numbers = line[starts].tolist()
-        for r, (a, number) in enumerate(zip(starts.tolist(), numbers, strict=True)):
+        for a, number in zip(starts.tolist(), numbers, strict=True):
             if a > 0 or number != self.cur_line:
                 self.cur_line = number
                 self.span = self._next_span(number)
                 self.offset = (self.segs[self.span[1] - self.base][0] - s_before[a]
                                if self.span else np.nan)
-            if self.span is not None:
-                offset[r] = self.offset
-                lo[r], hi[r] = max(self.span[1] - self.base, 0), self.span[2] - self.base
-        reps = np.diff(np.r_[starts, m])
+            span = self.span
+            offset.append(self.offset if span is not None else np.nan)
+            lo.append(max(span[1] - self.base, 0) if span is not None else 0)
+            hi.append(span[2] - self.base if span is not None else 0)
+        offset, lo, hi = np.array(offset, float), np.array(lo, np.int64), np.array(hi, np.int64)
+        reps = np.diff(np.append(starts, m))
         s_tab = s_mid + np.repeat(offset, reps)
         s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
         known = np.isfinite(s_tab)
@@ -239,9 +239,9 @@ class TimeLoss:
         """Add time (one servo period per interval, or ``duration`` s), ideal time, length
         and the reference speed to each line's figures, run by run of intervals on one
         line."""
-        starts = np.flatnonzero(np.r_[True, eff_line[1:] != eff_line[:-1]])
+        starts = _run_starts(eff_line)
         if duration is None:
-            spent = self.T * np.diff(np.r_[starts, len(eff_line)])
+            spent = self.T * np.diff(np.append(starts, len(eff_line)))
         else:
             spent = np.add.reduceat(duration, starts)
         ideal_l = np.add.reduceat(ideal, starts)
@@ -300,6 +300,11 @@ class TimeLoss:
                 "lost_s": {k: v for k, v in self.lost.items()},
                 "reference_time_s": self.ideal_t, "total_lost_s": cycle - self.ideal_t,
                 "worst_lines": worst}
+
+
+def _run_starts(x):
+    """Indices where a run of equal values of ``x`` (m,) begins (0 first)."""
+    return np.flatnonzero(np.concatenate(([True], x[1:] != x[:-1])))
 
 
 @kernel
