@@ -82,17 +82,11 @@ def _law_positions(c, width, s, un, slope, tau, out):
     (``out`` unusable) when ``c`` or ``tau`` decrease somewhere (or hold a NaN) or the law
     has no window."""
     n = len(width)
-    if n == 0:
+    rank = np.empty(len(tau), np.int64)
+    if n == 0 or not _merge_rank(c, tau, rank, True):
         return False
-    for a in (c, tau):
-        for i in range(len(a) - 1):
-            if not a[i] <= a[i + 1]:
-                return False
-    k = 0
     for t in range(len(tau)):
-        while k < len(c) and c[k] <= tau[t]:
-            k += 1
-        i = min(max(k - 1, 0), n - 1)
+        i = min(max(rank[t] - 1, 0), n - 1)
         h = tau[t] - c[i]
         if not (h <= width[i] or h != h):     # as np.minimum (a NaN wins)
             h = width[i]
