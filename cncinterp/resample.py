@@ -212,8 +212,9 @@ class TimeLaw:
         f_opens = np.concatenate([np.ones(len(ex), bool), nxt_exact[ex], nxt_exact[fx],
                                   np.zeros(int(closes), bool)])
         kind = inc.kind
-        f_wide = np.isin(np.concatenate([self._kind_before[ex], kind[ex], kind[fx],
-                                         kind[-1:] if closes else []]), (WIDE, WIDE + CURVED))
+        f_kind = np.concatenate([self._kind_before[ex], kind[ex], kind[fx],
+                                 kind[-1:] if closes else []])
+        f_wide = (f_kind == WIDE) | (f_kind == WIDE + CURVED)
         order = np.lexsort((~f_opens, fs))
         knots = [a[order] for a in (fs, fk, f_start, f_opens, f_wide)]
         if len(fs):   # the corner is the end of one exact increment and the start of the next
@@ -373,11 +374,14 @@ def _servo_kinds(exact, opens, wide, rest, curved):
     corner, EDGE_IN / EDGE_OUT / EDGE where an exact increment (a flank, kept whole) starts,
     ends, or both (+ CURVED where such a flank is on a curve), RAMP elsewhere and at rest.
     ``exact``: the increment is exact; ``opens``: an exact one starts at its end."""
-    kind = np.select([exact & opens, opens, exact], [EDGE, EDGE_IN, EDGE_OUT], RAMP)
+    kind = np.full(len(exact), RAMP, np.int64)     # EDGE over EDGE_IN over EDGE_OUT
+    kind[exact] = EDGE_OUT
+    kind[opens] = EDGE_IN
+    kind[exact & opens] = EDGE
     kind[wide] = WIDE
     kind[(kind != RAMP) & curved] += CURVED
     kind[rest] = RAMP
-    return kind.astype(np.int64)
+    return kind
 
 
 def _half_ramps(a, b, kind):
