@@ -534,24 +534,43 @@ class ServoResampler:
 
     def _ramp_table(self, it: Timed):
         """Knot times and the velocity ramps of the increments ``it``: one at the start of
-        every increment, one more at every stop, sorted by centre time (s); see
-        ``_ramps_of``."""
+        every increment, one more at every stop, sorted by centre time (s)."""
         dt, inc = it.dt, it.inc
-        next_dt = np.append(dt[1:], self._pending.dt[0] if self._pending is not None
-                            else dt[-1])
-        first = float(ramp_widths(self._dt_prev, dt[0], self._kind_prev))
-        out = _ramps_of(dt, np.ascontiguousarray(inc.dx, float),
-                        np.ascontiguousarray(inc.pos, float), inc.rest_after, inc.hold,
-                        ramp_widths(dt, next_dt, inc.kind), first, self._at_rest,
-                        self._x_prev, self._w_prev, float(self._t_free), float(self._t_knot))
-        return out[:5], out[5], out[6], dt[0] if self._at_rest else first, out[7], out[8]
+        w = inc.dx / dt[:, None]
+        n = len(dt)
+        rest, hold = inc.rest_after, inc.hold
+        start_rest = np.empty(n, bool)
+        start_rest[0] = self._at_rest
+        start_rest[1:] = rest[:-1]
+        next_dt = np.concatenate([dt[1:], [self._pending.dt[0] if self._pending is not None
+                                           else dt[-1]]])
+        width_end = np.where(rest, dt, ramp_widths(dt, next_dt, inc.kind))
+        first = ramp_widths(self._dt_prev, dt[0], self._kind_prev)
+        width_start = np.concatenate([[first], width_end[:-1]])
+        width_start[start_rest] = dt[start_rest]
+        w_in = np.vstack([self._w_prev[None, :], w[:-1]])
+        w_in[start_rest] = 0.0
+        # Knot times. After a stop the next start ramp (width dt) begins when the end ramp
+        # (width dt) and the dwell are over.
+        extra = np.zeros(n)
+        sr = np.flatnonzero(start_rest[1:]) + 1
+        extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
+        base = self._t_free + 0.5 * dt[0] if self._at_rest else self._t_knot
+        t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
+        t_end = t_start + dt
+        x_start = np.vstack([self._x_prev[None, :], inc.pos[:-1]])
+        ramps = (t_start, width_start, x_start, w_in, w)    # t_start never decreases: in order
+        if rest.any():
+            ramps = _with_stop_ramps(ramps, t_end[rest], width_end[rest], inc.pos[rest],
+                                     w[rest])
+        return ramps, t_start, t_end, width_start, width_end, x_start, w
 
     def _ramps(self, it: Timed, final):
         period = self.period
         dt, inc = it.dt, it.inc
         n = len(dt)
         rest, hold = inc.rest_after, inc.hold
-        ramps, t_start, t_end, width_start0, width_end, w = self._ramp_table(it)
+        ramps, t_start, t_end, width_start, width_end, x_start, w = self._ramp_table(it)
         centre, width, x_c, v0, v1 = ramps
         r_start = centre - 0.5 * width
         # Ticks that are known now: before the ramp at the end of the last increment, or, at a
@@ -571,7 +590,7 @@ class ServoResampler:
         # starts, the line of the motion that came before).
         lines = inc.line[np.minimum(_rank(t_end, tau), n - 1)]
         if self._next_j and before.any():
-            lines[before & (tau < t_start[0] - 0.5 * width_start0)] = self._line
+            lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self._line
         # State for the next chunk.
         if len(js):
             self._next_j = int(js[-1]) + 1
@@ -587,105 +606,18 @@ class ServoResampler:
         return Ticks(pos, lines)
 
 
-def _ramps_of_numpy(dt, dx, pos, rest, hold, widths, first, at_rest, x_prev, w_prev, t_free,
-                    t_knot):
-    """``_ramps_of`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
-    w = dx / dt[:, None]
-    n = len(dt)
-    start_rest = np.empty(n, bool)
-    start_rest[0] = at_rest
-    start_rest[1:] = rest[:-1]
-    width_end = np.where(rest, dt, widths)
-    width_start = np.concatenate([[first], width_end[:-1]])
-    width_start[start_rest] = dt[start_rest]
-    w_in = np.vstack([w_prev[None, :], w[:-1]])
-    w_in[start_rest] = 0.0
-    extra = np.zeros(n)
-    sr = np.flatnonzero(start_rest[1:]) + 1
-    extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
-    base = t_free + 0.5 * dt[0] if at_rest else t_knot
-    t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
-    t_end = t_start + dt
-    x_start = np.vstack([x_prev[None, :], pos[:-1]])
-    centre = np.concatenate([t_start, t_end[rest]])
+def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
+    """The start ramps ``ramps`` (centre s, width s, position mm, velocities before and after
+    mm/s, in order of time) with the ramps to rest at the stops added (their centre and width
+    s, position mm and the velocity before mm/s), sorted by centre time."""
+    centre, width, x_c, v0, v1 = ramps
+    centre = np.concatenate([centre, centre_stop])
+    width = np.concatenate([width, width_stop])
+    x_c = np.concatenate([x_c, x_stop])
+    v0 = np.concatenate([v0, w_stop])
+    v1 = np.concatenate([v1, np.zeros_like(w_stop)])
     order = np.argsort(centre, kind="stable")
-    width = np.concatenate([width_start, width_end[rest]])[order]
-    x_c = np.concatenate([x_start, pos[rest]])[order]
-    v0 = np.concatenate([w_in, w[rest]])[order]
-    v1 = np.concatenate([w, np.zeros_like(w[rest])])[order]
-    return centre[order], width, x_c, v0, v1, t_start, t_end, width_end, w
-
-
-@kernel(python=_ramps_of_numpy)
-def _ramps_of(dt, dx, pos, rest, hold, widths, first, at_rest, x_prev, w_prev, t_free,
-              t_knot):
-    """The velocity ramps of increments ``dx`` (n, d) mm ending at ``pos`` (mm), with sample
-    times ``dt`` (s), stops ``rest`` and dwells ``hold`` (s) there: a ramp of width (s)
-    ``widths`` at the end of each (dt at a stop), ``first`` at the start of the first, dt
-    after a stop; ``at_rest``, ``x_prev`` (mm), ``w_prev`` (mm/s), ``t_free``, ``t_knot`` (s)
-    the state before them (ServoResampler). After a stop the next start ramp begins when the
-    stop's ramp and the dwell are over. Returns the ramps sorted by centre time (centre s,
-    width s, position mm at the centre, velocities before and after mm/s; the ramps into
-    the stops merged in after the start ramps of the same time), each increment's start and
-    end knot time (s), its end ramp's width (s) and its velocity (mm/s)."""
-    n, d = dx.shape
-    stops = 0
-    for i in range(n):
-        stops += rest[i]
-    m = n + stops
-    centre, width = np.empty(m), np.empty(m)
-    x_c, v0, v1 = np.empty((m, d)), np.empty((m, d)), np.empty((m, d))
-    t_start, t_end, width_end = np.empty(n), np.empty(n), np.empty(n)
-    w = np.empty((n, d))
-    base = t_free + 0.5 * dt[0] if at_rest else t_knot
-    acc = 0.0
-    for i in range(n):
-        for j in range(d):
-            w[i, j] = dx[i, j] / dt[i]
-        width_end[i] = dt[i] if rest[i] else widths[i]
-        if i > 0:                        # as np.cumsum of dt[:-1] + extra[1:]
-            x = dt[i - 1]
-            if rest[i - 1]:
-                x = dt[i - 1] + (0.5 * dt[i - 1] + hold[i - 1] + 0.5 * dt[i])
-            acc = x if i == 1 else acc + x
-        t_start[i] = base + (acc if i > 0 else 0.0)
-        t_end[i] = t_start[i] + dt[i]
-    k = 0                                # merge the stop ramps (in order) after the starts
-    r = 0
-    for i in range(n):
-        while r < n and not rest[r]:
-            r += 1
-        while r < n and t_end[r] < t_start[i]:
-            _stop_ramp(k, r, t_end, width_end, pos, w, centre, width, x_c, v0, v1)
-            k += 1
-            r += 1
-            while r < n and not rest[r]:
-                r += 1
-        start_rest = at_rest if i == 0 else rest[i - 1]
-        centre[k] = t_start[i]
-        width[k] = dt[i] if start_rest else (first if i == 0 else width_end[i - 1])
-        for j in range(d):
-            x_c[k, j] = x_prev[j] if i == 0 else pos[i - 1, j]
-            v0[k, j] = 0.0 if start_rest else (w_prev[j] if i == 0 else w[i - 1, j])
-            v1[k, j] = w[i, j]
-        k += 1
-    while r < n:
-        if rest[r]:
-            _stop_ramp(k, r, t_end, width_end, pos, w, centre, width, x_c, v0, v1)
-            k += 1
-        r += 1
-    return centre, width, x_c, v0, v1, t_start, t_end, width_end, w
-
-
-@kernel
-def _stop_ramp(k, r, t_end, width_end, pos, w, centre, width, x_c, v0, v1):
-    """Row ``k`` of the ramps: the ramp to rest at the end of increment ``r`` (_ramps_of)."""
-    centre[k] = t_end[r]
-    width[k] = width_end[r]
-    for j in range(pos.shape[1]):
-        x_c[k, j] = pos[r, j]
-        v0[k, j] = w[r, j]
-        v1[k, j] = 0.0
+    return centre[order], width[order], x_c[order], v0[order], v1[order]
 
 
 def _rank(edges, keys, side="right"):
