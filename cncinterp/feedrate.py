@@ -64,8 +64,9 @@ def ramp_widths(a, b, kind):
     a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
     kind = np.broadcast_to(kind, a.shape)
     width = np.array(np.minimum(a, b), dtype=float)   # an array even for scalars: written below
-    for i in np.flatnonzero(kind >= EDGE_IN):      # the few knots around exact corners
-        width.flat[i] = window(float(a.flat[i]), float(b.flat[i]), int(kind.flat[i]))
+    for i in np.flatnonzero(kind >= EDGE_IN):      # the few knots around exact corners:
+        # window's Python function gives the kernel's bits, without a dispatcher to load
+        width.flat[i] = window.py_func(float(a.flat[i]), float(b.flat[i]), int(kind.flat[i]))
     return width
 
 
@@ -492,7 +493,7 @@ def optimize(dx, dt, rest_after, kinds, inv_amax, lo, start):
 
 @kernel
 def _final_rows(length, dt_start, rest_after, done, window_mm, inv_amax_max):
-    """FeedrateStage._cut over the buffer's arrays (length mm, dt_start s, rest_after), with
+    """The final rows of a feedrate stage's buffer (length mm, dt_start s, rest_after), with
     ``done`` knots processed: one past the last processed full stop, or past the last
     increment (but for the last 16 processed) whose path to the end (mm, summed from the
     end as np.cumsum of the reversed lengths) exceeds the backtracking's reach."""
@@ -518,6 +519,21 @@ def _final_rows(length, dt_start, rest_after, done, window_mm, inv_amax_max):
         if i < done - 16 and tail > reach:   # and a few increments always
             return max(cut, i + 1)
     return cut
+
+
+@kernel
+def _optimize_window(dx, dt, rest_after, kinds, inv_amax, lo, start, length, dt_start,
+                     window_mm, inv_amax_max, final):
+    """A feedrate stage's step over its buffer (FeedrateStage._run), one kernel to load:
+    ``optimize`` from knot ``start`` on, then the index up to which the buffer is final
+    (all of it when ``final``; else ``_final_rows``: the last processed full stop, or what
+    lies more than the backtracking's reach behind the newest increment). Returns (next
+    knot to process, overflow count, that index)."""
+    done, overflow = optimize(dx, dt, rest_after, kinds, inv_amax, lo, start)
+    if final:
+        return done, overflow, len(dt)
+    return done, overflow, _final_rows(length, dt_start, rest_after, done, window_mm,
+                                       inv_amax_max)
 
 
 @dataclass(frozen=True)
@@ -585,20 +601,14 @@ class FeedrateStage:
             return None
         return self._run(final=True)
 
-    def _cut(self, b):
-        """Index up to which the buffer is final: the last processed full stop, or what lies
-        more than the backtracking's reach behind the newest increment."""
-        return _final_rows(b.length, b.dt_start, b.inc.rest_after, self._processed,
-                           self.window_mm, self.inv_amax.max())
-
     def _run(self, final):
         b = self._buf
         dx = np.ascontiguousarray(b.inc.dx, float)
-        self._processed, over = optimize(dx, b.dt, b.inc.rest_after, b.kind, self.inv_amax,
-                                         self._guard, self._processed)
+        self._processed, over, cut = _optimize_window(
+            dx, b.dt, b.inc.rest_after, b.kind, self.inv_amax, self._guard, self._processed,
+            b.length, b.dt_start, self.window_mm, self.inv_amax.max(), final)
         self.overflow += over
         n = len(b)
-        cut = n if final else self._cut(b)
         lo = self._guard
         if cut <= lo:
             return None
