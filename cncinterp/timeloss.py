@@ -169,10 +169,9 @@ class TimeLoss:
         d = row_norms(dx)
         cum = self.s_tick + np.cumsum(d)
         self.s_tick = float(cum[-1])
-        k, s_tab, first, last = self._locate(line, cum - d, cum - 0.5 * d)
-        tab = self._table()
-        ratio, part, ideal, eff_line, vref = self._classify(dx, d, dt, k, s_tab, first, last,
-                                                            line, tab)
+        runs = self._locate(line, cum - d)
+        ratio, part, ideal, eff_line, vref = self._classify(dx, d, dt, cum - 0.5 * d, runs,
+                                                            line, self._table())
         count = np.bincount(part, minlength=len(PARTS))
         ideal_p = np.bincount(part, ideal, minlength=len(PARTS))
         spent = None if duration is None else np.bincount(part, duration, minlength=len(PARTS))
@@ -194,11 +193,11 @@ class TimeLoss:
         l1 = np.array([-1 if x is None else x for x in cols[6]], np.int64)
         return s0, s1, v, e0, e1, l0, l1
 
-    def _locate(self, line, s_before, s_mid):
-        """Segment (index into the live table, -1: none), table path position (mm), and the
-        first and last segment of its line, of each interval; the tick path is re-aligned
-        with the table where each line begins."""
-        m = len(line)
+    def _locate(self, line, s_before):
+        """The runs of intervals on one line: where each starts, the offset (mm) from the
+        tick path (``s_before``, mm, before each interval) to the table's (NaN: the line has
+        no segment), and the first and last segment of its line (indices into the live
+        table); the tick path is re-aligned with the table where each line begins."""
         starts = _run_starts(line)
         offset, lo, hi = [], [], []          # per run of one line
         numbers = line[starts].tolist()
@@ -212,25 +211,17 @@ class TimeLoss:
             offset.append(self.offset if span is not None else np.nan)
             lo.append(max(span[1] - self.base, 0) if span is not None else 0)
             hi.append(span[2] - self.base if span is not None else 0)
-        offset, lo, hi = np.array(offset, float), np.array(lo, np.int64), np.array(hi, np.int64)
-        reps = np.diff(np.append(starts, m))
-        s_tab = s_mid + np.repeat(offset, reps)
-        s1 = np.fromiter((sg[1] for sg in self.segs), float, len(self.segs))
-        known = np.isfinite(s_tab)
-        s_tab = np.where(known, s_tab, 0.0)
-        first, last = np.repeat(lo, reps), np.repeat(hi, reps)
-        k = np.clip(np.searchsorted(s1, s_tab), first, last)
-        k[~known] = -1
-        return k, s_tab, first, last
+        return starts, np.array(offset, float), np.array(lo, np.int64), np.array(hi, np.int64)
 
-    def _classify(self, dx, d, dt, k, s_tab, first, last, line, tab):
-        """Per interval (of ``dt`` s): v / v_ref, part (index into PARTS), ideal time d / v_ref (s), the
-        line it counts on, and v_ref (mm/s; 0 at rest)."""
+    def _classify(self, dx, d, dt, s_mid, runs, line, tab):
+        """Per interval (of ``dt`` s, its middle at ``s_mid`` mm on the tick path, in the
+        ``runs`` of ``_locate``): v / v_ref, part (index into PARTS), ideal time d / v_ref
+        (s), the line it counts on, and v_ref (mm/s; 0 at rest)."""
         m = len(d)
         ratio, ideal, vref = np.empty(m), np.empty(m), np.empty(m)
         part, eff_line = np.empty(m, np.int64), np.empty(m, np.int64)
         s0, s1, v_seg, e0, e1, l0, l1 = tab
-        classify_intervals(np.ascontiguousarray(dx), d, k, s_tab, first, last, line, s0, s1,
+        classify_intervals(np.ascontiguousarray(dx), d, s_mid, *runs, line, s0, s1,
                            v_seg, e0.astype(np.int64), e1.astype(np.int64), l0, l1,
                            self.vmax, self.amax, dt, ratio, part, ideal, eff_line, vref)
         return ratio, part, ideal, eff_line, vref
@@ -308,21 +299,30 @@ def _run_starts(x):
 
 
 @kernel
-def classify_intervals(dx, d, k, s_tab, first, last, line, s0, s1, v_seg, e0, e1, l0, l1,
-                       vmax, amax, dt, ratio, part, ideal, eff_line, vref):
+def classify_intervals(dx, d, s_mid, starts, offset, lo, hi, line, s0, s1, v_seg, e0, e1, l0,
+                       l1, vmax, amax, dt, ratio, part, ideal, eff_line, vref):
     """The module docstring's rules, interval by interval: increments dx (m, n) mm of length
-    d (m,) mm, segment k (m,; -1: none) in the table (s0, s1 mm, v_seg mm/s, end events e0,
-    e1, stop lines l0, l1), the first and last segment of its line, table path position
-    s_tab (m,) mm, source line (m,), duration dt (m,) s. Fills
+    d (m,) mm, the middle of each at s_mid (m,) mm on the tick path, source line (m,),
+    duration dt (m,) s. The intervals of run r (from starts[r], as TimeLoss._locate gives
+    them) are at table path position s_mid + offset[r] (mm; not finite: no segment), on
+    the segment of the table (s0, s1 mm, v_seg mm/s, end events e0, e1, stop lines l0, l1)
+    that holds it, within the first and last segment of their line, lo[r] .. hi[r]. Fills
     ratio = v / v_ref, part (index into PARTS), ideal = d / v_ref (s), eff_line (the line
     the interval counts on) and vref (mm/s, 0 at rest)."""
+    r = -1
     for j in range(len(d)):
-        kj = k[j]
+        if r + 1 < len(starts) and j == starts[r + 1]:
+            r += 1
+        s_tab, first, last, kj = s_mid[j] + offset[r], lo[r], hi[r], -1
+        if np.isfinite(s_tab):
+            kj = min(max(np.searchsorted(s1, s_tab), first), last)   # as np.clip
+        else:
+            s_tab = 0.0
         eff_line[j] = line[j]
         back = ahead = 0.0
         if kj >= 0:
-            back = max(s_tab[j] - s0[kj], 0.0)
-            ahead = max(s1[kj] - s_tab[j], 0.0)
+            back = max(s_tab - s0[kj], 0.0)
+            ahead = max(s1[kj] - s_tab, 0.0)
         if d[j] <= 0.0:
             ratio[j], part[j], ideal[j], vref[j] = 0.0, 3, 0.0, 0.0
             if kj >= 0:
@@ -346,9 +346,9 @@ def classify_intervals(dx, d, k, s_tab, first, last, line, s0, s1, v_seg, e0, e1
             continue
         part[j] = 1
         if kj >= 0:       # joins are between source lines: measured to the line's ends
-            back = max(s_tab[j] - s0[first[j]], 0.0)
-            ahead = max(s1[last[j]] - s_tab[j], 0.0)
-            event = e0[first[j]] if back <= ahead else e1[last[j]]
+            back = max(s_tab - s0[first], 0.0)
+            ahead = max(s1[last] - s_tab, 0.0)
+            event = e0[first] if back <= ahead else e1[last]
             radius = NEIGHBOURHOOD * v * v / (2.0 * d[j] / a_inv)
             if event == JOIN and min(back, ahead) <= radius:
                 part[j] = 2
