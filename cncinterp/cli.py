@@ -33,6 +33,15 @@ class _Failure(click.ClickException):
         click.echo(self.message, err=True)
 
 
+class _Internal(click.ClickException):
+    """A failure of cncinterp itself, not of its input (exit code 1)."""
+
+    exit_code = 1
+
+    def show(self, file=None):
+        click.echo(self.message, err=True)
+
+
 class _Terminated(BaseException):
     """SIGTERM, raised where the program is so that output files are cleaned up as on
     SIGINT."""
@@ -362,16 +371,17 @@ def _macro_options(program, subroutine_path):
     return {"program_dir": folder, "subroutine_path": dirs,
             "block_delete": meta.get("block_delete", False), "exact": meta.get("exact", False),
             "feed_override": meta.get("feed_override", 100.0) / 100.0,
-            "processes": _processes(program, meta.get("processes", "auto"))}
+            "processes": _processes(program, meta.get("processes", "auto")),
+            "poll": _check_signals}
 
 
 def _processes(program, choice) -> int:
     """How many processes plan ``program`` (--processes ``choice``): auto gives two for a
     program over SHORT_PROGRAM_BYTES (a file's size; for stdin, the bytes waiting when plan
-    began: _short_program) where os.fork exists and two CPUs are ours, else one."""
-    if not hasattr(os, "fork"):
+    began: _short_program) on Linux where two CPUs are ours, else one."""
+    if not sys.platform.startswith("linux"):
         if choice == "2":
-            raise _Failure("--processes 2 needs os.fork, which this system lacks")
+            raise _Failure("--processes 2 needs Linux (fork, memfd, SEQPACKET sockets)")
         return 1
     if choice != "auto":
         return int(choice)
@@ -452,6 +462,7 @@ def _produce(output, work, name, summary_file=None):
     the summary it returns to ``summary_file`` (a file, - for stdout, or None) before the
     output file is put in place, so that either both land or neither. Bad input becomes one
     ``NAME:LINE: message`` line and exit code 2, an OS error one ``PATH: reason`` line."""
+    from .front_process import FrontProcessError
     from .gcode import GCodeError
     from .output import TrajectoryFormatError, atomic_output
 
@@ -472,6 +483,8 @@ def _produce(output, work, name, summary_file=None):
         return result
     except (GCodeError, TrajectoryFormatError) as exc:
         raise _Failure(f"{name}:{exc.line}: {exc.message}") from None
+    except FrontProcessError as exc:
+        raise _Internal(f"{name}: {str(exc).splitlines()[0]}") from None
     except BrokenPipeError:
         sys.stderr.close()
         sys.exit(0)

@@ -40,6 +40,7 @@ import struct
 import sys
 import tempfile
 import traceback
+from collections import deque
 
 import numpy as np
 
@@ -60,7 +61,7 @@ class ForkedFront:
     """planner.Front run in a child process (see the module docstring); ``timeloss`` gets
     the program side's events."""
 
-    def __init__(self, lines, machine, timeloss, options: dict):
+    def __init__(self, lines, machine, timeloss, options: dict, poll=None):
         from .jit import load_numba
 
         load_numba()                       # once, here: the child inherits it
@@ -69,15 +70,27 @@ class ForkedFront:
         # Python's advice before a fork; here it also spares both processes' full
         # collections numba's 10^5 objects (a full collection took 0.07 s on hsm_pocket).
         gc.freeze()
-        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        pid = os.fork()
-        if pid == 0:                       # the child: never returns
-            ours.close()
-            _serve(_Channel(theirs), lines, machine, options)
+        ours = theirs = None
+        try:
+            ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+            parent = os.getpid()
+            pid = os.fork()
+            if pid == 0:                   # the child: never returns
+                try:
+                    ours.close()
+                    _serve(_Channel(theirs), lines, machine, options, parent)
+                finally:
+                    os._exit(1)
+        except BaseException:
+            gc.unfreeze()
+            for sock in (ours, theirs):
+                if sock is not None:
+                    sock.close()
+            raise
         theirs.close()
         self._pid = pid
         self._channel = _Channel(ours)
-        self._tl, self._machine = timeloss, machine
+        self._tl, self._machine, self._poll = timeloss, machine, poll
         self._segments: dict = {}          # ordinal -> Segment, of the records in hand
         self._reports = None
 
@@ -90,20 +103,26 @@ class ForkedFront:
         return received if STAGE1_IN_CHILD else stage1_outputs(received, self._machine)
 
     def _received(self):
-        """What the child sends, in order."""
+        """What the child sends, in order; ``poll()`` (if given) before each."""
         try:
             while True:
+                if self._poll is not None:
+                    self._poll()
                 try:
                     kind, events, segments, payload = self._channel.receive()
                 except EOFError:
                     raise FrontProcessError(
-                        f"the front process ended without finishing ({self._status()})")
+                        f"the front process ended without finishing ({self._status()})") \
+                        from None
                 self._tl.replay(events)
                 if kind == "end":
                     self._reports = payload
                     return
                 if kind == "error":
-                    raise payload
+                    try:
+                        raise payload
+                    finally:
+                        del payload        # no cycle through the traceback
                 yield self._restored(payload, segments)
         finally:
             self.close()
@@ -115,19 +134,28 @@ class ForkedFront:
     def close(self):
         """Stop the child (if still running) and reap it; unfreeze the collector."""
         if self._pid:
-            gc.unfreeze()
-            pid, self._pid = self._pid, 0
             if self._reports is None:
-                os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            self._channel.close()
+                os.kill(self._pid, signal.SIGKILL)
+            self._reap()
 
     def _status(self) -> str:
+        """Reap the child that ended early; how it ended, in words."""
+        status = self._reap()
+        if status is None:
+            return "its status is unknown"
+        code = os.waitstatus_to_exitcode(status)
+        return f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+
+    def _reap(self):
+        """Wait for the child; its wait status (None where SIGCHLD is ignored)."""
         gc.unfreeze()
-        pid, self._pid = self._pid, 0
-        _, status = os.waitpid(pid, 0)
+        try:
+            _, status = os.waitpid(self._pid, 0)
+        except ChildProcessError:          # the caller ignores SIGCHLD: reaped already
+            status = None
+        self._pid = 0
         self._channel.close()
-        return f"wait status {status}"
+        return status
 
     def _restored(self, x, segments):
         """``x`` with the segment column of its Increments rebuilt from the segments sent."""
@@ -167,13 +195,14 @@ def _with_increments(x, inc):
     return dataclasses.replace(x, inc=inc)
 
 
-def _serve(channel, lines, machine, options):
+def _serve(channel, lines, machine, options, parent):
     """The child: run the Front, send its records on ``channel``, exit."""
     from .planner import Front, stage1_outputs
     from .timeloss import ProgramEvents
 
     code = 1
     try:
+        _die_with(parent)
         with channel:
             send = _Sender(channel)
             side = ProgramEvents(machine)
@@ -196,15 +225,32 @@ def _serve(channel, lines, machine, options):
             os._exit(code)
 
 
+def _die_with(parent):
+    """Have Linux kill this process when ``parent`` (its pid) dies (prctl's
+    PR_SET_PDEATHSIG), so that a child in a long loop without motion, which sends nothing
+    for a while, does not outlive a parent killed by SIGKILL. Elsewhere, nothing."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:             # it died before the call
+        os._exit(1)
+
+
 def _transportable(exc):
-    """``exc`` if it survives pickling, else a FrontProcessError with its traceback."""
-    text = "".join(traceback.format_exception(exc))
+    """``exc`` if it survives pickling, else a FrontProcessError naming it; either way with
+    the child's traceback as a note."""
+    note = "in the front process:\n" + "".join(traceback.format_exception(exc))
     try:
         pickle.loads(pickle.dumps(exc))
-        exc.__notes__ = [*getattr(exc, "__notes__", []), "in the front process:\n" + text]
-        return exc
     except Exception:
-        return FrontProcessError(text)
+        exc = FrontProcessError(f"the front process failed: {type(exc).__name__}: {exc}")
+    exc.__notes__ = [*getattr(exc, "__notes__", []), note]
+    return exc
 
 
 class _Sender:
@@ -272,18 +318,21 @@ def _segment(cls, rest, names, shapes, data):
 
 class _Channel:
     """One end of the child-to-caller channel: a Unix SEQPACKET socket that carries, per
-    message, a header and the descriptor of an unlinked file in memory (os.memfd_create)
-    holding the message's pickle and its out-of-band array buffers (pickle protocol 5), each
-    at a multiple of ALIGN bytes. The receiver maps the file and unpickles the arrays in
-    place: no copy through a pipe (which cost more than a third of a second of CPU on
-    hsm_pocket). It acknowledges each message; the sender waits once WINDOW are unread."""
+    message, its size and the descriptor of an unlinked file in memory (os.memfd_create).
+    The file holds a table of spans (count, then offset and length of each), the message's
+    pickle and its out-of-band array buffers (pickle protocol 5), each at a multiple of
+    ALIGN bytes. The receiver maps the file and unpickles the arrays in place: no copy
+    through a pipe (which cost more than a third of a second of CPU on hsm_pocket). It
+    acknowledges each message; the sender waits while more than WINDOW messages, or more
+    than BYTES_AHEAD bytes in more than one message, are unread."""
 
-    WINDOW = 3
+    WINDOW = 16
+    BYTES_AHEAD = 64 << 20
     ALIGN = 64
 
     def __init__(self, sock):
         self.sock = sock
-        self.ahead = 0
+        self.unread = deque()              # sizes (bytes) of the messages not acknowledged
 
     def __enter__(self):
         return self
@@ -299,7 +348,8 @@ class _Channel:
         head = io.BytesIO()
         _SegmentPickler(head, protocol=5, buffer_callback=buffers.append).dump(obj)
         parts = [head.getbuffer()] + [b.raw() for b in buffers]
-        spans, chunks, at = [], [], 0
+        table = 8 * (1 + 2 * len(parts))
+        spans, chunks, at = [len(parts)], [None], table
         for part in parts:
             pad = -at % self.ALIGN
             if pad:
@@ -307,40 +357,53 @@ class _Channel:
             spans += [at + pad, part.nbytes]
             chunks.append(part)
             at += pad + part.nbytes
+        chunks[0] = struct.pack(f"<{len(spans)}q", *spans)
         fd = _memory_file()
         try:
             _write_all(fd, chunks)
-            socket.send_fds(self.sock, [struct.pack(f"<{len(spans)}q", *spans)], [fd])
+            socket.send_fds(self.sock, [struct.pack("<q", at)], [fd])
         finally:
             os.close(fd)
-        self.ahead += 1
-        self._await(self.WINDOW)
+        self.unread.append(at)
+        while len(self.unread) > self.WINDOW or \
+                len(self.unread) > 1 and sum(self.unread) > self.BYTES_AHEAD:
+            self._acknowledged()
 
     def drain(self):
         """Wait until every message sent has been received (then closing loses none)."""
-        self._await(0)
+        while self.unread:
+            self._acknowledged()
 
-    def _await(self, ahead):
-        while self.ahead > ahead:
-            if not self.sock.recv(1):
-                raise EOFError("the receiver has gone")
-            self.ahead -= 1
+    def _acknowledged(self):
+        if not self.sock.recv(1):
+            raise EOFError("the receiver has gone")
+        self.unread.popleft()
 
     def receive(self):
         """The next message; EOFError when the sender has closed its end."""
-        header, fds, _, _ = socket.recv_fds(self.sock, 1 << 16, 1)
-        if not header or not fds:
+        try:
+            header, fds, flags, _ = socket.recv_fds(self.sock, 64, 1)
+        except ConnectionResetError:       # the sender died with acknowledgements unread
+            raise EOFError("the sender has gone") from None
+        if not header or not fds or flags & (socket.MSG_TRUNC | socket.MSG_CTRUNC):
             for fd in fds:
                 os.close(fd)
+            if header and fds:
+                raise FrontProcessError("a message from the front process was truncated")
             raise EOFError("the sender has gone")
-        spans = struct.unpack(f"<{len(header) // 8}q", header)
         try:
-            view = memoryview(mmap.mmap(fds[0], spans[-2] + spans[-1], flags=_MAP_FLAGS))
+            view = memoryview(mmap.mmap(fds[0], struct.unpack("<q", header)[0],
+                                        flags=_MAP_FLAGS))
         finally:
             os.close(fds[0])
-        pieces = [view[at:at + n] for at, n in zip(spans[::2], spans[1::2])]
+        n = struct.unpack_from("<q", view)[0]
+        spans = struct.unpack_from(f"<{2 * n}q", view, 8)
+        pieces = [view[at:at + size] for at, size in zip(spans[::2], spans[1::2])]
         obj = pickle.loads(pieces[0], buffers=pieces[1:])
-        self.sock.send(b"k")
+        try:
+            self.sock.send(b"k")
+        except (BrokenPipeError, ConnectionResetError):
+            pass                           # the sender has gone: the next receive says so
         return obj
 
 

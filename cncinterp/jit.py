@@ -152,11 +152,14 @@ def _load_numba():
     scipy.linalg (0.15-0.2 s of CPU, a quarter of numba's start-up) so that np.dot and its
     kin may call BLAS in compiled code; no kernel calls them, so unless scipy.linalg is
     loaded already the probe is answered "absent". Only numba's choice of its own loop over
-    BLAS in such calls depends on it; scipy.linalg imports as usual afterwards."""
+    BLAS in such calls depends on it (np.convolve and np.correlate in other numba code of
+    this process then take numba's loop); scipy.linalg imports as usual afterwards."""
     import sys
 
+    from numba.core import entrypoints
     from numba.core.registry import cpu_target
 
+    entrypoints.init_all()                # numba's extensions load as usual, first
     probe = "scipy.linalg" not in sys.modules
     if probe:
         sys.meta_path.insert(0, _ScipyLinalgAbsent)

@@ -389,7 +389,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0,
-                 time_only=False, processes: int = 1) -> dict:
+                 time_only=False, processes: int = 1, poll=None) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
@@ -398,7 +398,9 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
     and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
     ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
-    (front_process.py: the same output, on two cores). Raises gcode.GCodeError."""
+    (front_process.py, Linux: the same output, on two cores), calling ``poll()`` before
+    each record it receives (the CLI raises a signal noted there). Raises
+    gcode.GCodeError."""
     from .output import TrajectoryWriter
     from .smooth import SMOOTHERS
     from .timeloss import TimeLoss
@@ -415,7 +417,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                "block_delete": block_delete, "exact": exact, "feed_override": feed_override}
     if processes > 1:
         from .front_process import ForkedFront
-        front = ForkedFront(lines, machine, tl, options)
+        front = ForkedFront(lines, machine, tl, options, poll)
     else:
         front = Front(lines, machine, tl, options)
     try:

@@ -91,23 +91,30 @@ class _ProgramSide:
 
 class ProgramEvents(_ProgramSide):
     """The program side of a TimeLoss kept in another process: ``lines`` and ``watch``
-    record their events, ``take()`` hands them over (and forgets them) for TimeLoss.replay."""
+    record their events, ``take()`` hands them over (and forgets them) for TimeLoss.replay.
+    What is held between two takes is bounded by the segments: a line's text is kept once
+    (the last), and of a run of Stops only the first and the last count."""
 
     def __init__(self, machine):
         self.rapid = np.asarray(machine.rapid, float)
+        self._texts: dict = {}
         self._events = []
 
     def note_text(self, number, text):
-        self._events.append(("note_text", number, text))
+        self._texts[number] = text
 
     def stop_at(self, line):
-        self._events.append(("stop_at", line))
+        if len(self._events) >= 2 and self._events[-1][0] == self._events[-2][0] == "stop_at":
+            self._events[-1] = ("stop_at", line)
+        else:
+            self._events.append(("stop_at", line))
 
     def extent(self, line, length, v_ref):
         self._events.append(("extent", line, length, v_ref))
 
     def take(self) -> list:
-        events, self._events = self._events, []
+        events = [("note_text", n, t) for n, t in self._texts.items()] + self._events
+        self._texts, self._events = {}, []
         return events
 
 

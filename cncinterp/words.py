@@ -70,7 +70,7 @@ class GCodeError(ValueError):
         self.message = message
 
     def __reduce__(self):
-        return type(self), (self.line, self.message)
+        return type(self), (self.line, self.message), self.__dict__
 
 
 @dataclass

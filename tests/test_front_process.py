@@ -210,3 +210,197 @@ def test_a_long_program_on_stdin_plans_in_two_processes(monkeypatch):
             assert cli._processes("-", "auto") == processes
             assert stream.read() == data                  # peeking consumed nothing
         assert called == python_first
+
+
+# -- failures of the second process and of its caller ------------------------------------------
+
+LOOP = "G21 G90\n#1 = 0\nO100 while [#1 LT 20000000]\n#1 = [#1 + 1]\nO100 endwhile\nM2\n"
+
+
+def test_a_child_that_dies_is_one_line_and_exit_code_1(tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    import cncinterp.front_process as fp
+    from cncinterp.cli import main
+
+    monkeypatch.setattr(fp, "_serve", lambda *a: os._exit(9))
+    with open(HSM) as f:
+        (tmp_path / "p.nc").write_text(f.read())
+    out = tmp_path / "p.csv"
+    result = CliRunner().invoke(main, ["plan", str(tmp_path / "p.nc"), "-o", str(out),
+                                       "--processes", "2"])
+    assert result.exit_code == 1
+    assert result.output.strip() == (f"{tmp_path / 'p.nc'}: the front process ended without "
+                                     "finishing (exit code 9)")
+    assert not out.exists()
+    _no_children()
+
+
+def test_a_child_killed_mid_stream_is_reported(xyz, monkeypatch):
+    """SIGKILL to the child while the caller works: FrontProcessError, never a silent end."""
+    import signal
+
+    import cncinterp.front_process as fp
+    from cncinterp.front_process import FrontProcessError
+
+    pids = []
+    real = fp.ForkedFront.__init__
+
+    def init(self, *a, **k):
+        real(self, *a, **k)
+        pids.append(self._pid)
+    monkeypatch.setattr(fp.ForkedFront, "__init__", init)
+
+    def observer(pos, line):
+        if pids:
+            os.kill(pids.pop(), signal.SIGKILL)
+    with open(HSM) as f:
+        text = f.read()
+    with pytest.raises(FrontProcessError, match="killed by signal 9"):
+        plan_program(lines_of(text), xyz, io.BytesIO(), observer=observer, processes=2)
+    _no_children()
+
+
+def test_poll_is_called_for_each_record_and_may_stop_the_plan(xyz):
+    """The CLI passes its signal check as ``poll``: a time-only plan, which writes nothing,
+    still stops on a signal that reached only the caller."""
+    calls = []
+
+    def poll():
+        calls.append(1)
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+    with open(HSM) as f:
+        text = f.read()
+    with pytest.raises(KeyboardInterrupt):
+        plan_program(lines_of(text), xyz, None, time_only=True, processes=2, poll=poll)
+    assert len(calls) == 5
+    _no_children()
+
+
+def test_a_message_of_many_buffers_arrives_whole():
+    """A record of thousands of splines carries thousands of out-of-band buffers: the span
+    table travels in the memory file, not in the socket's packet."""
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    sender, receiver = _Channel(a), _Channel(b)
+    arrays = [np.full(3 + i % 5, float(i)) for i in range(9000)]
+    sender.send(arrays)
+    got = receiver.receive()
+    assert len(got) == 9000 and all(np.array_equal(x, y) for x, y in zip(arrays, got))
+    sender.close()
+    receiver.close()
+
+
+def test_the_sender_waits_on_bytes_as_well_as_messages():
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    sender = _Channel(a)
+    sender.BYTES_AHEAD = 1 << 16
+    sender.send(np.zeros(10_000))                    # 80 kB: over the bytes, but alone
+    a.settimeout(0.2)
+    with pytest.raises(TimeoutError):
+        sender.send(np.zeros(10))
+    sender.close()
+    b.close()
+
+
+def test_program_events_hold_one_text_per_line_and_the_ends_of_a_run_of_stops(xyz):
+    from cncinterp.timeloss import ProgramEvents, TimeLoss
+
+    side = ProgramEvents(xyz)
+    for i in range(1000):
+        side.note_text(7, f"text {i}")
+        side.stop_at(10 + i)
+    events = side.take()
+    assert events == [("note_text", 7, "text 999"), ("stop_at", 10), ("stop_at", 1009)]
+    tl = TimeLoss(xyz)
+    tl.replay(events)
+    assert tl.texts == {7: "text 999"} and tl.last_stop_line == 1009 and side.take() == []
+
+
+def test_the_child_dies_with_its_parent(tmp_path):
+    """A parent killed by SIGKILL takes the child with it, even while the child runs a long
+    loop without motion and so sends nothing."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(f"""
+import sys
+import cncinterp.front_process as fp
+from cncinterp.config import preset
+from cncinterp.planner import plan_program
+real = fp.ForkedFront.__init__
+def init(self, *a, **k):
+    real(self, *a, **k)
+    print(self._pid, flush=True)
+fp.ForkedFront.__init__ = init
+plan_program(enumerate({LOOP!r}.splitlines(), 1), preset("table5.1-xyz"), None, processes=2)
+""")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE)
+    child = int(proc.stdout.readline())
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    deadline = time.time() + 10
+    while time.time() < deadline:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    os.kill(child, signal.SIGKILL)
+    pytest.fail("the child outlived its parent")
+
+
+def test_a_caller_that_ignores_sigchld(xyz):
+    import signal
+
+    previous = signal.signal(signal.SIGCHLD, signal.SIG_IGN)
+    try:
+        assert _plan(MIXED, xyz, 2) == _plan(MIXED, xyz, 1)
+    finally:
+        signal.signal(signal.SIGCHLD, previous)
+
+
+def test_an_error_leaves_no_descriptor_open(xyz):
+    """The exception from the child does not keep the look-ahead (its memory files) alive."""
+    import gc
+
+    bad = MIXED.replace("G1 Y10 F600", "G1 Y10 F600 Q")
+    fds = len(os.listdir("/proc/self/fd"))
+    gc.disable()
+    try:
+        for _ in range(3):
+            with pytest.raises(GCodeError):
+                _plan(bad, xyz, 2)
+        assert len(os.listdir("/proc/self/fd")) == fds
+    finally:
+        gc.enable()
+
+
+def test_a_failed_fork_leaves_nothing_behind(xyz, monkeypatch):
+    import gc
+
+    from cncinterp.timeloss import TimeLoss
+
+    def no_fork():
+        raise OSError(11, "Resource temporarily unavailable")
+    monkeypatch.setattr(os, "fork", no_fork)
+    fds = len(os.listdir("/proc/self/fd"))
+    with pytest.raises(OSError):
+        ForkedFront(lines_of(MIXED), xyz, TimeLoss(xyz), {})
+    assert gc.get_freeze_count() == 0 and len(os.listdir("/proc/self/fd")) == fds
+
+
+def test_errors_keep_their_fields_and_notes_across_processes():
+    import pickle
+
+    from cncinterp.output import TrajectoryFormatError
+
+    for exc in (GCodeError(3, "bad"), TrajectoryFormatError(4, "bad row")):
+        exc.add_note("from the child")
+        back = pickle.loads(pickle.dumps(exc))
+        assert (type(back), back.line, back.message, back.__notes__) == \
+            (type(exc), exc.line, exc.message, ["from the child"])

@@ -25,6 +25,9 @@ class TrajectoryFormatError(ValueError):
         self.line = line
         self.message = message
 
+    def __reduce__(self):
+        return type(self), (self.line, self.message), self.__dict__
+
 
 #: Rows parsed per block when reading a trajectory CSV.
 READ_BLOCK = 65536
