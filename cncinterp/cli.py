@@ -741,5 +741,25 @@ def presets():
     click.echo(config.preset_table())
 
 
+def run():
+    """The console script: ``main``, then ``os._exit`` with its exit code once stdout and
+    stderr are flushed. Python's own shutdown frees numba's and LLVM's tables object by
+    object, some 0.1 s of every command; every file cncinterp writes is closed (and put in
+    place) before ``main`` returns, so nothing is lost by skipping it."""
+    try:
+        main()
+        code = 0
+    except SystemExit as exc:
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+        code = exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):      # a closed pipe (| head) or a closed stream
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    run()
