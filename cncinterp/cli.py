@@ -344,8 +344,9 @@ def _common_options(output_help):
                      show_default=True, expose_value=False, callback=_remember,
                      help="Plan in two processes (the interpreter, smoother and nominal "
                           "interpolator in one, the rest in the other: the same output, on "
-                          "two cores) or one. auto: two for a program file over "
-                          f"{SHORT_PROGRAM_BYTES} bytes where two CPUs are free to use."),
+                          "two cores) or one. auto: two for a program over "
+                          f"{SHORT_PROGRAM_BYTES} bytes (a file, or stdin with that much "
+                          "waiting) where two CPUs are ours and one besides ours is idle."),
     ]
 
     def decorate(f):
@@ -378,7 +379,7 @@ def _macro_options(program, subroutine_path):
 def _processes(program, choice) -> int:
     """How many processes plan ``program`` (--processes ``choice``): auto gives two for a
     program over SHORT_PROGRAM_BYTES (a file's size; for stdin, the bytes waiting when plan
-    began: _short_program) on Linux where two CPUs are ours, else one."""
+    began: _short_program) on Linux where two CPUs are ours and another is free, else one."""
     if not sys.platform.startswith("linux"):
         if choice == "2":
             raise _Failure("--processes 2 needs Linux (fork, memfd, SEQPACKET sockets)")
@@ -391,8 +392,19 @@ def _processes(program, choice) -> int:
         size = os.path.getsize(program) if os.path.isfile(program) else None
     if size is None or size <= SHORT_PROGRAM_BYTES:
         return 1
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return 2 if (cpus or 1) >= 2 else 1
+    cpus = len(os.sched_getaffinity(0))
+    return 2 if cpus >= 2 and _others_running() < cpus - 1 else 1
+
+
+def _others_running() -> int:
+    """Tasks running or runnable on this machine now besides this one (/proc/loadavg's
+    fourth field, which counts this process): where they keep the other CPUs busy, a second
+    process would only add the hand-over's CPU time."""
+    try:
+        with open("/proc/loadavg") as f:
+            return int(f.read().split()[3].split("/")[0]) - 1
+    except (OSError, IndexError, ValueError):
+        return 0
 
 
 #: --time-only's help: what it prints and how each figure relates to the full plan's.

@@ -200,6 +200,7 @@ def test_a_long_program_on_stdin_plans_in_two_processes(monkeypatch):
     called = []
     monkeypatch.setattr(jit, "python_first", lambda: called.append(True))
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(cli, "_others_running", lambda: 0)
     with open(HSM, "rb") as f:
         long_text = f.read()
     for data, processes, python_first in ((long_text, 2, []), (long_text[:3000], 1, [True])):
@@ -210,6 +211,22 @@ def test_a_long_program_on_stdin_plans_in_two_processes(monkeypatch):
             assert cli._processes("-", "auto") == processes
             assert stream.read() == data                  # peeking consumed nothing
         assert called == python_first
+
+
+def test_auto_keeps_one_process_while_the_other_cpus_are_busy(tmp_path, monkeypatch):
+    import click
+
+    from cncinterp import cli
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    program = tmp_path / "p.nc"
+    program.write_text(open(HSM).read())
+    with click.Context(cli.plan):
+        for others, processes in ((0, 2), (1, 1), (3, 1)):
+            monkeypatch.setattr(cli, "_others_running", lambda n=others: n)
+            assert cli._processes(str(program), "auto") == processes
+        assert cli._processes(str(program), "2") == 2
+    assert cli._others_running() >= 0
 
 
 # -- failures of the second process and of its caller ------------------------------------------
