@@ -14,6 +14,7 @@ import pytest
 
 from cncinterp import jit
 from cncinterp.config import load_machine, preset
+from cncinterp.feedrate import _EXP_MAX, _exp, _log
 from cncinterp.gcode import read_lines
 
 from .conftest import DATA, SAMPLES
@@ -51,13 +52,41 @@ def _hsm_head(tmp_path, lines):
 def test_python_and_compiled_kernels_agree_on_a_cam_program_with_a_band(tmp_path, monkeypatch):
     """Every kernel of the band, the corners and the Parabola: 20 lines of hsm_pocket at
     0.02 mm."""
-    path = _hsm_head(tmp_path, 20)
+    python, compiled = _hashes_both_ways(_hsm_head(tmp_path, 20), 0.02, monkeypatch)
+    assert python == compiled
+
+
+def test_python_and_compiled_kernels_agree_on_two_axes_in_conflict(tmp_path, monkeypatch):
+    """630 lines of hsm_pocket at 0 mm reach the feedrate's ray search at exact corners
+    (_best_ray), whose np.exp and np.log of a scalar (numpy's SIMD routines) gave the Python
+    phase other sample times than numba's libm: the CLI's output depended on when the
+    budget ran out."""
+    python, compiled = _hashes_both_ways(_hsm_head(tmp_path, 630), 0.0, monkeypatch)
+    assert python == compiled
+
+
+def test_the_feedrate_exp_and_log_give_numba_bits_as_python(python_kernels):
+    """feedrate's _exp and _log (of _corner and _best_ray) as Python and compiled, bit for
+    bit, on 20000 arguments (np.exp differs from libm on 5 % of them, np.log on 0.01 %)
+    and at their edges: overflow, 0, -0, below 0, inf, NaN."""
+    u = np.random.default_rng(1).uniform(-40.0, 40.0, 20000)
+    edges = [_EXP_MAX, np.nextafter(_EXP_MAX, np.inf), -800.0, np.inf, -np.inf, np.nan]
+    xs = [0.0, -0.0, -1.0, 1e-320, np.inf, np.nan]
+    for kernel, args in ((_exp, list(u) + edges), (_log, list(np.exp(u)) + xs)):
+        python = np.array([kernel(float(v)) for v in args])
+        assert python.tobytes() == np.array([kernel.dispatcher(v) for v in args]).tobytes()
+
+
+def _hashes_both_ways(path, tolerance, monkeypatch):
+    """The CSV hashes of ``path`` planned on samples/mill3.toml at ``tolerance`` (mm) with
+    every kernel run as Python, then compiled."""
     mill = lambda: load_machine(SAMPLES / "mill3.toml")  # noqa: E731
     monkeypatch.setattr(jit._State, "pinned", True)
-    monkeypatch.setattr(jit._State, "compiled", True)
-    compiled = csv_hash(path, mill, 0.02, None)
-    monkeypatch.setattr(jit._State, "compiled", False)
-    assert csv_hash(path, mill, 0.02, None) == compiled
+    hashes = []
+    for compiled in (False, True):
+        monkeypatch.setattr(jit._State, "compiled", compiled)
+        hashes.append(csv_hash(path, mill, tolerance, None))
+    return hashes
 
 
 @pytest.fixture
