@@ -93,6 +93,7 @@ class ForkedFront:
         self._tl, self._machine, self._poll = timeloss, machine, poll
         self._segments: dict = {}          # ordinal -> Segment, of the records in hand
         self._reports = None
+        _preload_the_back()
 
     def outputs(self):
         """Stage 1's outputs: sent by the child (STAGE1_IN_CHILD) or made here of the
@@ -172,6 +173,17 @@ class ForkedFront:
             column[i] = table[k]
         index = np.searchsorted(ordinals, inc.seg)
         return _with_increments(x, dataclasses.replace(inc, segment=column[index]))
+
+
+def _preload_the_back():
+    """Load the kernels of the stages after the front from numba's cache while the child
+    reaches its first record (about 0.06 s on hsm_pocket; loading them takes some 0.045 s
+    that would otherwise come after it)."""
+    from . import constraints, feedrate, geometry, resample, timeloss
+    from .jit import preload
+    from .output import rows, trajectory
+
+    preload(constraints, feedrate, geometry, resample, timeloss, rows, trajectory)
 
 
 def _increments(x):

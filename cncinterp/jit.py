@@ -72,6 +72,39 @@ def load_numba():
         _load_numba()
 
 
+def preload(*modules):
+    """Load from numba's cache the kernels of ``modules`` that Python calls (those no other
+    kernel calls), each signature cached for this CPU, as their first calls would: a
+    process that would idle until its first input does it then. It reads numba's cache
+    index, an internal: if numba's internals differ, it loads nothing."""
+    if not _State.compiled:
+        return
+    load_numba()
+    kernels = {k.py_func.__name__: k for m in modules for k in vars(m).values()
+               if isinstance(k, Kernel) and k.__module__ == m.__name__}
+    called = {name for k in kernels.values() for name in _names(k.py_func.__code__)}
+    try:
+        for name, k in kernels.items():
+            if name in called:
+                continue
+            d = k.dispatcher
+            here = d.targetctx.codegen().magic_tuple()
+            for key in d._cache._cache_file._load_index():
+                if key[1] == here:
+                    d.compile(key[0])
+    except (AttributeError, TypeError, IndexError):
+        return
+
+
+def _names(code) -> set:
+    """The global names ``code`` and the functions defined in it use."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if hasattr(const, "co_names"):
+            names |= _names(const)
+    return names
+
+
 def compiled() -> bool:
     """Whether the kernels run compiled now."""
     return _State.compiled
