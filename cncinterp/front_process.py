@@ -165,13 +165,16 @@ class ForkedFront:
             return x
         table = self._segments
         table.update(segments)
-        ordinals = np.unique(inc.seg)
+        seg = inc.seg                      # runs of one ordinal, rising (interpolate.py)
+        index = np.zeros(len(seg), np.intp)
+        index[1:] = seg[1:] != seg[:-1]
+        np.cumsum(index, out=index)
+        ordinals = seg[np.flatnonzero(np.diff(index, prepend=-1))]
         for k in [k for k in table if k < ordinals[0]]:
             del table[k]                   # behind every record still to come
         column = np.empty(len(ordinals), object)
         for i, k in enumerate(ordinals.tolist()):
             column[i] = table[k]
-        index = np.searchsorted(ordinals, inc.seg)
         return _with_increments(x, dataclasses.replace(inc, segment=column[index]))
 
 
