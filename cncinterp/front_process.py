@@ -5,24 +5,28 @@
     front.reports(); front.close()
 
 The child (os.fork) runs planner.Front: the macro layer, interpreter, band stage, corner
-smoother and nominal interpolator, and feedrate stage 1 where STAGE1_IN_CHILD says. It sends
-what it makes (the interpolator's records, or stage 1's outputs) to the calling process,
-which runs the stages after it (planner.Stage1 and ServoStages) and writes the output. The
-records arrive as they were made, so the output is the same bits as in one process. Each message (see _Channel for how it travels) is a pickle (protocol 5) of
-``(kind, events, segments, payload)``:
+smoother and nominal interpolator. It sends the interpolator's records to the calling
+process, which runs the stages after it (planner.Stage1 and ServoStages) and writes the
+output. Stage 1 on the caller's side balances the two processes best: on hsm_pocket the
+caller's share is 0.52 s of CPU against the child's 0.41 s, and with stage 1 in the child
+both commands were slower (1.35 s against 1.31 s, and 1.86 s against 1.76 s on the CAM-like
+program of benchmarks/cases.py). The records arrive as they were made, so the output is
+the same bits as in one process. Each message (see _Channel for how it travels) is a pickle
+(protocol 5) of ``(kind, events, segments, payload)``:
 
 - ``events``: what the program side of the caller's timeloss.TimeLoss learnt meanwhile
   (timeloss.ProgramEvents), replayed into it before the payload is used;
-- ``"record"``: an interpolator record or a Stage1 output; the ``segment`` column of the
-  records.Increments in it (the geometry the time law samples) travels as ``segments``,
-  each Segment once, as (ordinal, object) pairs;
+- ``"record"``: an interpolator record; the ``segment`` column of a records.Increments (the
+  geometry the time law samples) travels as ``segments``, each Segment once, as (ordinal,
+  object) pairs;
 - ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
   by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
   exceptions, as a signal noted before the fork is the child's too), else a
   FrontProcessError with the child's traceback.
 
-Memory stays bounded: the child waits once it is _Channel.WINDOW messages ahead, and the
-caller keeps only the segments of the output in hand. POSIX only (os.fork, Unix sockets).
+Memory stays bounded: the child waits while it is more than _Channel.WINDOW messages (or
+BYTES_AHEAD bytes) ahead, and the caller keeps only the segments of the record in hand.
+Linux only (os.fork, SEQPACKET sockets, memfd); the child dies with its parent.
 """
 
 from __future__ import annotations
@@ -45,13 +49,6 @@ from collections import deque
 import numpy as np
 
 from .records import Increments
-
-#: Whether the child runs feedrate stage 1 too. On hsm_pocket the front (parsing to the
-#: nominal interpolator) and stage 1 take about 0.2 s of CPU each and the stages after them
-#: 0.35 s; on the CAM-like program of benchmarks/cases.py the front takes 1.1 s: stage 1 on
-#: the caller's side balances the two processes best.
-STAGE1_IN_CHILD = False
-
 
 class FrontProcessError(RuntimeError):
     """The front's process failed outside the program's own errors (its traceback)."""
@@ -96,15 +93,13 @@ class ForkedFront:
         _preload_the_back()
 
     def outputs(self):
-        """Stage 1's outputs: sent by the child (STAGE1_IN_CHILD) or made here of the
-        records it sends."""
+        """Stage 1's outputs, made here of the records the child sends."""
         from .planner import stage1_outputs
 
-        received = self._received()
-        return received if STAGE1_IN_CHILD else stage1_outputs(received, self._machine)
+        return stage1_outputs(self._received(), self._machine)
 
     def _received(self):
-        """What the child sends, in order; ``poll()`` (if given) before each."""
+        """The records the child sends, in order; ``poll()`` (if given) before each."""
         try:
             while True:
                 if self._poll is not None:
@@ -158,24 +153,20 @@ class ForkedFront:
         self._channel.close()
         return status
 
-    def _restored(self, x, segments):
-        """``x`` with the segment column of its Increments rebuilt from the segments sent."""
-        inc = _increments(x)
-        if inc is None:
-            return x
+    def _restored(self, rec, segments):
+        """``rec`` with its segment column rebuilt from the segments sent so far."""
+        if not isinstance(rec, Increments) or not len(rec):
+            return rec
         table = self._segments
         table.update(segments)
-        seg = inc.seg                      # runs of one ordinal, rising (interpolate.py)
-        index = np.zeros(len(seg), np.intp)
-        index[1:] = seg[1:] != seg[:-1]
-        np.cumsum(index, out=index)
-        ordinals = seg[np.flatnonzero(np.diff(index, prepend=-1))]
+        heads, index = _runs(rec.seg)
+        ordinals = rec.seg[heads]
         for k in [k for k in table if k < ordinals[0]]:
             del table[k]                   # behind every record still to come
         column = np.empty(len(ordinals), object)
         for i, k in enumerate(ordinals.tolist()):
             column[i] = table[k]
-        return _with_increments(x, dataclasses.replace(inc, segment=column[index]))
+        return dataclasses.replace(rec, segment=column[index])
 
 
 def _preload_the_back():
@@ -189,30 +180,17 @@ def _preload_the_back():
     preload(constraints, feedrate, geometry, resample, timeloss, rows, trajectory)
 
 
-def _increments(x):
-    """The records.Increments in what the child sends (itself, a Timed's or a Stage1End's
-    Timed's), or None."""
-    from .planner import Stage1End
-
-    inc = x.timed if isinstance(x, Stage1End) else x
-    inc = getattr(inc, "inc", inc)
-    return inc if isinstance(inc, Increments) and len(inc) else None
-
-
-def _with_increments(x, inc):
-    """``x`` with ``inc`` in place of its Increments."""
-    from .planner import Stage1End
-
-    if isinstance(x, Increments):
-        return inc
-    if isinstance(x, Stage1End):
-        return dataclasses.replace(x, timed=dataclasses.replace(x.timed, inc=inc))
-    return dataclasses.replace(x, inc=inc)
+def _runs(seg):
+    """The runs of one ordinal in a segment column ``seg`` (m,), which rises
+    (interpolate.py): the row where each run begins, and each row's run."""
+    change = seg[1:] != seg[:-1]
+    return (np.flatnonzero(np.concatenate(([True], change))),
+            np.concatenate(([0], np.cumsum(change))))
 
 
 def _serve(channel, lines, machine, options, parent):
     """The child: run the Front, send its records on ``channel``, exit."""
-    from .planner import Front, stage1_outputs
+    from .planner import Front
     from .timeloss import ProgramEvents
 
     code = 1
@@ -223,9 +201,8 @@ def _serve(channel, lines, machine, options, parent):
             side = ProgramEvents(machine)
             front = Front(lines, machine, side, options)
             try:
-                made = front.records()
-                for x in stage1_outputs(made, machine) if STAGE1_IN_CHILD else made:
-                    send("record", side.take(), x)
+                for rec in front.records():
+                    send("record", side.take(), rec)
                 send("end", side.take(), front.reports())
             except BaseException as exc:   # the caller raises it (a signal's too)
                 send("error", side.take(), _transportable(exc))
@@ -243,9 +220,7 @@ def _serve(channel, lines, machine, options, parent):
 def _die_with(parent):
     """Have Linux kill this process when ``parent`` (its pid) dies (prctl's
     PR_SET_PDEATHSIG), so that a child in a long loop without motion, which sends nothing
-    for a while, does not outlive a parent killed by SIGKILL. Elsewhere, nothing."""
-    if not sys.platform.startswith("linux"):
-        return
+    for a while, does not outlive a parent killed by SIGKILL."""
     import ctypes
 
     try:
@@ -269,7 +244,7 @@ def _transportable(exc):
 
 
 class _Sender:
-    """Pickles messages onto the pipe, each Segment of an Increments' column once."""
+    """Sends messages on the channel, each Segment of an Increments' column once."""
 
     def __init__(self, channel):
         self.channel = channel
@@ -277,22 +252,18 @@ class _Sender:
 
     def __call__(self, kind, events, payload):
         segments = []
-        inc = _increments(payload)
-        if inc is not None:
-            inc, segments = self._split(inc)
-            payload = _with_increments(payload, inc)
+        if isinstance(payload, Increments) and len(payload):
+            payload, segments = self._split(payload)
         self.channel.send((kind, events, segments, payload))
 
     def _split(self, rec):
         """``rec`` without its segment column, and the (ordinal, Segment) pairs not sent."""
-        seg = rec.seg
-        new = np.flatnonzero(seg > self.last)
+        new = np.flatnonzero(rec.seg > self.last)    # a tail: the column rises
+        pairs = []
         if len(new):
-            ordinals, first = np.unique(seg[new], return_index=True)
-            pairs = list(zip(ordinals.tolist(), rec.segment[new[first]]))
-            self.last = max(self.last, int(ordinals[-1]))
-        else:
-            pairs = []
+            heads = new[_runs(rec.seg[new])[0]]
+            pairs = list(zip(rec.seg[heads].tolist(), rec.segment[heads]))
+            self.last = int(rec.seg[-1])
         return dataclasses.replace(rec, segment=None), pairs
 
 

@@ -1,8 +1,8 @@
 """Kernels that numba compiles only once a program turns out to need it.
 
-numba's import and its first call of any kernel (which loads numba's tables and, through
-them, scipy.linalg) take about 0.5 s of CPU with the cache warm: more than the whole plan of
-a short program. A ``@kernel`` function is ``numba.njit(cache=True)``'s kernel, compiled (or
+numba's import and its tables (``_load_numba``) take about 0.25 s of CPU, and each kernel
+some ms more to load from numba's cache at its first call: more than the whole plan of a
+short program. A ``@kernel`` function is ``numba.njit(cache=True)``'s kernel, compiled (or
 loaded from numba's cache) when first called. After ``python_first()`` (the CLI calls it for
 a short program) the kernels run as plain Python until they have spent ``BUDGET_S`` of CPU
 time (s), and compiled from then on: a CPU-time timer stops the call that runs over, puts

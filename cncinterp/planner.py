@@ -348,8 +348,9 @@ class Front:
     """The pipeline's front, from source lines to the nominal interpolator's records: the
     macro layer, the interpreter, the band stage, the corner smoother and the interpolator.
     ``records()`` yields the records, ``outputs()`` Stage1's outputs of them (for
-    ServoStages); ``reports()`` then gives what the summary takes from the front. ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and
-    the segments on their way; ``options`` are plan_program's keywords of the front."""
+    ServoStages); ``reports()`` then gives what the summary takes from the front.
+    ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and the segments
+    on their way; ``options`` are plan_program's keywords of the front."""
 
     def __init__(self, lines, machine, program_side, options: dict):
         self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
@@ -454,9 +455,9 @@ def _stage_figures(corners, band, stats) -> dict:
 
 
 def _time_only(outputs, machine, stats, writer, tl):
-    """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding ``tl`` the
-    knots, and put the clock's figures into ``writer`` (which writes nothing), rounded to its
-    resolution as the samples would be."""
+    """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
+    ``tl`` the knots, and put the clock's figures into ``writer`` (which writes nothing),
+    rounded to its resolution as the samples would be."""
     servo = ServoStages(machine, stats, time_only=True)
     for x in outputs:
         for spans in servo.push(x):

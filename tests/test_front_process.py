@@ -68,16 +68,6 @@ def test_a_long_program_is_the_same_in_two_processes(xyz):
     assert one[1]["nominal_increments"] > 10_000         # several messages crossed over
 
 
-def test_stage_1_in_the_child_gives_the_same_bytes(xyz, monkeypatch):
-    import cncinterp.front_process as fp
-
-    one = _plan(MIXED, xyz, 1, tolerance=0.05)
-    monkeypatch.setattr(fp, "STAGE1_IN_CHILD", True)
-    assert _plan(MIXED, xyz, 2, tolerance=0.05) == one
-    assert _plan(MIXED, xyz, 2, time_only=True)[1] == _plan(MIXED, xyz, 1, time_only=True)[1]
-    _no_children()
-
-
 def test_time_only_is_the_same_in_two_processes(xyz):
     assert _plan(MIXED, xyz, 1, time_only=True)[1] == _plan(MIXED, xyz, 2, time_only=True)[1]
 
