@@ -38,8 +38,7 @@ import numpy as np
 
 from .constraints import least_times
 from .jit import kernel
-from .motion_types import (CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN, RAMP,
-                           WIDE)
+from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN, RAMP
 from .records import Record, Timed, row_norms
 
 # Relative amount by which a sample time must grow to count as a change.

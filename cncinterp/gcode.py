@@ -91,9 +91,10 @@ _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
 _WORK_OFFSETS = frozenset(WORK_OFFSET_CODES)
 # Codes other than motion that use the axis words.
 _AXIS_USERS = ("G10", "G28", "G30", "G52", "G92", "G43.1")
-# The codes _axis_codes acts on besides _AXIS_USERS, and those of _tool_length.
-_AXIS_CODES = frozenset(_AXIS_USERS) | {"G92", "G52", "G92.1", "G92.2", "G92.3", "G28.1",
-                                        "G30.1"}
+# The codes of _g92_family (offsets.py).
+_G92_FAMILY = frozenset({"G92", "G52", "G92.1", "G92.2", "G92.3"})
+# The codes _axis_codes acts on besides _AXIS_USERS (G28.1 and G30.1: _store_home).
+_AXIS_CODES = frozenset(_AXIS_USERS) | _G92_FAMILY | {"G28.1", "G30.1"}
 _TOOL_LENGTH = frozenset({"G43", "G43.1", "G49"})
 
 
@@ -418,7 +419,7 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, f"{both[0]} and {both[1]} both use the axis words")
         if "G10" in names:
             self._g10(number, block.words, axes)
-        if {"G92", "G52", "G92.1", "G92.2", "G92.3"} & set(names):
+        if _G92_FAMILY.intersection(names):
             self._g92_family(number, names, axes)
         self._store_home(names)
         for name in ("G28", "G30"):

@@ -188,12 +188,12 @@ def _ramp_span(seg_in, seg_out) -> float:
     return 2.0 - (CURVED_EDGE_SHARE if curved else EDGE_SHARE)
 
 
-def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin=None) -> float:
+def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin) -> float:
     """Estimated path speed (mm/s) at which the path passes the join of ``seg_in`` and
     ``seg_out``: the lower feed, the corner's speed cap, what the axes' accelerations allow
     over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
     about (2 - s) flank / v), and the centripetal limit of a curved neighbour (``amin``:
-    the smallest axis limit, mm/s^2, if known). It sets how finely the knots next to the
+    the smallest axis limit, mm/s^2). It sets how finely the knots next to the
     join are spaced (``_end_grid``), not the speed itself."""
     _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
     cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
@@ -205,7 +205,6 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin=None) -> flo
         v = min(v, math.sqrt(span * float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
     for kappa in (kappa_in, kappa_out):
         if kappa > 0:
-            amin = float(np.min(amax)) if amin is None else amin
             v = min(v, math.sqrt(amin / kappa))
     return v
 

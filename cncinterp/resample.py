@@ -460,12 +460,6 @@ def _law_nodes(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     return c, un[:m], s_nodes[:m], node_inc[:m], width, slope
 
 
-def _half_ramps(a, b, kind):
-    """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others), between
-    sample times ``a`` and ``b`` (s)."""
-    return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
-
-
 def _line_points(lines, count, s):
     """Points (m, d) mm of several geometry.Line at once, ``count`` arc lengths ``s`` (mm) on
     each in turn: what ``Line.points`` gives, value for value."""
