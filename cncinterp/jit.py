@@ -116,9 +116,10 @@ class Kernel:
     ``python`` (default ``py_func``) is what the Python phase runs: a numpy twin where the
     loop would be slow as Python, giving the same results."""
 
-    def __init__(self, func, python=None):
+    def __init__(self, func, python=None, nogil=False):
         self.py_func = func
         self.python = python or func
+        self.nogil = nogil
         self._dispatcher = None
         self.__name__, self.__qualname__ = func.__name__, func.__qualname__
         self.__doc__, self.__module__ = func.__doc__, func.__module__
@@ -130,7 +131,7 @@ class Kernel:
             if not _State.numba:
                 _load_numba()
             from numba import njit
-            self._dispatcher = njit(cache=True)(self.py_func)
+            self._dispatcher = njit(cache=True, nogil=self.nogil)(self.py_func)
         return self._dispatcher
 
     @property
@@ -215,9 +216,10 @@ def _settle(t0, t1):
     _State.spent += t1 - t0
 
 
-def kernel(func=None, *, python=None):
+def kernel(func=None, *, python=None, nogil=False):
     """Decorator: ``func`` as a :class:`Kernel`; ``@kernel(python=twin)`` gives its Python
-    phase a numpy twin."""
+    phase a numpy twin; ``nogil=True`` compiles it to release the GIL while it runs (for a
+    kernel that other threads may call once compiled: the Python phase is the main thread's)."""
     if func is None:
-        return lambda f: Kernel(f, python)
-    return Kernel(func, python)
+        return lambda f: Kernel(f, python, nogil)
+    return Kernel(func, python, nogil)

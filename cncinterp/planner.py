@@ -410,7 +410,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
-    writer = TrajectoryWriter(stream, machine)
+    writer = TrajectoryWriter(stream, machine, threaded=True)
     stats = PlanStats()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
@@ -421,21 +421,27 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         front = ForkedFront(lines, machine, tl, options, poll)
     else:
         front = Front(lines, machine, tl, options)
+    written_all = False
     try:
-        if time_only:
-            _time_only(front.outputs(), machine, stats, writer, tl)
-        for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
-            written = writer.write(pos, line)
-            tl.add(written, line)
-            if sink is not None:
-                sink(written)
-            if observer is not None:
-                observer(written, line)
+        try:
+            if time_only:
+                _time_only(front.outputs(), machine, stats, writer, tl)
+            for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
+                written = writer.write(pos, line)
+                tl.add(written, line)
+                if sink is not None:
+                    sink(written)
+                if observer is not None:
+                    observer(written, line)
+        finally:
+            front.close()
+        warnings = _no_motion(writer, machine, sink)
+        written_all = True
     finally:
-        front.close()
+        writer.close(abandon=not written_all)
     rep = front.reports()
     return writer.summary(
-        warnings=_no_motion(writer, machine, sink), stops=stats.stops, events=rep["events"],
+        warnings=warnings, stops=stats.stops, events=rep["events"],
         exact_corner_tolerance_mm=corner_tol, program_path_tolerance_mm=rep["path_tolerance"],
         smoother=smoother, tolerance_default_mm=tolerance,
         **_stage_figures(rep["corners"], rep["band"], stats), time_lost=tl.summary(),

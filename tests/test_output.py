@@ -1,13 +1,18 @@
 import io
+import os
+import threading
 from decimal import Decimal
 
 import numpy as np
 import pytest
 
+from cncinterp import jit
 from cncinterp.config import preset
 from cncinterp.output import _PAIRS, TrajectoryFormatError, TrajectoryWriter, atomic_output, \
     coarsest_resolution, format_rows, parse_metadata, position_decimals, position_resolution, \
-    read_metadata, read_trajectory
+    read_metadata, read_trajectory, write_rows
+from cncinterp.output.rows import RowStream
+from cncinterp.planner import plan_program
 
 
 def test_format_rows_matches_exact_decimal_text():
@@ -206,3 +211,87 @@ def test_parquet_round_trip_equals_the_csv_to_its_resolution(tmp_path):
     np.testing.assert_allclose(back, data, rtol=0, atol=0.5 * 10.0 ** -min(decimals))
     lines = ParquetLines(pq, rows=777)
     assert b"".join(iter(lines)) == csv.read_bytes()
+
+
+class _Chunks(io.BytesIO):
+    """A stream that records the thread of each write and can fail at the ``fail_at``-th."""
+
+    def __init__(self, fail_at=None):
+        super().__init__()
+        self.fail_at, self.writes, self.threads = fail_at, 0, set()
+
+    def write(self, data):
+        self.writes += 1
+        self.threads.add(threading.current_thread().name)
+        if self.writes == self.fail_at:
+            raise OSError(28, "No space left on device")
+        return super().write(data)
+
+
+def _random_rows(seed, chunks):
+    rng = np.random.default_rng(seed)
+    return [rng.integers(-10**12, 10**12, size=(int(rng.integers(1, 300)), 5))
+            for _ in range(chunks)]
+
+
+def _threaded(stream):
+    rows = RowStream(stream, np.array([0, 3, 6, 10, 12]))
+    rows._cpus = 2                                  # as on a machine of two CPUs or more
+    return rows
+
+
+def test_row_stream_writes_the_same_bytes_in_order_from_its_thread():
+    decimals = np.array([0, 3, 6, 10, 12])
+    chunks = _random_rows(3, 40)
+    direct = io.BytesIO()
+    for vals in chunks:
+        write_rows(direct, vals, decimals)
+    stream = _Chunks()
+    rows = _threaded(stream)
+    for vals in chunks:
+        rows.write(vals)
+    rows.close()
+    assert stream.getvalue() == direct.getvalue()
+    assert stream.threads == {"cncinterp-rows"}
+    assert not any(t.name == "cncinterp-rows" for t in threading.enumerate())
+
+
+def test_row_stream_raises_the_threads_write_error_and_drops_on_abandon():
+    chunks = _random_rows(4, 10)
+    rows = _threaded(_Chunks(fail_at=3))
+    with pytest.raises(OSError, match="No space left"):
+        for vals in chunks:
+            rows.write(vals)
+        rows.close()
+    rows.close(abandon=True)                        # the caller's cleanup: no second error
+    abandoned = _threaded(stream := _Chunks())
+    abandoned.write(chunks[0])
+    abandoned.close(abandon=True)
+    assert stream.writes <= 1 and not any(t.name == "cncinterp-rows"
+                                          for t in threading.enumerate())
+
+
+def test_row_stream_writes_in_the_callers_thread_on_one_cpu_or_as_python(monkeypatch):
+    stream = _Chunks()
+    one = RowStream(stream, np.array([0, 3, 6, 10, 12]))
+    one._cpus = 1
+    one.write(_random_rows(5, 1)[0])
+    assert stream.threads == {threading.current_thread().name}
+    monkeypatch.setattr(jit._State, "compiled", False)
+    python = _threaded(stream := _Chunks())
+    python.write(np.zeros((2, 5), np.int64))
+    assert stream.threads == {threading.current_thread().name} and python._thread is None
+
+
+def test_a_plan_whose_stream_fails_raises_the_error_and_leaves_no_thread(tmp_path):
+    m = preset("table5.1")
+    text = "G21 G90 G17\nG1 X5 Y3 F3000\nG1 X40 Y-7\nG1 X0 Y0\nM2\n"
+    failing = _Chunks(fail_at=3)
+    with pytest.raises(OSError, match="No space left"):
+        plan_program(list(enumerate(text.splitlines(), 1)), m, failing)
+    if len(os.sched_getaffinity(0)) > 1:
+        assert "cncinterp-rows" in failing.threads   # the rows went through the thread
+    assert not any(t.name == "cncinterp-rows" for t in threading.enumerate())
+    whole = io.BytesIO()
+    plan_program(list(enumerate(text.splitlines(), 1)), m, whole)
+    assert whole.getvalue().count(b"\n") > 2000    # the same program, written whole

@@ -2,12 +2,20 @@
 costliest part of writing a CSV (benchmarks/plan_speed.py).
 
     write_rows(stream, vals, decimals)     # int64 (m, c); vals[i, j] * 10**-decimals[j]
+    rows = RowStream(stream, decimals)     # the same, formatted and written by a thread
+    rows.write(vals); rows.close()         # (once the kernels run compiled, on 2+ CPUs)
 """
 
 from __future__ import annotations
 
+import os
+import queue
+import signal
+import threading
+
 import numpy as np
 
+from .. import jit
 from ..jit import kernel
 
 _PAIRS = np.array([ord(c) for i in range(100) for c in f"{i:02d}"], np.uint8)
@@ -45,7 +53,7 @@ def _format_rows_numpy(vals, decimals, out, pairs):
     return len(text)
 
 
-@kernel(python=_format_rows_numpy)
+@kernel(python=_format_rows_numpy, nogil=True)
 def format_rows(vals, decimals, out, pairs):
     """Write the int64 matrix ``vals`` (m, c) as CSV rows into the uint8 buffer ``out``; the
     value v in column j stands for v * 10**-decimals[j]. Trailing fraction zeros are dropped.
@@ -102,10 +110,11 @@ def format_rows(vals, decimals, out, pairs):
     return p
 
 
-def write_rows(stream, vals, decimals):
-    """Format the int64 matrix ``vals`` with ``format_rows`` and write it to ``stream``."""
+def write_rows(stream, vals, decimals, formatter=format_rows):
+    """Format the int64 matrix ``vals`` with ``format_rows`` (or its compiled ``formatter``)
+    and write it to ``stream``."""
     buf = np.empty(vals.size * 24, np.uint8)      # 24 bytes hold any int64 and its separator
-    nbytes = format_rows(vals, decimals, buf, _PAIRS)
+    nbytes = formatter(vals, decimals, buf, _PAIRS)
     stream.write(memoryview(buf)[:nbytes])      # no copy of the bytes
 
 
@@ -115,3 +124,61 @@ def time_decimals(period: float) -> int:
         if abs(period * 10**d - round(period * 10**d)) < 1e-9 * period * 10**d:
             return d
     return 12
+
+
+class RowStream:
+    """``write_rows`` to ``stream`` with the ``decimals`` of each column, in a thread of its
+    own once the kernels run compiled (``format_rows`` releases the GIL, and so do the
+    stream's writes), where this process may run on two CPUs or more: the text then takes
+    no time of the thread that plans. The rows reach ``stream`` in order; ``close()`` waits
+    for the last of them and raises what the thread met (an OSError of the stream);
+    ``close(abandon=True)``, on an error of the caller's, drops the rows not yet written.
+    At most ``DEPTH`` chunks wait for the thread."""
+
+    DEPTH = 2
+
+    def __init__(self, stream, decimals):
+        self.stream = stream
+        self.decimals = decimals
+        self._thread = None
+        self._queue = None
+        self._error = None
+        self._abandon = False
+        self._cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+            else os.cpu_count() or 1
+
+    def write(self, vals):
+        """Write the int64 rows ``vals`` (m, c): now, or queued for the thread."""
+        if self._error is not None:
+            raise self._error
+        if self._thread is None:
+            if self._cpus < 2 or not jit.compiled():
+                write_rows(self.stream, vals, self.decimals)
+                return
+            self._queue = queue.Queue(self.DEPTH)
+            self._thread = threading.Thread(target=self._run, name="cncinterp-rows",
+                                            daemon=True)
+            self._thread.start()
+        self._queue.put(vals)
+
+    def close(self, abandon=False):
+        """Wait for the thread to write what is queued (``abandon``: to drop it); raise its
+        error unless abandoning."""
+        if self._thread is not None:
+            self._abandon = abandon
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+        if self._error is not None and not abandon:
+            error, self._error = self._error, None
+            raise error
+
+    def _run(self):
+        if hasattr(signal, "pthread_sigmask"):   # signals go to the main thread, which acts
+            signal.pthread_sigmask(signal.SIG_BLOCK, signal.valid_signals())
+        while (vals := self._queue.get()) is not None:
+            if self._error is None and not self._abandon:
+                try:                            # numba's kernel: no Python phase here
+                    write_rows(self.stream, vals, self.decimals, format_rows.dispatcher)
+                except BaseException as e:      # noqa: BLE001 (handed to the caller)
+                    self._error = e

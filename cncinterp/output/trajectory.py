@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..jit import kernel
-from .rows import time_decimals, write_rows
+from .rows import RowStream, time_decimals, write_rows
 
 VEL_DECIMALS = 6
 ACC_DECIMALS = 3
@@ -49,9 +49,10 @@ def metadata_line(machine, resolution) -> str:
 class TrajectoryWriter:
     """Streams servo-rate positions as CSV rows to the binary ``stream`` (None: no CSV, only
     the figures; an ``output.parquet.ParquetSink``: Parquet row groups) and keeps the figures
-    of the summary."""
+    of the summary. ``threaded``: the CSV text is formatted and written by a thread
+    (``rows.RowStream``), and ``close()`` must follow the last ``write``."""
 
-    def __init__(self, stream, machine, write_header=True):
+    def __init__(self, stream, machine, write_header=True, threaded=False):
         self.stream = stream
         self.machine = machine
         self.period = machine.servo_period
@@ -82,6 +83,8 @@ class TrajectoryWriter:
         elif stream is not None and write_header:
             stream.write((",".join(self.columns) + "\n" + metadata_line(machine, self.q))
                          .encode())
+        self._rows = RowStream(stream, self.decimals) if threaded and stream is not None \
+            and not self.sink else None
 
     def write(self, pos, line):
         """Write positions (m, n_axes) mm for ``line`` (m,); returns them as written (rounded
@@ -104,6 +107,8 @@ class TrajectoryWriter:
         self.max_speed = max(self.max_speed, float(step.max()) / self.period)
         if self.sink:
             self.stream.write_rows(vals, self.decimals)
+        elif self._rows is not None:
+            self._rows.write(vals)
         elif rows:
             write_rows(self.stream, vals, self.decimals)
         self.j += m
@@ -111,6 +116,12 @@ class TrajectoryWriter:
         self.last_dx = dx[-1].copy()
         self.end = counts[-1] * self.q
         return written
+
+    def close(self, abandon=False):
+        """Wait until every row is in the stream (``threaded``); ``abandon``, on an error:
+        drop what is not written yet. Raises an error of the stream's writes."""
+        if self._rows is not None:
+            self._rows.close(abandon)
 
     def summary(self, **extra) -> dict:
         """Cycle time (s), path length (mm), samples, per-axis peak |v| and |a| as fractions
