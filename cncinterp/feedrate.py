@@ -449,9 +449,9 @@ def rest_time(x, inv_amax, kind):
 
 @kernel
 def q_scale(kind):
-    """2 for the thesis's windows (a zero increment of time 0 before a start), 1 for the
-    ramps, whose window at rest is the whole increment."""
-    return 2.0 if kind == MEAN or kind == HALF_PREV or kind == HALF_NEXT else 1.0
+    """2 for the thesis's windows (THESIS_KINDS: a zero increment of time 0 before a start),
+    1 for the ramps, whose window at rest is the whole increment."""
+    return 2.0 if kind in THESIS_KINDS else 1.0
 
 
 @kernel
@@ -616,7 +616,7 @@ class FeedrateStage:
         self._rest_pending = bool(rest_after[-1])
         if starts.any():
             q = np.max(np.abs(rec.dx[starts]) * self.inv_amax, axis=1)
-            scale = np.where(np.isin(np.asarray(kind)[starts], THESIS_KINDS), 2.0, 1.0)
+            scale = np.where(np.isin(np.asarray(kind)[starts], THESIS_KINDS), 2.0, 1.0)  # q_scale
             dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
 
     def finish(self) -> Timed | None:
