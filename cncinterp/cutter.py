@@ -147,7 +147,8 @@ class CutterComp:
                                        "must be straight, not an arc")
         if isinstance(seg, Line):
             self.arc_not_allowed = False
-            if self.tool is not None and not np.array_equal(self.tool, seg.start):
+            # (lists: np.array_equal's checks cost more than the rest of a plain line)
+            if self.tool is not None and self.tool.tolist() != seg.start.tolist():
                 seg = _copy_attrs(Line(self.tool, seg.end, seg.feed, seg.line, seg.rapid), seg)
         self.tool = seg.end
         return [seg] if seg.length > 1e-12 else []
