@@ -403,13 +403,23 @@ def _newton_terms(u, coef, terms):
 
 @kernel
 def _newton_start(s, length, s_tab, u_tab, coef):
-    """Newton's start at arc lengths ``s`` (m,) mm: s clipped to [0, length] (np.minimum /
-    np.maximum's values), u from the table (np.interp's node and slope formula),
-    and ``_newton_terms`` there. Returns (s, u, terms)."""
-    m, last = len(s), len(s_tab) - 1
-    s_out, u = np.empty(m), np.empty(m)
+    """Newton's start at arc lengths ``s`` (m,) mm: ``_newton_guess`` and ``_newton_terms``
+    there. Returns (s clipped, u, terms)."""
+    m = len(s)
+    s_out, u, terms = np.empty(m), np.empty(m), np.empty((3, m))
+    _newton_guess(s, length, s_tab, u_tab, s_out, u)
+    _newton_terms(u, coef, terms)
+    return s_out, u, terms
+
+
+@kernel
+def _newton_guess(s, length, s_tab, u_tab, s_out, u):
+    """Into ``s_out`` and ``u``: arc lengths ``s`` (m,) mm clipped to [0, length]
+    (np.minimum / np.maximum's values) and u there from the table (np.interp's node and
+    slope formula)."""
+    last = len(s_tab) - 1
     j = 0
-    for i in range(m):
+    for i in range(len(s)):
         x = s[i]
         if x < 0.0:
             x = 0.0
@@ -436,9 +446,6 @@ def _newton_start(s, length, s_tab, u_tab, coef):
                     u[i] = slope * (x - s_tab[j + 1]) + u_tab[j + 1]
                     if u[i] != u[i] and u_tab[j] == u_tab[j + 1]:
                         u[i] = u_tab[j]
-    terms = np.empty((3, m))
-    _newton_terms(u, coef, terms)
-    return s_out, u, terms
 
 
 @kernel
@@ -471,6 +478,102 @@ def _parabola_points(u, s, length, start, end, a_vec, b_vec):
             else:
                 out[i, j] = start[j] + 2.0 * u[i] * a_vec[j] + u[i] * u[i] * b_vec[j]
     return out
+
+
+def closed_parabola(g) -> bool:
+    """Whether segment ``g`` is a Parabola that ``parabola_points`` evaluates: closed form,
+    length > 0 (the path ``Parabola.points`` takes for an array of arc lengths)."""
+    return type(g) is Parabola and g._form is not None and g.length > 0
+
+
+def parabola_points(pars, count, s, out, rows):
+    """Into rows ``rows`` (m,) of ``out`` (., d) mm: the points of the parabolas ``pars``
+    (each ``closed_parabola``) at ``count[i]`` arc lengths of ``s`` (m,) mm on each in turn,
+    ``Parabola.points``' values bit for bit. The same Newton steps run on all, numpy's log
+    over all of them between two steps; each parabola stops where its own ``points`` would."""
+    k = len(pars)
+    first = np.zeros(k, np.int64)
+    np.cumsum(count[:-1], out=first[1:])
+    coef = np.array([g._coef for g in pars])
+    length = np.array([g.length for g in pars])
+    s_c, u, terms = _batch_start(s, first, count, length, np.array([g._s_tab for g in pars]),
+                                 _PARABOLA_U, coef)
+    tol = 1e-13 * np.maximum(length, 1.0)
+    active = np.ones(k, bool)
+    log = terms[2]
+    for _ in range(8):
+        np.log(log, log)
+        if not _batch_step(u, s_c, first, count, coef, tol, terms, active):
+            break
+    ends = np.array([(g.start, g.end, g._a_vec, g._b_vec) for g in pars])   # (k, 4, d)
+    segment_rows(u, s, first, count, length, ends, out, rows)
+
+
+@kernel
+def _batch_start(s, first, count, length, s_tab, u_tab, coef):
+    """``_newton_start`` of each parabola i (``length[i]`` mm, table ``s_tab[i]``, constants
+    ``coef[i]``) on its ``count[i]`` arc lengths from ``s[first[i]]``. Returns (s, u, terms)
+    for all."""
+    m = len(s)
+    s_out, u, terms = np.empty(m), np.empty(m), np.empty((3, m))
+    for i in range(len(first)):
+        lo, hi = first[i], first[i] + count[i]
+        _newton_guess(s[lo:hi], length[i], s_tab[i], u_tab, s_out[lo:hi], u[lo:hi])
+        _newton_terms(u[lo:hi], coef[i], terms[:, lo:hi])
+    return s_out, u, terms
+
+
+@kernel
+def _batch_step(u, s, first, count, coef, tol, terms, active):
+    """``_newton_step`` on each parabola still ``active``; one whose error before the step
+    was at most ``tol[i]`` (mm) is done (``active[i]`` cleared), its log's arguments set to 1
+    (the next log sees no stale value). Returns whether any is still active."""
+    more = False
+    for i in range(len(first)):
+        lo, hi = first[i], first[i] + count[i]
+        if active[i]:
+            if _newton_step(u[lo:hi], s[lo:hi], coef[i], terms[:, lo:hi]) <= tol[i]:
+                active[i] = False
+            else:
+                more = True
+        if not active[i]:
+            terms[2, lo:hi] = 1.0
+    return more
+
+
+def _segment_rows_numpy(x, s, first, count, length, ends, out, rows):
+    """``segment_rows`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    e = np.repeat(ends, count, axis=0)
+    length = np.repeat(length, count)
+    if ends.shape[1] == 4:
+        p = e[:, 0] + (2.0 * x)[:, None] * e[:, 2] + (x * x)[:, None] * e[:, 3]
+    else:
+        p = e[:, 0] + (x / length)[:, None] * e[:, 2]
+    p = np.where((s <= 0.0)[:, None], e[:, 0], p)
+    out[rows] = np.where((s >= length)[:, None], e[:, 1], p)
+
+
+@kernel(python=_segment_rows_numpy)
+def segment_rows(x, s, first, count, length, ends, out, rows):
+    """Into the rows ``rows`` (m,) of ``out`` (., d) mm: the points of segments i of
+    ``length[i]`` (mm) at their ``count[i]`` arc lengths ``s`` (m,) mm from ``first[i]``,
+    exactly start or end at or beyond an end, else a line's ``start + (s / length) delta``
+    (``ends[i]``: start, end, delta; ``x`` = s) or a parabola's ``start + 2 u A + u^2 B``
+    (``ends[i]``: start, end, A, B; ``x`` = u): ``Line.points`` and ``Parabola.points``."""
+    d, quadratic = out.shape[1], ends.shape[1] == 4
+    for i in range(len(first)):
+        start, end, a = ends[i, 0], ends[i, 1], ends[i, 2]
+        for t in range(first[i], first[i] + count[i]):
+            r = rows[t]
+            for j in range(d):
+                if s[t] >= length[i]:
+                    out[r, j] = end[j]
+                elif s[t] <= 0.0:
+                    out[r, j] = start[j]
+                elif quadratic:
+                    out[r, j] = start[j] + 2.0 * x[t] * a[j] + x[t] * x[t] * ends[i, 3, j]
+                else:
+                    out[r, j] = start[j] + (x[t] / length[i]) * a[j]
 
 
 _PARABOLA_U = np.linspace(0.0, 1.0, 9)      # Newton's starting table (u), shared, read-only

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from .feedrate import ramp_widths
-from .geometry import Line
+from .geometry import Line, closed_parabola, parabola_points, segment_rows
 from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
 from .records import ServoIncrements, Ticks, Timed, row_norms
@@ -270,13 +270,16 @@ class TimeLaw:
             segs = inc.segment[ks[first]]
             local = s_all[samp] - np.repeat(inc.seg_s0[ks[first]], count)
             line = np.array([type(g) is Line and g.length > 0 for g in segs], bool)
-            for a, c, g in zip(first[~line].tolist(), count[~line].tolist(), segs[~line]):
+            par = np.array([closed_parabola(g) for g in segs], bool)
+            other = ~(line | par)
+            for a, c, g in zip(first[other].tolist(), count[other].tolist(), segs[other]):
                 lo, hi = samp[a], samp[a + c - 1] + 1
                 rows = slice(lo, hi) if hi - lo == c else samp[a:a + c]   # a slice: no gather
                 pos[rows] = g.points(local[a:a + c])
-            if line.any():
-                on_line = np.repeat(line, count)
-                pos[samp[on_line]] = _line_points(segs[line], count[line], local[on_line])
+            for sel, points in ((line, _line_points), (par, parabola_points)):
+                if sel.any():
+                    on = np.repeat(sel, count)
+                    points(segs[sel], count[sel], local[on], pos, samp[on])
         return pos
 
     def _convert(self, p: Timed, closes):
@@ -460,17 +463,14 @@ def _law_nodes(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     return c, un[:m], s_nodes[:m], node_inc[:m], width, slope
 
 
-def _line_points(lines, count, s):
-    """Points (m, d) mm of several geometry.Line at once, ``count`` arc lengths ``s`` (mm) on
-    each in turn: what ``Line.points`` gives, value for value."""
-    start = np.repeat(np.array([g.start for g in lines]), count, axis=0)
-    delta = np.repeat(np.array([g.delta for g in lines]), count, axis=0)
-    length = np.repeat(np.array([g.length for g in lines]), count)
-    out = start + (s / length)[:, None] * delta
-    at_start, at_end = s <= 0.0, s >= length
-    out[at_start] = start[at_start]
-    out[at_end] = np.repeat(np.array([g.end for g in lines]), count, axis=0)[at_end]
-    return out
+def _line_points(lines, count, s, out, rows):
+    """Into rows ``rows`` (m,) of ``out`` (., d) mm: the points of several geometry.Line at
+    once, ``count`` arc lengths ``s`` (mm) on each in turn: what ``Line.points`` gives, value
+    for value."""
+    first = np.zeros(len(lines), np.int64)
+    np.cumsum(count[:-1], out=first[1:])
+    ends = np.array([(g.start, g.end, g.delta) for g in lines])     # (k, 3, d)
+    segment_rows(s, s, first, count, np.array([g.length for g in lines]), ends, out, rows)
 
 
 class ServoResampler:

@@ -3,7 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from cncinterp.geometry import Arc, Bezier, Line, turn_angle
+from cncinterp import jit
+from cncinterp.geometry import (Arc, Bezier, Line, Parabola, closed_parabola, parabola_points,
+                                turn_angle)
 
 
 def test_line_ends_exact_and_length():
@@ -69,3 +71,27 @@ def test_line_point_is_points_at_one_arc_length():
     seg = Line([0.3, -1.7, 2.0], [4.1, 2.9, 2.5], 10.0, 1)
     for s in (-1.0, 0.0, 1e-9, 0.37, 2.0, seg.length * (1 - 1e-16), seg.length, seg.length + 1):
         assert np.array_equal(seg.point(s), seg.points(np.array([s]))[0])
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("d", [2, 3])
+def test_parabola_points_of_many_are_each_ones_points_bit_for_bit(monkeypatch, compiled, d):
+    """Corners of all shapes (so Newton stops after different steps on each), arc lengths
+    before, at and beyond the ends, written into scattered rows; compiled and as Python."""
+    monkeypatch.setattr(jit._State, "compiled", compiled)
+    monkeypatch.setattr(jit._State, "pinned", True)
+    rng = np.random.default_rng(7 + d)
+    pars = [Parabola(*rng.normal(0.0, rng.uniform(0.01, 5.0), (3, d)), 10.0, 1)
+            for _ in range(60)]
+    pars = [g for g in pars if closed_parabola(g)]
+    assert len(pars) > 40
+    count = rng.integers(1, 30, len(pars))
+    s = [np.sort(np.concatenate([[0.0, g.length][:c], rng.uniform(-0.1, 1.1, c) * g.length]))[:c]
+         for g, c in zip(pars, count)]
+    flat = np.concatenate(s)
+    rows = np.sort(rng.choice(len(flat) + 50, len(flat), replace=False))
+    out = np.full((len(flat) + 50, d), np.nan)
+    parabola_points(pars, count, flat, out, rows)
+    expect = np.concatenate([g.points(x) for g, x in zip(pars, s)])
+    assert np.array_equal(out[rows].view(np.int64), expect.view(np.int64))
+    assert np.isnan(np.delete(out, rows, axis=0)).all()

@@ -10,7 +10,9 @@ from cncinterp.interpolate import NominalInterpolator
 from cncinterp.motion_types import RAMP
 from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
-from cncinterp.resample import ServoResampler, TimeLaw, _rank
+from cncinterp import jit
+from cncinterp.geometry import Line
+from cncinterp.resample import ServoResampler, TimeLaw, _line_points, _rank
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -148,3 +150,21 @@ def test_a_chunk_that_starts_after_an_exact_corner_keeps_its_ramp(xy):
     summary, cols = run_plan(CHUNK_AFTER_A_CORNER, xy)
     segs = [s for s in segments(CHUNK_AFTER_A_CORNER, xy) if hasattr(s, "length")]
     check_trajectory(cols, xy, segs, {s.line: s.feed for s in segs})
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_line_points_of_many_are_each_ones_points_bit_for_bit(monkeypatch, compiled):
+    monkeypatch.setattr(jit._State, "compiled", compiled)
+    monkeypatch.setattr(jit._State, "pinned", True)
+    rng = np.random.default_rng(5)
+    lines = [Line(*rng.normal(0.0, 3.0, (2, 3)), 10.0, 1) for _ in range(30)]
+    count = rng.integers(1, 20, len(lines))
+    s = [np.sort(rng.uniform(-0.1, 1.1, c) * g.length) for g, c in zip(lines, count)]
+    s[0][0], s[1][-1] = 0.0, lines[1].length
+    flat = np.concatenate(s)
+    rows = np.sort(rng.choice(len(flat) + 20, len(flat), replace=False))
+    out = np.full((len(flat) + 20, 3), np.nan)
+    _line_points(lines, count, flat, out, rows)
+    expect = np.concatenate([g.points(x) for g, x in zip(lines, s)])
+    assert np.array_equal(out[rows].view(np.int64), expect.view(np.int64))
+    assert np.isnan(np.delete(out, rows, axis=0)).all()
