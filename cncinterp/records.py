@@ -36,11 +36,21 @@ def row_norms(x):
 class Record:
     """Arrays of equal length m (or records of them), sliced and joined together."""
 
+    @classmethod
+    def _names(cls) -> tuple:
+        """The field names in order: dataclasses.fields' names, kept on the class (fields()
+        costs some microseconds a call)."""
+        names = cls.__dict__.get("_field_names")
+        if names is None:
+            names = tuple(f.name for f in fields(cls))
+            cls._field_names = names
+        return names
+
     def __len__(self) -> int:
-        return len(getattr(self, fields(self)[0].name))
+        return len(getattr(self, self._names()[0]))
 
     def __getitem__(self, sl: slice):
-        return type(self)(**{f.name: getattr(self, f.name)[sl] for f in fields(self)})
+        return type(self)(*[getattr(self, name)[sl] for name in self._names()])
 
     @classmethod
     def concat(cls, parts):
@@ -48,12 +58,12 @@ class Record:
         parts = [p for p in parts if p is not None]
         if len(parts) <= 1:
             return parts[0] if parts else None
-        out = {}
-        for f in fields(cls):
-            vals = [getattr(p, f.name) for p in parts]
-            out[f.name] = type(vals[0]).concat(vals) if isinstance(vals[0], Record) \
-                else np.concatenate(vals)
-        return cls(**out)
+        out = []
+        for name in cls._names():
+            vals = [getattr(p, name) for p in parts]
+            out.append(type(vals[0]).concat(vals) if isinstance(vals[0], Record)
+                       else np.concatenate(vals))
+        return cls(*out)
 
 
 @dataclass(frozen=True)
