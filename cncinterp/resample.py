@@ -260,15 +260,10 @@ class TimeLaw:
         spec = np.flatnonzero(fixed)
         kk = k_all[spec]
         pos[spec] = np.where(start_flag[spec][:, None], inc.pos[kk] - inc.dx[kk], inc.pos[kk])
-        samp = np.flatnonzero(~fixed)
+        samp, local, run_k, count = _sample_runs(k_all, fixed, s_all, inc.seg, inc.seg_s0)
         if len(samp):
-            # The samples go along the path, so those on one segment are a run.
-            ks = k_all[samp]
-            cuts = np.flatnonzero(np.diff(inc.seg[ks])) + 1
-            first = np.concatenate([[0], cuts])
-            count = np.diff(np.append(first, len(samp)))
-            segs = inc.segment[ks[first]]
-            local = s_all[samp] - np.repeat(inc.seg_s0[ks[first]], count)
+            first = np.cumsum(count) - count
+            segs = inc.segment[run_k]
             line = np.array([type(g) is Line and g.length > 0 for g in segs], bool)
             par = np.array([closed_parabola(g) for g in segs], bool)
             other = ~(line | par)
@@ -461,6 +456,40 @@ def _law_nodes(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
         width[i] = c[i + 1] - c[i]
         slope[i] = (un[i + 1] - un[i]) / width[i] if width[i] > 0 else 0.0
     return c, un[:m], s_nodes[:m], node_inc[:m], width, slope
+
+
+def _sample_runs_numpy(k_all, fixed, s_all, seg, seg_s0):
+    """``_sample_runs`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    samp = np.flatnonzero(~fixed)
+    ks = k_all[samp]
+    first = np.concatenate([[0], np.flatnonzero(np.diff(seg[ks])) + 1])[:len(samp)]
+    count = np.diff(np.append(first, len(samp)))
+    return samp, s_all[samp] - np.repeat(seg_s0[ks[first]], count), ks[first], count
+
+
+@kernel(python=_sample_runs_numpy)
+def _sample_runs(k_all, fixed, s_all, seg, seg_s0):
+    """The samples that are not ``fixed`` (m,), on their segments: those on one segment are
+    a run, as they go along the path (sample t in increment ``k_all[t]``, at path position
+    ``s_all[t]`` mm; increment k on segment ``seg[k]``, which starts at ``seg_s0[k]`` mm).
+    Returns the samples' indices, their arc lengths on their segments (mm), and of each run
+    an increment on its segment and its number of samples."""
+    m = len(k_all)
+    samp, local = np.empty(m, np.int64), np.empty(m)
+    run_k, count = np.empty(m, np.int64), np.zeros(m, np.int64)
+    n, r = 0, 0
+    for t in range(m):
+        if fixed[t]:
+            continue
+        k = k_all[t]
+        if r == 0 or seg[k] != seg[run_k[r - 1]]:
+            run_k[r] = k
+            r += 1
+        samp[n] = t
+        local[n] = s_all[t] - seg_s0[run_k[r - 1]]
+        count[r - 1] += 1
+        n += 1
+    return samp[:n], local[:n], run_k[:r], count[:r]
 
 
 def _line_points(lines, count, s, out, rows):

@@ -12,7 +12,8 @@ from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
 from cncinterp import jit
 from cncinterp.geometry import Line
-from cncinterp.resample import ServoResampler, TimeLaw, _line_points, _rank
+from cncinterp.resample import (ServoResampler, TimeLaw, _line_points, _rank, _sample_runs,
+                                _sample_runs_numpy)
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -168,3 +169,22 @@ def test_line_points_of_many_are_each_ones_points_bit_for_bit(monkeypatch, compi
     expect = np.concatenate([g.points(x) for g, x in zip(lines, s)])
     assert np.array_equal(out[rows].view(np.int64), expect.view(np.int64))
     assert np.isnan(np.delete(out, rows, axis=0)).all()
+
+
+def test_sample_runs_compiled_and_numpy_agree():
+    """Runs of samples on one segment, fixed samples left out (the first, some inside a run
+    and the last), as the kernel and its numpy twin find them."""
+    rng = np.random.default_rng(11)
+    seg = np.repeat(np.arange(40), rng.integers(1, 6, 40))
+    k_all = np.sort(rng.integers(0, len(seg), 300))
+    fixed = rng.random(300) < 0.1
+    fixed[[0, -1]] = True
+    s_all = np.sort(rng.uniform(0.0, 50.0, 300))
+    seg_s0 = np.sort(rng.uniform(0.0, 50.0, 40))[seg]
+    got = _sample_runs(k_all, fixed, s_all, seg, seg_s0)
+    want = _sample_runs_numpy(k_all, fixed, s_all, seg, seg_s0)
+    samp, local, run_k, count = got
+    assert np.array_equal(samp, np.flatnonzero(~fixed)) and count.sum() == len(samp)
+    assert np.all(np.diff(seg[run_k]) > 0)
+    for a, b in zip(got, want):
+        assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8))
