@@ -57,6 +57,8 @@ class _Law:
     def t_at(self, s):
         """Times (s) at path positions ``s`` (mm)."""
         c, width, un, slope = self.c, self.width, self.un, self.slope
+        if not len(s):
+            return np.empty(0)
         i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(width) - 1)
         ds = np.maximum(s - self.s[i], 0.0)
         disc = np.sqrt(np.maximum(un[i] ** 2 + 2.0 * slope[i] * ds, 0.0))
@@ -164,8 +166,8 @@ class TimeLaw:
         else:
             c0, u0, s0, dt_prev, kind_prev = self._carried
         ex = np.flatnonzero(exact)           # the ramps at the ends of exact increments
-        left = _half_ramps(np.where(ex > 0, dt[ex - 1], dt_prev), dt[ex],
-                           np.where(ex > 0, kind[ex - 1], kind_prev))
+        self._kind_before_ex = np.where(ex > 0, kind[ex - 1], kind_prev)
+        left = _half_ramps(np.where(ex > 0, dt[ex - 1], dt_prev), dt[ex], self._kind_before_ex)
         right = _half_ramps(dt[ex], np.append(dt, np.inf)[ex + 1], kind[ex])
         c, un, s_nodes, node_inc, width, slope = _law_nodes(
             dt, row_norms(inc.dx) / dt, exact, left, right, inc.s_start, inc.s_end,
@@ -174,7 +176,6 @@ class TimeLaw:
         # An exact last increment waits for its right node: it is not complete yet.
         self._open_inc = n - 1 if not closes and exact[n - 1] else -1
         self._node_state = (dt, kind)
-        self._kind_before = np.concatenate([[kind_prev], kind[:-1]])
         return _Law(c, un, s_nodes, width, slope)
 
     def _carry(self, law, t_done):
@@ -203,16 +204,17 @@ class TimeLaw:
         n = len(exact)
         ex = np.flatnonzero(exact)
         fx = np.flatnonzero(inc.fixed & ~exact)
-        nxt_exact = np.append(exact[1:], False)
+        if not (len(ex) or len(fx) or closes):
+            return (np.empty(0), np.empty(0, np.int64)) + (np.empty(0, bool),) * 3
         fs = np.concatenate([inc.s_start[ex], inc.s_end[ex], inc.s_end[fx],
                              inc.s_end[-1:] if closes else []])
         fk = np.concatenate([ex, ex, fx, [n - 1] if closes else []]).astype(np.int64)
         f_start = np.concatenate([np.ones(len(ex), bool),
                                   np.zeros(len(ex) + len(fx) + closes, bool)])
-        f_opens = np.concatenate([np.ones(len(ex), bool), nxt_exact[ex], nxt_exact[fx],
-                                  np.zeros(int(closes), bool)])
+        f_opens = np.concatenate([np.ones(len(ex), bool), _exact_after(exact, ex),
+                                  _exact_after(exact, fx), np.zeros(int(closes), bool)])
         kind = inc.kind
-        f_kind = np.concatenate([self._kind_before[ex], kind[ex], kind[fx],
+        f_kind = np.concatenate([self._kind_before_ex, kind[ex], kind[fx],
                                  kind[-1:] if closes else []])
         f_wide = (f_kind == WIDE) | (f_kind == WIDE + CURVED)
         order = np.lexsort((~f_opens, fs))
@@ -281,7 +283,7 @@ class TimeLaw:
         inc = p.inc
         n = len(p)
         law = self._nodes(p, closes)
-        knots = self._fixed_knots(inc, closes, law.s[-1])   # reads _nodes' _kind_before
+        knots = self._fixed_knots(inc, closes, law.s[-1])   # reads _nodes' _kind_before_ex
         span_exact = self._span_exact                       # before _samples moves it on
         s_all, t_all, fixed, start_flag, fk = self._samples(law, knots, closes)
         k_all = np.minimum(_rank(inc.s_end, s_all, side="left"), n - 1)
@@ -353,6 +355,12 @@ class TimeLaw:
         return t_a + period * np.arange(1, m + 1)
 
 
+def _exact_after(exact, idx):
+    """Whether the increment after each of ``idx`` is exact (False after the last)."""
+    nxt = idx + 1
+    return exact[np.minimum(nxt, len(exact) - 1)] & (nxt < len(exact))
+
+
 def _curved_flanks(inc, k_all, start_flag, owner, exact, opens):
     """Per servo sample: whether an exact increment (a flank) that ends (``exact``) or starts
     (``opens``) there lies on a curved segment (its knot's kind then gets CURVED). At a corner
@@ -385,6 +393,8 @@ def _servo_kinds(exact, opens, wide, rest, curved):
 def _half_ramps(a, b, kind):
     """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others), between
     sample times ``a`` and ``b`` (s)."""
+    if not len(kind):
+        return np.empty(0)
     return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
 
 
