@@ -290,19 +290,14 @@ class TimeLaw:
         k_all[fixed] = fk
         opens, wide = np.zeros(len(s_all), bool), np.zeros(len(s_all), bool)
         opens[fixed], wide[fixed] = knots[3], knots[4]
-        # Keep the path position increasing (a drifted sample never passes a fixed knot).
-        prev_s = np.concatenate([[self._last_s], s_all[:-1]])
-        keep = fixed | (s_all > prev_s + 1e-12)
-        nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s_all, np.inf)[::-1])[::-1]
-        keep &= fixed | (s_all < nxt_fixed_s - 1e-12)
-        if not keep.all():
+        keep = np.empty(len(s_all), bool)
+        if not _increasing(s_all, fixed, float(self._last_s), keep):
             s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
             fixed, start_flag, opens, wide = fixed[keep], start_flag[keep], opens[keep], \
                 wide[keep]
         pos = self._positions(inc, s_all, k_all, fixed, start_flag)
-        owner = np.where(start_flag, np.maximum(k_all - 1, 0), k_all)
-        prev = np.vstack([self._last_pos[None, :], pos[:-1]]) if len(pos) else pos
-        dt_grid = np.diff(np.concatenate([[self._grid_last], t_all]))
+        owner = k_all.copy()
+        owner[start_flag] = np.maximum(k_all[start_flag] - 1, 0)
         rest = np.zeros(len(s_all), bool)
         hold = np.zeros(len(s_all))
         if closes and len(s_all):
@@ -310,8 +305,9 @@ class TimeLaw:
             hold[-1] = inc.hold[-1]
         exact = np.concatenate([[span_exact], opens[:-1]])   # the servo increment is a flank
         curved = _curved_flanks(inc, k_all, start_flag, owner, exact, opens)
-        result = ServoIncrements(dx=pos - prev, pos=pos, rest_after=rest, hold=hold,
-                                 line=inc.line[owner], feed=inc.feed[owner], dt_grid=dt_grid,
+        result = ServoIncrements(dx=_steps(pos, self._last_pos), pos=pos, rest_after=rest,
+                                 hold=hold, line=inc.line[owner], feed=inc.feed[owner],
+                                 dt_grid=_steps(t_all, self._grid_last),
                                  kind=_servo_kinds(exact, opens, wide, rest, curved))
         self._advance(law, s_all, t_all, pos, closes)
         return result
@@ -355,6 +351,42 @@ class TimeLaw:
         return t_a + period * np.arange(1, m + 1)
 
 
+def _increasing_numpy(s, fixed, last_s, keep):
+    """``_increasing`` in numpy (the same flags) for the kernels' Python phase (jit.py)."""
+    prev_s = np.concatenate([[last_s], s[:-1]])
+    keep[:] = fixed | (s > prev_s + 1e-12)
+    nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s, np.inf)[::-1])[::-1]
+    keep &= fixed | (s < nxt_fixed_s - 1e-12)
+    return bool(keep.all())
+
+
+@kernel(python=_increasing_numpy)
+def _increasing(s, fixed, last_s, keep):
+    """Into ``keep``: the samples at path positions ``s`` (mm) that keep the path position
+    increasing, after ``last_s`` (mm) and before the next ``fixed`` sample (a drifted sample
+    never passes a fixed knot; fixed ones are kept). Returns whether all are kept."""
+    nxt = np.inf                         # np.minimum.accumulate from the end: a NaN stays
+    for t in range(len(s) - 1, -1, -1):
+        if fixed[t] and (s[t] != s[t] or s[t] < nxt):
+            nxt = s[t]
+        keep[t] = fixed[t] or s[t] < nxt - 1e-12
+    every = True
+    for t in range(len(s)):
+        prev = last_s if t == 0 else s[t - 1]
+        keep[t] = fixed[t] or keep[t] and s[t] > prev + 1e-12
+        every = every and keep[t]
+    return every
+
+
+def _steps(x, before):
+    """Differences (m, ...) of consecutive rows of ``x``, the first from ``before``."""
+    out = np.empty_like(x)
+    if len(x):
+        np.subtract(x[:1], before, out=out[:1])
+        np.subtract(x[1:], x[:-1], out=out[1:])
+    return out
+
+
 def _exact_after(exact, idx):
     """Whether the increment after each of ``idx`` is exact (False after the last)."""
     nxt = idx + 1
@@ -367,10 +399,10 @@ def _curved_flanks(inc, k_all, start_flag, owner, exact, opens):
     this is the stage-1 rule (either leg curved); at a flank's outer end only that flank
     counts, so a straight flank next to a curved corner keeps EDGE_SHARE there (its ramps
     still do not overlap)."""
-    after = np.where(start_flag, k_all, np.minimum(k_all + 1, len(inc) - 1))
     curved = np.zeros(len(opens), bool)
-    for j in np.flatnonzero(exact | opens):
-        flanks = ([owner[j]] if exact[j] else []) + ([after[j]] if opens[j] else [])
+    for j in np.flatnonzero(exact | opens).tolist():
+        after = k_all[j] if start_flag[j] else min(k_all[j] + 1, len(inc) - 1)
+        flanks = ([owner[j]] if exact[j] else []) + ([after] if opens[j] else [])
         curved[j] = any(inc.segment[k].curvature > 0 for k in flanks)
     return curved
 

@@ -12,8 +12,8 @@ from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
 from cncinterp import jit
 from cncinterp.geometry import Line
-from cncinterp.resample import (ServoResampler, TimeLaw, _line_points, _rank, _sample_runs,
-                                _sample_runs_numpy)
+from cncinterp.resample import (ServoResampler, TimeLaw, _increasing, _increasing_numpy,
+                                _line_points, _rank, _sample_runs, _sample_runs_numpy)
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -188,3 +188,19 @@ def test_sample_runs_compiled_and_numpy_agree():
     assert np.all(np.diff(seg[run_k]) > 0)
     for a, b in zip(got, want):
         assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8))
+
+
+def test_increasing_compiled_and_numpy_agree():
+    """Samples that fall back, or reach or pass the next fixed knot, are dropped; fixed ones
+    stay, even out of order."""
+    rng = np.random.default_rng(13)
+    for _ in range(20):
+        s = np.cumsum(rng.choice([-1e-13, 0.0, 1e-13, 0.3], 200))
+        fixed = rng.random(200) < 0.05
+        s[fixed] += rng.choice([-0.5, 0.0, 0.5], fixed.sum())
+        want, got = np.empty(200, bool), np.empty(200, bool)
+        every = _increasing_numpy(s, fixed, s[0] - 0.2, want)
+        assert _increasing(s, fixed, s[0] - 0.2, got) == every
+        assert np.array_equal(got, want) and not every
+    keep = np.empty(3, bool)
+    assert _increasing(np.array([1.0, 2.0, 3.0]), np.zeros(3, bool), 0.0, keep) and keep.all()
