@@ -308,7 +308,7 @@ class Parabola(Segment):
         # closed form, u (m,): 2 [F(u) - F(0)], F(x) = t q / (4a) + disc / (8 a^1.5)
         # ln(t + 2 sqrt(a) q), q = sqrt(a x^2 + b x + c), t = 2 a x + b, disc = 4 a c - b^2
         terms = np.empty((3, len(u)))
-        _newton_terms(u, self._coef, terms)
+        _newton_terms(u, self._coef, terms[0], terms[1], terms[2])
         return terms[1] + self._form[4] * np.log(terms[2])
 
     def _quadrature(self, u):
@@ -344,7 +344,7 @@ class Parabola(Segment):
         log = terms[2]
         for _ in range(8):
             np.log(log, log)
-            if _newton_step(u, s, coef, terms) <= tol:
+            if _newton_step(u, s, coef, terms[0], terms[1], terms[2]) <= tol:
                 break
         return u
 
@@ -387,18 +387,18 @@ class Parabola(Segment):
 
 
 @kernel
-def _newton_terms(u, coef, terms):
-    """For the closed form of ``Parabola._arc_length`` at ``u`` (m,): q, the term before the
-    log and the log's argument, into the rows of ``terms`` (3, m); ``coef`` is a, b, c and
-    ``_closed_form``'s constants."""
+def _newton_terms(u, coef, q, pre, arg):
+    """For the closed form of ``Parabola._arc_length`` at ``u`` (m,): into ``q``, ``pre`` and
+    ``arg`` (m,), q, the term before the log and the log's argument (the rows of Newton's
+    ``terms``); ``coef`` is a, b, c and ``_closed_form``'s constants."""
     a, b, c, two_a, b_rc, two_ra, log_den = coef[0], coef[1], coef[2], coef[3], coef[4], \
         coef[5], coef[6]
     for i in range(len(u)):
         qi = math.sqrt(max(a * u[i] * u[i] + b * u[i] + c, 0.0))
         t = two_a * u[i] + b
-        terms[0, i] = qi
-        terms[1, i] = (t * qi - b_rc) / two_a
-        terms[2, i] = (t + two_ra * qi) / log_den
+        q[i] = qi
+        pre[i] = (t * qi - b_rc) / two_a
+        arg[i] = (t + two_ra * qi) / log_den
 
 
 @kernel
@@ -408,7 +408,7 @@ def _newton_start(s, length, s_tab, u_tab, coef):
     m = len(s)
     s_out, u, terms = np.empty(m), np.empty(m), np.empty((3, m))
     _newton_guess(s, length, s_tab, u_tab, s_out, u)
-    _newton_terms(u, coef, terms)
+    _newton_terms(u, coef, terms[0], terms[1], terms[2])
     return s_out, u, terms
 
 
@@ -449,17 +449,17 @@ def _newton_guess(s, length, s_tab, u_tab, s_out, u):
 
 
 @kernel
-def _newton_step(u, s, coef, terms):
+def _newton_step(u, s, coef, q, pre, arg):
     """One Newton step on ``u`` (m,) towards arc lengths ``s`` (mm), given the terms of
     ``_newton_terms`` with the log taken; the terms for the new ``u`` replace them. Returns
     the largest |arc length - s| (mm) before the step."""
     log_k = coef[7]
     worst = 0.0
     for i in range(len(u)):
-        f = terms[1, i] + log_k * terms[2, i] - s[i]
-        u[i] = min(max(u[i] - f / max(2.0 * terms[0, i], 1e-300), 0.0), 1.0)
+        f = pre[i] + log_k * arg[i] - s[i]
+        u[i] = min(max(u[i] - f / max(2.0 * q[i], 1e-300), 0.0), 1.0)
         worst = max(worst, abs(f))
-    _newton_terms(u, coef, terms)
+    _newton_terms(u, coef, q, pre, arg)
     return worst
 
 
@@ -519,7 +519,7 @@ def _batch_start(s, first, count, length, s_tab, u_tab, coef):
     for i in range(len(first)):
         lo, hi = first[i], first[i] + count[i]
         _newton_guess(s[lo:hi], length[i], s_tab[i], u_tab, s_out[lo:hi], u[lo:hi])
-        _newton_terms(u[lo:hi], coef[i], terms[:, lo:hi])
+        _newton_terms(u[lo:hi], coef[i], terms[0, lo:hi], terms[1, lo:hi], terms[2, lo:hi])
     return s_out, u, terms
 
 
@@ -532,7 +532,8 @@ def _batch_step(u, s, first, count, coef, tol, terms, active):
     for i in range(len(first)):
         lo, hi = first[i], first[i] + count[i]
         if active[i]:
-            if _newton_step(u[lo:hi], s[lo:hi], coef[i], terms[:, lo:hi]) <= tol[i]:
+            if _newton_step(u[lo:hi], s[lo:hi], coef[i], terms[0, lo:hi], terms[1, lo:hi],
+                            terms[2, lo:hi]) <= tol[i]:
                 active[i] = False
             else:
                 more = True
