@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .feedrate import ramp_widths
+from .feedrate import ramp_widths, window
 from .geometry import Line, closed_parabola, parabola_points, segment_rows
 from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
@@ -601,29 +601,17 @@ class ServoResampler:
         """Knot times and the velocity ramps of the increments ``it``: one at the start of
         every increment, one more at every stop, sorted by centre time (s)."""
         dt, inc = it.dt, it.inc
-        w = inc.dx / dt[:, None]
         n = len(dt)
-        rest, hold = inc.rest_after, inc.hold
+        rest = inc.rest_after
         start_rest = np.empty(n, bool)
         start_rest[0] = self._at_rest
         start_rest[1:] = rest[:-1]
-        next_dt = np.concatenate([dt[1:], [self._pending.dt[0] if self._pending is not None
-                                           else dt[-1]]])
-        width_end = np.where(rest, dt, ramp_widths(dt, next_dt, inc.kind))
-        first = ramp_widths(self._dt_prev, dt[0], self._kind_prev)
-        width_start = np.concatenate([[first], width_end[:-1]])
-        width_start[start_rest] = dt[start_rest]
-        w_in = np.vstack([self._w_prev[None, :], w[:-1]])
-        w_in[start_rest] = 0.0
-        # Knot times. After a stop the next start ramp (width dt) begins when the end ramp
-        # (width dt) and the dwell are over.
-        extra = np.zeros(n)
-        sr = np.flatnonzero(start_rest[1:]) + 1
-        extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
+        dt_last = self._pending.dt[0] if self._pending is not None else dt[-1]
         base = self._t_free + 0.5 * dt[0] if self._at_rest else self._t_knot
-        t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
+        w, w_in, x_start, t_start, width_start, width_end = _ramp_rows(
+            inc.dx, inc.pos, dt, float(dt_last), inc.kind, rest, inc.hold, start_rest,
+            self._x_prev, self._w_prev, float(self._dt_prev), int(self._kind_prev), float(base))
         t_end = t_start + dt
-        x_start = np.vstack([self._x_prev[None, :], inc.pos[:-1]])
         ramps = (t_start, width_start, x_start, w_in, w)    # t_start never decreases: in order
         if rest.any():
             ramps = _with_stop_ramps(ramps, t_end[rest], width_end[rest], inc.pos[rest],
@@ -669,6 +657,68 @@ class ServoResampler:
             self._t_free = t_free
         self._line = int(inc.line[-1])
         return Ticks(pos, lines)
+
+
+def _ramp_rows_numpy(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev,
+                     dt_prev, kind_prev, base):
+    """``_ramp_rows`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    w = dx / dt[:, None]
+    width_end = np.where(rest, dt, ramp_widths(dt, np.append(dt[1:], dt_last), kind))
+    width_start = np.concatenate([[ramp_widths(dt_prev, dt[0], kind_prev)], width_end[:-1]])
+    width_start[start_rest] = dt[start_rest]
+    w_in = np.vstack([w_prev[None, :], w[:-1]])
+    w_in[start_rest] = 0.0
+    extra = np.zeros(len(dt))
+    sr = np.flatnonzero(start_rest[1:]) + 1
+    extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
+    t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
+    return w, w_in, np.vstack([x_prev[None, :], pos[:-1]]), t_start, width_start, width_end
+
+
+@kernel(python=_ramp_rows_numpy)
+def _ramp_rows(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev, dt_prev,
+               kind_prev, base):
+    """Per increment (m of them: ``dx``, ``pos`` (m, d) mm, sample times ``dt`` (s), window
+    ``kind``, ``rest`` after it with a dwell of ``hold`` s, a ``start_rest`` before it;
+    ``dt_last`` s: the time of the one after the last): its velocity w = dx / dt (mm/s),
+    the velocity before it (``w_prev`` first, 0 after a rest), the position before it
+    (``x_prev`` first), the time of its start (``base`` s first; after a stop the next start
+    ramp, dt wide, begins when the end ramp, dt wide, and the dwell are over), and the
+    widths (s) of the ramps at its start (``dt_prev``, ``kind_prev``: the increment before
+    the first) and at its end (dt at a stop)."""
+    m, d = dx.shape
+    w, w_in, x_start = np.empty((m, d)), np.empty((m, d)), np.empty((m, d))
+    t_start, width_start, width_end = np.empty(m), np.empty(m), np.empty(m)
+    acc = 0.0
+    for i in range(m):
+        nxt = dt[i + 1] if i + 1 < m else dt_last
+        width_end[i] = dt[i] if rest[i] else _ramp_width(dt[i], nxt, kind[i])
+        if start_rest[i]:
+            width_start[i] = dt[i]
+        elif i == 0:
+            width_start[i] = _ramp_width(dt_prev, dt[0], kind_prev)
+        else:
+            width_start[i] = width_end[i - 1]
+        for j in range(d):
+            w[i, j] = dx[i, j] / dt[i]
+            x_start[i, j] = x_prev[j] if i == 0 else pos[i - 1, j]
+            w_in[i, j] = 0.0 if start_rest[i] else (w_prev[j] if i == 0 else w[i - 1, j])
+        if i == 0:
+            t_start[i] = base + 0.0
+        else:                            # base + np.cumsum, the dwells' extra time added
+            extra = 0.5 * dt[i - 1] + hold[i - 1] + 0.5 * dt[i] if start_rest[i] else 0.0
+            acc = dt[i - 1] + extra if i == 1 else acc + (dt[i - 1] + extra)
+            t_start[i] = base + acc
+    return w, w_in, x_start, t_start, width_start, width_end
+
+
+@kernel
+def _ramp_width(a, b, kind):
+    """feedrate.ramp_widths of one knot: np.minimum(a, b) (s; a NaN wins) but for the kinds
+    around an exact corner, feedrate.window."""
+    if kind >= EDGE_IN:
+        return window(a, b, kind)
+    return a if a < b or a != a else b
 
 
 def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
