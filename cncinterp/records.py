@@ -25,12 +25,18 @@ _SEQUENTIAL = 8
 def row_norms(x):
     """Euclidean length of each row of ``x`` (m, d), bit for bit np.linalg.norm(x, axis=1):
     column by column, which is several times faster for a few columns."""
-    if x.ndim != 2 or x.shape[1] >= _SEQUENTIAL:
+    if not sequential_rows(x):
         return np.linalg.norm(x, axis=1)
     acc = x[:, 0] * x[:, 0]
     for j in range(1, x.shape[1]):
         acc += x[:, j] * x[:, j]
     return np.sqrt(acc, out=acc)
+
+
+def sequential_rows(x) -> bool:
+    """Whether ``row_norms(x)`` adds the squares of each row one after the other, from the
+    first column (fewer than _SEQUENTIAL columns), which a kernel repeats exactly."""
+    return x.ndim == 2 and x.shape[1] < _SEQUENTIAL
 
 
 class Record:

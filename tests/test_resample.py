@@ -12,9 +12,10 @@ from cncinterp.planner import plan_positions
 from cncinterp.records import ServoIncrements, Timed
 from cncinterp import jit
 from cncinterp.geometry import Line
+from cncinterp.records import row_norms, sequential_rows
 from cncinterp.resample import (ServoResampler, TimeLaw, _increasing, _increasing_numpy,
-                                _line_points, _ramp_rows, _ramp_rows_numpy, _rank,
-                                _sample_runs, _sample_runs_numpy)
+                                _law_nodes, _law_nodes_numpy, _line_points, _ramp_rows,
+                                _ramp_rows_numpy, _rank, _sample_runs, _sample_runs_numpy)
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -223,5 +224,27 @@ def test_ramp_rows_compiled_and_numpy_agree(at_rest):
             np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, 0.0] if at_rest else [5.0, 1.0, 0.0]),
             0.0 if at_rest else 4e-5, RAMP if at_rest else 7, 0.125)
     got, want = _ramp_rows(*args), _ramp_rows_numpy(*args)
+    for a, b in zip(got, want):
+        assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+@pytest.mark.parametrize("d", [1, 3, 9])
+@pytest.mark.parametrize("closes", [True, False])
+def test_law_nodes_compiled_and_numpy_agree(d, closes):
+    """The path speeds from the increments' lengths: summed in the kernel for a few axes,
+    records.row_norms' (pairwise) values passed in for many."""
+    rng = np.random.default_rng(19 + d)
+    m = 300
+    dx = rng.normal(0.0, 0.01, (m, d))
+    dt = rng.uniform(2e-5, 6e-5, m)
+    exact = rng.random(m) < 0.05
+    k = int(exact.sum())
+    s_end = np.cumsum(row_norms(dx))
+    s_start = s_end - row_norms(dx)
+    norms = np.empty(0) if sequential_rows(dx) else row_norms(dx)
+    assert len(norms) == (m if d == 9 else 0)
+    args = (dt, dx, norms, exact, rng.uniform(0.0, 1e-5, k), rng.uniform(0.0, 1e-5, k),
+            s_start, s_end, 0.5, 10.0, s_start[0] - 1e-3, closes)
+    got, want = _law_nodes(*args), _law_nodes_numpy(*args)
     for a, b in zip(got, want):
         assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
