@@ -4,6 +4,7 @@ Every segment is parametrised by its own arc length ``s`` in mm, from 0 to ``len
 
     seg.points(s)        # np.ndarray (m, n_axes) of positions in mm for s of shape (m,)
     seg.tangent(0.0)     # unit tangent at the start, shape (n_axes,)
+    parabola_points(pars, count, s, out, rows)   # many blends' points at once, into out
 
 Positions are absolute machine coordinates in mm. ``start`` and ``end`` are returned exactly by
 ``points`` at s = 0 and s = length, so consecutive segments join without a gap.

@@ -294,7 +294,7 @@ class TimeLaw:
         k_all[fixed] = fk
         opens, wide = np.zeros(len(s_all), bool), np.zeros(len(s_all), bool)
         opens[fixed], wide[fixed] = knots[3], knots[4]
-        keep = np.empty(len(s_all), bool)
+        keep = np.empty(len(s_all), bool)    # the path position keeps increasing
         if not _increasing(s_all, fixed, float(self._last_s), keep):
             s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
             fixed, start_flag, opens, wide = fixed[keep], start_flag[keep], opens[keep], \
@@ -463,11 +463,12 @@ def _law_nodes_numpy(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, 
 def _law_nodes(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     """The time law's nodes (TimeLaw._nodes) of increments ``dx`` (m, d) mm with sample times
     ``dt`` (s), so path speeds u = |dx| / dt (mm/s; |dx| from ``norms``, or if it is empty,
-    records.row_norms' sum of each row in turn, here), path positions ``s_start``, ``s_end`` (mm), flags ``exact`` and the
-    half ramps (s) at the ``left`` and ``right`` end of each exact one, after the carried node
-    (time c0 s, speed u0 mm/s, position s0 mm); ``closes``: the last ends at rest. Returns
-    node times c (s), speeds un (mm/s), positions (mm), the increment of each node (-1: the
-    carried one, n: the stop), and each window's width (s) and speed slope (mm/s^2)."""
+    records.row_norms' sum of each row in turn, here), path positions ``s_start``, ``s_end``
+    (mm), flags ``exact`` and the half ramps (s) at the ``left`` and ``right`` end of each
+    exact one, after the carried node (time c0 s, speed u0 mm/s, position s0 mm);
+    ``closes``: the last ends at rest. Returns node times c (s), speeds un (mm/s), positions
+    (mm), the increment of each node (-1: the carried one, n: the stop), and each window's
+    width (s) and speed slope (mm/s^2)."""
     n = len(dt)
     u = np.empty(n)
     for i in range(n):
