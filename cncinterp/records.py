@@ -25,7 +25,7 @@ _SEQUENTIAL = 8
 def row_norms(x):
     """Euclidean length of each row of ``x`` (m, d), bit for bit np.linalg.norm(x, axis=1):
     column by column, which is several times faster for a few columns."""
-    if x.ndim != 2 or x.shape[1] >= _SEQUENTIAL:
+    if not sequential_rows(x):
         return np.linalg.norm(x, axis=1)
     acc = x[:, 0] * x[:, 0]
     for j in range(1, x.shape[1]):
@@ -33,14 +33,30 @@ def row_norms(x):
     return np.sqrt(acc, out=acc)
 
 
+def sequential_rows(x) -> bool:
+    """Whether ``row_norms(x)`` adds the squares of each row one after the other, from the
+    first column (fewer than _SEQUENTIAL columns), which a kernel repeats exactly."""
+    return x.ndim == 2 and x.shape[1] < _SEQUENTIAL
+
+
 class Record:
     """Arrays of equal length m (or records of them), sliced and joined together."""
 
+    @classmethod
+    def _names(cls) -> tuple:
+        """The field names in order: dataclasses.fields' names, kept on the class (fields()
+        costs some microseconds a call)."""
+        names = cls.__dict__.get("_field_names")
+        if names is None:
+            names = tuple(f.name for f in fields(cls))
+            cls._field_names = names
+        return names
+
     def __len__(self) -> int:
-        return len(getattr(self, fields(self)[0].name))
+        return len(getattr(self, self._names()[0]))
 
     def __getitem__(self, sl: slice):
-        return type(self)(**{f.name: getattr(self, f.name)[sl] for f in fields(self)})
+        return type(self)(*[getattr(self, name)[sl] for name in self._names()])
 
     @classmethod
     def concat(cls, parts):
@@ -48,12 +64,12 @@ class Record:
         parts = [p for p in parts if p is not None]
         if len(parts) <= 1:
             return parts[0] if parts else None
-        out = {}
-        for f in fields(cls):
-            vals = [getattr(p, f.name) for p in parts]
-            out[f.name] = type(vals[0]).concat(vals) if isinstance(vals[0], Record) \
-                else np.concatenate(vals)
-        return cls(**out)
+        out = []
+        for name in cls._names():
+            vals = [getattr(p, name) for p in parts]
+            out.append(type(vals[0]).concat(vals) if isinstance(vals[0], Record)
+                       else np.concatenate(vals))
+        return cls(*out)
 
 
 @dataclass(frozen=True)

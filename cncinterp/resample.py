@@ -24,13 +24,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .feedrate import ramp_widths
-from .geometry import Line
+from .feedrate import ramp_widths, window
+from .geometry import Line, closed_parabola, parabola_points, segment_rows
 from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
-from .records import ServoIncrements, Ticks, Timed, row_norms
+from .records import ServoIncrements, Ticks, Timed, row_norms, sequential_rows
 
 
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
@@ -57,6 +59,8 @@ class _Law:
     def t_at(self, s):
         """Times (s) at path positions ``s`` (mm)."""
         c, width, un, slope = self.c, self.width, self.un, self.slope
+        if not len(s):
+            return np.empty(0)
         i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(width) - 1)
         ds = np.maximum(s - self.s[i], 0.0)
         disc = np.sqrt(np.maximum(un[i] ** 2 + 2.0 * slope[i] * ds, 0.0))
@@ -164,17 +168,18 @@ class TimeLaw:
         else:
             c0, u0, s0, dt_prev, kind_prev = self._carried
         ex = np.flatnonzero(exact)           # the ramps at the ends of exact increments
-        left = _half_ramps(np.where(ex > 0, dt[ex - 1], dt_prev), dt[ex],
-                           np.where(ex > 0, kind[ex - 1], kind_prev))
+        self._kind_before_ex = np.where(ex > 0, kind[ex - 1], kind_prev)
+        left = _half_ramps(np.where(ex > 0, dt[ex - 1], dt_prev), dt[ex], self._kind_before_ex)
         right = _half_ramps(dt[ex], np.append(dt, np.inf)[ex + 1], kind[ex])
+        dx = inc.dx
+        norms = np.empty(0) if sequential_rows(dx) else row_norms(dx)   # else in the kernel
         c, un, s_nodes, node_inc, width, slope = _law_nodes(
-            dt, row_norms(inc.dx) / dt, exact, left, right, inc.s_start, inc.s_end,
+            dt, dx, norms, exact, left, right, inc.s_start, inc.s_end,
             float(c0), float(u0), float(s0), bool(closes))
         self._node_inc = node_inc
         # An exact last increment waits for its right node: it is not complete yet.
         self._open_inc = n - 1 if not closes and exact[n - 1] else -1
         self._node_state = (dt, kind)
-        self._kind_before = np.concatenate([[kind_prev], kind[:-1]])
         return _Law(c, un, s_nodes, width, slope)
 
     def _carry(self, law, t_done):
@@ -203,16 +208,17 @@ class TimeLaw:
         n = len(exact)
         ex = np.flatnonzero(exact)
         fx = np.flatnonzero(inc.fixed & ~exact)
-        nxt_exact = np.append(exact[1:], False)
+        if not (len(ex) or len(fx) or closes):
+            return (np.empty(0), np.empty(0, np.int64)) + (np.empty(0, bool),) * 3
         fs = np.concatenate([inc.s_start[ex], inc.s_end[ex], inc.s_end[fx],
                              inc.s_end[-1:] if closes else []])
         fk = np.concatenate([ex, ex, fx, [n - 1] if closes else []]).astype(np.int64)
         f_start = np.concatenate([np.ones(len(ex), bool),
                                   np.zeros(len(ex) + len(fx) + closes, bool)])
-        f_opens = np.concatenate([np.ones(len(ex), bool), nxt_exact[ex], nxt_exact[fx],
-                                  np.zeros(int(closes), bool)])
+        f_opens = np.concatenate([np.ones(len(ex), bool), _exact_after(exact, ex),
+                                  _exact_after(exact, fx), np.zeros(int(closes), bool)])
         kind = inc.kind
-        f_kind = np.concatenate([self._kind_before[ex], kind[ex], kind[fx],
+        f_kind = np.concatenate([self._kind_before_ex, kind[ex], kind[fx],
                                  kind[-1:] if closes else []])
         f_wide = (f_kind == WIDE) | (f_kind == WIDE + CURVED)
         order = np.lexsort((~f_opens, fs))
@@ -260,49 +266,42 @@ class TimeLaw:
         spec = np.flatnonzero(fixed)
         kk = k_all[spec]
         pos[spec] = np.where(start_flag[spec][:, None], inc.pos[kk] - inc.dx[kk], inc.pos[kk])
-        samp = np.flatnonzero(~fixed)
+        samp, local, run_k, count = _sample_runs(k_all, fixed, s_all, inc.seg, inc.seg_s0)
         if len(samp):
-            # The samples go along the path, so those on one segment are a run.
-            ks = k_all[samp]
-            cuts = np.flatnonzero(np.diff(inc.seg[ks])) + 1
-            first = np.concatenate([[0], cuts])
-            count = np.diff(np.append(first, len(samp)))
-            segs = inc.segment[ks[first]]
-            local = s_all[samp] - np.repeat(inc.seg_s0[ks[first]], count)
+            first = np.cumsum(count) - count
+            segs = inc.segment[run_k]
             line = np.array([type(g) is Line and g.length > 0 for g in segs], bool)
-            for a, c, g in zip(first[~line].tolist(), count[~line].tolist(), segs[~line]):
+            par = np.array([closed_parabola(g) for g in segs], bool)
+            other = ~(line | par)
+            for a, c, g in zip(first[other].tolist(), count[other].tolist(), segs[other]):
                 lo, hi = samp[a], samp[a + c - 1] + 1
                 rows = slice(lo, hi) if hi - lo == c else samp[a:a + c]   # a slice: no gather
                 pos[rows] = g.points(local[a:a + c])
-            if line.any():
-                on_line = np.repeat(line, count)
-                pos[samp[on_line]] = _line_points(segs[line], count[line], local[on_line])
+            for sel, points in ((line, _line_points), (par, parabola_points)):
+                if sel.any():
+                    on = np.repeat(sel, count)
+                    points(segs[sel], count[sel], local[on], pos, samp[on])
         return pos
 
     def _convert(self, p: Timed, closes):
         inc = p.inc
         n = len(p)
         law = self._nodes(p, closes)
-        knots = self._fixed_knots(inc, closes, law.s[-1])   # reads _nodes' _kind_before
+        knots = self._fixed_knots(inc, closes, law.s[-1])   # reads _nodes' _kind_before_ex
         span_exact = self._span_exact                       # before _samples moves it on
         s_all, t_all, fixed, start_flag, fk = self._samples(law, knots, closes)
         k_all = np.minimum(_rank(inc.s_end, s_all, side="left"), n - 1)
         k_all[fixed] = fk
         opens, wide = np.zeros(len(s_all), bool), np.zeros(len(s_all), bool)
         opens[fixed], wide[fixed] = knots[3], knots[4]
-        # Keep the path position increasing (a drifted sample never passes a fixed knot).
-        prev_s = np.concatenate([[self._last_s], s_all[:-1]])
-        keep = fixed | (s_all > prev_s + 1e-12)
-        nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s_all, np.inf)[::-1])[::-1]
-        keep &= fixed | (s_all < nxt_fixed_s - 1e-12)
-        if not keep.all():
+        keep = np.empty(len(s_all), bool)    # the path position keeps increasing
+        if not _increasing(s_all, fixed, float(self._last_s), keep):
             s_all, t_all, k_all = s_all[keep], t_all[keep], k_all[keep]
             fixed, start_flag, opens, wide = fixed[keep], start_flag[keep], opens[keep], \
                 wide[keep]
         pos = self._positions(inc, s_all, k_all, fixed, start_flag)
-        owner = np.where(start_flag, np.maximum(k_all - 1, 0), k_all)
-        prev = np.vstack([self._last_pos[None, :], pos[:-1]]) if len(pos) else pos
-        dt_grid = np.diff(np.concatenate([[self._grid_last], t_all]))
+        owner = k_all.copy()
+        owner[start_flag] = np.maximum(k_all[start_flag] - 1, 0)
         rest = np.zeros(len(s_all), bool)
         hold = np.zeros(len(s_all))
         if closes and len(s_all):
@@ -310,8 +309,9 @@ class TimeLaw:
             hold[-1] = inc.hold[-1]
         exact = np.concatenate([[span_exact], opens[:-1]])   # the servo increment is a flank
         curved = _curved_flanks(inc, k_all, start_flag, owner, exact, opens)
-        result = ServoIncrements(dx=pos - prev, pos=pos, rest_after=rest, hold=hold,
-                                 line=inc.line[owner], feed=inc.feed[owner], dt_grid=dt_grid,
+        result = ServoIncrements(dx=_steps(pos, self._last_pos), pos=pos, rest_after=rest,
+                                 hold=hold, line=inc.line[owner], feed=inc.feed[owner],
+                                 dt_grid=_steps(t_all, self._grid_last),
                                  kind=_servo_kinds(exact, opens, wide, rest, curved))
         self._advance(law, s_all, t_all, pos, closes)
         return result
@@ -355,16 +355,58 @@ class TimeLaw:
         return t_a + period * np.arange(1, m + 1)
 
 
+def _increasing_numpy(s, fixed, last_s, keep):
+    """``_increasing`` in numpy (the same flags) for the kernels' Python phase (jit.py)."""
+    prev_s = np.concatenate([[last_s], s[:-1]])
+    keep[:] = fixed | (s > prev_s + 1e-12)
+    nxt_fixed_s = np.minimum.accumulate(np.where(fixed, s, np.inf)[::-1])[::-1]
+    keep &= fixed | (s < nxt_fixed_s - 1e-12)
+    return bool(keep.all())
+
+
+@kernel(python=_increasing_numpy)
+def _increasing(s, fixed, last_s, keep):
+    """Into ``keep``: the samples at path positions ``s`` (mm) that keep the path position
+    increasing, after ``last_s`` (mm) and before the next ``fixed`` sample (a drifted sample
+    never passes a fixed knot; fixed ones are kept). Returns whether all are kept."""
+    nxt = np.inf                         # np.minimum.accumulate from the end: a NaN stays
+    for t in range(len(s) - 1, -1, -1):
+        if fixed[t] and (s[t] != s[t] or s[t] < nxt):
+            nxt = s[t]
+        keep[t] = fixed[t] or s[t] < nxt - 1e-12
+    every = True
+    for t in range(len(s)):
+        prev = last_s if t == 0 else s[t - 1]
+        keep[t] = fixed[t] or keep[t] and s[t] > prev + 1e-12
+        every = every and keep[t]
+    return every
+
+
+def _steps(x, before):
+    """Differences (m, ...) of consecutive rows of ``x``, the first from ``before``."""
+    out = np.empty_like(x)
+    if len(x):
+        np.subtract(x[:1], before, out=out[:1])
+        np.subtract(x[1:], x[:-1], out=out[1:])
+    return out
+
+
+def _exact_after(exact, idx):
+    """Whether the increment after each of ``idx`` is exact (False after the last)."""
+    nxt = idx + 1
+    return exact[np.minimum(nxt, len(exact) - 1)] & (nxt < len(exact))
+
+
 def _curved_flanks(inc, k_all, start_flag, owner, exact, opens):
     """Per servo sample: whether an exact increment (a flank) that ends (``exact``) or starts
     (``opens``) there lies on a curved segment (its knot's kind then gets CURVED). At a corner
     this is the stage-1 rule (either leg curved); at a flank's outer end only that flank
     counts, so a straight flank next to a curved corner keeps EDGE_SHARE there (its ramps
     still do not overlap)."""
-    after = np.where(start_flag, k_all, np.minimum(k_all + 1, len(inc) - 1))
     curved = np.zeros(len(opens), bool)
-    for j in np.flatnonzero(exact | opens):
-        flanks = ([owner[j]] if exact[j] else []) + ([after[j]] if opens[j] else [])
+    for j in np.flatnonzero(exact | opens).tolist():
+        after = k_all[j] if start_flag[j] else min(k_all[j] + 1, len(inc) - 1)
+        flanks = ([owner[j]] if exact[j] else []) + ([after] if opens[j] else [])
         curved[j] = any(inc.segment[k].curvature > 0 for k in flanks)
     return curved
 
@@ -387,11 +429,14 @@ def _servo_kinds(exact, opens, wide, rest, curved):
 def _half_ramps(a, b, kind):
     """Half the ramp (s) of each knot whose ramp is centred on it (0 for the others), between
     sample times ``a`` and ``b`` (s)."""
+    if not len(kind):
+        return np.empty(0)
     return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
 
 
-def _law_nodes_numpy(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
+def _law_nodes_numpy(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     """``_law_nodes`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    u = (norms if len(norms) else row_norms(dx)) / dt
     n = len(dt)
     ex = np.flatnonzero(exact)
     first = 0.5 * (s_start + s_end)
@@ -415,14 +460,25 @@ def _law_nodes_numpy(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, clos
 
 
 @kernel(python=_law_nodes_numpy)
-def _law_nodes(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
-    """The time law's nodes (TimeLaw._nodes) of increments with sample times ``dt`` (s), path
-    speeds ``u`` (mm/s), path positions ``s_start``, ``s_end`` (mm), flags ``exact`` and the
-    half ramps (s) at the ``left`` and ``right`` end of each exact one, after the carried node
-    (time c0 s, speed u0 mm/s, position s0 mm); ``closes``: the last ends at rest. Returns
-    node times c (s), speeds un (mm/s), positions (mm), the increment of each node (-1: the
-    carried one, n: the stop), and each window's width (s) and speed slope (mm/s^2)."""
+def _law_nodes(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, s0, closes):
+    """The time law's nodes (TimeLaw._nodes) of increments ``dx`` (m, d) mm with sample times
+    ``dt`` (s), so path speeds u = |dx| / dt (mm/s; |dx| from ``norms``, or if it is empty,
+    records.row_norms' sum of each row in turn, here), path positions ``s_start``, ``s_end``
+    (mm), flags ``exact`` and the half ramps (s) at the ``left`` and ``right`` end of each
+    exact one, after the carried node (time c0 s, speed u0 mm/s, position s0 mm);
+    ``closes``: the last ends at rest. Returns node times c (s), speeds un (mm/s), positions
+    (mm), the increment of each node (-1: the carried one, n: the stop), and each window's
+    width (s) and speed slope (mm/s^2)."""
     n = len(dt)
+    u = np.empty(n)
+    for i in range(n):
+        if len(norms):
+            u[i] = norms[i] / dt[i]
+        else:
+            acc = dx[i, 0] * dx[i, 0]
+            for j in range(1, dx.shape[1]):
+                acc += dx[i, j] * dx[i, j]
+            u[i] = math.sqrt(acc) / dt[i]
     last = n if closes else n - 1        # increments whose right node is known
     s_nodes, un = np.empty(2 * n + 2), np.empty(2 * n + 2)
     node_inc = np.empty(2 * n + 2, np.int64)
@@ -460,17 +516,48 @@ def _law_nodes(dt, u, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     return c, un[:m], s_nodes[:m], node_inc[:m], width, slope
 
 
-def _line_points(lines, count, s):
-    """Points (m, d) mm of several geometry.Line at once, ``count`` arc lengths ``s`` (mm) on
-    each in turn: what ``Line.points`` gives, value for value."""
-    start = np.repeat(np.array([g.start for g in lines]), count, axis=0)
-    delta = np.repeat(np.array([g.delta for g in lines]), count, axis=0)
-    length = np.repeat(np.array([g.length for g in lines]), count)
-    out = start + (s / length)[:, None] * delta
-    at_start, at_end = s <= 0.0, s >= length
-    out[at_start] = start[at_start]
-    out[at_end] = np.repeat(np.array([g.end for g in lines]), count, axis=0)[at_end]
-    return out
+def _sample_runs_numpy(k_all, fixed, s_all, seg, seg_s0):
+    """``_sample_runs`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    samp = np.flatnonzero(~fixed)
+    ks = k_all[samp]
+    first = np.concatenate([[0], np.flatnonzero(np.diff(seg[ks])) + 1])[:len(samp)]
+    count = np.diff(np.append(first, len(samp)))
+    return samp, s_all[samp] - np.repeat(seg_s0[ks[first]], count), ks[first], count
+
+
+@kernel(python=_sample_runs_numpy)
+def _sample_runs(k_all, fixed, s_all, seg, seg_s0):
+    """The samples that are not ``fixed`` (m,), on their segments: those on one segment are
+    a run, as they go along the path (sample t in increment ``k_all[t]``, at path position
+    ``s_all[t]`` mm; increment k on segment ``seg[k]``, which starts at ``seg_s0[k]`` mm).
+    Returns the samples' indices, their arc lengths on their segments (mm), and of each run
+    an increment on its segment and its number of samples."""
+    m = len(k_all)
+    samp, local = np.empty(m, np.int64), np.empty(m)
+    run_k, count = np.empty(m, np.int64), np.zeros(m, np.int64)
+    n, r = 0, 0
+    for t in range(m):
+        if fixed[t]:
+            continue
+        k = k_all[t]
+        if r == 0 or seg[k] != seg[run_k[r - 1]]:
+            run_k[r] = k
+            r += 1
+        samp[n] = t
+        local[n] = s_all[t] - seg_s0[run_k[r - 1]]
+        count[r - 1] += 1
+        n += 1
+    return samp[:n], local[:n], run_k[:r], count[:r]
+
+
+def _line_points(lines, count, s, out, rows):
+    """Into rows ``rows`` (m,) of ``out`` (., d) mm: the points of several geometry.Line at
+    once, ``count`` arc lengths ``s`` (mm) on each in turn: what ``Line.points`` gives, value
+    for value."""
+    first = np.zeros(len(lines), np.int64)
+    np.cumsum(count[:-1], out=first[1:])
+    ends = np.array([(g.start, g.end, g.delta) for g in lines])     # (k, 3, d)
+    segment_rows(s, s, first, count, np.array([g.length for g in lines]), ends, out, rows)
 
 
 class ServoResampler:
@@ -530,29 +617,17 @@ class ServoResampler:
         """Knot times and the velocity ramps of the increments ``it``: one at the start of
         every increment, one more at every stop, sorted by centre time (s)."""
         dt, inc = it.dt, it.inc
-        w = inc.dx / dt[:, None]
         n = len(dt)
-        rest, hold = inc.rest_after, inc.hold
+        rest = inc.rest_after
         start_rest = np.empty(n, bool)
         start_rest[0] = self._at_rest
         start_rest[1:] = rest[:-1]
-        next_dt = np.concatenate([dt[1:], [self._pending.dt[0] if self._pending is not None
-                                           else dt[-1]]])
-        width_end = np.where(rest, dt, ramp_widths(dt, next_dt, inc.kind))
-        first = ramp_widths(self._dt_prev, dt[0], self._kind_prev)
-        width_start = np.concatenate([[first], width_end[:-1]])
-        width_start[start_rest] = dt[start_rest]
-        w_in = np.vstack([self._w_prev[None, :], w[:-1]])
-        w_in[start_rest] = 0.0
-        # Knot times. After a stop the next start ramp (width dt) begins when the end ramp
-        # (width dt) and the dwell are over.
-        extra = np.zeros(n)
-        sr = np.flatnonzero(start_rest[1:]) + 1
-        extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
+        dt_last = self._pending.dt[0] if self._pending is not None else dt[-1]
         base = self._t_free + 0.5 * dt[0] if self._at_rest else self._t_knot
-        t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
+        w, w_in, x_start, t_start, width_start, width_end = _ramp_rows(
+            inc.dx, inc.pos, dt, float(dt_last), inc.kind, rest, inc.hold, start_rest,
+            self._x_prev, self._w_prev, float(self._dt_prev), int(self._kind_prev), float(base))
         t_end = t_start + dt
-        x_start = np.vstack([self._x_prev[None, :], inc.pos[:-1]])
         ramps = (t_start, width_start, x_start, w_in, w)    # t_start never decreases: in order
         if rest.any():
             ramps = _with_stop_ramps(ramps, t_end[rest], width_end[rest], inc.pos[rest],
@@ -598,6 +673,68 @@ class ServoResampler:
             self._t_free = t_free
         self._line = int(inc.line[-1])
         return Ticks(pos, lines)
+
+
+def _ramp_rows_numpy(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev,
+                     dt_prev, kind_prev, base):
+    """``_ramp_rows`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
+    w = dx / dt[:, None]
+    width_end = np.where(rest, dt, ramp_widths(dt, np.append(dt[1:], dt_last), kind))
+    width_start = np.concatenate([[ramp_widths(dt_prev, dt[0], kind_prev)], width_end[:-1]])
+    width_start[start_rest] = dt[start_rest]
+    w_in = np.vstack([w_prev[None, :], w[:-1]])
+    w_in[start_rest] = 0.0
+    extra = np.zeros(len(dt))
+    sr = np.flatnonzero(start_rest[1:]) + 1
+    extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
+    t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
+    return w, w_in, np.vstack([x_prev[None, :], pos[:-1]]), t_start, width_start, width_end
+
+
+@kernel(python=_ramp_rows_numpy)
+def _ramp_rows(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev, dt_prev,
+               kind_prev, base):
+    """Per increment (m of them: ``dx``, ``pos`` (m, d) mm, sample times ``dt`` (s), window
+    ``kind``, ``rest`` after it with a dwell of ``hold`` s, a ``start_rest`` before it;
+    ``dt_last`` s: the time of the one after the last): its velocity w = dx / dt (mm/s),
+    the velocity before it (``w_prev`` first, 0 after a rest), the position before it
+    (``x_prev`` first), the time of its start (``base`` s first; after a stop the next start
+    ramp, dt wide, begins when the end ramp, dt wide, and the dwell are over), and the
+    widths (s) of the ramps at its start (``dt_prev``, ``kind_prev``: the increment before
+    the first) and at its end (dt at a stop)."""
+    m, d = dx.shape
+    w, w_in, x_start = np.empty((m, d)), np.empty((m, d)), np.empty((m, d))
+    t_start, width_start, width_end = np.empty(m), np.empty(m), np.empty(m)
+    acc = 0.0
+    for i in range(m):
+        nxt = dt[i + 1] if i + 1 < m else dt_last
+        width_end[i] = dt[i] if rest[i] else _ramp_width(dt[i], nxt, kind[i])
+        if start_rest[i]:
+            width_start[i] = dt[i]
+        elif i == 0:
+            width_start[i] = _ramp_width(dt_prev, dt[0], kind_prev)
+        else:
+            width_start[i] = width_end[i - 1]
+        for j in range(d):
+            w[i, j] = dx[i, j] / dt[i]
+            x_start[i, j] = x_prev[j] if i == 0 else pos[i - 1, j]
+            w_in[i, j] = 0.0 if start_rest[i] else (w_prev[j] if i == 0 else w[i - 1, j])
+        if i == 0:
+            t_start[i] = base + 0.0
+        else:                            # base + np.cumsum, the dwells' extra time added
+            extra = 0.5 * dt[i - 1] + hold[i - 1] + 0.5 * dt[i] if start_rest[i] else 0.0
+            acc = dt[i - 1] + extra if i == 1 else acc + (dt[i - 1] + extra)
+            t_start[i] = base + acc
+    return w, w_in, x_start, t_start, width_start, width_end
+
+
+@kernel
+def _ramp_width(a, b, kind):
+    """feedrate.ramp_widths of one knot: np.minimum(a, b) (s; a NaN wins) but for the kinds
+    around an exact corner, feedrate.window."""
+    if kind >= EDGE_IN:
+        return window(a, b, kind)
+    return a if a < b or a != a else b
 
 
 def _with_stop_ramps(ramps, centre_stop, width_stop, x_stop, w_stop):
