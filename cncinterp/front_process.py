@@ -177,7 +177,10 @@ def _preload_the_back():
     from .jit import preload
     from .output import rows, trajectory
 
-    preload(constraints, feedrate, geometry, resample, timeloss, rows, trajectory)
+    # geometry's per-blend Newton kernels are the front's: the back samples the blends of a
+    # piece in one batch (geometry.parabola_points), and loading them would cost 8 ms
+    preload(constraints, feedrate, geometry, resample, timeloss, rows, trajectory,
+            skip=("_newton_start", "_parabola_points"))
 
 
 def _runs(seg):

@@ -72,11 +72,12 @@ def load_numba():
         _load_numba()
 
 
-def preload(*modules):
+def preload(*modules, skip=()):
     """Load from numba's cache the kernels of ``modules`` that Python calls (those no other
-    kernel calls), each signature cached for this CPU, as their first calls would: a
-    process that would idle until its first input does it then. It reads numba's cache
-    index, an internal: if numba's internals differ, it loads nothing."""
+    kernel calls), but for those named in ``skip``, each signature cached for this CPU, as
+    their first calls would: a process that would idle until its first input does it then.
+    It reads numba's cache index, an internal: if numba's internals differ, it loads
+    nothing."""
     if not _State.compiled:
         return
     load_numba()
@@ -85,7 +86,7 @@ def preload(*modules):
     called = {name for k in kernels.values() for name in _names(k.py_func.__code__)}
     try:
         for name, k in kernels.items():
-            if name in called:
+            if name in called or name in skip:
                 continue
             d = k.dispatcher
             here = d.targetctx.codegen().magic_tuple()

@@ -164,15 +164,18 @@ def test_a_short_program_plans_without_numba_or_scipy(tmp_path):
 
 def test_preload_loads_the_kernels_python_calls_and_not_those_kernels_call():
     """jit.preload loads the cached signatures of a module's entry kernels, so that their
-    first calls find them compiled; a kernel that only other kernels call is left alone.
+    first calls find them compiled; a kernel that only other kernels call is left alone, and
+    so is one named in ``skip``.
     In fresh processes: the first plans a sample (filling numba's cache), the second
     preloads resample.py."""
     env = {**os.environ, "CNCINTERP_KERNELS": "compiled"}
     subprocess.run([sys.executable, "-m", "cncinterp.cli", "plan", str(SAMPLES / "corner.nc"),
                     "-o", os.devnull, "-q"], check=True, env=env)
-    probe = ("from cncinterp import jit, resample; jit.preload(resample); "
+    probe = ("from cncinterp import jit, resample; "
+             "jit.preload(resample, skip=('_law_nodes',)); "
+             "print(resample._law_nodes._dispatcher is None); jit.preload(resample); "
              "print(bool(resample._law_nodes._dispatcher and "
              "resample._law_nodes._dispatcher.overloads), resample._merge_rank._dispatcher)")
     out = subprocess.run([sys.executable, "-c", probe], check=True, env=env,
                          capture_output=True, text=True).stdout.split()
-    assert out == ["True", "None"]
+    assert out == ["True", "True", "None"]
