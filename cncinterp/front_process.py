@@ -31,6 +31,7 @@ Linux only (os.fork, SEQPACKET sockets, memfd); the child dies with its parent.
 
 from __future__ import annotations
 
+import copyreg
 import dataclasses
 import gc
 import io
@@ -267,39 +268,67 @@ class _Sender:
         return dataclasses.replace(rec, segment=None), pairs
 
 
-class _SegmentPickler(pickle.Pickler):
-    """A pickler that packs a geometry.Segment's float arrays into one buffer: pickling them
-    one by one (a segment has about ten of three to nine elements) costs some 50 us a segment,
-    most of the transport's time on a program of short moves."""
+#: What a segment keeps for the front's stages, recomputed where asked for: interpolate's
+#: _path_speed and _end_caps (each with the Machine they were made for), Line's unit
+#: direction, Parabola's end tangents and curvature table. The back asks for none of them
+#: (resample reads points and curvature), so they stay behind.
+_CACHES = frozenset({"_path_speed", "_end_caps", "_unit", "_end_tangents", "_k_s", "_k_apex",
+                     "_k_tab"})
+_FLOAT = np.dtype(np.float64)
 
-    def reducer_override(self, obj):
+
+class _SegmentPickler(pickle.Pickler):
+    """A pickler that sends a geometry.Segment as its class and its state without its caches
+    (_CACHES) and its float arrays, and the float arrays of all the message's segments as
+    one buffer at the end (``dump((obj, _TAIL))``), for _filled: pickled one by one, a
+    segment's arrays (about ten of three to nine elements) cost some 50 us a segment, most
+    of the transport's time on a program of short moves."""
+
+    def __init__(self, file, buffers: list):
         from .geometry import Segment
 
-        if not isinstance(obj, Segment) or not hasattr(obj, "__dict__"):
+        super().__init__(file, protocol=5, buffer_callback=buffers.append)
+        self.segment_class = Segment
+        self.segments, self.layouts, self.parts = [], [], []
+
+    def reducer_override(self, obj):
+        if obj is _TAIL:
+            flat = np.concatenate(self.parts) if self.parts else np.empty(0)
+            return _tail, (self.segments, self.layouts, flat)
+        if not isinstance(obj, self.segment_class) or not hasattr(obj, "__dict__"):
             return NotImplemented
-        names, shapes, parts, rest = [], [], [], {}
+        state, layout = {}, []
         for name, value in obj.__dict__.items():
-            if type(value) is np.ndarray and value.dtype == np.float64:
-                names.append(name)
-                shapes.append(value.shape)
-                parts.append(value.ravel())
+            if name in _CACHES:
+                continue
+            if value.__class__ is np.ndarray and value.dtype is _FLOAT:
+                layout.append((name, value.shape))
+                self.parts.append(value.ravel())
             else:
-                rest[name] = value
-        data = np.concatenate(parts).tobytes() if parts else b""
-        return _segment, (type(obj), rest, names, shapes, data)
+                state[name] = value
+        self.segments.append(obj)
+        self.layouts.append(layout)
+        return copyreg.__newobj__, (type(obj),), state
 
 
-def _segment(cls, rest, names, shapes, data):
-    """A Segment from _SegmentPickler's pieces, its arrays views of one writable buffer."""
-    obj = cls.__new__(cls)
-    flat = np.frombuffer(data, np.float64).copy()
+#: Pickled last in every message: the segments' arrays (_SegmentPickler).
+_TAIL = object()
+
+
+def _tail(segments, layouts, flat):
+    return segments, layouts, flat
+
+
+def _filled(segments, layouts, flat):
+    """Give each segment the arrays its layout ((name, shape) pairs) names, in order: views
+    of ``flat``, float64 (the arrays of all the segments)."""
     at = 0
-    for name, shape in zip(names, shapes):
-        n = math.prod(shape)
-        obj.__dict__[name] = flat[at:at + n].reshape(shape)
-        at += n
-    obj.__dict__.update(rest)
-    return obj
+    for seg, layout in zip(segments, layouts):
+        state = seg.__dict__
+        for name, shape in layout:
+            n = math.prod(shape)
+            state[name] = flat[at:at + n].reshape(shape)
+            at += n
 
 
 class _Channel:
@@ -332,7 +361,7 @@ class _Channel:
     def send(self, obj):
         buffers = []
         head = io.BytesIO()
-        _SegmentPickler(head, protocol=5, buffer_callback=buffers.append).dump(obj)
+        _SegmentPickler(head, buffers).dump((obj, _TAIL))
         parts = [head.getbuffer()] + [b.raw() for b in buffers]
         table = 8 * (1 + 2 * len(parts))
         spans, chunks, at = [len(parts)], [None], table
@@ -385,7 +414,8 @@ class _Channel:
         n = struct.unpack_from("<q", view)[0]
         spans = struct.unpack_from(f"<{2 * n}q", view, 8)
         pieces = [view[at:at + size] for at, size in zip(spans[::2], spans[1::2])]
-        obj = pickle.loads(pieces[0], buffers=pieces[1:])
+        obj, tail = pickle.loads(pieces[0], buffers=pieces[1:])
+        _filled(*tail)
         try:
             self.sock.send(b"k")
         except (BrokenPipeError, ConnectionResetError):

@@ -3,6 +3,7 @@ in one process, the program's errors as in one process, no child left behind, bo
 look-ahead."""
 
 import io
+import math
 import os
 import socket
 
@@ -11,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.front_process import ForkedFront, _Channel
+from cncinterp.front_process import _CACHES, ForkedFront, _Channel
 from cncinterp.gcode import GCodeError
 from cncinterp.planner import plan_program
 
@@ -294,6 +295,50 @@ def test_a_message_of_many_buffers_arrives_whole():
     sender.send(arrays)
     got = receiver.receive()
     assert len(got) == 9000 and all(np.array_equal(x, y) for x, y in zip(arrays, got))
+    sender.close()
+    receiver.close()
+
+
+def _segments_with_caches(machine):
+    """A Line, a blend and a trimmed arc, each with the caches the front's stages keep."""
+    from cncinterp.geometry import Arc, Line, Parabola, Trimmed
+    from cncinterp.interpolate import _end_caps
+
+    segs = [Line([0.0, 0.0, 0.0], [1.0, 2.0, 0.5], 20.0, 3),
+            Parabola([1.0, 2.0, 0.5], [1.5, 2.0, 0.5], [1.5, 2.5, 0.25], 20.0, 4),
+            Trimmed(Arc([0.0, 0.0, 0.0], [2.0, 0.0, -1.0], (0, 1), [1.0, 0.0], -math.pi,
+                        25.0, 5), 0.25, 2.0)]
+    segs[1].blend = 0.02
+    for seg in segs:
+        _end_caps(seg, machine)
+        seg.tangent(0.0), seg.tangent(seg.length)
+        seg.curvature_between(np.array([0.0]), np.array([seg.length]))
+    return segs
+
+
+def test_segments_arrive_without_their_caches_and_recompute_them(xyz):
+    """The segments' float arrays travel in one buffer, as views of it, the same bits and
+    shapes; their caches (front_process._CACHES) stay behind and come out the same."""
+    from cncinterp.interpolate import _end_caps
+
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    sender, receiver = _Channel(a), _Channel(b)
+    segs = _segments_with_caches(xyz)
+    sender.send(("record", segs, segs[2].base))
+    _, got, base = receiver.receive()
+    assert got[2].base is base                    # shared within a message, as sent
+    s = np.linspace(0.0, 1.0, 7)
+    for seg, back in zip(segs, got):
+        assert type(back) is type(seg)
+        assert not set(back.__dict__) & _CACHES and set(seg.__dict__) & _CACHES
+        for name, value in vars(seg).items():
+            if name not in _CACHES and isinstance(value, np.ndarray):
+                sent = getattr(back, name)
+                assert sent.dtype == value.dtype and sent.shape == value.shape
+                assert sent.tobytes() == value.tobytes() and sent.flags.writeable
+        assert back.points(s * seg.length).tobytes() == seg.points(s * seg.length).tobytes()
+        assert _end_caps(back, xyz) == _end_caps(seg, xyz)
+        assert back.tangent(seg.length).tobytes() == seg.tangent(seg.length).tobytes()
     sender.close()
     receiver.close()
 
