@@ -35,8 +35,10 @@ import copyreg
 import dataclasses
 import gc
 import io
+import itertools
 import math
 import mmap
+import operator
 import os
 import pickle
 import signal
@@ -279,56 +281,92 @@ _FLOAT = np.dtype(np.float64)
 
 class _SegmentPickler(pickle.Pickler):
     """A pickler that sends a geometry.Segment as its class and its state without its caches
-    (_CACHES) and its float arrays, and the float arrays of all the message's segments as
-    one buffer at the end (``dump((obj, _TAIL))``), for _filled: pickled one by one, a
-    segment's arrays (about ten of three to nine elements) cost some 50 us a segment, most
-    of the transport's time on a program of short moves."""
+    (_CACHES) and its float arrays, and the float arrays of all the message's segments at the
+    end (``dump((obj, _TAIL))``) as one buffer for _filled: per layout (the names and shapes
+    of a segment's arrays) a block of one row per segment. Pickled one by one, a segment's
+    arrays (about eight of three to nine elements) cost some 50 us a segment, most of the
+    transport's time on a program of short moves."""
 
     def __init__(self, file, buffers: list):
         from .geometry import Segment
 
         super().__init__(file, protocol=5, buffer_callback=buffers.append)
         self.segment_class = Segment
-        self.segments, self.layouts, self.parts = [], [], []
+        self.groups: dict = {}             # (names, shapes) -> (segments, their arrays)
 
     def reducer_override(self, obj):
         if obj is _TAIL:
-            flat = np.concatenate(self.parts) if self.parts else np.empty(0)
-            return _tail, (self.segments, self.layouts, flat)
+            return _tail, (*self._blocks(),)
         if not isinstance(obj, self.segment_class) or not hasattr(obj, "__dict__"):
             return NotImplemented
-        state, layout = {}, []
-        for name, value in obj.__dict__.items():
-            if name in _CACHES:
-                continue
-            if value.__class__ is np.ndarray and value.dtype is _FLOAT:
-                layout.append((name, value.shape))
-                self.parts.append(value.ravel())
-            else:
-                state[name] = value
-        self.segments.append(obj)
-        self.layouts.append(layout)
+        names, arrays, state = _split_state(obj.__dict__)
+        group = self.groups.get((names, tuple(map(_SHAPE, arrays))))
+        if group is None:
+            group = self.groups[names, tuple(map(_SHAPE, arrays))] = [], []
+        group[0].append(obj)
+        group[1].extend(arrays)
         return copyreg.__newobj__, (type(obj),), state
+
+    def _blocks(self):
+        """[(names, shapes, segments)] per layout, and the arrays of them all, flat."""
+        parts = [x for _, arrays in self.groups.values() for x in arrays]
+        flat = np.concatenate(parts, axis=None) if parts else np.empty(0)
+        return [(*layout, group[0]) for layout, group in self.groups.items()], flat
+
+
+_SHAPE = operator.attrgetter("shape")
+_DTYPE = operator.attrgetter("dtype")
+_SPLITS: dict = {}      # a segment's attribute names -> _split_state's names and getters
+
+
+def _split_state(state: dict):
+    """A segment's ``__dict__`` without _CACHES: the names and values of its float64 arrays
+    (of one dimension or more), and a dict of the rest. The names come from the first
+    segment with the same attributes, checked (in C) on each."""
+    keys = tuple(state)
+    split = _SPLITS.get(keys)
+    if split is not None:
+        names, arrays_of, rest, rest_of = split
+        arrays = arrays_of(state)
+        if set(map(type, arrays)) <= {np.ndarray} and set(map(_DTYPE, arrays)) <= {_FLOAT} \
+                and () not in map(_SHAPE, arrays):
+            return names, arrays, dict(zip(rest, rest_of(state)))
+    names = tuple(k for k, v in state.items() if k not in _CACHES and
+                  v.__class__ is np.ndarray and v.dtype is _FLOAT and v.ndim)
+    rest = tuple(k for k in keys if k not in _CACHES and k not in names)
+    _SPLITS[keys] = names, _getter(names), rest, _getter(rest)
+    return names, tuple(state[k] for k in names), {k: state[k] for k in rest}
+
+
+def _getter(names):
+    """A function of a dict: the tuple of its values under ``names``."""
+    if len(names) > 1:
+        return operator.itemgetter(*names)
+    return lambda d: tuple(d[k] for k in names)
 
 
 #: Pickled last in every message: the segments' arrays (_SegmentPickler).
 _TAIL = object()
 
 
-def _tail(segments, layouts, flat):
-    return segments, layouts, flat
+def _tail(groups, flat):
+    return groups, flat
 
 
-def _filled(segments, layouts, flat):
-    """Give each segment the arrays its layout ((name, shape) pairs) names, in order: views
-    of ``flat``, float64 (the arrays of all the segments)."""
+def _filled(groups, flat):
+    """Give the segments of each group (names, shapes, segments) the arrays it names: views
+    of ``flat`` (float64), which holds a block per group of a row per segment."""
     at = 0
-    for seg, layout in zip(segments, layouts):
-        state = seg.__dict__
-        for name, shape in layout:
-            n = math.prod(shape)
-            state[name] = flat[at:at + n].reshape(shape)
-            at += n
+    for names, shapes, segments in groups:
+        sizes = [math.prod(shape) for shape in shapes]
+        width, k = sum(sizes), len(segments)
+        block = flat[at:at + k * width].reshape(k, width)
+        at += k * width
+        states, start = list(map(vars, segments)), 0
+        for name, shape, size in zip(names, shapes, sizes):
+            rows = block[:, start:start + size].reshape((k, *shape))
+            deque(map(operator.setitem, states, itertools.repeat(name), rows), 0)
+            start += size
 
 
 class _Channel:
@@ -414,8 +452,8 @@ class _Channel:
         n = struct.unpack_from("<q", view)[0]
         spans = struct.unpack_from(f"<{2 * n}q", view, 8)
         pieces = [view[at:at + size] for at, size in zip(spans[::2], spans[1::2])]
-        obj, tail = pickle.loads(pieces[0], buffers=pieces[1:])
-        _filled(*tail)
+        obj, (groups, flat) = pickle.loads(pieces[0], buffers=pieces[1:])
+        _filled(groups, flat)
         try:
             self.sock.send(b"k")
         except (BrokenPipeError, ConnectionResetError):

@@ -343,6 +343,31 @@ def test_segments_arrive_without_their_caches_and_recompute_them(xyz):
     receiver.close()
 
 
+def test_segments_of_one_class_with_other_arrays_arrive_as_they_were():
+    """Segments with the same attribute names but, for one, an int array, a 0-d array or a
+    list where the others have a float array: each arrives with its own values and types."""
+    from cncinterp.geometry import Line
+
+    segs = [Line([0.0, 0.0], [float(i), 1.0], 10.0, i) for i in range(1, 6)]
+    segs[1].delta = np.array([1, 1])
+    segs[2].delta = np.array(2.5)
+    segs[3].delta = [1.0, 2.0]
+    segs[4].end = np.arange(4.0).reshape(2, 2)
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    sender, receiver = _Channel(a), _Channel(b)
+    for _ in range(2):                             # the layouts are known the second time
+        sender.send(segs)
+        got = receiver.receive()
+        for seg, back in zip(segs, got):
+            for name, value in vars(seg).items():
+                sent = getattr(back, name)
+                assert type(sent) is type(value) and np.array_equal(sent, value)
+                assert np.shape(sent) == np.shape(value)
+                assert getattr(sent, "dtype", None) == getattr(value, "dtype", None)
+    sender.close()
+    receiver.close()
+
+
 def test_the_sender_waits_on_bytes_as_well_as_messages():
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     sender = _Channel(a)
