@@ -299,43 +299,46 @@ class _SegmentPickler(pickle.Pickler):
             return _tail, (*self._blocks(),)
         if not isinstance(obj, self.segment_class) or not hasattr(obj, "__dict__"):
             return NotImplemented
-        names, arrays, state = _split_state(obj.__dict__)
-        group = self.groups.get((names, tuple(map(_SHAPE, arrays))))
+        layout, arrays, state = _split_state(obj.__dict__)
+        group = self.groups.get(layout)
         if group is None:
-            group = self.groups[names, tuple(map(_SHAPE, arrays))] = [], []
+            group = self.groups[layout] = [], []
         group[0].append(obj)
         group[1].extend(arrays)
         return copyreg.__newobj__, (type(obj),), state
 
     def _blocks(self):
         """[(names, shapes, segments)] per layout, and the arrays of them all, flat."""
-        parts = [x for _, arrays in self.groups.values() for x in arrays]
+        parts = list(itertools.chain.from_iterable(arrays for _, arrays in self.groups.values()))
         flat = np.concatenate(parts, axis=None) if parts else np.empty(0)
         return [(*layout, group[0]) for layout, group in self.groups.items()], flat
 
 
 _SHAPE = operator.attrgetter("shape")
 _DTYPE = operator.attrgetter("dtype")
+_ARRAY, _FLOATS = frozenset({np.ndarray}), frozenset({_FLOAT})
 _SPLITS: dict = {}      # a segment's attribute names -> _split_state's names and getters
 
 
 def _split_state(state: dict):
-    """A segment's ``__dict__`` without _CACHES: the names and values of its float64 arrays
-    (of one dimension or more), and a dict of the rest. The names come from the first
-    segment with the same attributes, checked (in C) on each."""
+    """A segment's ``__dict__`` without _CACHES: its layout (the names and shapes of its
+    float64 arrays of one dimension or more), those arrays, and a dict of the rest. The
+    names come from the first segment with the same attributes, checked (in C) on each."""
     keys = tuple(state)
     split = _SPLITS.get(keys)
     if split is not None:
         names, arrays_of, rest, rest_of = split
         arrays = arrays_of(state)
-        if set(map(type, arrays)) <= {np.ndarray} and set(map(_DTYPE, arrays)) <= {_FLOAT} \
-                and () not in map(_SHAPE, arrays):
-            return names, arrays, dict(zip(rest, rest_of(state)))
+        if set(map(type, arrays)) <= _ARRAY and set(map(_DTYPE, arrays)) <= _FLOATS:
+            shapes = tuple(map(_SHAPE, arrays))
+            if () not in shapes:
+                return (names, shapes), arrays, dict(zip(rest, rest_of(state)))
     names = tuple(k for k, v in state.items() if k not in _CACHES and
                   v.__class__ is np.ndarray and v.dtype is _FLOAT and v.ndim)
     rest = tuple(k for k in keys if k not in _CACHES and k not in names)
     _SPLITS[keys] = names, _getter(names), rest, _getter(rest)
-    return names, tuple(state[k] for k in names), {k: state[k] for k in rest}
+    arrays = tuple(state[k] for k in names)
+    return (names, tuple(map(_SHAPE, arrays))), arrays, {k: state[k] for k in rest}
 
 
 def _getter(names):
