@@ -191,6 +191,13 @@ def _runs(seg):
             np.concatenate(([0], np.cumsum(change))))
 
 
+def _heads(seg):
+    """The rows where the runs of ``seg`` (m,) begin (_runs' first half)."""
+    heads = np.flatnonzero(seg[1:] != seg[:-1])
+    heads += 1
+    return np.concatenate(([0], heads))
+
+
 def _serve(channel, lines, machine, options, parent):
     """The child: run the Front, send its records on ``channel``, exit."""
     from .planner import Front
@@ -261,12 +268,13 @@ class _Sender:
 
     def _split(self, rec):
         """``rec`` without its segment column, and the (ordinal, Segment) pairs not sent."""
-        new = np.flatnonzero(rec.seg > self.last)    # a tail: the column rises
+        seg = rec.seg
+        new = int(np.searchsorted(seg, self.last, side="right"))  # a tail: the column rises
         pairs = []
-        if len(new):
-            heads = new[_runs(rec.seg[new])[0]]
-            pairs = list(zip(rec.seg[heads].tolist(), rec.segment[heads]))
-            self.last = int(rec.seg[-1])
+        if new < len(seg):
+            heads = _heads(seg[new:]) + new
+            pairs = list(zip(seg[heads].tolist(), rec.segment[heads]))
+            self.last = int(seg[-1])
         return dataclasses.replace(rec, segment=None), pairs
 
 
