@@ -18,14 +18,16 @@ the same bits as in one process. Each message (see _Channel for how it travels) 
   (timeloss.ProgramEvents), replayed into it before the payload is used;
 - ``"record"``: an interpolator record; the ``segment`` column of a records.Increments (the
   geometry the time law samples) travels as ``segments``, each Segment once, as (ordinal,
-  object) pairs;
+  object) pairs, without the caches the front's stages keep on it (_CACHES) and with the
+  float arrays of all the message's segments in one buffer (_SegmentPickler);
 - ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
   by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
   exceptions, as a signal noted before the fork is the child's too), else a
   FrontProcessError with the child's traceback.
 
 Memory stays bounded: the child waits while it is more than _Channel.WINDOW messages (or
-BYTES_AHEAD bytes) ahead, and the caller keeps only the segments of the record in hand.
+BYTES_AHEAD bytes) ahead, and the caller keeps only the segments of the record in hand
+(whose arrays keep the mapping of the message that brought them).
 Linux only (os.fork, SEQPACKET sockets, memfd); the child dies with its parent.
 """
 
@@ -361,6 +363,7 @@ _TAIL = object()
 
 
 def _tail(groups, flat):
+    """The tail as _SegmentPickler made it: groups (names, shapes, segments) and arrays."""
     return groups, flat
 
 

@@ -345,7 +345,8 @@ def test_segments_arrive_without_their_caches_and_recompute_them(xyz):
 
 def test_segments_of_one_class_with_other_arrays_arrive_as_they_were():
     """Segments with the same attribute names but, for one, an int array, a 0-d array or a
-    list where the others have a float array: each arrives with its own values and types."""
+    list where the others have a float array, and one with an empty array: each arrives
+    with its own values and types."""
     from cncinterp.geometry import Line
 
     segs = [Line([0.0, 0.0], [float(i), 1.0], 10.0, i) for i in range(1, 6)]
@@ -353,6 +354,8 @@ def test_segments_of_one_class_with_other_arrays_arrive_as_they_were():
     segs[2].delta = np.array(2.5)
     segs[3].delta = [1.0, 2.0]
     segs[4].end = np.arange(4.0).reshape(2, 2)
+    segs.append(Line([0.0, 0.0], [1.0, 1.0], 10.0, 6))
+    segs[5].empty = np.zeros((0, 3))                # a layout of its own
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     sender, receiver = _Channel(a), _Channel(b)
     for _ in range(2):                             # the layouts are known the second time
