@@ -18,24 +18,29 @@ the same bits as in one process. Each message (see _Channel for how it travels) 
   (timeloss.ProgramEvents), replayed into it before the payload is used;
 - ``"record"``: an interpolator record; the ``segment`` column of a records.Increments (the
   geometry the time law samples) travels as ``segments``, each Segment once, as (ordinal,
-  object) pairs;
+  object) pairs, without the caches the front's stages keep on it (_CACHES) and with the
+  float arrays of all the message's segments in one buffer (_SegmentPickler);
 - ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
   by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
   exceptions, as a signal noted before the fork is the child's too), else a
   FrontProcessError with the child's traceback.
 
 Memory stays bounded: the child waits while it is more than _Channel.WINDOW messages (or
-BYTES_AHEAD bytes) ahead, and the caller keeps only the segments of the record in hand.
+BYTES_AHEAD bytes) ahead, and the caller keeps only the segments of the record in hand
+(whose arrays keep the mapping of the message that brought them).
 Linux only (os.fork, SEQPACKET sockets, memfd); the child dies with its parent.
 """
 
 from __future__ import annotations
 
+import copyreg
 import dataclasses
 import gc
 import io
+import itertools
 import math
 import mmap
+import operator
 import os
 import pickle
 import signal
@@ -191,6 +196,13 @@ def _runs(seg):
             np.concatenate(([0], np.cumsum(change))))
 
 
+def _heads(seg):
+    """The rows where the runs of ``seg`` (m,) begin (_runs' first half)."""
+    heads = np.flatnonzero(seg[1:] != seg[:-1])
+    heads += 1
+    return np.concatenate(([0], heads))
+
+
 def _serve(channel, lines, machine, options, parent):
     """The child: run the Front, send its records on ``channel``, exit."""
     from .planner import Front
@@ -261,48 +273,117 @@ class _Sender:
 
     def _split(self, rec):
         """``rec`` without its segment column, and the (ordinal, Segment) pairs not sent."""
-        new = np.flatnonzero(rec.seg > self.last)    # a tail: the column rises
+        seg = rec.seg
+        new = int(np.searchsorted(seg, self.last, side="right"))  # a tail: the column rises
         pairs = []
-        if len(new):
-            heads = new[_runs(rec.seg[new])[0]]
-            pairs = list(zip(rec.seg[heads].tolist(), rec.segment[heads]))
-            self.last = int(rec.seg[-1])
+        if new < len(seg):
+            heads = _heads(seg[new:]) + new
+            pairs = list(zip(seg[heads].tolist(), rec.segment[heads]))
+            self.last = int(seg[-1])
         return dataclasses.replace(rec, segment=None), pairs
 
 
-class _SegmentPickler(pickle.Pickler):
-    """A pickler that packs a geometry.Segment's float arrays into one buffer: pickling them
-    one by one (a segment has about ten of three to nine elements) costs some 50 us a segment,
-    most of the transport's time on a program of short moves."""
+#: What a segment keeps for the front's stages, recomputed where asked for: interpolate's
+#: _path_speed and _end_caps (each with the Machine they were made for), Line's unit
+#: direction, Parabola's end tangents and curvature table. The back asks for none of them
+#: (resample reads points and curvature), so they stay behind.
+_CACHES = frozenset({"_path_speed", "_end_caps", "_unit", "_end_tangents", "_k_s", "_k_apex",
+                     "_k_tab"})
+_FLOAT = np.dtype(np.float64)
 
-    def reducer_override(self, obj):
+
+class _SegmentPickler(pickle.Pickler):
+    """A pickler that sends a geometry.Segment as its class and its state without its caches
+    (_CACHES) and its float arrays, and the float arrays of all the message's segments at the
+    end (``dump((obj, _TAIL))``) as one buffer for _filled: per layout (the names and shapes
+    of a segment's arrays) a block of one row per segment. Pickled one by one, a segment's
+    arrays (about eight of three to nine elements) cost some 50 us a segment, most of the
+    transport's time on a program of short moves."""
+
+    def __init__(self, file, buffers: list):
         from .geometry import Segment
 
-        if not isinstance(obj, Segment) or not hasattr(obj, "__dict__"):
+        super().__init__(file, protocol=5, buffer_callback=buffers.append)
+        self.segment_class = Segment
+        self.groups: dict = {}             # (names, shapes) -> (segments, their arrays)
+
+    def reducer_override(self, obj):
+        if obj is _TAIL:
+            return _tail, (*self._blocks(),)
+        if not isinstance(obj, self.segment_class) or not hasattr(obj, "__dict__"):
             return NotImplemented
-        names, shapes, parts, rest = [], [], [], {}
-        for name, value in obj.__dict__.items():
-            if type(value) is np.ndarray and value.dtype == np.float64:
-                names.append(name)
-                shapes.append(value.shape)
-                parts.append(value.ravel())
-            else:
-                rest[name] = value
-        data = np.concatenate(parts).tobytes() if parts else b""
-        return _segment, (type(obj), rest, names, shapes, data)
+        layout, arrays, state = _split_state(obj.__dict__)
+        group = self.groups.get(layout)
+        if group is None:
+            group = self.groups[layout] = [], []
+        group[0].append(obj)
+        group[1].extend(arrays)
+        return copyreg.__newobj__, (type(obj),), state
+
+    def _blocks(self):
+        """[(names, shapes, segments)] per layout, and the arrays of them all, flat."""
+        parts = list(itertools.chain.from_iterable(arrays for _, arrays in self.groups.values()))
+        flat = np.concatenate(parts, axis=None) if parts else np.empty(0)
+        return [(*layout, group[0]) for layout, group in self.groups.items()], flat
 
 
-def _segment(cls, rest, names, shapes, data):
-    """A Segment from _SegmentPickler's pieces, its arrays views of one writable buffer."""
-    obj = cls.__new__(cls)
-    flat = np.frombuffer(data, np.float64).copy()
+_SHAPE = operator.attrgetter("shape")
+_DTYPE = operator.attrgetter("dtype")
+_ARRAY, _FLOATS = frozenset({np.ndarray}), frozenset({_FLOAT})
+_SPLITS: dict = {}      # a segment's attribute names -> _split_state's names and getters
+
+
+def _split_state(state: dict):
+    """A segment's ``__dict__`` without _CACHES: its layout (the names and shapes of its
+    float64 arrays of one dimension or more), those arrays, and a dict of the rest. The
+    names come from the first segment with the same attributes, checked (in C) on each."""
+    keys = tuple(state)
+    split = _SPLITS.get(keys)
+    if split is not None:
+        names, arrays_of, rest, rest_of = split
+        arrays = arrays_of(state)
+        if set(map(type, arrays)) <= _ARRAY and set(map(_DTYPE, arrays)) <= _FLOATS:
+            shapes = tuple(map(_SHAPE, arrays))
+            if () not in shapes:
+                return (names, shapes), arrays, dict(zip(rest, rest_of(state)))
+    names = tuple(k for k, v in state.items() if k not in _CACHES and
+                  v.__class__ is np.ndarray and v.dtype is _FLOAT and v.ndim)
+    rest = tuple(k for k in keys if k not in _CACHES and k not in names)
+    _SPLITS[keys] = names, _getter(names), rest, _getter(rest)
+    arrays = tuple(state[k] for k in names)
+    return (names, tuple(map(_SHAPE, arrays))), arrays, {k: state[k] for k in rest}
+
+
+def _getter(names):
+    """A function of a dict: the tuple of its values under ``names``."""
+    if len(names) > 1:
+        return operator.itemgetter(*names)
+    return lambda d: tuple(d[k] for k in names)
+
+
+#: Pickled last in every message: the segments' arrays (_SegmentPickler).
+_TAIL = object()
+
+
+def _tail(groups, flat):
+    """The tail as _SegmentPickler made it: groups (names, shapes, segments) and arrays."""
+    return groups, flat
+
+
+def _filled(groups, flat):
+    """Give the segments of each group (names, shapes, segments) the arrays it names: views
+    of ``flat`` (float64), which holds a block per group of a row per segment."""
     at = 0
-    for name, shape in zip(names, shapes):
-        n = math.prod(shape)
-        obj.__dict__[name] = flat[at:at + n].reshape(shape)
-        at += n
-    obj.__dict__.update(rest)
-    return obj
+    for names, shapes, segments in groups:
+        sizes = [math.prod(shape) for shape in shapes]
+        width, k = sum(sizes), len(segments)
+        block = flat[at:at + k * width].reshape(k, width)
+        at += k * width
+        states, start = list(map(vars, segments)), 0
+        for name, shape, size in zip(names, shapes, sizes):
+            rows = block[:, start:start + size].reshape((k, *shape))
+            deque(map(operator.setitem, states, itertools.repeat(name), rows), 0)
+            start += size
 
 
 class _Channel:
@@ -335,7 +416,7 @@ class _Channel:
     def send(self, obj):
         buffers = []
         head = io.BytesIO()
-        _SegmentPickler(head, protocol=5, buffer_callback=buffers.append).dump(obj)
+        _SegmentPickler(head, buffers).dump((obj, _TAIL))
         parts = [head.getbuffer()] + [b.raw() for b in buffers]
         table = 8 * (1 + 2 * len(parts))
         spans, chunks, at = [len(parts)], [None], table
@@ -388,7 +469,8 @@ class _Channel:
         n = struct.unpack_from("<q", view)[0]
         spans = struct.unpack_from(f"<{2 * n}q", view, 8)
         pieces = [view[at:at + size] for at, size in zip(spans[::2], spans[1::2])]
-        obj = pickle.loads(pieces[0], buffers=pieces[1:])
+        obj, (groups, flat) = pickle.loads(pieces[0], buffers=pieces[1:])
+        _filled(groups, flat)
         try:
             self.sock.send(b"k")
         except (BrokenPipeError, ConnectionResetError):
