@@ -36,6 +36,8 @@ MERGE_SHARE = 0.6
 H_MAX = 20.0
 #: Halvings of the half-window tried before a vertex is left where it is.
 LADDER = 6
+#: Relative slack of ``_spans_neighbours``' comparison of a window with a leg's length.
+SPAN_SLACK = 1e-9
 #: Vertices per run at most (bounded memory).
 MAX_RUN = 1024
 
@@ -204,8 +206,10 @@ def smooth_vertices(vertices, q, h_max):
 def _spans_neighbours(h, vertices):
     """Whether each vertex's window reaches past both its neighbours: only then does the
     average smooth the path rather than cut one corner (which the corner smoother does
-    better, with the whole tolerance)."""
-    legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    better, with the whole tolerance). A leg counts ``SPAN_SLACK`` shorter: the window of
+    the run's last inner vertex is cut to the room before the end (a difference of cumulated
+    lengths), which may fall short of the last leg's own length by a rounding."""
+    legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1) * (1.0 - SPAN_SLACK)
     need = np.maximum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
     return h >= need
 

@@ -4,6 +4,7 @@ import math
 import os
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -37,6 +38,20 @@ def test_a_zigzag_inside_the_band_becomes_its_centre_line():
     assert np.allclose(inner[:, 1], 0.05, atol=2e-3)
     assert moved.max() <= 0.06
 
+
+
+def test_the_last_inner_vertex_is_smoothed_like_the_first():
+    """The window of the run's last inner vertex is cut to the room before the end, a
+    difference of cumulated lengths that falls short of the last leg by a rounding: the
+    vertex is averaged all the same (an even zig-zag ends on a peak, which was left at
+    0.1 mm, a sharp turn just before the end that cost 2 % of the zig-zag's time)."""
+    dx = math.sqrt(0.2**2 - 0.1**2)
+    for n in (40, 200):
+        v = np.column_stack([np.arange(n + 1) * dx, (np.arange(n + 1) % 2) * 0.1])
+        new, moved = smooth_vertices(v, 0.06, 2.0)
+        assert new[1, 1] == pytest.approx(0.05, abs=1e-3)
+        assert new[-2, 1] == pytest.approx(0.05, abs=1e-3)
+        assert moved.max() <= 0.06
 
 def test_a_back_and_forth_longer_than_the_band_is_kept():
     """X0 -> X-1 -> X0 -> X-1: the average would put both middle vertices at X-0.5, on the
