@@ -131,9 +131,9 @@ def _integral(vertices, s_vert, s):
     return cum[k] + ds[:, None] * vertices[k] + 0.5 * (ds * ds)[:, None] * slope
 
 
-def _running_average(vertices, s_vert, h):
-    """Average of the polyline over [S_i - h_i, S_i + h_i] at every vertex (h_i > 0)."""
-    lo, hi = s_vert - h, s_vert + h
+def _running_average(vertices, s_vert, s, h):
+    """Average of the polyline over [s_i - h_i, s_i + h_i] (mm, h_i > 0) for each i."""
+    lo, hi = s - h, s + h
     width = np.maximum(hi - lo, 1e-300)[:, None]
     return (_integral(vertices, s_vert, hi) - _integral(vertices, s_vert, lo)) / width
 
@@ -168,7 +168,9 @@ def smooth_vertices(vertices, q, h_max):
     """New vertices (n, d) mm for the polyline ``vertices`` and how far each moved (mm): the
     running average with the largest half-window <= ``h_max`` that keeps the new vertex, the
     middle of its new legs, and the programmed vertex itself within ``q`` of the other path,
-    and each vertex within ``q`` of where it was. The first and last vertices stay."""
+    and each vertex within ``q`` of where it was. The first and last vertices stay. Each
+    round of the ladder recomputes only the vertices whose window changed and the checks
+    that they touch (``_Checks``)."""
     n = len(vertices)
     s_vert = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0),
                                                              axis=1))])
@@ -176,31 +178,72 @@ def smooth_vertices(vertices, q, h_max):
     level = np.zeros(n, int)                                 # index into the ladder
     ladder = np.concatenate([h_max * 0.5 ** np.arange(LADDER), [0.0]])
     mean_len = s_vert[-1] / max(n - 1, 1)
-    reach = int(min(np.ceil(h_max / max(mean_len, 1e-12)) + 1, 64))
-    index = np.minimum(np.arange(n), n - 2)
+    checks = _Checks(vertices, q, int(min(np.ceil(h_max / max(mean_len, 1e-12)) + 1, 64)))
+    h_was = np.full(n, np.nan)                               # nothing computed yet
     while True:             # levels only rise, to LADDER at most, where a vertex stays put
         h = np.minimum(ladder[level], room)
         h = np.where(_spans_neighbours(h, vertices), h, 0.0)
-        new = np.where((h > 0)[:, None], _running_average(vertices, s_vert,
-                                                          np.maximum(h, 1e-300)), vertices)
-        bad = _distance_to_run(new, vertices, index, reach) > q
-        mid = 0.5 * (new[:-1] + new[1:])
-        bad_mid = _distance_to_run(mid, vertices, np.arange(n - 1), reach) > q
-        # every programmed vertex stays within q of the new path (its corners are reached);
-        # the new path there is the legs to its neighbours, so they share the blame
-        back = _distance_to_run(vertices, new, index, 2) > q
-        bad[:-1] |= bad_mid | back[1:]
-        bad[1:] |= bad_mid | back[:-1]
-        bad |= back
-        # and each vertex within q of where it was programmed: a back-and-forth move longer
-        # than the band is not averaged away, though the new path would lie on the old one
-        bad |= np.linalg.norm(new - vertices, axis=1) > q
-        bad &= level < LADDER
+        changed = np.flatnonzero(~(h == h_was))
+        h_was = h
+        bad = checks.update(changed, h, s_vert) & (level < LADDER)
         if not bad.any():
             break
         level[bad] += 1
+    new = checks.new
     new[0], new[-1] = vertices[0], vertices[-1]
     return new, np.linalg.norm(new - vertices, axis=1)
+
+
+class _Checks:
+    """``smooth_vertices``' new vertices and its band checks (``q`` mm; ``reach``: how many
+    programmed legs either side a new point is measured to), kept up to date where windows
+    change: each check of a point depends on the new vertices next to it only, so the
+    others keep their values (the same values as computing all of them)."""
+
+    def __init__(self, vertices, q, reach):
+        n = len(vertices)
+        self.vertices, self.q, self.n, self.reach = vertices, q, n, reach
+        self.new = vertices.copy()
+        self.index = np.minimum(np.arange(n), n - 2)
+        self.far = np.zeros(n, bool)          # a new vertex beyond q of the programmed path
+        self.far_mid = np.zeros(n - 1, bool)  # the middle of a new leg beyond q of it
+        self.back = np.zeros(n, bool)         # a programmed vertex beyond q of the new path
+
+    def update(self, changed, h, s_vert):
+        """Take the new windows ``h`` (mm) of the vertices ``changed`` and return which
+        vertices fail a check (the bad ones and the neighbours sharing the blame)."""
+        v, new, q, n, idx = self.vertices, self.new, self.q, self.n, self.index
+        if changed.size:
+            hc = h[changed]
+            avg = _running_average(v, s_vert, s_vert[changed], np.maximum(hc, 1e-300))
+            new[changed] = np.where((hc > 0)[:, None], avg, v[changed])
+            self.far[changed] = (_distance_to_run(new[changed], v, idx[changed],
+                                                  self.reach) > q) | \
+                (np.linalg.norm(new[changed] - v[changed], axis=1) > q)
+            legs = _near(changed, (-1, 0), n - 1)
+            mid = 0.5 * (new[legs] + new[legs + 1])
+            self.far_mid[legs] = _distance_to_run(mid, v, legs, self.reach) > q
+            # every programmed vertex stays within q of the new path (its corners are
+            # reached): the new legs index - 2 .. index + 2 around it
+            pts = _near(changed, range(-3, 4), n)
+            self.back[pts] = _distance_to_run(v[pts], new, idx[pts], 2) > q
+        # the new path at a programmed vertex is the legs to its neighbours, so they share
+        # the blame; each vertex also stays within q of where it was programmed (a
+        # back-and-forth move longer than the band is not averaged away, though the new
+        # path would lie on the old one)
+        bad = self.far | self.back
+        bad[:-1] |= self.far_mid | self.back[1:]
+        bad[1:] |= self.far_mid | self.back[:-1]
+        return bad
+
+
+def _near(changed, offsets, size):
+    """The indices ``changed + o`` for each of ``offsets``, within [0, size), once each."""
+    out = np.zeros(size, bool)
+    for o in offsets:
+        k = changed + o
+        out[k[(k >= 0) & (k < size)]] = True
+    return np.flatnonzero(out)
 
 
 def _spans_neighbours(h, vertices):
