@@ -6,7 +6,8 @@ the band, before the corners are rounded (smooth.py).
 
 Each vertex V_i of a run is replaced by the running average of the programmed polyline over
 the arc length [S_i - h_i, S_i + h_i] (thesis 5.4's filter, applied to the path instead of the
-increments), with the largest h_i from a ladder (``H_MAX`` tolerances, halved down to 0) for
+increments), with the largest h_i from a ladder (``H_MAX`` tolerances, times ``RUNG`` down to
+1/32 of it, then 0) for
 which the new vertex, the middle of each new leg and every programmed vertex stay within the
 vertex's share ``q`` of the tolerance (``MERGE_SHARE`` of it, or LinuxCNC's G64 Q when the
 program gives one). A zig-zag inside the band becomes its centre line; a polyline that follows
@@ -14,6 +15,11 @@ a curve keeps it (the average of a curve moves it by h^2 kappa / 6 only). Where 
 real corner the average would cut, h falls to 0 and the corner smoother rounds it with the
 full tolerance. Each new leg carries the tolerance that is left for its corners: the tolerance
 less the largest deviation at its ends, so a corner rounded later stays in the band too.
+A second ladder limits how fast h_i may change along the path (``SLOPE``): neighbours whose
+windows stand on different steps of the plain ladder shift by different amounts where a curve
+is averaged (h^2 kappa / 6), a ripple that can make the path longer than the program's; the
+run takes whichever of the two ``estimated_time`` finds faster (``_fastest``), or stays as
+programmed where neither pays.
 
 Runs end at anything that is not a straight feed move in the band (an arc, a rapid, a stop, a
 plunge, a change of tolerance or feed) and after ``MAX_RUN`` vertices, so memory stays bounded;
@@ -31,11 +37,21 @@ from .jit import kernel
 from .motion_types import Stop
 
 #: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
-MERGE_SHARE = 0.6
+MERGE_SHARE = 0.8
 #: Largest half-window of the running average, in tolerances.
 H_MAX = 20.0
-#: Halvings of the half-window tried before a vertex is left where it is.
-LADDER = 6
+#: Steps of the half-window's ladder (each ``RUNG`` times the last) tried before a vertex
+#: is left where it is: down to h_max / 32.
+LADDER = 11
+RUNG = 0.5 ** 0.5
+#: Largest change of the half-window per mm of arc length in the slope-limited variant.
+SLOPE = 1.0
+#: The slope-limited variant replaces the plain one where it is estimated this much faster
+#: (the estimate is rough; below that the plain one planned faster as often as not).
+SLOPE_GAIN = 0.99
+#: ... and is tried where the largest window spans at least this many mean legs (shorter
+#: windows cannot change much between neighbours).
+SLOPE_LEGS = 4.0
 #: Relative slack of ``_spans_neighbours``' comparison of a window with a leg's length.
 SPAN_SLACK = 1e-9
 #: Vertices per run at most (bounded memory).
@@ -101,10 +117,13 @@ def _smoothed(run, key, report, amax):
         return run
     q, tol, feed = key
     vertices = np.vstack([run[0].start] + [seg.end for seg in run])
-    new, moved = smooth_vertices(vertices, q, H_MAX * tol)
-    if amax is not None and estimated_time(new, tol - moved, feed, amax) >= \
-            estimated_time(vertices, np.full(len(vertices), tol), feed, amax):
-        return run                               # the band would not pay here
+    if amax is None:
+        new, moved = smooth_vertices(vertices, q, H_MAX * tol)
+    else:
+        best = _fastest(vertices, q, tol, feed, amax, sum(seg.length for seg in run))
+        if best is None:
+            return run                               # the band would not pay here
+        new, moved = best
     report.moved += int(np.count_nonzero(moved > 0))
     report.max_deviation = max(report.max_deviation, float(moved.max()))
     report.max_allowed = max(report.max_allowed, tol)
@@ -118,6 +137,23 @@ def _smoothed(run, key, report, amax):
         if line.length > 1e-12:
             out.append(line)
     return out
+
+
+def _fastest(vertices, q, tol, feed, amax, length):
+    """The smoothing of the run ``vertices`` (its ``length`` mm) that ``estimated_time``
+    says is the fastest, (new vertices, how far each moved), or None where none is faster
+    than the run as programmed: the plain ladder, or (where its windows span ``SLOPE_LEGS``
+    mean legs) the slope-limited one if it is ``SLOPE_GAIN`` faster."""
+    new, moved = smooth_vertices(vertices, q, H_MAX * tol)
+    t_new = estimated_time(new, tol - moved, feed, amax)
+    if H_MAX * tol * (len(vertices) - 1) >= SLOPE_LEGS * length:
+        new2, moved2 = smooth_vertices(vertices, q, H_MAX * tol, SLOPE)
+        t2 = estimated_time(new2, tol - moved2, feed, amax)
+        if t2 < SLOPE_GAIN * t_new:
+            new, moved, t_new = new2, moved2, t2
+    if t_new >= estimated_time(vertices, np.full(len(vertices), tol), feed, amax):
+        return None
+    return new, moved
 
 
 def _integral(vertices, s_vert, s):
@@ -164,11 +200,14 @@ def _distance_to_run(points, vertices, near, reach):
     return best
 
 
-def smooth_vertices(vertices, q, h_max):
+def smooth_vertices(vertices, q, h_max, slope=0.0):
     """New vertices (n, d) mm for the polyline ``vertices`` and how far each moved (mm): the
     running average with the largest half-window <= ``h_max`` that keeps the new vertex, the
     middle of its new legs, and the programmed vertex itself within ``q`` of the other path,
-    and each vertex within ``q`` of where it was. The first and last vertices stay. Each
+    and each vertex within ``q`` of where it was. The first and last vertices stay. With
+    ``slope`` the windows change by at most ``slope`` mm per mm of arc length (``_slope_
+    limited``): neighbours then shift alike where a curve is averaged, which otherwise leaves
+    a ripple where their windows stand on different steps of the ladder. Each
     round of the ladder recomputes only the vertices whose window changed and the checks
     that they touch (``_Checks``)."""
     n = len(vertices)
@@ -176,19 +215,24 @@ def smooth_vertices(vertices, q, h_max):
                                                              axis=1))])
     room = np.minimum(s_vert, s_vert[-1] - s_vert)           # 0 at both ends
     level = np.zeros(n, int)                                 # index into the ladder
-    ladder = np.concatenate([h_max * 0.5 ** np.arange(LADDER), [0.0]])
+    ladder = np.concatenate([h_max * RUNG ** np.arange(LADDER), [0.0]])
     mean_len = s_vert[-1] / max(n - 1, 1)
     checks = _Checks(vertices, q, int(min(np.ceil(h_max / max(mean_len, 1e-12)) + 1, 64)))
-    h_was = np.full(n, np.nan)                               # nothing computed yet
+    h_was = None                                             # nothing computed yet
     while True:             # levels only rise, to LADDER at most, where a vertex stays put
         h = np.minimum(ladder[level], room)
+        if slope:
+            h = _slope_limited(h, s_vert, slope)
         h = np.where(_spans_neighbours(h, vertices), h, 0.0)
-        changed = np.flatnonzero(~(h == h_was))
+        changed = None if h_was is None else np.flatnonzero(h != h_was)
         h_was = h
         bad = checks.update(changed, h, s_vert) & (level < LADDER)
         if not bad.any():
             break
         level[bad] += 1
+        if slope:           # at least to the first step below what the slope limit gave
+            below = LADDER + 1 - np.searchsorted(ladder[::-1], h, side="left")
+            level[bad] = np.minimum(np.maximum(level[bad], below[bad]), LADDER)
     new = checks.new
     new[0], new[-1] = vertices[0], vertices[-1]
     return new, np.linalg.norm(new - vertices, axis=1)
@@ -210,22 +254,26 @@ class _Checks:
         self.back = np.zeros(n, bool)         # a programmed vertex beyond q of the new path
 
     def update(self, changed, h, s_vert):
-        """Take the new windows ``h`` (mm) of the vertices ``changed`` and return which
-        vertices fail a check (the bad ones and the neighbours sharing the blame)."""
+        """Take the new windows ``h`` (mm) of the vertices ``changed`` (None: all) and
+        return which vertices fail a check (the bad ones and the neighbours sharing the
+        blame)."""
         v, new, q, n, idx = self.vertices, self.new, self.q, self.n, self.index
-        if changed.size:
-            hc = h[changed]
-            avg = _running_average(v, s_vert, s_vert[changed], np.maximum(hc, 1e-300))
-            new[changed] = np.where((hc > 0)[:, None], avg, v[changed])
-            self.far[changed] = (_distance_to_run(new[changed], v, idx[changed],
-                                                  self.reach) > q) | \
-                (np.linalg.norm(new[changed] - v[changed], axis=1) > q)
-            legs = _near(changed, (-1, 0), n - 1)
-            mid = 0.5 * (new[legs] + new[legs + 1])
-            self.far_mid[legs] = _distance_to_run(mid, v, legs, self.reach) > q
+        if changed is None:
+            at = legs = pts = slice(None)
+            leg_index = np.arange(n - 1)
+        else:
+            at, pts = changed, _near(changed, range(-3, 4), n)
+            legs = leg_index = _near(changed, (-1, 0), n - 1)
+        if changed is None or changed.size:
+            hc = h[at]
+            avg = _running_average(v, s_vert, s_vert[at], np.maximum(hc, 1e-300))
+            new[at] = np.where((hc > 0)[:, None], avg, v[at])
+            self.far[at] = (_distance_to_run(new[at], v, idx[at], self.reach) > q) | \
+                (np.linalg.norm(new[at] - v[at], axis=1) > q)
+            mid = 0.5 * (new[:-1][legs] + new[1:][legs])
+            self.far_mid[legs] = _distance_to_run(mid, v, leg_index, self.reach) > q
             # every programmed vertex stays within q of the new path (its corners are
             # reached): the new legs index - 2 .. index + 2 around it
-            pts = _near(changed, range(-3, 4), n)
             self.back[pts] = _distance_to_run(v[pts], new, idx[pts], 2) > q
         # the new path at a programmed vertex is the legs to its neighbours, so they share
         # the blame; each vertex also stays within q of where it was programmed (a
@@ -244,6 +292,19 @@ def _near(changed, offsets, size):
         k = changed + o
         out[k[(k >= 0) & (k < size)]] = True
     return np.flatnonzero(out)
+
+
+@kernel
+def _slope_limited(h, s, c):
+    """The largest half-windows (mm) <= ``h`` that change by at most ``c`` mm per mm of the
+    arc length ``s`` (mm) of the vertices: min over j of h_j + c |s_i - s_j|, in two
+    passes."""
+    out = h.copy()
+    for i in range(1, len(out)):
+        out[i] = min(out[i], out[i - 1] + c * (s[i] - s[i - 1]))
+    for i in range(len(out) - 2, -1, -1):
+        out[i] = min(out[i], out[i + 1] + c * (s[i + 1] - s[i]))
+    return out
 
 
 def _spans_neighbours(h, vertices):

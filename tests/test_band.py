@@ -8,12 +8,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.band import BandReport, fit_band, smooth_vertices
+from cncinterp.band import BandReport, _slope_limited, fit_band, smooth_vertices
 from cncinterp.config import machine_from_dict
 from cncinterp.gcode import Interpreter
 from cncinterp.geometry import Segment
 
-from .conftest import lines_of, segments
+from .conftest import SHARED, lines_of, segments
 from .guarantees import check_trajectory
 from .test_smooth import run_plan_tol
 
@@ -52,6 +52,36 @@ def test_the_last_inner_vertex_is_smoothed_like_the_first():
         assert new[1, 1] == pytest.approx(0.05, abs=1e-3)
         assert new[-2, 1] == pytest.approx(0.05, abs=1e-3)
         assert moved.max() <= 0.06
+
+
+@given(st.lists(st.tuples(st.floats(0.0, 2.0), st.floats(0.0, 20.0)), min_size=2,
+                max_size=40), st.sampled_from([0.25, 1.0]))
+def test_slope_limited_windows_are_the_largest_below_the_ladder_that_change_slowly(pairs, c):
+    legs, h = map(np.array, zip(*pairs))
+    s = np.concatenate([[0.0], np.cumsum(legs[1:])])
+    out = _slope_limited(h, s, c)
+    assert np.all(out <= h)
+    assert np.all(np.abs(np.diff(out)) <= c * np.diff(s) * (1 + 1e-12) + 1e-12)
+    brute = np.min(h[None, :] + c * np.abs(s[:, None] - s[None, :]), axis=1)
+    assert np.allclose(out, brute, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not (SHARED / "gcode").is_dir(), reason="../shared is not beside the checkout")
+def test_a_slow_cam_pocket_gets_shorter_in_the_band():
+    """cncjs_tball-pocket (1.67 mm/s: its time is its length) at 0.8 mm: windows that stood
+    on different steps of the ladder left a ripple that made the band's path 0.4 mm longer
+    than the program's 698 mm; the slope-limited windows make it shorter."""
+    from itertools import islice
+
+    from cncinterp.gcode import read_lines
+    with open(SHARED / "gcode" / "cncjs_tball-pocket.gcode", "rb") as f:
+        lines = list(islice(read_lines(f, "tball"), 3000))
+    items = list(Interpreter(ROUTER).run(lines))
+
+    def length(segs):
+        return sum(s.length for s in segs if isinstance(s, Segment) and not s.rapid)
+    banded = list(fit_band(iter(items), 0.8, BandReport(), amax=1000.0))
+    assert length(banded) < 0.99 * length(items)
 
 def test_a_back_and_forth_longer_than_the_band_is_kept():
     """X0 -> X-1 -> X0 -> X-1: the average would put both middle vertices at X-0.5, on the
