@@ -23,7 +23,10 @@ programmed where neither pays.
 
 Runs end at anything that is not a straight feed move in the band (an arc, a rapid, a stop, a
 plunge, a change of tolerance or feed) and after ``MAX_RUN`` vertices, so memory stays bounded;
-the ends of a run stay where they are.
+the ends of a run stay where they are. A window may reach past them: the polyline is continued
+there by its point reflection about the end (a straight line continues straight, a curve with
+its tangent and the opposite curvature), so the first vertices of a run head from its start
+towards the averaged path instead of clinging to the program where windows would shrink.
 """
 
 from __future__ import annotations
@@ -33,11 +36,13 @@ import math
 import numpy as np
 
 from .geometry import Line
+from .interpolate import CORNER_TOL
 from .jit import kernel
 from .motion_types import Stop
+from .smooth import TOLERANCE_MARGIN
 
 #: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
-MERGE_SHARE = 0.8
+MERGE_SHARE = 0.85
 #: Largest half-window of the running average, in tolerances.
 H_MAX = 20.0
 #: Steps of the half-window's ladder (each ``RUNG`` times the last) tried before a vertex
@@ -54,6 +59,8 @@ SLOPE_GAIN = 0.99
 SLOPE_LEGS = 4.0
 #: Relative slack of ``_spans_neighbours``' comparison of a window with a leg's length.
 SPAN_SLACK = 1e-9
+#: Moves per run at least.
+MIN_RUN = 3
 #: Vertices per run at most (bounded memory).
 MAX_RUN = 1024
 
@@ -112,8 +119,10 @@ def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
 
 
 def _smoothed(run, key, report, amax):
-    """The run's lines through the smoothed vertices (the run's ends kept)."""
-    if len(run) < 2:
+    """The run's lines through the smoothed vertices (the run's ends kept). Two moves make
+    one corner, which the corner smoother rounds better, with the whole tolerance: a run
+    is smoothed from ``MIN_RUN`` moves on."""
+    if len(run) < MIN_RUN:
         return run
     q, tol, feed = key
     vertices = np.vstack([run[0].start] + [seg.end for seg in run])
@@ -167,11 +176,26 @@ def _integral(vertices, s_vert, s):
     return cum[k] + ds[:, None] * vertices[k] + 0.5 * (ds * ds)[:, None] * slope
 
 
+def _reflected_integral(vertices, s_vert, s):
+    """``_integral`` of the polyline continued past both ends by its point reflection
+    there (a straight line continues straight), for -S <= s <= 2S (S its length, mm)."""
+    total = s_vert[-1]
+    before, after = s < 0.0, s > total
+    if not (before.any() or after.any()):
+        return _integral(vertices, s_vert, s)
+    out = _integral(vertices, s_vert, np.where(before, -s, np.where(after, 2.0 * total - s, s)))
+    out[before] += 2.0 * vertices[0] * s[before][:, None]
+    out[after] = 2.0 * vertices[-1] * (s[after] - total)[:, None] + out[after]
+    return out
+
+
 def _running_average(vertices, s_vert, s, h):
-    """Average of the polyline over [s_i - h_i, s_i + h_i] (mm, h_i > 0) for each i."""
+    """Average of the polyline over [s_i - h_i, s_i + h_i] (mm, h_i > 0) for each i, the
+    polyline continued past its ends by ``_reflected_integral``'s point reflection."""
     lo, hi = s - h, s + h
     width = np.maximum(hi - lo, 1e-300)[:, None]
-    return (_integral(vertices, s_vert, hi) - _integral(vertices, s_vert, lo)) / width
+    both = _reflected_integral(vertices, s_vert, np.concatenate([hi, lo]))
+    return (both[:len(s)] - both[len(s):]) / width
 
 
 @kernel
@@ -207,13 +231,18 @@ def smooth_vertices(vertices, q, h_max, slope=0.0):
     and each vertex within ``q`` of where it was. The first and last vertices stay. With
     ``slope`` the windows change by at most ``slope`` mm per mm of arc length (``_slope_
     limited``): neighbours then shift alike where a curve is averaged, which otherwise leaves
-    a ripple where their windows stand on different steps of the ladder. Each
+    a ripple where their windows stand on different steps of the ladder. A window may reach
+    past the run's ends (``_reflected_integral``); a vertex for which no such window fits
+    takes the ladder again with windows inside the run. Each
     round of the ladder recomputes only the vertices whose window changed and the checks
     that they touch (``_Checks``)."""
     n = len(vertices)
     s_vert = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0),
                                                              axis=1))])
-    room = np.minimum(s_vert, s_vert[-1] - s_vert)           # 0 at both ends
+    # the windows may reach past the run's ends by up to its length (the reflection), and
+    # where none of those fits, within them (``inside``); the ends themselves stay
+    inside = np.minimum(s_vert, s_vert[-1] - s_vert)
+    room = np.where(inside > 0, s_vert[-1], 0.0)
     level = np.zeros(n, int)                                 # index into the ladder
     ladder = np.concatenate([h_max * RUNG ** np.arange(LADDER), [0.0]])
     mean_len = s_vert[-1] / max(n - 1, 1)
@@ -227,8 +256,14 @@ def smooth_vertices(vertices, q, h_max, slope=0.0):
         changed = None if h_was is None else np.flatnonzero(h != h_was)
         h_was = h
         bad = checks.update(changed, h, s_vert) & (level < LADDER)
-        if not bad.any():
+        # a vertex that the ladder brought to rest, where windows past the run's ends fit
+        # nowhere, takes it again from the first window that fits inside the run
+        retry = np.flatnonzero((h == 0) & (level > 0) & (room > inside) & (inside < h_max))
+        if not (bad.any() or retry.size):
             break
+        room[retry] = inside[retry]
+        level[retry] = np.maximum(np.sum(ladder[None, :] > inside[retry, None], axis=1) - 1, 0)
+        bad[retry] = False
         level[bad] += 1
         if slope:           # at least to the first step below what the slope limit gave
             below = LADDER + 1 - np.searchsorted(ladder[::-1], h, side="left")
@@ -310,9 +345,9 @@ def _slope_limited(h, s, c):
 def _spans_neighbours(h, vertices):
     """Whether each vertex's window reaches past both its neighbours: only then does the
     average smooth the path rather than cut one corner (which the corner smoother does
-    better, with the whole tolerance). A leg counts ``SPAN_SLACK`` shorter: the window of
-    the run's last inner vertex is cut to the room before the end (a difference of cumulated
-    lengths), which may fall short of the last leg's own length by a rounding."""
+    better, with the whole tolerance). A leg counts ``SPAN_SLACK`` shorter: a window as long
+    as a leg, taken as a difference of cumulated lengths (as the room before a run's end
+    is), may fall short of the leg's own length by a rounding."""
     legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1) * (1.0 - SPAN_SLACK)
     need = np.maximum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
     return h >= need
@@ -322,14 +357,16 @@ def estimated_time(vertices, corner_tol, feed, amax):
     """A quick estimate (s) of the time along a polyline whose corners are rounded by the
     adaptive parabola: at vertex i, half-length D = min(2 tol_i / sin(theta_i / 2), half of
     each leg) and speed sqrt(amax D / sin(theta_i / 2)) (the blend's centripetal need), at
-    most ``feed``; each leg at the mean of its two end speeds."""
+    most ``feed``; each leg at the mean of its two end speeds. tol_i is what the smoother
+    can use of ``corner_tol`` (mm): less its ``TOLERANCE_MARGIN``, and at least the exact
+    corner's ``CORNER_TOL``."""
     legs = np.diff(vertices, axis=0)
     length = np.linalg.norm(legs, axis=1)
     unit = legs / np.maximum(length, 1e-300)[:, None]
     cos = np.clip(np.sum(unit[:-1] * unit[1:], axis=1), -1.0, 1.0)
     half_sin = np.maximum(np.sqrt(0.5 * (1.0 - cos)), 1e-12)
-    d = np.minimum(2.0 * corner_tol[1:-1] / half_sin, 0.5 * np.minimum(length[:-1],
-                                                                        length[1:]))
+    usable = np.maximum(corner_tol[1:-1] - TOLERANCE_MARGIN, CORNER_TOL)
+    d = np.minimum(2.0 * usable / half_sin, 0.5 * np.minimum(length[:-1], length[1:]))
     speed = np.minimum(np.sqrt(amax * d / half_sin), feed)
     ends = np.concatenate([[feed], speed, [feed]])
     return float(np.sum(length / (0.5 * (ends[:-1] + ends[1:]))))

@@ -30,11 +30,13 @@ def zigzag(n=200, seg=0.2, amplitude=0.1, feed=6000):
 
 
 def test_a_zigzag_inside_the_band_becomes_its_centre_line():
+    """Farther than the largest window (2 mm, 10 vertices) from the ends; nearer, the
+    windows reach past the ends and the path heads from them to the centre line."""
     dx = math.sqrt(0.2**2 - 0.1**2)
     v = np.column_stack([np.arange(41) * dx, (np.arange(41) % 2) * 0.1])
     new, moved = smooth_vertices(v, 0.06, 2.0)
     assert np.allclose(new[[0, -1]], v[[0, -1]])
-    inner = new[5:-5]
+    inner = new[10:-10]
     assert np.allclose(inner[:, 1], 0.05, atol=2e-3)
     assert moved.max() <= 0.06
 
