@@ -59,6 +59,11 @@ SLOPE_GAIN = 0.99
 SLOPE_LEGS = 4.0
 #: Relative slack of ``_spans_neighbours``' comparison of a window with a leg's length.
 SPAN_SLACK = 1e-9
+#: Share of a vertex's budget q within which the vertices of very short moves are dropped,
+#: and at most this far (mm): CAM's slivers are of a micron or so, and a larger share of the
+#: band is better left to the average.
+MICRO_SHARE = 0.1
+MICRO_MAX = 0.002
 #: Moves per run at least.
 MIN_RUN = 3
 #: Vertices per run at most (bounded memory).
@@ -126,19 +131,25 @@ def _smoothed(run, key, report, amax):
         return run
     q, tol, feed = key
     vertices = np.vstack([run[0].start] + [seg.end for seg in run])
+    legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    kept, eps = _without_slivers(legs, vertices, min(MICRO_SHARE * q, MICRO_MAX))
     if amax is None:
-        new, moved = smooth_vertices(vertices, q, H_MAX * tol)
+        new, moved = smooth_vertices(vertices[kept], q - eps, H_MAX * tol)
     else:
-        best = _fastest(vertices, q, tol, feed, amax, sum(seg.length for seg in run))
+        best = _fastest(vertices[kept], q - eps, tol - eps, feed, amax,
+                        float(legs.sum()),
+                        estimated_time(vertices, np.full(len(vertices), tol), feed, amax))
         if best is None:
             return run                               # the band would not pay here
         new, moved = best
+    moved = moved + eps            # the dropped vertices lie within eps of the kept ones
     report.moved += int(np.count_nonzero(moved > 0))
     report.max_deviation = max(report.max_deviation, float(moved.max()))
     report.max_allowed = max(report.max_allowed, tol)
     out = []
     moved = moved.tolist()                        # floats: the same values, without numpy's scalars
-    for k, seg in enumerate(run):
+    for k, last in enumerate(kept[1:].tolist()):
+        seg = run[last - 1]                       # the last programmed move of the new one
         line = Line(new[k], new[k + 1], feed, seg.line)
         line.blend = tol - max(moved[k], moved[k + 1])
         line.band_moved = moved[k + 1]            # how far its end vertex moved (mm)
@@ -148,11 +159,48 @@ def _smoothed(run, key, report, amax):
     return out
 
 
-def _fastest(vertices, q, tol, feed, amax, length):
+def _without_slivers(legs, vertices, eps):
+    """(indices of the vertices kept, eps mm or 0.0): where a move of the run (``legs``, mm
+    each) is shorter than ``eps`` (CAM writes moves of a micron or less, each a corner the
+    planner would pass slowly), the inner vertices within ``eps`` of the last one kept or
+    of the run's end are dropped; all are kept (and 0.0 returned) where no move is that
+    short."""
+    if legs.min() >= eps:
+        return np.arange(len(vertices)), 0.0
+    kept = np.flatnonzero(_kept(vertices, eps))
+    if len(kept) <= MIN_RUN:
+        return np.arange(len(vertices)), 0.0
+    return kept, eps
+
+
+@kernel
+def _kept(vertices, eps):
+    """Which vertices (n, d) mm stay: the ends, and each inner vertex at least ``eps`` mm
+    from the last one that stays and from the last vertex."""
+    n, d = vertices.shape
+    keep = np.ones(n, np.bool_)
+    last = 0
+    for i in range(1, n - 1):
+        gap = 0.0
+        to_end = 0.0
+        for j in range(d):
+            g = vertices[i, j] - vertices[last, j]
+            e = vertices[n - 1, j] - vertices[i, j]
+            gap += g * g
+            to_end += e * e
+        if gap < eps * eps or to_end < eps * eps:
+            keep[i] = False
+        else:
+            last = i
+    return keep
+
+
+def _fastest(vertices, q, tol, feed, amax, length, as_programmed):
     """The smoothing of the run ``vertices`` (its ``length`` mm) that ``estimated_time``
     says is the fastest, (new vertices, how far each moved), or None where none is faster
-    than the run as programmed: the plain ladder, or (where its windows span ``SLOPE_LEGS``
-    mean legs) the slope-limited one if it is ``SLOPE_GAIN`` faster."""
+    than ``as_programmed`` (s): the plain ladder, or (where its windows span ``SLOPE_LEGS``
+    mean legs) the slope-limited one if it is ``SLOPE_GAIN`` faster. ``tol`` (mm) is the
+    tolerance left for the corners before the vertices move."""
     new, moved = smooth_vertices(vertices, q, H_MAX * tol)
     t_new = estimated_time(new, tol - moved, feed, amax)
     if H_MAX * tol * (len(vertices) - 1) >= SLOPE_LEGS * length:
@@ -160,7 +208,7 @@ def _fastest(vertices, q, tol, feed, amax, length):
         t2 = estimated_time(new2, tol - moved2, feed, amax)
         if t2 < SLOPE_GAIN * t_new:
             new, moved, t_new = new2, moved2, t2
-    if t_new >= estimated_time(vertices, np.full(len(vertices), tol), feed, amax):
+    if t_new >= as_programmed:
         return None
     return new, moved
 

@@ -56,6 +56,7 @@ def test_the_last_inner_vertex_is_smoothed_like_the_first():
         assert moved.max() <= 0.06
 
 
+@settings(deadline=None)             # the first call compiles the kernel
 @given(st.lists(st.tuples(st.floats(0.0, 2.0), st.floats(0.0, 20.0)), min_size=2,
                 max_size=40), st.sampled_from([0.25, 1.0]))
 def test_slope_limited_windows_are_the_largest_below_the_ladder_that_change_slowly(pairs, c):
@@ -84,6 +85,30 @@ def test_a_slow_cam_pocket_gets_shorter_in_the_band():
         return sum(s.length for s in segs if isinstance(s, Segment) and not s.rapid)
     banded = list(fit_band(iter(items), 0.8, BandReport(), amax=1000.0))
     assert length(banded) < 0.99 * length(items)
+
+
+def test_moves_of_a_micron_are_dropped_within_the_band():
+    """CAM writes moves of a micron or less between ordinary ones (tball-pocket has 100 of
+    them in 3000 lines), each a corner the planner passes slowly: at 0.01 mm their inner
+    vertices are dropped (within 0.1 q of the vertex kept before them), the rest smoothed."""
+    moves, x = [], 0.0
+    for k in range(30):
+        x += 0.2
+        y = 0.05 * math.sin(0.3 * k)
+        moves.append(f"G1 X{x:.4f} Y{y:.4f}")
+        if k % 5 == 2:
+            moves.append(f"G1 X{x:.4f} Y{y + 0.0003:.4f}")         # a 0.3 um move
+    text = "G21 G90 G17\nG0 X0 Y0\n" + f"{moves[0]} F100\n" + "\n".join(moves[1:]) + "\nM2"
+    report = BandReport()
+    items = list(fit_band(Interpreter(ROUTER).run(lines_of(text)), 0.01, report, amax=1000.0))
+    lines = [i for i in items if isinstance(i, Segment)]
+    assert min(seg.length for seg in lines) > 0.001
+    assert report.max_deviation <= 0.0085 + 1e-12
+    assert all(seg.blend >= 0.01 - report.max_deviation - 1e-12 for seg in lines)
+    summary, cols = run_plan_tol(text, ROUTER, 0.01)
+    segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
+    check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=0.01,
+                     corner_tol=0.01)
 
 def test_a_back_and_forth_longer_than_the_band_is_kept():
     """X0 -> X-1 -> X0 -> X-1: the average would put both middle vertices at X-0.5, on the
