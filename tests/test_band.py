@@ -4,15 +4,16 @@ import math
 import os
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.band import BandReport, fit_band, smooth_vertices
+from cncinterp.band import BandReport, _slope_limited, fit_band, smooth_vertices
 from cncinterp.config import machine_from_dict
 from cncinterp.gcode import Interpreter
 from cncinterp.geometry import Segment
 
-from .conftest import lines_of, segments
+from .conftest import SHARED, lines_of, segments
 from .guarantees import check_trajectory
 from .test_smooth import run_plan_tol
 
@@ -29,14 +30,85 @@ def zigzag(n=200, seg=0.2, amplitude=0.1, feed=6000):
 
 
 def test_a_zigzag_inside_the_band_becomes_its_centre_line():
+    """Farther than the largest window (2 mm, 10 vertices) from the ends; nearer, the
+    windows reach past the ends and the path heads from them to the centre line."""
     dx = math.sqrt(0.2**2 - 0.1**2)
     v = np.column_stack([np.arange(41) * dx, (np.arange(41) % 2) * 0.1])
     new, moved = smooth_vertices(v, 0.06, 2.0)
     assert np.allclose(new[[0, -1]], v[[0, -1]])
-    inner = new[5:-5]
+    inner = new[10:-10]
     assert np.allclose(inner[:, 1], 0.05, atol=2e-3)
     assert moved.max() <= 0.06
 
+
+
+def test_the_last_inner_vertex_is_smoothed_like_the_first():
+    """The window of the run's last inner vertex is cut to the room before the end, a
+    difference of cumulated lengths that falls short of the last leg by a rounding: the
+    vertex is averaged all the same (an even zig-zag ends on a peak, which was left at
+    0.1 mm, a sharp turn just before the end that cost 2 % of the zig-zag's time)."""
+    dx = math.sqrt(0.2**2 - 0.1**2)
+    for n in (40, 200):
+        v = np.column_stack([np.arange(n + 1) * dx, (np.arange(n + 1) % 2) * 0.1])
+        new, moved = smooth_vertices(v, 0.06, 2.0)
+        assert new[1, 1] == pytest.approx(0.05, abs=1e-3)
+        assert new[-2, 1] == pytest.approx(0.05, abs=1e-3)
+        assert moved.max() <= 0.06
+
+
+@settings(deadline=None)             # the first call compiles the kernel
+@given(st.lists(st.tuples(st.floats(0.0, 2.0), st.floats(0.0, 20.0)), min_size=2,
+                max_size=40), st.sampled_from([0.25, 1.0]))
+def test_slope_limited_windows_are_the_largest_below_the_ladder_that_change_slowly(pairs, c):
+    legs, h = map(np.array, zip(*pairs))
+    s = np.concatenate([[0.0], np.cumsum(legs[1:])])
+    out = _slope_limited(h, s, c)
+    assert np.all(out <= h)
+    assert np.all(np.abs(np.diff(out)) <= c * np.diff(s) * (1 + 1e-12) + 1e-12)
+    brute = np.min(h[None, :] + c * np.abs(s[:, None] - s[None, :]), axis=1)
+    assert np.allclose(out, brute, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.skipif(not (SHARED / "gcode").is_dir(), reason="../shared is not beside the checkout")
+def test_a_slow_cam_pocket_gets_shorter_in_the_band():
+    """cncjs_tball-pocket (1.67 mm/s: its time is its length) at 0.8 mm: windows that stood
+    on different steps of the ladder left a ripple that made the band's path 0.4 mm longer
+    than the program's 698 mm; the slope-limited windows make it shorter."""
+    from itertools import islice
+
+    from cncinterp.gcode import read_lines
+    with open(SHARED / "gcode" / "cncjs_tball-pocket.gcode", "rb") as f:
+        lines = list(islice(read_lines(f, "tball"), 3000))
+    items = list(Interpreter(ROUTER).run(lines))
+
+    def length(segs):
+        return sum(s.length for s in segs if isinstance(s, Segment) and not s.rapid)
+    banded = list(fit_band(iter(items), 0.8, BandReport(), amax=1000.0))
+    assert length(banded) < 0.99 * length(items)
+
+
+def test_moves_of_a_micron_are_dropped_within_the_band():
+    """CAM writes moves of a micron or less between ordinary ones (tball-pocket has 100 of
+    them in 3000 lines), each a corner the planner passes slowly: at 0.01 mm their inner
+    vertices are dropped (within 0.1 q of the vertex kept before them), the rest smoothed."""
+    moves, x = [], 0.0
+    for k in range(30):
+        x += 0.2
+        y = 0.05 * math.sin(0.3 * k)
+        moves.append(f"G1 X{x:.4f} Y{y:.4f}")
+        if k % 5 == 2:
+            moves.append(f"G1 X{x:.4f} Y{y + 0.0003:.4f}")         # a 0.3 um move
+    text = "G21 G90 G17\nG0 X0 Y0\n" + f"{moves[0]} F100\n" + "\n".join(moves[1:]) + "\nM2"
+    report = BandReport()
+    items = list(fit_band(Interpreter(ROUTER).run(lines_of(text)), 0.01, report, amax=1000.0))
+    lines = [i for i in items if isinstance(i, Segment)]
+    assert min(seg.length for seg in lines) > 0.001
+    assert report.max_deviation <= 0.0085 + 1e-12
+    assert all(seg.blend >= 0.01 - report.max_deviation - 1e-12 for seg in lines)
+    summary, cols = run_plan_tol(text, ROUTER, 0.01)
+    segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
+    check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=0.01,
+                     corner_tol=0.01)
 
 def test_a_back_and_forth_longer_than_the_band_is_kept():
     """X0 -> X-1 -> X0 -> X-1: the average would put both middle vertices at X-0.5, on the
