@@ -189,12 +189,14 @@ def _load_numba():
     kin may call BLAS in compiled code; no kernel calls them, so unless scipy.linalg is
     loaded already the probe is answered "absent". Only numba's choice of its own loop over
     BLAS in such calls depends on it (np.convolve and np.correlate in other numba code of
-    this process then take numba's loop); scipy.linalg imports as usual afterwards."""
+    this process then take numba's loop); scipy.linalg imports as usual afterwards.
+    numba's events around each call into LLVM (``_quiet_llvm_lock``) are turned off."""
     import sys
 
     from numba.core import entrypoints
     from numba.core.registry import cpu_target
 
+    _quiet_llvm_lock()
     entrypoints.init_all()                # numba's extensions load as usual, first
     probe = "scipy.linalg" not in sys.modules
     if probe:
@@ -205,6 +207,23 @@ def _load_numba():
         if probe:
             sys.meta_path.remove(_ScipyLinalgAbsent)
     _State.numba = True
+
+
+def _quiet_llvm_lock():
+    """Unregister numba's callbacks on llvmlite's lock, which broadcast a "numba:llvm_lock"
+    event at each of the hundreds of calls into LLVM that loading one kernel from the cache
+    makes (a sixth of the load's time): they only time compilations (a dispatcher's
+    ``timers`` metadata, 0 without them). It reads llvmlite's list of callbacks, an
+    internal: where that differs, nothing changes."""
+    from llvmlite.binding import ffi
+
+    try:
+        callbacks = list(ffi.lib._lock._cblist)
+    except AttributeError:
+        return
+    for acquire, release in callbacks:
+        if getattr(acquire, "__module__", "") == "numba.core.base":
+            ffi.unregister_lock_callback(acquire, release)
 
 
 def _settle(t0, t1):

@@ -179,3 +179,19 @@ def test_preload_loads_the_kernels_python_calls_and_not_those_kernels_call():
     out = subprocess.run([sys.executable, "-c", probe], check=True, env=env,
                          capture_output=True, text=True).stdout.split()
     assert out == ["True", "True", "None"]
+
+
+def test_numbas_llvm_lock_events_are_off_once_numba_is_loaded():
+    """_load_numba unregisters numba's per-call events on llvmlite's lock (a sixth of a
+    kernel's load from the cache); kernels still run and numba still compiles new ones."""
+    from llvmlite.binding import ffi
+    from numba import njit
+
+    from cncinterp import feedrate
+
+    jit.load_numba()
+    if not jit.compiled():
+        pytest.skip("kernels pinned to Python")
+    assert not [a for a, _ in ffi.lib._lock._cblist if a.__module__ == "numba.core.base"]
+    assert feedrate.window(1.0, 2.0, 1) >= 0.0
+    assert njit(lambda x: 2 * x)(21) == 42
