@@ -35,6 +35,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -223,31 +224,39 @@ def startup_table(tmp: Path, runs: int = 5):
 
 
 #: Stages timed by --stages: (label, module, class or None, method), CPU s inside each call.
+#: The CSV text is formatted and written by a thread of its own (output.rows.RowStream): its
+#: line is that thread's CPU time; where it runs in the planning thread instead (one CPU),
+#: it is taken out of the CSV rows' line.
+TEXT = "CSV text + I/O"
 STAGES = (("interpolate", "interpolate", "NominalInterpolator", "push"),
           ("feedrate (both)", "feedrate", "FeedrateStage", "push"),
           ("time law", "resample", "TimeLaw", "push"),
           ("servo resampler", "resample", "ServoResampler", "push"),
           ("CSV rows", "output.trajectory", "TrajectoryWriter", "write"),
-          ("  of which text + I/O", "output.trajectory", None, "write_rows"),
+          (TEXT, "output.rows", None, "write_rows"),
           ("time lost", "timeloss", "TimeLoss", "add"))
 
 
 def _timed(owner, name, totals, label):
-    """Replace ``owner.name`` by a wrapper adding its CPU time (s) to ``totals[label]``."""
+    """Replace ``owner.name`` by a wrapper adding its CPU time (s, of the thread that calls
+    it) to ``totals[label]``; the text's time in the planning thread also to "nested"."""
     f = getattr(owner, name)
 
     def wrapper(*args, **kwargs):
-        t = time.process_time()
+        t = time.thread_time()
         try:
             return f(*args, **kwargs)
         finally:
-            totals[label] += time.process_time() - t
+            totals[label] += time.thread_time() - t
+            if label == TEXT and threading.current_thread() is threading.main_thread():
+                totals["nested"] += time.thread_time() - t
     setattr(owner, name, wrapper)
 
 
 def stage_table(machine: Path, tmp: Path):
     """CPU s of each pipeline stage, in process, best of three runs after a warm-up, at
-    --tolerance 0.02; 'parse, band, corners' is the rest (the interpreter, band.py and
+    --tolerance 0.02 (the total is the process's, the CSV text's thread included); 'parse,
+    band, corners' is the rest (the interpreter, band.py and
     smooth.py run as generators inside the planner's loop)."""
     import importlib
     from collections import Counter
@@ -260,6 +269,7 @@ def stage_table(machine: Path, tmp: Path):
     for label, mod, cls, name in STAGES:
         module = importlib.import_module(f"cncinterp.{mod}")
         _timed(getattr(module, cls) if cls else module, name, totals, label)
+    _timed(importlib.import_module("cncinterp.output.trajectory"), "write_rows", totals, TEXT)
     m = load_machine(machine)
     cam = tmp / "cam_like.nc"
     cam.write_text(cam_like())
@@ -274,7 +284,8 @@ def stage_table(machine: Path, tmp: Path):
                 plan_program(read_lines(f, "p"), m, out, tolerance=TOLERANCE)
             runs.append((time.process_time() - t, dict(totals)))
         total, parts = min(runs[1:], key=lambda r: r[0])
-        rest = total - sum(v for k, v in parts.items() if not k.startswith(" "))
+        parts["CSV rows"] = parts.get("CSV rows", 0.0) - parts.pop("nested", 0.0)
+        rest = total - sum(parts.values())
         print(f"{prog.name}: {total:.3f} s")
         for label, *_ in STAGES:
             print(f"  {label:24s} {parts.get(label, 0.0):7.3f} s")
