@@ -43,6 +43,9 @@ from .smooth import TOLERANCE_MARGIN
 
 #: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
 MERGE_SHARE = 0.85
+#: What the band leaves of the tolerance (mm) however large G64 Q is: a corner whose legs
+#: used the rest is passed exact, within CORNER_TOL, and a blend leaves TOLERANCE_MARGIN.
+BAND_RESERVE = CORNER_TOL + TOLERANCE_MARGIN
 #: Largest half-window of the running average, in tolerances.
 H_MAX = 20.0
 #: Steps of the half-window's ladder (each ``RUNG`` times the last) tried before a vertex
@@ -95,7 +98,8 @@ def _member(seg, default):
     if tol <= 0:
         return None
     merge = getattr(seg, "merge", None)
-    return min(tol, merge) if merge is not None else MERGE_SHARE * tol
+    q = min(merge, tol - BAND_RESERVE) if merge is not None else MERGE_SHARE * tol
+    return q if q > 0 else None
 
 
 def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
@@ -142,21 +146,39 @@ def _smoothed(run, key, report, amax):
         if best is None:
             return run                               # the band would not pay here
         new, moved = best
-    moved = moved + eps            # the dropped vertices lie within eps of the kept ones
     report.moved += int(np.count_nonzero(moved > 0))
-    report.max_deviation = max(report.max_deviation, float(moved.max()))
+    # the dropped vertices lie within eps of the kept ones
+    dev = _leg_deviation(vertices[kept], new, moved, H_MAX * tol) + eps
+    # the corner at a leg's end: the deviation of either leg, as its blend spans both
+    at_end = np.maximum(dev, np.append(dev[1:], 0.0))
+    report.max_deviation = max(report.max_deviation, float(dev.max()))
     report.max_allowed = max(report.max_allowed, tol)
     out = []
-    moved = moved.tolist()                        # floats: the same values, without numpy's scalars
+    dev, at_end = dev.tolist(), at_end.tolist()   # floats: the same values, without numpy's scalars
     for k, last in enumerate(kept[1:].tolist()):
         seg = run[last - 1]                       # the last programmed move of the new one
         line = Line(new[k], new[k + 1], feed, seg.line)
-        line.blend = tol - max(moved[k], moved[k + 1])
-        line.band_moved = moved[k + 1]            # how far its end vertex moved (mm)
+        line.blend = tol - dev[k]                 # a corner takes the smaller of its legs'
+        line.band_moved = at_end[k]               # the band's deviation at its end (mm)
         line.band_tol = tol                       # the tolerance before the band's share
         if line.length > 1e-12:
             out.append(line)
     return out
+
+
+def _leg_deviation(vertices, new, moved, h_max):
+    """How far (mm) each new leg (n - 1,) of the smoothed run lies from the programmed
+    polyline ``vertices`` (n, d) mm, at the points smooth_vertices checks: its end
+    vertices (``moved``), its middle, and the programmed vertices at its ends (their
+    distance to the new path). A corner's blend leaves the new path near its vertex, where
+    the new path may lie farther from the programmed one than the vertex itself moved (a
+    leg across a bend), so its tolerance is what this leaves."""
+    n = len(vertices)
+    s_len = float(np.linalg.norm(np.diff(vertices, axis=0), axis=1).sum())
+    reach = int(min(np.ceil(h_max / max(s_len / max(n - 1, 1), 1e-12)) + 1, 64))
+    mid = _distance_to_run(0.5 * (new[:-1] + new[1:]), vertices, np.arange(n - 1), reach)
+    back = _distance_to_run(vertices, new, np.minimum(np.arange(n), n - 2), 2)
+    return np.maximum.reduce([moved[:-1], moved[1:], mid, back[:-1], back[1:]])
 
 
 def _without_slivers(legs, vertices, eps):
@@ -175,20 +197,33 @@ def _without_slivers(legs, vertices, eps):
 
 @kernel
 def _kept(vertices, eps):
-    """Which vertices (n, d) mm stay: the ends, and each inner vertex at least ``eps`` mm
-    from the last one that stays and from the last vertex."""
+    """Which vertices (n, d) mm stay: the ends, the inner vertices of the unbroken chain
+    before the last vertex that all lie within ``eps`` mm of it are dropped, and every other
+    inner vertex stays unless it lies within ``eps`` of the last one that stays. A dropped
+    vertex, and the programmed path through it, thus lies within ``eps`` of a vertex kept
+    next to it along the path (a vertex that comes back near the end only later, a corner
+    of a loop, stays)."""
     n, d = vertices.shape
     keep = np.ones(n, np.bool_)
-    last = 0
-    for i in range(1, n - 1):
-        gap = 0.0
+    tail = n - 1                        # vertices tail .. n - 2 are dropped
+    while tail > 1:
         to_end = 0.0
         for j in range(d):
-            g = vertices[i, j] - vertices[last, j]
-            e = vertices[n - 1, j] - vertices[i, j]
-            gap += g * g
+            e = vertices[n - 1, j] - vertices[tail - 1, j]
             to_end += e * e
-        if gap < eps * eps or to_end < eps * eps:
+        if to_end >= eps * eps:
+            break
+        tail -= 1
+    last = 0
+    for i in range(1, n - 1):
+        if i >= tail:
+            keep[i] = False
+            continue
+        gap = 0.0
+        for j in range(d):
+            g = vertices[i, j] - vertices[last, j]
+            gap += g * g
+        if gap < eps * eps:
             keep[i] = False
         else:
             last = i

@@ -213,8 +213,8 @@ def _quiet_llvm_lock():
     """Unregister numba's callbacks on llvmlite's lock, which broadcast a "numba:llvm_lock"
     event at each of the hundreds of calls into LLVM that loading one kernel from the cache
     makes (a sixth of the load's time): they only time compilations (a dispatcher's
-    ``timers`` metadata, 0 without them). It reads llvmlite's list of callbacks, an
-    internal: where that differs, nothing changes."""
+    ``timers`` metadata, 0 without them), for all numba code in this process. It reads
+    llvmlite's list of callbacks, an internal: where that differs, nothing changes."""
     from llvmlite.binding import ffi
 
     try:

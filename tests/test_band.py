@@ -8,12 +8,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.band import BandReport, _slope_limited, fit_band, smooth_vertices
+from cncinterp.band import BandReport, _kept, _slope_limited, fit_band, smooth_vertices
 from cncinterp.config import machine_from_dict
 from cncinterp.gcode import Interpreter
 from cncinterp.geometry import Segment
 
-from .conftest import SHARED, lines_of, segments
+from .conftest import DATA, SHARED, lines_of, segments
 from .guarantees import check_trajectory
 from .test_smooth import run_plan_tol
 
@@ -110,6 +110,42 @@ def test_moves_of_a_micron_are_dropped_within_the_band():
     check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=0.01,
                      corner_tol=0.01)
 
+def _wiggly(corners, step=0.1, wiggle=0.006):
+    """G1 moves of about ``step`` mm along the polyline ``corners`` (x, y mm), alternately
+    ``wiggle`` mm to either side (CAM's rounding noise), through each corner exactly."""
+    moves, sign = [], 1.0
+    for (x0, y0), (x1, y1) in zip(corners, corners[1:]):
+        n = max(int(round(math.hypot(x1 - x0, y1 - y0) / step)), 1)
+        nx, ny = -(y1 - y0), x1 - x0
+        norm = math.hypot(nx, ny)
+        for k in range(1, n + 1):
+            u, off = k / n, (wiggle * sign if k < n else 0.0)
+            sign = -sign
+            moves.append((x0 + u * (x1 - x0) + off * nx / norm,
+                          y0 + u * (y1 - y0) + off * ny / norm))
+    return moves
+
+
+def test_a_sliver_does_not_drop_a_corner_the_path_comes_back_to():
+    """A vertex within a sliver's length of the run's end is dropped only in the chain of
+    such vertices before the end: a loop that ends 1 um from one of its corners keeps that
+    corner (it was cut by 2.3 times the tolerance)."""
+    loop = _wiggly([(0, 0), (5, 0), (5, 2), (7, 2), (7, -2), (5, -2), (5, -0.001)])
+    at = next(i for i, (x, _) in enumerate(loop) if x >= 2.0)
+    loop.insert(at + 1, (loop[at][0] + 0.0005, loop[at][1]))           # a 0.5 um move
+    vertices = np.array([(0.0, 0.0)] + loop)
+    keep = _kept(vertices, 0.002)
+    assert keep[vertices.tolist().index([5.0, 0.0])] and not keep[at + 2]
+    back = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 1.0], [2.0, 1e-3], [2.0, 1e-4]])
+    assert _kept(back, 0.002).tolist() == [True, True, True, False, True]
+    text = ("G21 G90 G17\nG0 X0 Y0\n" + "\n".join(f"G1 X{x:.4f} Y{y:.4f} F3000"
+                                                 for x, y in loop) + "\nM2")
+    summary, cols = run_plan_tol(text, ROUTER, 0.02)
+    segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
+    check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=0.02,
+                     corner_tol=0.02)
+
+
 def test_a_back_and_forth_longer_than_the_band_is_kept():
     """X0 -> X-1 -> X0 -> X-1: the average would put both middle vertices at X-0.5, on the
     programmed line but 0.5 mm from where they were: a retrace is not averaged away."""
@@ -166,8 +202,12 @@ def noisy_polyline(draw):
 
 @settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 3, deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
-@given(noisy_polyline(), st.sampled_from([0.01, 0.05, 0.2]))
-def test_random_polylines_keep_the_band_the_limits_and_the_end(text, tol):
+@given(noisy_polyline(), st.sampled_from([0.01, 0.05, 0.2]), st.sampled_from([None, 1.0, 3.0]))
+def test_random_polylines_keep_the_band_the_limits_and_the_end(text, tol, q_share):
+    """Also with G64 Q at or above P (``q_share`` of it), which leaves the band stage the
+    whole tolerance but its BAND_RESERVE."""
+    if q_share is not None:
+        text = text.replace("G0 X0 Y0\n", f"G0 X0 Y0\nG64 P{tol:g} Q{q_share * tol:g}\n")
     segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
     summary, cols = run_plan_tol(text, ROUTER, tol)
     check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=tol,
@@ -180,3 +220,15 @@ def test_random_polylines_keep_the_band_the_limits_and_the_end(text, tol):
     path = np.vstack([segs[0].start[:2]] + [s.end[:2] for s in segs])
     samples = np.column_stack([cols["x"], cols["y"]])
     assert distance_to_path(samples, path).max() <= dev["used"] + tolerance_margin(ROUTER) + 1e-6
+
+
+def test_g64_q_at_p_leaves_the_corners_their_reserve():
+    """G64 P0.02 Q0.02 on a noisy polyline (tests/data/band_q_equals_p.nc, found by a
+    review's fuzzing): the band stage may move the path by the tolerance less BAND_RESERVE,
+    so the corners whose legs it used are still reached within P (they were 0.47 um out)."""
+    text = (DATA / "band_q_equals_p.nc").read_text()
+    summary, cols = run_plan_tol(text, ROUTER, 0.0)
+    segs = [s for s in segments(text, ROUTER) if isinstance(s, Segment)]
+    check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=0.02,
+                     corner_tol=0.02)
+    assert summary["path_deviation_mm"]["used"] <= 0.02

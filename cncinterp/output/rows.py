@@ -131,7 +131,8 @@ class RowStream:
     own once the kernels run compiled (``format_rows`` releases the GIL, and so do the
     stream's writes), where this process may run on two CPUs or more: the text then takes
     no time of the thread that plans. The rows reach ``stream`` in order; ``close()`` waits
-    for the last of them and raises what the thread met (an OSError of the stream);
+    for the last of them and raises what the thread met (an OSError of the stream, or what a
+    stream's write raised): ``write`` raises it too, again on each call, as rows were lost;
     ``close(abandon=True)``, on an error of the caller's, drops the rows not yet written.
     At most ``DEPTH`` chunks wait for the thread."""
 

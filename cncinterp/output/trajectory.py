@@ -3,6 +3,7 @@
     writer = TrajectoryWriter(stream, machine)
     written = writer.write(pos_mm, line)   # chunks of consecutive servo ticks, (m, n) mm
     summary = writer.summary()             # dict of figures (see ``TrajectoryWriter.summary``)
+    # TrajectoryWriter(stream, machine, threaded=True): the text by a thread; writer.close()
 
 Positions are rounded to a fixed resolution (``10**-decimals`` mm, fine enough that rounding
 moves a servo-rate acceleration by at most 1e-4 of the smallest amax) and the increments are
