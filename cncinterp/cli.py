@@ -373,7 +373,7 @@ def _macro_options(program, subroutine_path):
             "block_delete": meta.get("block_delete", False), "exact": meta.get("exact", False),
             "feed_override": meta.get("feed_override", 100.0) / 100.0,
             "processes": _processes(program, meta.get("processes", "auto")),
-            "poll": _check_signals}
+            "text_thread": not _busy(), "poll": _check_signals}
 
 
 def _processes(program, choice) -> int:
@@ -392,8 +392,15 @@ def _processes(program, choice) -> int:
         size = os.path.getsize(program) if os.path.isfile(program) else None
     if size is None or size <= SHORT_PROGRAM_BYTES:
         return 1
-    cpus = len(os.sched_getaffinity(0))
-    return 2 if cpus >= 2 and _others_running() < cpus - 1 else 1
+    return 2 if len(os.sched_getaffinity(0)) >= 2 and not _busy() else 1
+
+
+def _busy() -> bool:
+    """Whether other tasks keep every CPU of ours but one busy when plan starts: a second
+    process, or the CSV text's thread, would then only add CPU time."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        os.cpu_count() or 1
+    return _others_running() >= cpus - 1
 
 
 def _others_running() -> int:

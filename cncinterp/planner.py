@@ -390,7 +390,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0,
-                 time_only=False, processes: int = 1, poll=None) -> dict:
+                 time_only=False, processes: int = 1, poll=None,
+                 text_thread: bool = True) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
@@ -400,8 +401,9 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
     ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
     (front_process.py, Linux: the same output, on two cores), calling ``poll()`` before
-    each record it receives (the CLI raises a signal noted there). Raises
-    gcode.GCodeError."""
+    each record it receives (the CLI raises a signal noted there). ``text_thread``: the CSV
+    text is formatted and written by a thread of its own where it can be (output.rows.
+    RowStream; the CLI turns it off on a busy machine). Raises gcode.GCodeError."""
     from .output import TrajectoryWriter
     from .smooth import SMOOTHERS
     from .timeloss import TimeLoss
@@ -410,7 +412,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
-    writer = TrajectoryWriter(stream, machine, threaded=True)
+    writer = TrajectoryWriter(stream, machine, threaded=text_thread)
     stats = PlanStats()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
