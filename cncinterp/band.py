@@ -14,7 +14,9 @@ program gives one). A zig-zag inside the band becomes its centre line; a polylin
 a curve keeps it (the average of a curve moves it by h^2 kappa / 6 only). Where a vertex is a
 real corner the average would cut, h falls to 0 and the corner smoother rounds it with the
 full tolerance. Each new leg carries the tolerance that is left for its corners: the tolerance
-less the largest deviation at its ends, so a corner rounded later stays in the band too.
+less the band's largest deviation along it (``_leg_deviation``: its ends, its middle, the
+programmed vertices at its ends), so a corner rounded later stays in the band too; however
+large G64 Q is, ``BAND_RESERVE`` is left for the corners.
 A second ladder limits how fast h_i may change along the path (``SLOPE``): neighbours whose
 windows stand on different steps of the plain ladder shift by different amounts where a curve
 is averaged (h^2 kappa / 6), a ripple that can make the path longer than the program's; the
@@ -174,19 +176,24 @@ def _leg_deviation(vertices, new, moved, h_max):
     the new path may lie farther from the programmed one than the vertex itself moved (a
     leg across a bend), so its tolerance is what this leaves."""
     n = len(vertices)
-    s_len = float(np.linalg.norm(np.diff(vertices, axis=0), axis=1).sum())
-    reach = int(min(np.ceil(h_max / max(s_len / max(n - 1, 1), 1e-12)) + 1, 64))
+    reach = _reach(h_max, float(np.linalg.norm(np.diff(vertices, axis=0), axis=1).sum()), n)
     mid = _distance_to_run(0.5 * (new[:-1] + new[1:]), vertices, np.arange(n - 1), reach)
     back = _distance_to_run(vertices, new, np.minimum(np.arange(n), n - 2), 2)
     return np.maximum.reduce([moved[:-1], moved[1:], mid, back[:-1], back[1:]])
 
 
+def _reach(h_max, length, n):
+    """How many programmed legs either side a new point of a run of ``n`` vertices and
+    ``length`` mm is measured to: as many as a window of ``h_max`` mm spans, and one."""
+    return int(min(np.ceil(h_max / max(length / max(n - 1, 1), 1e-12)) + 1, 64))
+
+
 def _without_slivers(legs, vertices, eps):
     """(indices of the vertices kept, eps mm or 0.0): where a move of the run (``legs``, mm
     each) is shorter than ``eps`` (CAM writes moves of a micron or less, each a corner the
-    planner would pass slowly), the inner vertices within ``eps`` of the last one kept or
-    of the run's end are dropped; all are kept (and 0.0 returned) where no move is that
-    short."""
+    planner would pass slowly), the inner vertices within ``eps`` of the last one kept, or
+    in the chain before the run's end within ``eps`` of it, are dropped (``_kept``); all
+    are kept (and 0.0 returned) where no move is that short."""
     if legs.min() >= eps:
         return np.arange(len(vertices)), 0.0
     kept = np.flatnonzero(_kept(vertices, eps))
@@ -328,8 +335,7 @@ def smooth_vertices(vertices, q, h_max, slope=0.0):
     room = np.where(inside > 0, s_vert[-1], 0.0)
     level = np.zeros(n, int)                                 # index into the ladder
     ladder = np.concatenate([h_max * RUNG ** np.arange(LADDER), [0.0]])
-    mean_len = s_vert[-1] / max(n - 1, 1)
-    checks = _Checks(vertices, q, int(min(np.ceil(h_max / max(mean_len, 1e-12)) + 1, 64)))
+    checks = _Checks(vertices, q, _reach(h_max, s_vert[-1], n))
     h_was = None                                             # nothing computed yet
     while True:             # levels only rise, to LADDER at most, where a vertex stays put
         h = np.minimum(ladder[level], room)

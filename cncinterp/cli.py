@@ -392,15 +392,17 @@ def _processes(program, choice) -> int:
         size = os.path.getsize(program) if os.path.isfile(program) else None
     if size is None or size <= SHORT_PROGRAM_BYTES:
         return 1
-    return 2 if len(os.sched_getaffinity(0)) >= 2 and not _busy() else 1
+    from .output.rows import usable_cpus
+
+    return 2 if usable_cpus() >= 2 and not _busy() else 1
 
 
 def _busy() -> bool:
     """Whether other tasks keep every CPU of ours but one busy when plan starts: a second
     process, or the CSV text's thread, would then only add CPU time."""
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
-        os.cpu_count() or 1
-    return _others_running() >= cpus - 1
+    from .output.rows import usable_cpus
+
+    return _others_running() >= usable_cpus() - 1
 
 
 def _others_running() -> int:

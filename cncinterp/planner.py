@@ -423,7 +423,6 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         front = ForkedFront(lines, machine, tl, options, poll)
     else:
         front = Front(lines, machine, tl, options)
-    written_all = False
     try:
         try:
             if time_only:
@@ -438,9 +437,10 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         finally:
             front.close()
         warnings = _no_motion(writer, machine, sink)
-        written_all = True
-    finally:
-        writer.close(abandon=not written_all)
+    except BaseException:
+        writer.close(abandon=True)          # the rows not written yet are dropped
+        raise
+    writer.close()
     rep = front.reports()
     return writer.summary(
         warnings=warnings, stops=stats.stops, events=rep["events"],

@@ -126,6 +126,13 @@ def time_decimals(period: float) -> int:
     return 12
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity where the system tells it)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 class RowStream:
     """``write_rows`` to ``stream`` with the ``decimals`` of each column, in a thread of its
     own once the kernels run compiled (``format_rows`` releases the GIL, and so do the
@@ -145,8 +152,7 @@ class RowStream:
         self._queue = None
         self._error = None
         self._abandon = False
-        self._cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
-            else os.cpu_count() or 1
+        self._cpus = usable_cpus()
 
     def write(self, vals):
         """Write the int64 rows ``vals`` (m, c): now, or queued for the thread."""
