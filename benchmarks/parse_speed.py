@@ -6,6 +6,7 @@ as shares of `plan`'s wall time.
 
     python benchmarks/parse_speed.py            # everything (about a minute)
     python benchmarks/parse_speed.py --quick    # fewer repeats, a 100 000-iteration loop
+    python benchmarks/parse_speed.py --pathological   # only the lines that must not be slow
 
 Plain programs: samples/hsm_pocket.nc and ../shared/gcode/grbl_HSM_test.nc (1758 lines each;
 expanded 50 times over for the lines/s figure, best of 5; the macro cost is that time less a
@@ -156,13 +157,47 @@ def macro_table(machine, repeats, loop_n):
           f"{1000 * first:.2f} ms, peak RSS grew {(rss1 - rss0) / 1024:.1f} MB")
 
 
+def pathological_table(machine):
+    """Lines that a quadratic reader would take seconds over: each is refused or read in
+    time linear in its length (the tests check what is refused, this prints how fast)."""
+    from cncinterp import words
+    from cncinterp.gcode import GCodeError, Interpreter
+
+    def refuse_program(text):
+        try:
+            list(Interpreter(machine).run([(1, text)]))
+        except GCodeError as e:
+            return e.message
+        return "accepted"
+
+    def refuse_block(text):
+        try:
+            return f"{len(words.read_block(1, text).g)} G codes"
+        except GCodeError as e:
+            return e.message[:40]
+
+    codes = "".join(f"G{n}" for n in range(100, 1000))[:words.MAX_BLOCK]
+    cases = [("a 6 MB line", refuse_program, "G1" + " X1" * 2_000_000, 2.0),
+             ("a 4000-digit malformed number", refuse_block, "G1X" + "9" * 4000 + "..", 0.25),
+             ("a 4000-digit malformed fraction", refuse_block, "G1X-." + "1" * 4000 + ".", 0.25),
+             ("a full-length line of G codes", refuse_block, codes, 0.5)]
+    for name, fn, text, budget in cases:
+        t = _best(lambda: fn(text), 3)
+        print(f"{name}: {1000 * t:.1f} ms (budget {1000 * budget:.0f} ms): {fn(text)[:50]}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--pathological", action="store_true",
+                    help="only the lines that must be refused or read in linear time")
     args = ap.parse_args()
     from cncinterp.config import load_machine
 
     machine = load_machine(str(ROOT / "samples" / "mill3.toml"))
+    pathological_table(machine)
+    if args.pathological:
+        return
     repeats = 1 if args.quick else 3
     plain_table(machine, repeats)
     macro_table(machine, repeats, 100_000 if args.quick else 1_000_000)

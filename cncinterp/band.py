@@ -37,10 +37,12 @@ import math
 
 import numpy as np
 
+from . import portable_math as pm
 from .geometry import Line
 from .interpolate import CORNER_TOL
 from .jit import kernel
 from .motion_types import Stop
+from .records import row_norms
 from .smooth import TOLERANCE_MARGIN
 
 #: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
@@ -53,7 +55,7 @@ H_MAX = 20.0
 #: Steps of the half-window's ladder (each ``RUNG`` times the last) tried before a vertex
 #: is left where it is: down to h_max / 32.
 LADDER = 11
-RUNG = 0.5 ** 0.5
+RUNG = math.sqrt(0.5)
 #: Largest change of the half-window per mm of arc length in the slope-limited variant.
 SLOPE = 1.0
 #: The slope-limited variant replaces the plain one where it is estimated this much faster
@@ -137,7 +139,7 @@ def _smoothed(run, key, report, amax):
         return run
     q, tol, feed = key
     vertices = np.vstack([run[0].start] + [seg.end for seg in run])
-    legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    legs = row_norms(np.diff(vertices, axis=0))
     kept, eps = _without_slivers(legs, vertices, min(MICRO_SHARE * q, MICRO_MAX))
     if amax is None:
         new, moved = smooth_vertices(vertices[kept], q - eps, H_MAX * tol)
@@ -176,7 +178,7 @@ def _leg_deviation(vertices, new, moved, h_max):
     the new path may lie farther from the programmed one than the vertex itself moved (a
     leg across a bend), so its tolerance is what this leaves."""
     n = len(vertices)
-    reach = _reach(h_max, float(np.linalg.norm(np.diff(vertices, axis=0), axis=1).sum()), n)
+    reach = _reach(h_max, float(row_norms(np.diff(vertices, axis=0)).sum()), n)
     mid = _distance_to_run(0.5 * (new[:-1] + new[1:]), vertices, np.arange(n - 1), reach)
     back = _distance_to_run(vertices, new, np.minimum(np.arange(n), n - 2), 2)
     return np.maximum.reduce([moved[:-1], moved[1:], mid, back[:-1], back[1:]])
@@ -327,14 +329,13 @@ def smooth_vertices(vertices, q, h_max, slope=0.0):
     round of the ladder recomputes only the vertices whose window changed and the checks
     that they touch (``_Checks``)."""
     n = len(vertices)
-    s_vert = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0),
-                                                             axis=1))])
+    s_vert = np.concatenate([[0.0], np.cumsum(row_norms(np.diff(vertices, axis=0)))])
     # the windows may reach past the run's ends by up to its length (the reflection), and
     # where none of those fits, within them (``inside``); the ends themselves stay
     inside = np.minimum(s_vert, s_vert[-1] - s_vert)
     room = np.where(inside > 0, s_vert[-1], 0.0)
     level = np.zeros(n, int)                                 # index into the ladder
-    ladder = np.concatenate([h_max * RUNG ** np.arange(LADDER), [0.0]])
+    ladder = np.concatenate([h_max * np.array([pm.power(RUNG, k) for k in range(LADDER)]), [0.0]])
     checks = _Checks(vertices, q, _reach(h_max, s_vert[-1], n))
     h_was = None                                             # nothing computed yet
     while True:             # levels only rise, to LADDER at most, where a vertex stays put
@@ -359,7 +360,7 @@ def smooth_vertices(vertices, q, h_max, slope=0.0):
             level[bad] = np.minimum(np.maximum(level[bad], below[bad]), LADDER)
     new = checks.new
     new[0], new[-1] = vertices[0], vertices[-1]
-    return new, np.linalg.norm(new - vertices, axis=1)
+    return new, row_norms(new - vertices)
 
 
 class _Checks:
@@ -393,7 +394,7 @@ class _Checks:
             avg = _running_average(v, s_vert, s_vert[at], np.maximum(hc, 1e-300))
             new[at] = np.where((hc > 0)[:, None], avg, v[at])
             self.far[at] = (_distance_to_run(new[at], v, idx[at], self.reach) > q) | \
-                (np.linalg.norm(new[at] - v[at], axis=1) > q)
+                (row_norms(new[at] - v[at]) > q)
             mid = 0.5 * (new[:-1][legs] + new[1:][legs])
             self.far_mid[legs] = _distance_to_run(mid, v, leg_index, self.reach) > q
             # every programmed vertex stays within q of the new path (its corners are
@@ -437,7 +438,7 @@ def _spans_neighbours(h, vertices):
     better, with the whole tolerance). A leg counts ``SPAN_SLACK`` shorter: a window as long
     as a leg, taken as a difference of cumulated lengths (as the room before a run's end
     is), may fall short of the leg's own length by a rounding."""
-    legs = np.linalg.norm(np.diff(vertices, axis=0), axis=1) * (1.0 - SPAN_SLACK)
+    legs = row_norms(np.diff(vertices, axis=0)) * (1.0 - SPAN_SLACK)
     need = np.maximum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
     return h >= need
 
@@ -450,7 +451,7 @@ def estimated_time(vertices, corner_tol, feed, amax):
     can use of ``corner_tol`` (mm): less its ``TOLERANCE_MARGIN``, and at least the exact
     corner's ``CORNER_TOL``."""
     legs = np.diff(vertices, axis=0)
-    length = np.linalg.norm(legs, axis=1)
+    length = row_norms(legs)
     unit = legs / np.maximum(length, 1e-300)[:, None]
     cos = np.clip(np.sum(unit[:-1] * unit[1:], axis=1), -1.0, 1.0)
     half_sin = np.maximum(np.sqrt(0.5 * (1.0 - cos)), 1e-12)

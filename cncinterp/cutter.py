@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from . import portable_math as pm
 from .geometry import Arc, Line
 from .motion_types import Stop
 from .words import GCodeError
@@ -39,11 +40,11 @@ _HALF_PI = 0.5 * math.pi
 
 
 def _unit(angle):
-    return np.array([math.cos(angle), math.sin(angle)])
+    return np.array([pm.cos(angle), pm.sin(angle)])
 
 
 def _angle(v):
-    return math.atan2(v[1], v[0])
+    return pm.atan2(v[1], v[0])
 
 
 def sweep_of(p1, center, turn, p2, tol=0.0):
@@ -185,7 +186,7 @@ class CutterComp:
     def _straight_entry(self, seg):
         """The entry move: end offset by r perpendicular to the move (convert_straight_comp1)."""
         c, p = self._xy(seg.start), self._xy(seg.end)
-        if np.linalg.norm(p - c) <= self.radius:
+        if pm.norm(p - c) <= self.radius:
             raise GCodeError(seg.line, "Length of cutter compensation entry move is not greater "
                                        "than the tool radius")
         normal = _unit(_angle(p - c) + self._gamma)
@@ -247,25 +248,25 @@ class CutterComp:
             if half == 0.0:
                 raise GCodeError(seg.line, "Zero degree inside corner is invalid for cutter "
                                            "compensation")
-            retreat = self.radius / math.tan(half)
+            retreat = self.radius / pm.tan(half)
             return self._flush_to(c + retreat * _unit(theta + self._gamma), seg.line)
         return self._flush_to(self._arc_line_corner(seg, front), seg.line)
 
     def _arc_line_corner(self, seg, prev):
         """Concave arc -> line: where the held (offset) arc meets the offset line."""
         r, op = self.radius, self._xy(self.prog)
-        old = float(np.linalg.norm(prev.center - self._xy(prev.end)))
+        old = pm.norm((prev.center - self._xy(prev.end)))
         base = _angle(self._xy(seg.end) - op)
         theta = base + _HALF_PI if prev.turn > 0 else base - _HALF_PI
         phi = _angle(prev.center - op)
         inside = self._inside(prev.turn)
-        d = (old + r if inside else old - r) * math.cos(theta - phi)
+        d = (old + r if inside else old - r) * pm.cos(theta - phi)
         ratio = (d - r if inside else d + r) / old
         if abs(ratio) > 1.0:
             raise GCodeError(seg.line, "Arc to straight motion makes a corner the compensated "
                                        "tool can't fit in without gouging")
         turn_sign = 1.0 if (prev.turn > 0) != inside else -1.0
-        return prev.center + old * _unit(turn_sign * math.acos(ratio) + theta + math.pi)
+        return prev.center + old * _unit(turn_sign * pm.acos(ratio) + theta + math.pi)
 
     # -- arcs ----------------------------------------------------------------------------
     def _arc_entry(self, seg):
@@ -273,18 +274,18 @@ class CutterComp:
         radius; the new arc runs from the tool to it, its centre on that radius."""
         r, c = self.radius, self._xy(seg.start)
         center, end = np.asarray(seg.center, float), self._xy(seg.end)
-        if np.linalg.norm(end - c) <= r:
+        if pm.norm(end - c) <= r:
             raise GCodeError(seg.line, "Radius of cutter compensation entry arc is not greater "
                                        "than the tool radius")
         turn = arc_turns(seg.sweep)
         inside = self._inside(turn)
-        if inside and np.linalg.norm(center - end) <= r:
+        if inside and pm.norm(center - end) <= r:
             raise GCodeError(seg.line, "Tool radius not less than arc radius with comp")
         toward = center - end if inside else end - center
         end = end + r * _unit(_angle(toward))
-        half_chord = float(np.linalg.norm(c - end)) / 2.0
+        half_chord = pm.norm((c - end)) / 2.0
         to_center = _angle(center - end)
-        cos_a = math.cos(_angle(c - end) - to_center)
+        cos_a = pm.cos(_angle(c - end) - to_center)
         if abs(cos_a) < TOLERANCE_EQUAL:
             raise GCodeError(seg.line, "Tool radius not less than arc radius with comp")
         new_center = end + (half_chord / cos_a) * _unit(to_center)
@@ -303,7 +304,7 @@ class CutterComp:
         r, op, c = self.radius, self._xy(self.prog), self._xy(self.cur)
         center, end = np.asarray(seg.center, float), self._xy(seg.end)
         turn = arc_turns(seg.sweep)
-        arc_radius = float(np.linalg.norm(center - end))
+        arc_radius = pm.norm((center - end))
         theta = _angle(c - op) - self._gamma
         delta = _angle(center - op)
         alpha = delta - _HALF_PI if turn > 0 else delta + _HALF_PI
@@ -353,7 +354,7 @@ class CutterComp:
     def _line_arc_corner(self, seg, beta, theta, center, arc_radius, turn):
         """Concave line -> arc: where the held offset line meets the offset arc."""
         r = self.radius
-        across = arc_radius * math.sin(beta - _HALF_PI)
+        across = arc_radius * pm.sin(beta - _HALF_PI)
         if self._inside(turn):
             dist, toward = arc_radius - r, across + r
         else:
@@ -362,15 +363,15 @@ class CutterComp:
         if abs(ratio) > 1.0:
             raise GCodeError(seg.line, "Arc move in concave corner cannot be reached by the "
                                        "tool without gouging")
-        s = math.asin(ratio) if turn > 0 else -math.asin(ratio)
+        s = pm.asin(ratio) if turn > 0 else -pm.asin(ratio)
         angle = theta + s if self._inside(turn) else theta + math.pi - s
         return center + dist * _unit(angle)
 
     def _arc_arc_corner(self, seg, prev, center, arc_radius, turn):
         """Concave arc -> arc: where the two offset circles cross."""
-        old = float(np.linalg.norm(prev.center - self._xy(prev.end)))
+        old = pm.norm((prev.center - self._xy(prev.end)))
         new = arc_radius - self.radius if self._inside(turn) else arc_radius + self.radius
-        apart = float(np.linalg.norm(prev.center - center))
+        apart = pm.norm((prev.center - center))
         if old == 0.0 or apart == 0.0:
             raise GCodeError(seg.line, "Arc to arc motion is invalid because the arcs have "
                                        "the same center")
@@ -378,7 +379,7 @@ class CutterComp:
         if abs(a) > 1.0:
             raise GCodeError(seg.line, "Arc to arc motion makes a corner the compensated tool "
                                        "can't fit in without gouging")
-        pullback = math.acos(a)
+        pullback = pm.acos(a)
         toward = _angle(center - prev.center)
         sign = 1.0 if (turn > 0) == self._inside(prev.turn) else -1.0
         return prev.center + old * _unit(toward + sign * pullback)
@@ -397,7 +398,7 @@ class CutterComp:
                 if m.original and abs(swept) > abs(m.original) + 0.001:
                     raise GCodeError(line, "Arc move in concave corner cannot be reached by "
                                            "the tool without gouging")
-            elif float(np.dot(m.direction, xy - self.endpoint)) < 0.0:
+            elif pm.dot(m.direction, xy - self.endpoint) < 0.0:
                 kind = "traverse" if m.rapid else "feed"
                 raise GCodeError(line, f"Straight {kind} in concave corner cannot be reached "
                                        f"by the tool without gouging")

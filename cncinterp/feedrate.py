@@ -31,11 +31,11 @@ look-ahead window, not by the program.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import portable_math as pm
 from .constraints import least_times
 from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN, RAMP
@@ -90,29 +90,6 @@ def window(a, b, kind):
     if base == EDGE:
         return share * min(a, b)
     return (2.0 - share) * min(a, b)       # WIDE
-
-
-#: The largest u (dimensionless) with a finite e**u: libm's exp overflows to inf past it.
-_EXP_MAX = 709.782712893384
-
-
-@kernel
-def _exp(u):
-    """e**u as numba computes it (libm's exp, inf on overflow): numpy's np.exp of a scalar
-    may differ from libm by an ulp (its SIMD routine), which would make the Python phase
-    give other bits than the compiled kernel."""
-    if u > _EXP_MAX:
-        return np.inf
-    return math.exp(u)
-
-
-@kernel
-def _log(x):
-    """Natural log of ``x`` as numba computes it (libm's log: -inf at 0, NaN below), for
-    the reason given at ``_exp``."""
-    if x > 0.0 or x != x:
-        return math.log(x)
-    return -np.inf if x == 0.0 else np.nan
 
 
 @kernel
@@ -193,21 +170,21 @@ def _corner(ja, jb, x0, x1, inv_amax, kind):
     (-1, -1) when no such ray exists (a longer dt_i helps both axes, as in the half windows)."""
     lo, hi = -30.0, 30.0                      # log r
     for edge in (lo, hi):
-        r = _exp(edge)
+        r = pm.exp(edge)
         ga = _axis_ratio(r, 1.0, x0[ja], x1[ja], inv_amax[ja], kind)
         gb = _axis_ratio(r, 1.0, x0[jb], x1[jb], inv_amax[jb], kind)
         if (edge == lo and ga < gb) or (edge == hi and ga > gb):
             return -1.0, -1.0                 # no true conflict: one axis dominates
     for _ in range(100):
         mid = 0.5 * (lo + hi)
-        r = _exp(mid)
+        r = pm.exp(mid)
         ga = _axis_ratio(r, 1.0, x0[ja], x1[ja], inv_amax[ja], kind)
         gb = _axis_ratio(r, 1.0, x0[jb], x1[jb], inv_amax[jb], kind)
         if ga > gb:
             lo = mid                          # axis ja dominates: a must grow relative to b
         else:
             hi = mid
-    r = _exp(0.5 * (lo + hi))
+    r = pm.exp(0.5 * (lo + hi))
     s = np.sqrt(max(_axis_ratio(r, 1.0, x0[ja], x1[ja], inv_amax[ja], kind),
                     _axis_ratio(r, 1.0, x0[jb], x1[jb], inv_amax[jb], kind)))
     return r * s, s
@@ -386,7 +363,7 @@ def _on_ray(a, b, x0, x1, inv_amax, kind, r):
 @kernel
 def _ray_cost(a, b, x0, x1, inv_amax, kind, u):
     """a + b (s) of ``_on_ray`` on the ray r = exp(u), as s (r + 1)."""
-    r = _exp(u)
+    r = pm.exp(u)
     return _on_ray(a, b, x0, x1, inv_amax, kind, r)[1] * (r + 1.0)
 
 
@@ -397,17 +374,17 @@ def _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b):
     grid around a / b, each refined by golden-section search on log r; the cheaper of that
     and (best_a, best_b)."""
     d = x0.shape[0]
-    base = _log(a / b)
+    base = pm.log(a / b)
     cands = np.empty(d + 2 + 33)
     n = 0
     if best_a < np.inf:
-        cands[n] = _log(best_a / best_b)
+        cands[n] = pm.log(best_a / best_b)
         n += 1
     cands[n] = base
     n += 1
     for j in range(d):
         if x0[j] * x1[j] > 0.0:
-            cands[n] = _log(x0[j] / x1[j])
+            cands[n] = pm.log(x0[j] / x1[j])
             n += 1
     for k in range(33):
         cands[n] = base - 8.0 + 0.5 * k
@@ -427,7 +404,7 @@ def _best_ray(a, b, x0, x1, inv_amax, kind, best_a, best_b):
         else:
             lo = m1
     for u in (at, 0.5 * (lo + hi)):
-        ta, tb = _on_ray(a, b, x0, x1, inv_amax, kind, _exp(u))
+        ta, tb = _on_ray(a, b, x0, x1, inv_amax, kind, pm.exp(u))
         if _ray_cost(a, b, x0, x1, inv_amax, kind, u) < best_a + best_b and \
                 _knot_ratio(ta, tb, x0, x1, inv_amax, kind) <= 1.0 + 1e-12:
             best_a, best_b = max(ta, a), max(tb, b)

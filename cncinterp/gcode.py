@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from . import portable_math as pm
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .motion_types import Event, Stop
@@ -564,13 +565,13 @@ class Interpreter(OffsetCodes):
             offsets = (args.get(offset_letters[i0], 0.0) * scale,
                        args.get(offset_letters[i1], 0.0) * scale)
             ca, cb = self._ijk_centre(number, offsets, (a0, b0), (a1, b1))
-        t0 = math.atan2(b0 - cb, a0 - ca)
-        t1 = math.atan2(b1 - cb, a1 - ca)
+        t0 = pm.atan2(b0 - cb, a0 - ca)
+        t1 = pm.atan2(b1 - cb, a1 - ca)
         if ccw:
             sweep = (t1 - t0) % (2 * math.pi)
         else:
             sweep = -((t0 - t1) % (2 * math.pi))
-        if abs(sweep) < 1e-12 or math.hypot(a1 - a0, b1 - b0) < 1e-9:
+        if abs(sweep) < 1e-12 or pm.hypot(a1 - a0, b1 - b0) < 1e-9:
             sweep = 2 * math.pi if ccw else -2 * math.pi
             if "R" in args:
                 raise GCodeError(number, "R-format arc cannot be a full circle")
@@ -586,7 +587,7 @@ class Interpreter(OffsetCodes):
     def _r_centre(self, number, r, p0, p1, ccw):
         """Centre (mm, in the plane) of an R-format arc of signed radius ``r`` (mm)."""
         (a0, b0), (a1, b1) = p0, p1
-        chord = math.hypot(a1 - a0, b1 - b0)
+        chord = pm.hypot(a1 - a0, b1 - b0)
         if chord < 1e-12:
             raise GCodeError(number, "R-format arc with start equal to end "
                                      "(a full circle needs I/J/K)")
@@ -616,8 +617,8 @@ class Interpreter(OffsetCodes):
         else:
             offsets = self._rotated(offsets)
             ca, cb = a0 + offsets[0], b0 + offsets[1]
-        r0 = math.hypot(a0 - ca, b0 - cb)
-        r1 = math.hypot(a1 - ca, b1 - cb)
+        r0 = pm.hypot(a0 - ca, b0 - cb)
+        r1 = pm.hypot(a1 - ca, b1 - cb)
         if r0 < RADIUS_TOLERANCE[self.units] * scale:
             raise GCodeError(number, "arc radius is zero (centre at the start point)")
         spiral = SPIRAL_TOLERANCE[self.units] * scale
@@ -737,13 +738,13 @@ def _arc_extremes(start, end, plane, center, t0, sweep):
     """Start, end and the points where an arc (angles in rad) is extreme along its plane's
     axes: the arc's bounding box (mm), shape (m, 3)."""
     i0, i1, _ = plane
-    r = math.hypot(start[i0] - center[0], start[i1] - center[1])
+    r = pm.hypot(start[i0] - center[0], start[i1] - center[1])
     lo, hi = sorted((t0, t0 + sweep))
     points = [start, end]
     for k in range(math.ceil(lo / (math.pi / 2)), math.floor(hi / (math.pi / 2)) + 1):
         p = start.copy()
-        p[i0] = center[0] + r * math.cos(k * math.pi / 2)
-        p[i1] = center[1] + r * math.sin(k * math.pi / 2)
+        p[i0] = center[0] + r * pm.cos(k * math.pi / 2)
+        p[i1] = center[1] + r * pm.sin(k * math.pi / 2)
         points.append(p)
         if len(points) > 6:
             break

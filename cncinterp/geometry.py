@@ -16,9 +16,43 @@ import math
 
 import numpy as np
 
+from . import portable_math as pm
 from .jit import kernel
+from .records import row_norms
 
-_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+def gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (ascending, in [-1, 1]) and weights of the n-point Gauss-Legendre rule, by
+    Newton's method on the Legendre recurrence in plain IEEE arithmetic: the same bits on
+    every CPU (numpy's leggauss takes LAPACK's eigenvalues, whose last bits depend on the
+    BLAS kernel)."""
+    nodes, weights = [], []
+    for i in range(1, n + 1):
+        x = pm.cos(math.pi * (i - 0.25) / (n + 0.5))
+        for _ in range(100):
+            p0, p1 = 1.0, x
+            for k in range(2, n + 1):
+                p0, p1 = p1, ((2 * k - 1) * x * p1 - (k - 1) * p0) / k
+            dp = n * (x * p1 - p0) / (x * x - 1.0)
+            step = p1 / dp
+            x -= step
+            if abs(step) <= 1e-17:
+                break
+        nodes.append(x)
+        weights.append(2.0 / ((1.0 - x * x) * dp * dp))
+    order = np.argsort(nodes)
+    return np.array(nodes)[order], np.array(weights)[order]
+
+
+_GL_NODES, _GL_WEIGHTS = gauss_legendre(8)
+
+
+def _weighted_rows(values, weights) -> np.ndarray:
+    """values (m, k) @ weights (k,), the columns added in order (no BLAS)."""
+    acc = values[:, 0] * weights[0]
+    for j in range(1, values.shape[1]):
+        acc += values[:, j] * weights[j]
+    return acc
 
 
 class Segment:
@@ -48,7 +82,7 @@ class Segment:
         a, b = max(0.0, s - h), min(self.length, s + h)
         p = self.points(np.array([a, b]))
         d = p[1] - p[0]
-        n = np.linalg.norm(d)
+        n = pm.norm(d)
         return d / n if n > 0 else d
 
     def curvature_between(self, s0, s1) -> np.ndarray:
@@ -69,7 +103,7 @@ class Line(Segment):
         self.start = np.asarray(start, float)
         self.end = np.asarray(end, float)
         self.delta = self.end - self.start
-        self.length = math.sqrt(self.delta.dot(self.delta))   # np.linalg.norm's sum
+        self.length = pm.norm(self.delta)
         self.feed, self.line, self.rapid = feed, line, rapid
         self.curvature = 0.0
 
@@ -111,15 +145,15 @@ class Arc(Segment):
         self.plane = plane
         i, j = plane
         self.center = np.asarray(center, float)
-        self.radius = float(math.hypot(self.start[i] - center[0], self.start[j] - center[1]))
-        self.theta0 = math.atan2(self.start[j] - center[1], self.start[i] - center[0])
+        self.radius = pm.hypot(float(self.start[i] - center[0]), float(self.start[j] - center[1]))
+        self.theta0 = pm.atan2(float(self.start[j] - center[1]), float(self.start[i] - center[0]))
         self.sweep = float(sweep)
         # The end radius may differ slightly (within the parser's tolerance): blend linearly.
-        self.radius_end = float(math.hypot(self.end[i] - center[0], self.end[j] - center[1]))
+        self.radius_end = pm.hypot(float(self.end[i] - center[0]), float(self.end[j] - center[1]))
         self.linear = self.end - self.start
         self.linear[[i, j]] = 0.0
         planar = abs(self.sweep) * 0.5 * (self.radius + self.radius_end)
-        self.length = float(math.hypot(planar, np.linalg.norm(self.linear)))
+        self.length = pm.hypot(planar, pm.norm(self.linear))
         self.feed, self.line = feed, line
         self.curvature = 1.0 / max(min(self.radius, self.radius_end), 1e-12)
 
@@ -130,8 +164,9 @@ class Arc(Segment):
         r = self.radius + (self.radius_end - self.radius) * u
         out = self.start + u[:, None] * self.linear
         i, j = self.plane
-        out[:, i] = self.center[0] + r * np.cos(theta)
-        out[:, j] = self.center[1] + r * np.sin(theta)
+        sin, cos = pm.sin_cos_array(theta)
+        out[:, i] = self.center[0] + r * cos
+        out[:, j] = self.center[1] + r * sin
         return self._exact_ends(s, out)
 
     def tangent(self, s):
@@ -140,9 +175,10 @@ class Arc(Segment):
         r = self.radius + (self.radius_end - self.radius) * u
         t = self.linear.copy()
         i, j = self.plane
-        t[i] = -r * self.sweep * math.sin(theta) + (self.radius_end - self.radius) * math.cos(theta)
-        t[j] = r * self.sweep * math.cos(theta) + (self.radius_end - self.radius) * math.sin(theta)
-        return t / np.linalg.norm(t)
+        sin, cos = pm.sin_cos(theta)
+        t[i] = -r * self.sweep * sin + (self.radius_end - self.radius) * cos
+        t[j] = r * self.sweep * cos + (self.radius_end - self.radius) * sin
+        return t / pm.norm(t)
 
 
 class Bezier(Segment):
@@ -170,8 +206,8 @@ class Bezier(Segment):
         half = 0.5 * (edges[1:] - edges[:-1])
         mid = 0.5 * (edges[1:] + edges[:-1])
         u = (mid[:, None] + half[:, None] * _GL_NODES[None, :]).ravel()
-        speed = np.linalg.norm(self._bernstein(self._d1, u), axis=1).reshape(n_table, -1)
-        seg_len = half * (speed @ _GL_WEIGHTS)
+        speed = row_norms(self._bernstein(self._d1, u)).reshape(n_table, -1)
+        seg_len = half * _weighted_rows(speed, _GL_WEIGHTS)
         self._u_table = edges
         self._s_table = np.concatenate([[0.0], np.cumsum(seg_len)])
         self.length = float(self._s_table[-1])
@@ -179,7 +215,7 @@ class Bezier(Segment):
         # within ~1e-9 of 1 and continuous, so the spacing in s is even.
         # Where the curve stops (a control point on an end point, a cusp) du/ds is infinite:
         # there a monotone PCHIP of the table is used instead.
-        speed_nodes = np.linalg.norm(self._bernstein(self._d1, edges), axis=1)
+        speed_nodes = row_norms(self._bernstein(self._d1, edges))
         keep = np.concatenate([[True], np.diff(self._s_table) > 0])
         if speed_nodes.min() > 1e-3 * speed_nodes.max():
             self._u_of_s = CubicHermiteSpline(self._s_table[keep], edges[keep],
@@ -190,18 +226,23 @@ class Bezier(Segment):
         d1 = self._bernstein(self._d1, dense)
         d2 = self._bernstein(self._d2, dense)
         cross = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-        sp = np.linalg.norm(d1, axis=1)
+        sp = row_norms(d1)
         moving = sp > 1e-9 * max(float(sp.max()), 1e-300)   # a cusp has no finite curvature
-        self.curvature = float(np.max(cross[moving] / sp[moving] ** 3)) if moving.any() else 0.0
+        self.curvature = float(np.max(cross[moving] / (sp[moving] * sp[moving] * sp[moving]))) if moving.any() else 0.0
 
     @staticmethod
     def _bernstein(ctrl: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Evaluate the Bezier curve with control points ``ctrl`` (k, 2) at ``u`` (m,)."""
         n = len(ctrl) - 1
         u = np.asarray(u, float)[:, None]
+        v = 1.0 - u
+        u_pow, v_pow = [np.ones_like(u)], [np.ones_like(u)]       # u^k, (1 - u)^k in turn
+        for _ in range(n):
+            u_pow.append(u_pow[-1] * u)
+            v_pow.append(v_pow[-1] * v)
         out = np.zeros((u.shape[0], 2))
         for k in range(n + 1):
-            out += math.comb(n, k) * u**k * (1.0 - u) ** (n - k) * ctrl[k]
+            out += math.comb(n, k) * u_pow[k] * v_pow[n - k] * ctrl[k]
         return out
 
     def points(self, s):
@@ -217,18 +258,17 @@ class Bezier(Segment):
     def tangent(self, s):
         u = float(np.clip(self._u_of_s(min(max(s, 0.0), self.length)), 0.0, 1.0))
         d = self._bernstein(self._d1, np.array([u]))[0]
-        if np.linalg.norm(d) == 0:  # degenerate end control point: use the chord direction
+        if pm.norm(d) == 0:  # degenerate end control point: use the chord direction
             return super().tangent(s)
         t = np.zeros_like(self.start)
         t[self.plane[0]], t[self.plane[1]] = d
-        return t / np.linalg.norm(t)
+        return t / pm.norm(t)
 
 
 def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
     """Angle (rad) between the unit tangents at a junction: 0 for a smooth join, pi for a
     reversal."""
-    dot = t_in.dot(t_out) if t_in.__class__ is np.ndarray else np.dot(t_in, t_out)
-    return math.acos(min(max(float(dot), -1.0), 1.0))
+    return pm.acos(min(max(pm.dot(t_in, t_out), -1.0), 1.0))
 
 
 
@@ -249,8 +289,8 @@ class Parabola(Segment):
         self.feed, self.line = feed, line
         self._a_vec = self.ctrl - self.start
         self._b_vec = self.end - 2.0 * self.ctrl + self.start
-        a_vec, b_vec = self._a_vec, self._b_vec          # .dot: @'s values, sooner
-        a, b, c = float(b_vec.dot(b_vec)), 2.0 * float(a_vec.dot(b_vec)), float(a_vec.dot(a_vec))
+        a_vec, b_vec = self._a_vec, self._b_vec
+        a, b, c = pm.dot(b_vec, b_vec), 2.0 * pm.dot(a_vec, b_vec), pm.dot(a_vec, a_vec)
         self._abc = a, b, c
         self._form = _closed_form(a, b, c)
         if self._form is not None:
@@ -259,19 +299,20 @@ class Parabola(Segment):
         self._s_tab = self._arc_length(self._u_tab)
         self.length = float(self._s_tab[-1])
         # |A x B| from the Gram determinant (any number of axes)
-        self._cross = math.sqrt(max(a * c - (0.5 * b) ** 2, 0.0))
+        self._cross = math.sqrt(max(a * c - (0.5 * b) * (0.5 * b), 0.0))
         self._u_apex = min(max(-b / (2.0 * a), 0.0), 1.0) if a > 0 else 0.0
         self.curvature = float(self._curvature(self._u_apex))
 
     def _curvature(self, u):
         """Curvature (1/mm) at the Bezier parameter ``u`` (a float, or an array): |A x B| /
-        (2 q^1.5), q = |B'|^2 / 4. A float is kept a scalar: numpy's array power may differ
-        from the scalar one in the last bit."""
+        (2 q^1.5), q = |B'|^2 / 4, q^1.5 taken as q sqrt(q) (pow's last bit depends on the
+        CPU)."""
         a, b, c = self._abc
         q = a * u * u + b * u + c
         if isinstance(q, float) and 1e-200 <= q <= 1e200:    # no clamp, no under/overflow
-            return self._cross / (2.0 * q ** 1.5)
-        return self._cross / (2.0 * np.maximum(q, 1e-300) ** 1.5)
+            return self._cross / (2.0 * (q * math.sqrt(q)))
+        q = np.maximum(q, 1e-300)
+        return self._cross / (2.0 * (q * np.sqrt(q)))
 
     def end_curvatures(self):
         """Curvature (1/mm) at the start and at the end (u = 0 and 1)."""
@@ -310,14 +351,14 @@ class Parabola(Segment):
         # ln(t + 2 sqrt(a) q), q = sqrt(a x^2 + b x + c), t = 2 a x + b, disc = 4 a c - b^2
         terms = np.empty((3, len(u)))
         _newton_terms(u, self._coef, terms[0], terms[1], terms[2])
-        return terms[1] + self._form[4] * np.log(terms[2])
+        return terms[1] + self._form[4] * pm.log_array(terms[2])
 
     def _quadrature(self, u):
         """Arc length by 8-point Gauss-Legendre (a fallback for degenerate parabolas)."""
         u = np.asarray(u, float)
         half = 0.5 * u
         nodes = half[:, None] * (1.0 + _GL_NODES[None, :])
-        return half * (self._speed(nodes) @ _GL_WEIGHTS)
+        return half * _weighted_rows(self._speed(nodes), _GL_WEIGHTS)
 
     def _u_of_s(self, s):
         """Bezier parameter at arc length ``s`` (mm) by safeguarded Newton iterations."""
@@ -338,13 +379,13 @@ class Parabola(Segment):
 
     def _closed_newton(self, s, tol):
         """Newton on the closed form from the table's guess at arc lengths ``s`` (m,) mm:
-        compiled steps around numpy's log (the same values as ``_arc_length``, bit for
+        compiled steps around portable_math's log (the same values as ``_arc_length``, bit for
         bit). Returns u (m,)."""
         coef = self._coef
         s, u, terms = _newton_start(s, self.length, self._s_tab, self._u_tab, coef)
         log = terms[2]
         for _ in range(8):
-            np.log(log, log)
+            pm.log_array(log, out=log)
             if _newton_step(u, s, coef, terms[0], terms[1], terms[2]) <= tol:
                 break
         return u
@@ -377,7 +418,7 @@ class Parabola(Segment):
         else:
             u = float(self._u_of_s(np.array([s]))[0])
         d = self._a_vec + u * self._b_vec
-        n = math.sqrt(d.dot(d))              # np.linalg.norm's value
+        n = pm.norm(d)
         if n <= 0:
             return super().tangent(s)
         t = d / n
@@ -490,7 +531,7 @@ def closed_parabola(g) -> bool:
 def parabola_points(pars, count, s, out, rows):
     """Into rows ``rows`` (m,) of ``out`` (., d) mm: the points of the parabolas ``pars``
     (each ``closed_parabola``) at ``count[i]`` arc lengths of ``s`` (m,) mm on each in turn,
-    ``Parabola.points``' values bit for bit. The same Newton steps run on all, numpy's log
+    ``Parabola.points``' values bit for bit. The same Newton steps run on all, portable_math's log
     over all of them between two steps; each parabola stops where its own ``points`` would."""
     k = len(pars)
     first = np.zeros(k, np.int64)
@@ -503,7 +544,7 @@ def parabola_points(pars, count, s, out, rows):
     active = np.ones(k, bool)
     log = terms[2]
     for _ in range(8):
-        np.log(log, log)
+        pm.log_array(log, out=log)
         if not _batch_step(u, s_c, first, count, coef, tol, terms, active):
             break
     ends = np.array([(g.start, g.end, g._a_vec, g._b_vec) for g in pars])   # (k, 4, d)

@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from . import portable_math as pm
 from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
 from .jit import kernel
@@ -157,7 +158,7 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
         return 0.0, np.inf
     period = machine.servo_period
     span = _ramp_span(seg_in, seg_out)    # flank times in the corner's ramp
-    flank = 4.0 * corner_tol / (span * math.sin(0.5 * theta))
+    flank = 4.0 * corner_tol / (span * pm.sin(0.5 * theta))
     # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W,
     # W = span * flank / v), but at least a servo period at the feed, so that the blend spans
     # a servo sample.
@@ -169,14 +170,14 @@ def _flank_length(seg_in, seg_out, machine, corner_tol):
         if seg.curvature > 0:
             flank = min(flank, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
     # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
-    if flank <= 4e-7 / max(math.sin(0.5 * theta), 1e-300) * 1e-3:
+    if flank <= 4e-7 / max(pm.sin(0.5 * theta), 1e-300) * 1e-3:
         return 0.0, np.inf
     # The chords between servo samples on the blend (curvature 2 sin(theta/2) / (span
     # flank)) must sag by CORNER_SAG at most.
-    bend = 2.0 * math.sin(0.5 * theta) / (span * flank)
+    bend = 2.0 * pm.sin(0.5 * theta) / (span * flank)
     # A servo period's chord that jumps the whole blend cuts the corner by (v T / 2)
     # sin(theta/2) at most: that too stays within CORNER_SAG.
-    jump = 2.0 * CORNER_SAG / (period * math.sin(0.5 * theta))
+    jump = 2.0 * CORNER_SAG / (period * pm.sin(0.5 * theta))
     return flank, min(sag_speed(bend, period, CORNER_SAG), jump)
 
 
@@ -231,7 +232,7 @@ def _end_grid(scale, lead, step):
         return np.empty(0)
     n = int(np.ceil((step - lead) / scale))
     i = np.arange(1, n + 1)
-    return lead * i + 0.5 * scale * i**2
+    return lead * i + 0.5 * scale * (i * i)
 
 
 def _end_grids(s, ex, lo, hi, step, ends):
@@ -249,7 +250,7 @@ def _end_grids(s, ex, lo, hi, step, ends):
     if meet and ends[0][1] == 0.0 and ends[1][1] == 0.0:
         # Rest to rest: one grid mirrored, meeting exactly at the middle.
         k = max(1, int(round(math.sqrt(length / min(ends[0][0], ends[1][0])))))
-        d = 0.5 * (length / k**2) * np.arange(1, k + 1) ** 2     # d_k = length / 2
+        d = 0.5 * (length / (k * k)) * np.arange(1, k + 1) ** 2  # exact     # d_k = length / 2
         grids, cut = [d, d[:-1]], [length, length]
     elif meet:
         # Speeds v^2 = (lead/T)^2 + 2 (scale/T^2) x from each end are equal at x from the start.
@@ -438,7 +439,7 @@ class NominalInterpolator:
                             (rest_after, join_speed, seg.length)):
             lead = 0.0 if rest else (v * self.period if seg.curvature == 0 else np.inf)
             # only straight moves get a grid next to a slow join; none where it is not slow
-            scale = _accel_along(seg.tangent(at), self.machine.amax) * self.period**2 \
+            scale = _accel_along(seg.tangent(at), self.machine.amax) * (self.period * self.period) \
                 if _slow(lead, step) else 0.0
             ends.append((scale, lead))
         return step, tuple(ends)

@@ -8,9 +8,9 @@ a short program) the kernels run as plain Python until they have spent ``BUDGET_
 time (s), and compiled from then on: a CPU-time timer stops the call that runs over, puts
 back the arrays it was given and runs it compiled, so a long program loses at most the budget.
 Both give the same bits: the kernels use only what Python and numba compute alike (IEEE
-arithmetic, libm through ``math``, no sums that numpy would take pairwise; not numpy's
-np.exp or np.log of a scalar, whose SIMD routines differ from libm by an ulp on some
-arguments); tests/test_jit.py plans the samples both ways.
+arithmetic, square roots, portable_math's exp and log, no sums that numpy would take
+pairwise; not libm's transcendental functions nor numpy's, whose last bit depends on the
+CPU); tests/test_jit.py plans the samples both ways.
 
     from .jit import kernel
 

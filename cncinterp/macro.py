@@ -25,10 +25,12 @@ from __future__ import annotations
 import math
 import os
 import re
+import types
 from functools import lru_cache, partial
 
 import numpy as np
 
+from . import portable_math as pm
 from .gcode import GCodeError
 
 MAX_PARAMETER = 5602            # numbered parameters #1..#5602 (LinuxCNC's RS274NGC_MAX_PARAMETERS)
@@ -196,7 +198,7 @@ def _pow(a, b):
         raise ParameterError("Attempt to raise negative to non integer power")
     if a == 0.0 and b < 0.0:
         raise ParameterError("Attempt to divide by zero")
-    return math.pow(a, b)
+    return pm.power(a, b)
 
 
 def _sqrt(x):
@@ -208,28 +210,33 @@ def _sqrt(x):
 def _ln(x):
     if x <= 0.0:
         raise ParameterError("Zero or negative argument to ln")
-    return math.log(x)
+    return pm.log.py_func(x)
 
 
 def _acos(x):
     if not -1.0 <= x <= 1.0:
         raise ParameterError("Argument to acos out of range")
-    return math.degrees(math.acos(x))
+    return math.degrees(pm.acos(x))
 
 
 def _asin(x):
     if not -1.0 <= x <= 1.0:
         raise ParameterError("Argument to asin out of range")
-    return math.degrees(math.asin(x))
+    return math.degrees(pm.asin(x))
 
 
 def _round(x):
     return float(math.floor(x + 0.5)) if x >= 0.0 else -float(math.floor(-x + 0.5))
 
 
+#: What expressions call as ``_m``: math's exact functions, portable_math's transcendental
+#: ones (the same bits on every CPU).
+_MATH = types.SimpleNamespace(
+    cos=pm.cos, sin=pm.sin, tan=pm.tan, exp=pm.exp.py_func, atan2=pm.atan2,
+    radians=math.radians, degrees=math.degrees, floor=math.floor, ceil=math.ceil)
 _HELPERS = {
     "_div": _div, "_mod": _mod, "_pow": _pow, "_sqrt": _sqrt, "_ln": _ln, "_acos": _acos,
-    "_asin": _asin, "_round": _round, "_m": math, "_tol": TOLERANCE_EQUAL,
+    "_asin": _asin, "_round": _round, "_m": _MATH, "_tol": TOLERANCE_EQUAL,
 }
 _UNARY = {
     "abs": "abs({})", "acos": "_acos({})", "asin": "_asin({})",

@@ -21,8 +21,11 @@ program may write ``#5221`` itself), as LinuxCNC does.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from . import portable_math as pm
 from .config import WORK_OFFSET_CODES
 from .words import GCodeError
 
@@ -37,8 +40,7 @@ def rotate_xy(v: np.ndarray, degrees: float) -> np.ndarray:
     ``v`` itself when ``degrees`` is 0, so an unrotated system costs no rounding."""
     if degrees == 0.0:
         return v
-    t = np.radians(degrees)
-    c, s = np.cos(t), np.sin(t)
+    s, c = pm.sin_cos(math.radians(degrees))
     out = np.array(v, float)
     x, y = out[..., 0].copy(), out[..., 1].copy()
     out[..., 0], out[..., 1] = c * x - s * y, s * x + c * y

@@ -34,7 +34,7 @@ from .interpolate import CORNER_TOL, NominalInterpolator
 from .geometry import Segment
 from .motion_types import RAMP, LeadHold
 from .output import position_decimals
-from .records import Record
+from .records import Record, row_norms
 from .resample import ServoResampler, TimeLaw
 
 #: Relative head-room of the first (thesis) pass under the limits, so that the servo-rate
@@ -60,7 +60,7 @@ def _limits(machine):
     window = 1.5 * machine.stopping_distance + 1e-3
     # Rounding the written positions to their resolution q changes an increment by up to
     # q per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
-    slack = 10.0 ** -position_decimals(machine) / machine.servo_period
+    slack = 1.0 / 10 ** position_decimals(machine) / machine.servo_period
     feed = PathSpeed(slack * math.sqrt(machine.n_axes))
     first = ((AxisVelocity(machine.vmax * (1.0 - 1e-4) - slack), feed),
              AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
@@ -246,7 +246,7 @@ class KnotClock:
             acc = np.maximum(acc, np.max(np.abs(w[rest]) / dt[rest][:, None], axis=0))
         np.maximum(self.max_v, np.max(np.abs(w), axis=0), out=self.max_v)
         np.maximum(self.max_a, acc, out=self.max_a)
-        step = np.sqrt(np.einsum("ij,ij->i", inc.dx, inc.dx))
+        step = row_norms(inc.dx)
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(np.max(step / dt)))
         self._w_prev, self._dt_prev = w[-1].copy(), float(dt[-1])

@@ -8,7 +8,7 @@ arrays with one row per increment, sliced and concatenated as a whole.
 Shapes: m increments, d axes. Units: mm, s, mm/s (motion_types.py). The numba kernels take
 the flat arrays of a record, never the record.
 
-    row_norms(rec.dx)            |dX_i| (m,) mm, value for value np.linalg.norm(dx, axis=1)
+    row_norms(rec.dx)            |dX_i| (m,) mm, the columns' squares added in order
 """
 
 from __future__ import annotations
@@ -17,16 +17,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-#: Up to this many columns numpy reduces a row one element after the other (no pairwise
-#: blocks), so adding the columns in turn gives the same doubles.
-_SEQUENTIAL = 8
-
-
 def row_norms(x):
-    """Euclidean length of each row of ``x`` (m, d), bit for bit np.linalg.norm(x, axis=1):
-    column by column, which is several times faster for a few columns."""
-    if not sequential_rows(x):
-        return np.linalg.norm(x, axis=1)
+    """Euclidean length of each row of ``x`` (m, d): the squares added column by column, in
+    order (the same bits on every CPU; np.linalg.norm(x, axis=1)'s values, for fewer than 8
+    columns)."""
     acc = x[:, 0] * x[:, 0]
     for j in range(1, x.shape[1]):
         acc += x[:, j] * x[:, j]
@@ -35,8 +29,8 @@ def row_norms(x):
 
 def sequential_rows(x) -> bool:
     """Whether ``row_norms(x)`` adds the squares of each row one after the other, from the
-    first column (fewer than _SEQUENTIAL columns), which a kernel repeats exactly."""
-    return x.ndim == 2 and x.shape[1] < _SEQUENTIAL
+    first column, which a kernel repeats exactly: for every 2-d array."""
+    return x.ndim == 2
 
 
 class Record:

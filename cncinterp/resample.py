@@ -63,7 +63,7 @@ class _Law:
             return np.empty(0)
         i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(width) - 1)
         ds = np.maximum(s - self.s[i], 0.0)
-        disc = np.sqrt(np.maximum(un[i] ** 2 + 2.0 * slope[i] * ds, 0.0))
+        disc = np.sqrt(np.maximum(un[i] * un[i] + 2.0 * slope[i] * ds, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
             h = np.where(un[i] + disc > 0, 2.0 * ds / (un[i] + disc), 0.0)
         return c[i] + np.minimum(h, width[i])

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from . import portable_math as pm
 from .geometry import Arc, Line, Parabola, Trimmed, turn_angle
 from .interpolate import SERVO_SAG
 from .jit import kernel
@@ -49,21 +50,21 @@ def tolerance_margin(machine=None) -> float:
     most A T^2 / 8, so the polyline of the written positions stays in the band too."""
     if machine is None:
         return TOLERANCE_MARGIN
-    accel = float(np.linalg.norm(machine.amax))
-    return TOLERANCE_MARGIN + accel * machine.servo_period ** 2 / 8.0
+    accel = pm.norm(machine.amax)
+    return TOLERANCE_MARGIN + accel * (machine.servo_period * machine.servo_period) / 8.0
 MIN_TURN = 1e-6
 
 
 def corner_radius(tolerance: float, theta: float) -> float:
     """Radius (mm) of the arc tangent to both lines of a corner turning by ``theta`` (rad)
     that passes at ``tolerance`` (mm) from the corner."""
-    c = math.cos(0.5 * theta)
+    c = pm.cos(0.5 * theta)
     return tolerance * c / (1.0 - c)
 
 
 def corner_deviation(radius: float, theta: float) -> float:
     """Distance (mm) from the corner to the arc of ``radius`` rounding a turn of ``theta``."""
-    return radius / math.cos(0.5 * theta) - radius
+    return radius / pm.cos(0.5 * theta) - radius
 
 
 def _in_plane_line(seg) -> bool:
@@ -358,11 +359,11 @@ def _tangent_meet(p_in, t_in, p_out, t_out):
     """Where the tangent line forward from ``p_in`` and backward from ``p_out`` come closest
     (the midpoint of their common normal); None unless both reach it going the right way."""
     w = p_in - p_out
-    b = float(t_in @ t_out)
+    b = pm.dot(t_in, t_out)
     den = 1.0 - b * b
     if den <= 1e-12:
         return None
-    d, e = float(t_in @ w), float(t_out @ w)
+    d, e = pm.dot(t_in, w), pm.dot(t_out, w)
     alpha = (b * e - d) / den                 # along t_in from p_in
     beta = (e - b * d) / den                  # along t_out from p_out (negative: backward)
     if alpha <= 0.0 or beta >= 0.0:
@@ -373,10 +374,10 @@ def _tangent_meet(p_in, t_in, p_out, t_out):
 def _arc_shape(corner, t_in, t_out, theta, budget, reach, feed, line):
     """The arc tangent to both legs through the tolerance circle (5.3), shortened to reach."""
     r = corner_radius(budget, theta)
-    d = r * math.tan(0.5 * theta)            # tangent points' distance from the corner
+    d = r * pm.tan(0.5 * theta)            # tangent points' distance from the corner
     if d > reach:
         d = reach
-        r = d / math.tan(0.5 * theta)
+        r = d / pm.tan(0.5 * theta)
     p_in, p_out = corner - d * t_in, corner + d * t_out
     cross = t_in[0] * t_out[1] - t_in[1] * t_out[0]
     normal = np.zeros_like(t_in)
@@ -392,7 +393,7 @@ def _arc_shape(corner, t_in, t_out, theta, budget, reach, feed, line):
 def parabola_deviation(half: float, theta: float) -> float:
     """Distance (mm) from a corner turning by ``theta`` to the running-average blend of
     half-length ``half`` (mm): |A + B - 2C| / 4 = half sin(theta/2) / 2."""
-    return 0.5 * half * math.sin(0.5 * theta)
+    return 0.5 * half * pm.sin(0.5 * theta)
 
 
 def _parabola_of(half_length):

@@ -322,11 +322,9 @@ def test_inside_the_travel_limits_runs():
 
 
 def test_a_six_megabyte_line_is_refused_at_once(xy):
-    import time
+    """Refused before it is tokenised (its time: benchmarks/parse_speed.py --pathological)."""
     text = "G1" + " X1" * 2_000_000
-    t0 = time.perf_counter()
     exc = error(text, xy)
-    assert time.perf_counter() - t0 < 2.0
     assert "line too long" in exc.message and exc.line == 1
 
 

@@ -14,7 +14,6 @@ import pytest
 
 from cncinterp import jit
 from cncinterp.config import load_machine, preset
-from cncinterp.feedrate import _EXP_MAX, _exp, _log
 from cncinterp.gcode import read_lines
 
 from .conftest import DATA, SAMPLES
@@ -34,7 +33,7 @@ SMALL = [(p.name, 0.0) for p in sorted(SAMPLES.glob("*.nc")) if p.name != "hsm_p
 
 @pytest.mark.parametrize("name,tolerance", SMALL)
 def test_python_kernels_write_the_golden_bytes(python_kernels, name, tolerance):
-    golden = json.loads((DATA / "byte_identity.json").read_text())
+    golden = json.loads((DATA / "byte_identity.json").read_text())["hashes"]
     key = f"samples/{name}" + ("@0.02" if tolerance else "")
     assert csv_hash(SAMPLES / name, preset, tolerance, None) == golden[key]
     assert not jit.compiled()
@@ -63,18 +62,6 @@ def test_python_and_compiled_kernels_agree_on_two_axes_in_conflict(tmp_path, mon
     budget ran out."""
     python, compiled = _hashes_both_ways(_hsm_head(tmp_path, 630), 0.0, monkeypatch)
     assert python == compiled
-
-
-def test_the_feedrate_exp_and_log_give_numba_bits_as_python(python_kernels):
-    """feedrate's _exp and _log (of _corner and _best_ray) as Python and compiled, bit for
-    bit, on 20000 arguments (np.exp differs from libm on 5 % of them, np.log on 0.01 %)
-    and at their edges: overflow, 0, -0, below 0, inf, NaN."""
-    u = np.random.default_rng(1).uniform(-40.0, 40.0, 20000)
-    edges = [_EXP_MAX, np.nextafter(_EXP_MAX, np.inf), -800.0, np.inf, -np.inf, np.nan]
-    xs = [0.0, -0.0, -1.0, 1e-320, np.inf, np.nan]
-    for kernel, args in ((_exp, list(u) + edges), (_log, list(np.exp(u)) + xs)):
-        python = np.array([kernel(float(v)) for v in args])
-        assert python.tobytes() == np.array([kernel.dispatcher(v) for v in args]).tobytes()
 
 
 def _hashes_both_ways(path, tolerance, monkeypatch):

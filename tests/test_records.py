@@ -1,5 +1,7 @@
 """Records slice and join as a whole, nested records included."""
 
+import math
+
 import numpy as np
 
 from cncinterp.motion_types import RAMP
@@ -24,10 +26,15 @@ def test_slice_then_concat_gives_back_the_record():
     assert Timed.concat([None]) is None
 
 
-def test_row_norms_gives_numpys_doubles():
+def test_row_norms_add_the_squares_in_order():
+    """numpy's values below 8 columns (where numpy adds in order too), and for any number of
+    columns the squares added from the first column on."""
     rng = np.random.default_rng(7)
     for d in (1, 2, 3, 6, 9):
         x = rng.standard_normal((2000, d)) * rng.uniform(1e-7, 1e3, (2000, 1))
         x[::4, 0] = 0.0
-        assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1))
+        in_order = [math.sqrt(sum((v * v for v in row), start=0.0)) for row in x.tolist()]
+        assert row_norms(x).tolist() == in_order
+        if d < 8:
+            assert np.array_equal(row_norms(x), np.linalg.norm(x, axis=1))
     assert row_norms(np.zeros((0, 3))).shape == (0,)

@@ -231,8 +231,8 @@ def test_ramp_rows_compiled_and_numpy_agree(at_rest):
 @pytest.mark.parametrize("d", [1, 3, 9])
 @pytest.mark.parametrize("closes", [True, False])
 def test_law_nodes_compiled_and_numpy_agree(d, closes):
-    """The path speeds from the increments' lengths: summed in the kernel for a few axes,
-    records.row_norms' (pairwise) values passed in for many."""
+    """The path speeds from the increments' lengths, summed in the kernel in order as
+    records.row_norms sums them, for any number of axes."""
     rng = np.random.default_rng(19 + d)
     m = 300
     dx = rng.normal(0.0, 0.01, (m, d))
@@ -242,7 +242,7 @@ def test_law_nodes_compiled_and_numpy_agree(d, closes):
     s_end = np.cumsum(row_norms(dx))
     s_start = s_end - row_norms(dx)
     norms = np.empty(0) if sequential_rows(dx) else row_norms(dx)
-    assert len(norms) == (m if d == 9 else 0)
+    assert len(norms) == 0
     args = (dt, dx, norms, exact, rng.uniform(0.0, 1e-5, k), rng.uniform(0.0, 1e-5, k),
             s_start, s_end, 0.5, 10.0, s_start[0] - 1e-3, closes)
     got, want = _law_nodes(*args), _law_nodes_numpy(*args)

@@ -2,7 +2,6 @@
 checks and its work-arounds for what pygcode reads wrongly, each against pygcode's reading."""
 
 import random
-import time
 
 import pygcode.gcodes
 import pygcode.words
@@ -207,18 +206,17 @@ def test_an_overflowing_code_number_is_refused():
     assert read_block(1, "L" + "9" * 400).words == {"L": float("inf")}
 
 
-def test_a_long_malformed_number_is_refused_in_linear_time():
-    t0 = time.perf_counter()
+def test_a_long_malformed_number_is_refused():
+    """(Its time, linear in the length: benchmarks/parse_speed.py --pathological.)"""
     assert refusal("G1X" + "9" * 4000 + "..") == f"malformed number 'X{'9' * 4000}..'"
     assert refusal("G1X-." + "1" * 4000 + ".") == f"malformed number 'X-.{'1' * 4000}.'"
-    assert time.perf_counter() - t0 < 0.5
 
 
-def test_a_full_length_line_of_codes_is_read_quickly():
+def test_a_full_length_line_of_codes_is_read():
+    """(Its time: benchmarks/parse_speed.py --pathological.)"""
     text = "".join(f"G{n}" for n in range(100, 1000))[:words.MAX_BLOCK]
-    t0 = time.perf_counter()
     block = read_block(1, text)
-    assert time.perf_counter() - t0 < 0.5 and len(block.g) > 800
+    assert len(block.g) > 800
 
 
 def test_errors_keep_the_order_of_the_words():

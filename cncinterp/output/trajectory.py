@@ -20,7 +20,6 @@ the written positions (T the servo period), with the machine at rest before the 
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -33,8 +32,8 @@ ACC_DECIMALS = 3
 
 def position_decimals(machine) -> int:
     """Decimals of the position resolution: 2 q / T^2 <= 1e-4 * min(amax)."""
-    q = 0.5e-4 * float(np.min(machine.amax)) * machine.servo_period**2
-    return int(min(12, max(6, math.ceil(-math.log10(q)))))
+    q = 0.5e-4 * float(np.min(machine.amax)) * (machine.servo_period * machine.servo_period)
+    return next((d for d in range(6, 12) if 1.0 / 10**d <= q), 12)
 
 
 def metadata_line(machine, resolution) -> str:
@@ -58,7 +57,7 @@ class TrajectoryWriter:
         self.machine = machine
         self.period = machine.servo_period
         self.pdec = position_decimals(machine)
-        self.q = 10.0 ** -self.pdec
+        self.q = 1.0 / 10**self.pdec
         self.tdec = time_decimals(self.period)
         self.t_unit = round(self.period * 10**self.tdec)
         self.exact_t = abs(self.t_unit - self.period * 10**self.tdec) < 1e-6
@@ -100,10 +99,10 @@ class TrajectoryWriter:
         rows = self.stream is not None
         vals = np.empty((m if rows else 0, len(self.columns)), np.int64)
         counts, dx, step, written = _rows(
-            pos, self.q, self.last, self.last_dx, self.q / self.period, self.q / self.period**2,
+            pos, self.q, self.last, self.last_dx, self.q / self.period, self.q / (self.period * self.period),
             self.max_v, self.max_a, vals, self.j, self.t_unit, self.period,
             float(10**self.tdec), self.exact_t, np.asarray(line, np.int64),
-            float(10**VEL_DECIMALS), float(10**ACC_DECIMALS), 10.0**self.pdec)
+            float(10**VEL_DECIMALS), float(10**ACC_DECIMALS), float(10**self.pdec))
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(step.max()) / self.period)
         if self.sink:
@@ -177,7 +176,7 @@ def _rows(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_uni
           t_scale, exact_t, line, v_dec, a_dec, p_scale):
     """Position counts (m, n) of ``pos`` (mm) at the resolution ``q`` (mm) and their
     differences dx, after the counts ``last`` and the difference ``last_dx`` before them;
-    the length (m,) mm of each step (np.linalg.norm's value, to 7 axes) and the positions
+    the length (m,) mm of each step (records.row_norms' value) and the positions
     as written (counts / ``p_scale``, mm); the peak |v| and |a| (mm/s, mm/s^2: dx times
     ``v_scale``, its difference times ``a_scale``) raised in ``max_v`` and ``max_a``; the
     integer rows of the CSV in ``vals`` unless it has no rows (t from tick ``j0``: j
