@@ -40,6 +40,10 @@ _P1, _P2, _P3, _P4, _P5 = (1.66666666666666019037e-01, -2.77777777770155933842e-
 #: e**x overflows past _EXP_MAX and is 0 below _EXP_MIN (dimensionless).
 _EXP_MAX = 709.782712893384
 _EXP_MIN = -745.1332191019412
+#: 2^k for _POW2_LOW <= k <= _POW2_HIGH, normal numbers: exp scales by them (a product is
+#: twice as fast as a call of ldexp in compiled code).
+_POW2_LOW, _POW2_HIGH = -1021, 1023
+_POW2 = np.array([math.ldexp(1.0, k) for k in range(_POW2_LOW, _POW2_HIGH + 1)])
 
 _S1, _S2, _S3, _S4, _S5, _S6 = (-1.66666666666666324348e-01, 8.33333333332248946124e-03,
                                 -1.98412698298579493134e-04, 2.75573137070700676789e-06,
@@ -97,8 +101,16 @@ def log(x):
 
 
 def log_array(x, out=None):
-    """``log`` of each element of the float array ``x``, into ``out`` if given."""
+    """``log`` of each element of the float array ``x`` (1-d), into ``out`` if given."""
     x = np.asarray(x, float)
+    if out is None:
+        out = np.empty_like(x)
+    _log_into(x, out)
+    return out
+
+
+def _log_into_numpy(x, out):
+    """``_log_into``'s numpy twin (the Python phase): the same values, vectorised."""
     m, e = np.frexp(x)
     low = m < _SQRT_HALF
     m = np.where(low, m * 2.0, m)
@@ -106,10 +118,14 @@ def log_array(x, out=None):
         r = _log_poly.py_func(m - 1.0, (e - low).astype(float))
     if not (x > 0.0).all() or np.isinf(x).any():
         r = np.where(x > 0.0, np.where(np.isinf(x), x, r), np.where(x == 0.0, -np.inf, np.nan))
-    if out is None:
-        return r
     np.copyto(out, r)
-    return out
+
+
+@kernel(python=_log_into_numpy)
+def _log_into(x, out):
+    """``log`` of each element of ``x`` (m,) into ``out`` (m,)."""
+    for i in range(len(x)):
+        out[i] = log(x[i])
 
 
 @kernel
@@ -127,7 +143,10 @@ def exp(x):
     r = hi - lo
     z = r * r
     c = r - z * (_P1 + z * (_P2 + z * (_P3 + z * (_P4 + z * _P5))))
-    return math.ldexp(1.0 - ((lo - (r * c) / (2.0 - c)) - hi), int(k))
+    y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi)
+    if _POW2_LOW <= k <= _POW2_HIGH:
+        return float(y * _POW2[int(k) - _POW2_LOW])   # ldexp's value: one rounding
+    return math.ldexp(y, int(k))               # near over- and underflow
 
 
 def _sin_poly(r):
@@ -289,12 +308,15 @@ def hypot(x: float, y: float) -> float:
 
 
 def dot(u, v) -> float:
-    """u . v of two vectors of a few elements, summed in order (BLAS's ddot may sum in
-    another order on another CPU)."""
-    acc = 0.0
-    for a, b in zip(u.tolist() if hasattr(u, "tolist") else u,
-                    v.tolist() if hasattr(v, "tolist") else v):
-        acc += a * b
+    """u . v of two vectors of a few elements (arrays or lists), summed in order from the
+    first (BLAS's ddot may sum in another order on another CPU)."""
+    if u.__class__ is np.ndarray:
+        u = u.tolist()
+    if v.__class__ is np.ndarray:
+        v = v.tolist()
+    acc = u[0] * v[0]
+    for i in range(1, len(u)):
+        acc += u[i] * v[i]
     return acc
 
 

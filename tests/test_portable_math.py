@@ -46,7 +46,8 @@ def test_log_and_exp_within_an_ulp_and_at_their_edges():
     assert pm.log_array(out, out=out) is out
     assert out[0] == out[1] == -np.inf and np.isnan(out[2]) and out[3] == np.inf
     assert np.isnan(out[4])
-    u = RNG.uniform(-740, 709, 5000)
+    u = np.concatenate([RNG.uniform(-740, 709, 5000), RNG.uniform(-745.1, -700, 500),
+                        RNG.uniform(700, 709.78, 500)])
     assert _ulps([pm.exp(float(v)) for v in u], [math.exp(v) for v in u]).max() <= 1.0
     assert pm.exp(pm._EXP_MAX) < math.inf and pm.exp(np.nextafter(pm._EXP_MAX, 1e3)) == math.inf
     assert pm.exp(-800.0) == 0.0 and math.isnan(pm.exp(math.nan)) and pm.exp(0.0) == 1.0
@@ -84,7 +85,8 @@ def test_dot_and_norm_sum_in_order():
 
 def test_compiled_log_and_exp_give_the_python_bits():
     """As numba compiles them (the feedrate kernels call them), bit for bit."""
-    u = list(RNG.uniform(-40.0, 40.0, 3000)) + [pm._EXP_MAX, -800.0, np.inf, -np.inf, np.nan]
+    u = list(RNG.uniform(-40.0, 40.0, 3000)) + list(RNG.uniform(-745.2, -700.0, 300)) + \
+        list(RNG.uniform(700.0, 709.79, 300)) + [pm._EXP_MAX, -800.0, np.inf, -np.inf, np.nan]
     x = list(np.exp(RNG.uniform(-40, 40, 3000))) + [0.0, -0.0, -1.0, 1e-320, np.inf, np.nan]
     for kernel, args in ((pm.exp, u), (pm.log, x)):
         python = np.array([kernel.py_func(float(v)) for v in args])
