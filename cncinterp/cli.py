@@ -188,11 +188,18 @@ def _check_outputs(*paths):
 
 
 def _machine(machine_file, preset_name):
+    """The machine, with the command's --param values and --tool-table file (if any)."""
+    from .tooltable import ToolTableError, with_tool_table
+
+    meta = click.get_current_context().meta
     try:
-        if machine_file:
-            return config.load_machine(machine_file)
-        return config.preset(preset_name)
-    except config.MachineError as exc:
+        machine = (config.load_machine(machine_file) if machine_file
+                   else config.preset(preset_name))
+        machine = config.with_parameters(machine, meta.get("params", ()))
+        if meta.get("tool_table"):
+            machine = with_tool_table(machine, meta["tool_table"])
+        return machine
+    except (config.MachineError, ToolTableError) as exc:
         raise _Failure(f"{exc}") from None
 
 
@@ -340,6 +347,14 @@ def _common_options(output_help):
                      callback=_remember,
                      help="Skip lines that start with '/' (LinuxCNC's block-delete switch; "
                           "without it they run)."),
+        click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
+                     expose_value=False, callback=_remember,
+                     help="The value of #<_hal[NAME]> or #<_ini[SECTION]NAME> (program "
+                          "units), over the machine file's [parameters]. Repeatable."),
+        click.option("--tool-table", "tool_table", metavar="FILE", expose_value=False,
+                     callback=_remember,
+                     help="LinuxCNC tool table (T P X Y Z D ..., mm) for G43 H and G41/G42 "
+                          "D; its tools win over the machine file's [tools]."),
         click.option("--processes", type=click.Choice(["auto", "1", "2"]), default="auto",
                      show_default=True, expose_value=False, callback=_remember,
                      help="Plan in two processes (the interpreter, smoother and nominal "

@@ -16,7 +16,9 @@ centre: 24 m/min rapids and about 0.4 g on X and Y, 0.3 g on Z).
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +45,7 @@ PRESETS = {
 DEFAULT_PRESET = "table5.1-xyz"
 
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "tools",
-             "plant"}
+             "plant", "parameters"}
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
@@ -64,6 +66,9 @@ class Machine:
     table; ``[tool_lengths]`` is its older form with lengths only).
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
+    ``parameters`` maps the folded names ``_hal[NAME]`` and ``_ini[SECTION]NAME`` to their
+    values (program units; the ``[parameters]`` table and ``--param``); ``notes`` are lines
+    for the summary's warnings about where the machine's values came from (``--tool-table``).
     """
 
     servo_period: float
@@ -79,6 +84,8 @@ class Machine:
     travel_min: np.ndarray = None
     travel_max: np.ndarray = None
     tools: dict = field(default_factory=dict)
+    parameters: dict = field(default_factory=dict)
+    notes: tuple = ()
 
     def __post_init__(self):
         n = len(self.axes)
@@ -169,7 +176,56 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         from .simulate.plant import plant_from_dict  # it imports this module: load late
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
-                   offsets, tools, plant, np.array(lo), np.array(hi), tool_table)
+                   offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
+                   parameters(data.get("parameters") or {}, source))
+
+
+_PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")
+
+
+def parameter_name(key: str) -> str | None:
+    """``key`` folded as the macro layer folds names (case, spaces; a ``#<...>`` around it
+    dropped), or None unless it is ``_hal[NAME]`` or ``_ini[SECTION]NAME``."""
+    name = "".join(str(key).split()).lower()
+    if name.startswith("#<") and name.endswith(">"):
+        name = name[2:-1]
+    return name if _PARAMETER_NAME.fullmatch(name) else None
+
+
+def with_parameters(machine: Machine, pairs) -> Machine:
+    """``machine`` with ``--param NAME=VALUE`` values (``pairs``, strings) over its
+    ``[parameters]``; NAME as a ``[parameters]`` key."""
+    given = {}
+    for pair in pairs:
+        key, eq, text = pair.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not eq or not math.isfinite(value):
+            raise MachineError(f"--param {pair}: expected NAME=VALUE, VALUE a finite number")
+        name = parameter_name(key)
+        if name is None:
+            raise MachineError(f"--param {pair}: {key.strip()!r} is not a LinuxCNC HAL or INI "
+                               f"name (_hal[NAME] or _ini[SECTION]NAME)")
+        given[name] = value
+    if not given:
+        return machine
+    return dataclasses.replace(machine, parameters={**machine.parameters, **given})
+
+
+def parameters(table: dict, source: str) -> dict:
+    """The ``[parameters]`` table: folded name -> value (a finite number)."""
+    if not isinstance(table, dict):
+        raise MachineError(f"{source}: parameters must be a table of name = number")
+    out = {}
+    for key, value in table.items():
+        name = parameter_name(key)
+        if name is None:
+            raise MachineError(f"{source}: parameters key {key!r} is not a LinuxCNC HAL or INI "
+                               f"name (\"_hal[NAME]\" or \"_ini[SECTION]NAME\")")
+        out[name] = number(value, f"{source}: parameters.{key}", None)
+    return out
 
 
 def _tools(table: dict, source: str) -> dict:

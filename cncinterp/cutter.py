@@ -491,5 +491,6 @@ def _comp_radius(interp, block, code):
     entry = interp.tools.get(tool)
     if entry is None:
         raise GCodeError(number, f"cutter radius compensation {code} D{tool}: tool {tool} is "
-                                 f"not in the machine file's [tools] table (its diameter)")
+                                 f"not in the machine file's [tools] table (its diameter) nor in "
+                                 f"a --tool-table file")
     return entry.diameter / 2.0

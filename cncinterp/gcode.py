@@ -10,8 +10,12 @@ and turns motion into Line, Arc and Bezier segments. Inch programs (G20) are con
 here. What a real controller refuses is refused, with its line: :class:`GCodeError` carries
 the line number and a one-line message.
 
-Sanity bounds, without travel limits in the machine file: no coordinate, offset or arc word
-beyond ``COORDINATE_LIMIT`` (1e6 mm = 1 km), no feed beyond ``FEED_LIMIT`` (1e6 mm/min).
+Sanity bound, without travel limits in the machine file: no coordinate, offset or arc word
+beyond ``COORDINATE_LIMIT`` (1e6 mm = 1 km). A finite positive feed is never refused for being
+large: as LinuxCNC, the axes cap it. Feeds above ``FEED_LIMIT`` (1e6 mm/min) are first taken
+as the larger of FEED_LIMIT and the machine's fastest path speed (the norm of its ``vmax``:
+no direction allows more), which the planner then caps along each move, so that no number
+grows without bound.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from .cutter import CutterComp, comp_block
 from .cycles import run_cycle
 from .nurbs import Nurbs, NurbsBlock
 from .offsets import OffsetCodes, rotate_xy
+from .polar import POLAR, polar_words
 from .words import MOTION_CODES, GCodeError, read_block
 
 __all__ = ["Event", "GCodeError", "Interpreter", "read_lines"]
@@ -35,7 +40,7 @@ INCH = 25.4
 AXES = "XYZ"
 #: Largest coordinate, offset, radius or arc-centre distance accepted (mm).
 COORDINATE_LIMIT = 1.0e6
-#: Largest feed accepted (mm/min), 16.7 m/s.
+#: Feeds above this (mm/min, 16.7 m/s) are read as ``Interpreter.feed_ceiling``.
 FEED_LIMIT = 1.0e6
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
 # of a centre-format arc (absolute, in program units, and relative).
@@ -81,7 +86,7 @@ _MODAL_SETTINGS = {
 }
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
 # Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
-_LENGTH_WORDS = set("XYZIJKR")
+_LENGTH_WORDS = set("XYZIJKR@")
 # Words that codes other than motion take from their block (event M codes keep theirs).
 _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
              "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
@@ -192,16 +197,22 @@ class Interpreter(OffsetCodes):
         self._unbounded = bool(np.all(np.isinf(machine.travel_min)) and
                                np.all(np.isinf(machine.travel_max)))
         self._init_offsets(machine)
+        #: The largest feed handed on (mm/s): FEED_LIMIT or the fastest path speed the axes
+        #: allow in any direction (the norm of vmax), whichever is larger.
+        self.feed_ceiling = max(FEED_LIMIT / 60.0, float(np.linalg.norm(machine.vmax)))
 
     @property
     def feed(self):
-        """Feed (mm/s) in the units now in force, as LinuxCNC reads F; None before any F.
-        In G95 F is per spindle revolution (times S); in G93 each move's own feed is set
-        from its length once it is built (see ``_inverse_time``)."""
+        """Feed (mm/s) in the units now in force, as LinuxCNC reads F, at most
+        ``feed_ceiling``; None before any F. In G95 F is per spindle revolution (times S);
+        in G93 each move's own feed is set from its length once it is built (see
+        ``_inverse_time``)."""
         if self.feed_word is None:
             return None
         f = self.feed_word * self._scale() / 60.0
-        return f * self.spindle_word if self.feed_mode == "G95" else f
+        if self.feed_mode == "G95":
+            f *= self.spindle_word
+        return min(f, self.feed_ceiling)
 
     # -- coordinates -------------------------------------------------------------------
     def _scale(self) -> float:
@@ -266,6 +277,8 @@ class Interpreter(OffsetCodes):
 
         if self.params is None:
             self.params = Parameters()
+        if self.machine.parameters and hasattr(self.params, "provide"):
+            self.params.provide(self.machine.parameters)
         self._write_parameters(everything=True)
         if not expanded:
             lines = expand(lines, self.params, self.program_dir, self.search_path,
@@ -309,10 +322,6 @@ class Interpreter(OffsetCodes):
             if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT:
                 raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound "
                                          f"of {COORDINATE_LIMIT:g} mm")
-        f = block.words.get("F")
-        if f is not None and f * scale > FEED_LIMIT:
-            raise GCodeError(number, f"feed F{f:g} is beyond the sanity bound of "
-                                     f"{FEED_LIMIT:g} mm/min")
 
     def _execute(self, block, steps):
         """One block in LinuxCNC's order of execution (``steps``: its ``_Steps``); returns
@@ -437,6 +446,10 @@ class Interpreter(OffsetCodes):
             self.motion = None            # cancels the modal motion (and a canned cycle)
             self.cycle_initial = None
             motion_code = None
+        if not POLAR.isdisjoint(args):    # @ and ^ -> X Y (polar.py)
+            code = "G53" if g53 else None if consumed else motion_code or self.motion
+            args = polar_words(number, code, args, self.program_position()[:2],
+                               self.absolute)
         if self.nurbs is not None and motion_code not in (None, "G5.2", "G5.3"):
             raise GCodeError(number, f"{motion_code} inside a NURBS block: close it with G5.3 "
                                      f"first")
@@ -463,7 +476,7 @@ class Interpreter(OffsetCodes):
         if feeds and words["F"] == 0:
             raise GCodeError(number, "inverse time feed (G93) with F0")
         for seg in feeds:
-            seg.feed = seg.length * words["F"] / 60.0
+            seg.feed = min(seg.length * words["F"] / 60.0, self.feed_ceiling)
 
     def _blend_tolerance(self):
         """Corner tolerance in force (mm): 0 in G61/G61.1, G64 P's value, or None for G64
@@ -634,20 +647,31 @@ class Interpreter(OffsetCodes):
         return rotate_xy(np.array([xy[0], xy[1], 0.0]), self.rotation)[:2]
 
     def _nurbs(self, number, code, args):
-        """G5.2 collects control points (X Y, weight P, order L on the first line); G5.3
-        closes the block into one :class:`nurbs.Nurbs` segment (mm)."""
-        if self.plane != (0, 1, 2):
-            raise GCodeError(number, f"{code} is only defined in the XY plane (G17)")
+        """G5.2 collects control points (the plane's two axis words: X Y in G17, X Z in G18,
+        Y Z in G19; weight P, order L on the first line); G5.3 closes the block into one
+        :class:`nurbs.Nurbs` segment (mm) in that plane, as LinuxCNC master's convert_nurbs."""
+        i0, i1, _ = self.plane
+        first, second = AXES[i0], AXES[i1]
+        if i0 >= self.n or i1 >= self.n:
+            raise GCodeError(number, f"{code} in the {first}{second} plane needs an axis this "
+                                     f"machine lacks")
+        if self.rotation and self.plane != (0, 1, 2):
+            raise GCodeError(number, f"{code} in the {first}{second} plane in a rotated "
+                                     f"coordinate system (G10 L2 R) is not supported")
         if not self.absolute:
             raise GCodeError(number, "NURBS (G5.2) with incremental distances (G91) is not "
                                      "supported")
-        extra = set(args) - ({"X", "Y", "P", "L"} if code == "G5.2" else set())
+        extra = set(args) - ({first, second, "P", "L"} if code == "G5.2" else set())
         if extra:
-            raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code}")
+            raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code}"
+                                     + ("" if extra - set(AXES) else " in this plane"))
+        if self.nurbs is not None and self.nurbs.plane != self.plane:
+            raise GCodeError(number, "plane changed inside a NURBS block (G5.2)")
         if code == "G5.3":
             return self._close_nurbs(number)
-        if ("X" in args) != ("Y" in args):
-            raise GCodeError(number, "a NURBS control point needs both X and Y")
+        point = f"a NURBS control point needs both {first} and {second}"
+        if (first in args) != (second in args):
+            raise GCodeError(number, point)
         weight = args.get("P", 1.0)
         if weight <= 0:
             raise GCodeError(number, f"NURBS weight P must be positive, got P{weight:g}")
@@ -656,16 +680,16 @@ class Interpreter(OffsetCodes):
             if order != int(order) or order < 2:
                 raise GCodeError(number, f"NURBS order L must be a whole number >= 2, got "
                                          f"L{order:g}")
-            start = self.program_position()[:2]
-            self.nurbs = NurbsBlock(number, start, weight if "X" not in args else 1.0,
-                                    int(order))
-            if "X" not in args:
+            start = self.program_position()[[i0, i1]]
+            self.nurbs = NurbsBlock(number, start, weight if first not in args else 1.0,
+                                    int(order), self.plane)
+            if first not in args:
                 return []
         elif "L" in args:
             raise GCodeError(number, "NURBS order L belongs on the G5.2 line")
-        if "X" not in args:
-            raise GCodeError(number, "a NURBS control point needs both X and Y")
-        self.nurbs.add(np.array([args["X"], args["Y"]]), weight)
+        if first not in args:
+            raise GCodeError(number, point)
+        self.nurbs.add(np.array([args[first], args[second]]), weight)
         return []
 
     def _close_nurbs(self, number):
@@ -675,15 +699,18 @@ class Interpreter(OffsetCodes):
         if len(block.points) < block.order:
             raise GCodeError(number, f"NURBS of order {block.order} needs at least "
                                      f"{block.order} control points, got {len(block.points)}")
+        i0, i1, i2 = self.plane
         points = np.zeros((len(block.points), 3))
-        points[:, :2] = np.array(block.points) * self._scale()
-        points = self.to_machine(points)[:, :2]
+        points[:, [i0, i1]] = np.array(block.points) * self._scale()
+        points = self.to_machine(points)[:, [i0, i1]]
         start = self.pos.copy()
         end = start.copy()
-        end[:2] = points[-1]
-        self._check_travel(number, np.column_stack([points, np.full(len(points), end[2])]))
+        end[[i0, i1]] = points[-1]
+        reach = np.zeros((len(points), 3))
+        reach[:, [i0, i1]], reach[:, i2] = points, end[i2]
+        self._check_travel(number, reach)
         self.pos = end
-        return [Nurbs(start[: self.n], end[: self.n], (0, 1), points, block.weights,
+        return [Nurbs(start[: self.n], end[: self.n], (i0, i1), points, block.weights,
                       block.order, self.feed, number)]
 
     def _spline(self, number, code, args):

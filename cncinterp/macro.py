@@ -54,6 +54,11 @@ ALIASES = {"_x": 5420, "_y": 5421, "_z": 5422, "_a": 5423, "_b": 5424, "_c": 542
            "_abs_x": 5021, "_abs_y": 5022, "_abs_z": 5023}
 
 
+def is_read_only(name: str) -> bool:
+    """Whether the normalised name is a HAL or INI value (``_hal[...]``, ``_ini[...]``)."""
+    return name.startswith(("_hal[", "_ini["))
+
+
 class Parameters:
     """RS274NGC parameters: ``params[5221]`` numbered (1..5602, unset reads 0.0),
     ``params["name"]`` named (case and spaces ignored; a leading ``_`` makes it global, else it
@@ -61,6 +66,10 @@ class Parameters:
     :class:`ParameterError`; ``key in params`` is EXISTS. Values are floats in program units.
     Predefined: ``#<_value>``, ``#<_value_returned>``, ``#<_call_level>``, ``#<_line>`` (the
     source line being expanded) and :data:`ALIASES` (``#<_x>`` is #5420, ...).
+
+    ``#<_hal[NAME]>`` and ``#<_ini[SECTION]NAME>`` (LinuxCNC's HAL and INI values) are
+    read-only: they read what :meth:`provide` gave (the machine file's ``[parameters]``,
+    ``--param``), and reading one not given names both ways to give it.
     """
 
     def __init__(self):
@@ -68,7 +77,14 @@ class Parameters:
         self.globals = {"_value": 0.0, "_value_returned": 0.0, "_call_level": 0.0,
                         "_line": 0.0}
         self.locals: dict[str, float] = {}
+        self.provided: dict[str, float] = {}
         self._saved: list = []
+
+    def provide(self, values: dict):
+        """Take the values (program units) of read-only names (``_hal[...]``,
+        ``_ini[...]``), keyed by the name between ``#<`` and ``>`` (case and spaces
+        ignored)."""
+        self.provided.update({self._name(k): float(v) for k, v in values.items()})
 
     @staticmethod
     def _name(key: str) -> str:
@@ -112,7 +128,13 @@ class Parameters:
         except KeyError:
             if name in ALIASES:
                 return self.numbered[ALIASES[name]]
-            raise ParameterError(f"Named parameter #<{name}> not defined") from None
+            if name in self.provided:
+                return self.provided[name]
+            message = f"Named parameter #<{name}> not defined"
+            if is_read_only(name):
+                message += (f": give it in the machine file's [parameters] table "
+                            f"(\"{name}\" = VALUE) or with --param '{name}=VALUE'")
+            raise ParameterError(message) from None
 
     def shown(self, name: str):
         """A named parameter's value for a (DEBUG,...) comment: None when it is unset."""
@@ -122,6 +144,8 @@ class Parameters:
             return None
 
     def set_named(self, name: str, value: float):
+        if is_read_only(name):
+            raise ParameterError(f"Cannot assign to read-only parameter #<{name}>")
         (self.globals if name.startswith("_") else self.locals)[name] = float(value)
 
     def exists_number(self, key) -> float:
@@ -130,7 +154,7 @@ class Parameters:
 
     def exists_named(self, name: str) -> float:
         table = self.globals if name.startswith("_") else self.locals
-        return 1.0 if name in table or name in ALIASES else 0.0
+        return 1.0 if name in table or name in ALIASES or name in self.provided else 0.0
 
     @property
     def depth(self) -> int:
@@ -648,7 +672,7 @@ def _read_words(r: _Reader):
             else:
                 index = target if target.isdigit() else f"_idx({target})"
                 assigns.append(f"(0, {index}, {value})")
-        elif c.isalpha():
+        elif c.isalpha() or c in "@^":          # a letter, or a polar word
             r.i += 1
             nxt, after = r.peek(), r.peek(1)
             if nxt in "#[" and nxt or nxt.isalpha() or (

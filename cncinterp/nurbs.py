@@ -3,9 +3,9 @@
     seg = Nurbs(start, end, (0, 1), points_mm, weights, order, feed_mm_s, line)
     seg.points(s)           # exactly on the curve, s = arc length in mm
 
-As LinuxCNC reads a NURBS block: the control points are the current point and the X Y of
-each line from G5.2 to G5.3, with the weights P (default 1) and the order L (default 3, a
-quadratic) of the G5.2 line; the knot vector is clamped and uniform, so the curve starts at
+As LinuxCNC master reads a NURBS block: the control points are the current point and the
+plane's two axis words (X Y in G17, X Z in G18, Y Z in G19) of each line from G5.2 to G5.3,
+with the weights P (default 1) and the order L (default 3, a quadratic) of the G5.2 line; the knot vector is clamped and uniform, so the curve starts at
 the current point and ends at the last control point.
 
 The arc-length table and its inversion are :class:`geometry.Bezier`'s: this class only
@@ -62,11 +62,11 @@ class Nurbs(Bezier):
 
 
 class NurbsBlock:
-    """The control points (program coordinates and units) and weights collected from a
-    G5.2 line to its G5.3."""
+    """The control points (program coordinates and units, in the ``plane``'s two axes) and
+    weights collected from a G5.2 line to its G5.3."""
 
-    def __init__(self, line, first_point, first_weight, order):
-        self.line = line
+    def __init__(self, line, first_point, first_weight, order, plane=(0, 1, 2)):
+        self.line, self.plane = line, plane
         self.points = [first_point]
         self.weights = [first_weight]
         self.order = order

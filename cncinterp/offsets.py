@@ -46,21 +46,25 @@ def rotate_xy(v: np.ndarray, degrees: float) -> np.ndarray:
 
 
 class Tool:
-    """A tool-table entry: ``offset`` (mm, X Y Z; Z is the length) and ``diameter`` (mm)."""
+    """A tool-table entry: ``offset`` (mm, X Y Z; Z is the length), ``diameter`` (mm) and
+    ``other``, the offsets of axes beyond Z ({"A": value, ...}, from --tool-table)."""
 
-    def __init__(self, offset=None, diameter=0.0):
+    def __init__(self, offset=None, diameter=0.0, other=None):
         self.offset = np.zeros(3) if offset is None else np.asarray(offset, float)
         self.diameter = float(diameter)
+        self.other = dict(other or {})
 
 
 def tool_table(machine) -> dict:
-    """The machine file's tools: number -> Tool (lengths along Z, diameters in mm)."""
+    """The machine's tools: number -> Tool (lengths along Z, X Y offsets and diameters in
+    mm; the X Y and other axes' offsets come from --tool-table, tooltable.py)."""
     table = {}
     for number, length in machine.tool_lengths.items():
         table[number] = Tool(np.array([0.0, 0.0, length]))
     for number, entry in getattr(machine, "tools", {}).items():
-        table[number] = Tool(np.array([0.0, 0.0, entry.get("length", 0.0)]),
-                             entry.get("diameter", 0.0))
+        table[number] = Tool(np.array([entry.get("x", 0.0), entry.get("y", 0.0),
+                                       entry.get("length", 0.0)]),
+                             entry.get("diameter", 0.0), entry.get("other"))
     return table
 
 
@@ -304,6 +308,12 @@ class OffsetCodes:
             if h != int(h) or h < 0:
                 raise GCodeError(number, f"G43 H{h:g}: H must be a whole tool number")
             entry = self.tools.get(int(h))
+            lacking = {k: v for k, v in (entry.other if entry else {}).items() if v != 0.0}
+            if lacking:
+                axis = sorted(lacking)[0]
+                raise GCodeError(number, f"G43 H{h:g}: tool {int(h)}'s {axis} offset "
+                                         f"({lacking[axis]:g}) is on an axis this machine "
+                                         f"lacks")
             self.tool_offset = entry.offset.copy() if entry is not None else np.zeros(3)
         if "G43.1" in names:
             if not axes:

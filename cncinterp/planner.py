@@ -436,7 +436,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                     observer(written, line)
         finally:
             front.close()
-        warnings = _no_motion(writer, machine, sink)
+        warnings = list(machine.notes) + _no_motion(writer, machine, sink)
     except BaseException:
         writer.close(abandon=True)          # the rows not written yet are dropped
         raise

@@ -4,9 +4,11 @@
     block.g, block.m, block.words        # ["G1"], [], {"X": 1.5, "F": 600.0}
 
 Comments: ``( ... )`` anywhere (a ``;`` inside one is text) and ``;`` to the end of the line.
-Outside comments spaces are ignored, every word is a letter and a number
-(``[+-]digits[.digits]``), a letter other than G and M appears at most once, at most one code
-of each modal group and at most four M codes stand on a line. A block over ``MAX_BLOCK``
+Outside comments spaces are ignored, every word is a letter (or LinuxCNC's polar ``@``
+radius and ``^`` angle) and a number (``[+-]digits[.digits]``), a letter other than G and M
+appears at most once, at most one code of each modal group (G80 beside another motion code is
+dropped, as LinuxCNC's read_g drops it) and at most four M codes stand on a line. A block over
+``MAX_BLOCK``
 characters outside comments is refused at once. Numbers are in program units (mm or inch);
 this module does not know units.
 
@@ -34,8 +36,8 @@ from pygcode.words import Word, text2words
 MAX_BLOCK = 4096
 
 _COMMENT = re.compile(r"\([^()]*\)|[();]")
-_ALLOWED = re.compile(r"[A-Za-z0-9.+\-]*")
-_WORD = re.compile(r"([A-Za-z])([+-]?(?:\d+(?:\.\d*)?|\.\d+))")
+_ALLOWED = re.compile(r"[A-Za-z0-9.+\-@^]*")
+_WORD = re.compile(r"([A-Za-z@^])([+-]?(?:\d+(?:\.\d*)?|\.\d+))")
 # One word as pygcode.words.WORD_MAP's value patterns read it exactly, the whole number up to
 # the next letter: G and M \d+(\.\d)?, L N T \d+, the other letters -?(\d+\.?\d*|\.\d+)
 # (no '+'). O (pygcode reads the rest of the line as a name) is refused here instead.
@@ -106,7 +108,8 @@ def _pygcode_groups() -> dict:
 #: {code name: (letter, LinuxCNC modal group)}; a code not here is a group of its own.
 GROUP = {**_pygcode_groups(),
          **{c: key for key, codes in _LINUXCNC_GROUPS.items() for c in codes.split()}}
-MOTION_CODES = frozenset(c for c, key in GROUP.items() if key == ("G", 1))
+_MOTION_GROUP = ("G", 1)
+MOTION_CODES = frozenset(c for c, key in GROUP.items() if key == _MOTION_GROUP)
 
 
 def strip_comments(number: int, text: str) -> str:
@@ -145,12 +148,17 @@ def _bad_character(number, text):
     raise GCodeError(number, what)
 
 
+def _is_letter(ch: str) -> bool:
+    """Whether ``ch`` starts a word: a letter or the polar ``@`` and ``^``."""
+    return ch.isalpha() or ch in "@^"
+
+
 def _malformed(number, compact, pos, prev):
-    if compact[pos].isalpha() and (pos + 1 == len(compact)
+    if _is_letter(compact[pos]) and (pos + 1 == len(compact)
                                    or compact[pos + 1] not in _NUMBER_START):
         raise GCodeError(number, f"word {compact[pos].upper()} has no number")
-    start, end = (pos if compact[pos].isalpha() else prev), pos + 1
-    while end < len(compact) and not compact[end].isalpha():
+    start, end = (pos if _is_letter(compact[pos]) else prev), pos + 1
+    while end < len(compact) and not _is_letter(compact[end]):
         end += 1
     raise GCodeError(number, f"malformed number {compact[start:end]!r}")
 
@@ -241,6 +249,11 @@ def _block(number, words, delete):
         name, key = _CODES.get((letter, value)) or _code(number, letter, value)
         if key in groups:
             other = groups[key]
+            if key == _MOTION_GROUP and "G80" in (name, other):     # LinuxCNC's read_g:
+                if name != "G80":                                   # G80 beside another
+                    block.g[block.g.index(other)] = name            # motion code is ignored
+                    groups[key] = name
+                continue
             kind = "motion codes" if name in MOTION_CODES else "codes of one modal group"
             raise GCodeError(number, f"two {kind} on one line ({other} and {name})")
         groups[key] = name

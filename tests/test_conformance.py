@@ -47,8 +47,6 @@ OUT_OF_SCOPE = {
     "plug/absolute": "interpreter plug-in (canterp.so)",
     "plug/filename": "interpreter plug-in (canterp.so)",
     "plug/relative": "interpreter plug-in (canterp.so)",
-    "iniparam": "INI-file parameters ([RS274NGC] PARAMETER_FILE and Python)",
-    "iniparam-failassign": "INI-file parameters",
     "abort-hot-comment": "Python (abort hot comment via INI remap)",
     "oword-unwind": "INI-file remaps",
     "sequence-number": "INI-file settings (Python)",
@@ -170,10 +168,39 @@ def _program(case_dir: Path):
     return case_dir / m.group(1), (case_dir / tools.group(1) if tools else None)
 
 
-def conformance_machine(tool_file=None):
+def ini_parameters(case_dir: Path) -> dict:
+    """The numeric values of the case's INI file (rs274 -i) as #<_ini[SECTION]NAME> values,
+    the machine file's [parameters] keys; {} without one."""
+    import configparser
+
+    m = re.search(r"-i\s+(\S+)", (case_dir / "test.sh").read_text())
+    if m is None:
+        return {}
+    ini = configparser.ConfigParser(strict=False, interpolation=None)
+    ini.read(case_dir / m.group(1))
+    out = {}
+    for section in ini.sections():
+        for name, value in ini.items(section):
+            try:
+                out[f"_ini[{section}]{name}"] = float(value)
+            except ValueError:
+                pass
+    return out
+
+
+def linuxcnc_error(case_dir: Path):
+    """(message, program text) of the error LinuxCNC printed in ``expected``: the first line
+    that is not a canonical call, and the program line it echoed after it."""
+    rows = [r for r in (case_dir / "expected").read_text().splitlines()
+            if r != "executing" and not re.match(r"\s+\d+ N", r)]
+    return (rows[0], rows[1]) if len(rows) >= 2 else (None, None)
+
+
+def conformance_machine(tool_file=None, parameters=None):
     """A large XYZ machine; tool lengths (Z) and diameters from a LinuxCNC tool table
     (rs274's standalone tool table holds its diameters in inches, as its canonical output of
-    cam-nisley shows: D0.0625 offsets a metric path by 0.79375 mm)."""
+    cam-nisley shows: D0.0625 offsets a metric path by 0.79375 mm); ``parameters`` its
+    [parameters] table (the case's INI values)."""
     tools = {}
     if tool_file is not None:
         for row in tool_file.read_text().splitlines():
@@ -181,8 +208,9 @@ def conformance_machine(tool_file=None):
             if "T" in words:
                 tools[words["T"]] = {"length": float(words.get("Z", 0.0)),
                                      "diameter": 25.4 * float(words.get("D", 0.0))}
-    return machine_from_dict({"servo_period": 1e-3, "tools": tools, "axes": {
-        a: {"vmax": 100.0, "amax": 1000.0} for a in "xyz"}})
+    return machine_from_dict({"servo_period": 1e-3, "tools": tools,
+                              "parameters": parameters or {}, "axes": {
+                                  a: {"vmax": 100.0, "amax": 1000.0} for a in "xyz"}})
 
 
 _MESSAGE = re.compile(r'MESSAGE\("(.*)"\)')
@@ -233,11 +261,17 @@ def test_case_ends_where_linuxcnc_says(case):
     script = (case_dir / "test.sh").read_text()
     refused = re.findall(r"!\s*rs274\s+-g\s+(\S+\.ngc)", script)
     if "expected to fail" in script or refused:
+        params = ini_parameters(case_dir)
         for prog in [case_dir / p for p in refused] or [program]:
             with pytest.raises(GCodeError) as info, prog.open("rb") as f:
-                list(Interpreter(conformance_machine(), program_dir=case_dir)
+                list(Interpreter(conformance_machine(None, params), program_dir=case_dir)
                      .run(read_lines(f, prog.name)))
             assert info.value.line >= 1
+            message, echoed = linuxcnc_error(case_dir)
+            if params and message:             # an INI case: LinuxCNC's words and line
+                assert info.value.message.startswith(message)
+                lines = prog.read_text().splitlines()
+                assert lines[info.value.line - 1].strip() == echoed.strip()
         return
     expected = expected_ends(case_dir / "expected")
     got, messages = interpreted(program, conformance_machine(tool_file),

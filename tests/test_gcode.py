@@ -209,7 +209,7 @@ def test_no_op_codes(xy):
     ("G1 Z1 F60", "axis Z is not on this machine"),
     ("G1 X1 F60 (open comment", "Unclosed comment"),
     ("$H", "grbl '$'"),
-    ("G1 X1 @ F60", "'@'"),
+    ("G1 X1 @ F60", "word @ has no number"),
     ("G4", "G4 dwell needs P"),
     ("G1 X1 Y0 F60\nG3 X1 Y0 R1", "R-format arc with start equal to end"),
     ("G1 X1 X2 F60", "word X appears twice"),
@@ -289,11 +289,10 @@ def test_m6_before_t_selects_the_tool(xyz, text):
     ("G1 X1000000000 F100", "sanity bound"),
     ("G1 X1e12 F100", "word E"),
     ("G1 X" + "9" * 300 + " F100", "sanity bound"),
-    ("G1 X1 F100000000", "feed F1e+08 is beyond the sanity bound"),
     ("G20 G1 X50000 F60", "sanity bound"),
     ("G92 X-999999\nG1 X999999 F100", "axis X would move to 1999998 mm"),
 ])
-def test_huge_coordinates_and_feeds_refused(xy, text, needle):
+def test_huge_coordinates_refused(xy, text, needle):
     exc = error(text, xy)
     assert needle in exc.message and exc.line == len(text.splitlines())
 

@@ -146,7 +146,7 @@ def test_words_pygcode_misreads_are_read_here(text, pygcode, g, values):
     ("X1..2Y3", [("X", 1.0), ("Y", 3.0)], "malformed number 'X1..2'"),
     ("X1.2.3Y3", [("X", 1.2), ("Y", 3.0)], "malformed number 'X1.2.3'"),
     ("X+-1", "error: word 'X' value invalid", "malformed number 'X+-1'"),
-    ("G1X1@Y2", [("G", 1.0), ("X", 1.0), ("Y", 2.0)], "character '@' is not valid G-code"),
+    ("G1X1&Y2", [("G", 1.0), ("X", 1.0), ("Y", 2.0)], "character '&' is not valid G-code"),
     # pygcode's \d takes any Unicode digit: X\u0663 would be X3
     ("G1X\u0663", [("G", 1.0), ("X", 3.0)],
      "character '\u0663' (U+0663) is not valid G-code outside a comment"),
@@ -169,7 +169,7 @@ def test_m6_t1_keeps_t_as_the_tool_word():
 
 
 @pytest.mark.parametrize("text,message", [
-    ("G80 G0 X1", "two motion codes on one line (G80 and G0)"),       # pygcode: G80 no group
+    ("G80 G0 G1 X1", "two motion codes on one line (G0 and G1)"),     # pygcode: G80 no group
     ("G4 P1 G92 X0", "two codes of one modal group on one line (G4 and G92)"),     # group 0
     ("G52 X1 G10 L2 P1", "two codes of one modal group on one line (G52 and G10)"),   # G52 unknown
     ("M6 M61 Q1", "two codes of one modal group on one line (M6 and M61)"),
