@@ -652,6 +652,8 @@ class Interpreter(OffsetCodes):
         :class:`nurbs.Nurbs` segment (mm) in that plane, as LinuxCNC master's convert_nurbs."""
         i0, i1, _ = self.plane
         first, second = AXES[i0], AXES[i1]
+        if self.nurbs is not None and self.nurbs.plane != self.plane:
+            raise GCodeError(number, "plane changed inside a NURBS block (G5.2)")
         if i0 >= self.n or i1 >= self.n:
             raise GCodeError(number, f"{code} in the {first}{second} plane needs an axis this "
                                      f"machine lacks")
@@ -665,8 +667,6 @@ class Interpreter(OffsetCodes):
         if extra:
             raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code}"
                                      + ("" if extra - set(AXES) else " in this plane"))
-        if self.nurbs is not None and self.nurbs.plane != self.plane:
-            raise GCodeError(number, "plane changed inside a NURBS block (G5.2)")
         if code == "G5.3":
             return self._close_nurbs(number)
         point = f"a NURBS control point needs both {first} and {second}"

@@ -262,3 +262,56 @@ def test_the_printed_summary_gives_the_band_and_the_path_deviation(tmp_path):
     line = next(x for x in r.output.splitlines() if x.startswith("band "))
     assert f"{s['band_vertices_moved']} vertices moved" in line
     assert f"path within {1000 * dev['used']:.1f} um of 100.0 um" in line
+
+
+# -- --param and --tool-table (issue 23) ------------------------------------------------------
+
+_PLASMA = "G21 G90\nF#<_hal[plasmac.cut-feed-rate]>\nG1 X#<_ini[vars]x> Y1\nM2\n"
+_MACHINE = ('servo_period = 1e-3\n[axes.x]\nvmax = 100\namax = 1000\n[axes.y]\nvmax = 100\n'
+            'amax = 1000\n[parameters]\n"_hal[plasmac.cut-feed-rate]" = 600.0\n'
+            '"_ini[vars]x" = 2\n[tools.4]\nlength = 1\ndiameter = 9\n')
+
+
+def test_param_wins_over_the_machine_file_and_a_missing_one_is_one_line(tmp_path):
+    prog, machine = tmp_path / "p.ngc", tmp_path / "m.toml"
+    prog.write_text(_PLASMA)
+    machine.write_text(_MACHINE)
+    summaries = []
+    for extra in ([], ["--param", "#<_HAL[plasmac.cut-feed-rate]>=60", "--param",
+                       "_ini[vars]x=4"]):
+        out = tmp_path / "s.json"
+        r = _run(["plan", str(prog), "--machine", str(machine), "-o", str(tmp_path / "t.csv"),
+                  "--summary", str(out), "-q", *extra])
+        assert r.exit_code == 0, r.output
+        summaries.append(json.loads(out.read_text()))
+    assert summaries[0]["end_mm"][0] == 2 and summaries[1]["end_mm"][0] == 4
+    assert summaries[1]["cycle_time_s"] > 10 * summaries[0]["cycle_time_s"]   # F60 vs F600
+    r = _run(["plan", str(prog), "-o", str(tmp_path / "u.csv")])
+    assert r.exit_code == 2 and not (tmp_path / "u.csv").exists()
+    assert r.output == (f"{prog}:2: Named parameter #<_hal[plasmac.cut-feed-rate]> not "
+                        f"defined: give it in the machine file's [parameters] table "
+                        f"(\"_hal[plasmac.cut-feed-rate]\" = VALUE) or with --param "
+                        f"'_hal[plasmac.cut-feed-rate]=VALUE'\n")
+    r = _run(["plan", str(prog), "--param", "cut=1"])
+    assert r.exit_code == 2 and r.output.count("\n") == 1 and "--param cut=1" in r.output
+
+
+def test_tool_table_feeds_g41_d_and_wins_with_a_note(tmp_path):
+    prog, machine, table = tmp_path / "p.ngc", tmp_path / "m.toml", tmp_path / "t.tbl"
+    prog.write_text("G21 G90 F600\nG0 X-5 Y-5\nG41 D4 G1 X0 Y0\nG1 X10\nG40 G1 X20 Y10\nM2\n")
+    machine.write_text(_MACHINE)
+    table.write_text("T4 P4 Z2 D2 ; 2 mm\n")
+    out = tmp_path / "s.json"
+    r = _run(["plan", str(prog), "--machine", str(machine), "--tool-table", str(table),
+              "-o", str(tmp_path / "t.csv"), "--summary", str(out)])
+    assert r.exit_code == 0, r.output
+    note = f"--tool-table {table}: tool 4 replaces the machine file's entry"
+    assert f"{prog}: warning: {note}\n" in r.output
+    assert note in json.loads(out.read_text())["warnings"]
+    rows = np.loadtxt(tmp_path / "t.csv", delimiter=",", skiprows=2)
+    assert np.abs(rows[:, 2] - 1.0).min() < 1e-6          # the X10 leg 1 mm (D2/2) left of Y0
+    assert np.abs(rows[:, 2] - 4.5).min() > 1e-3          # not the machine file's D9
+    table.write_text("T4 P4 Z2 D2\nT5 Zq\n")
+    r = _run(["plan", str(prog), "--tool-table", str(table), "-o", str(tmp_path / "v.csv")])
+    assert r.exit_code == 2 and not (tmp_path / "v.csv").exists()
+    assert r.output == f"{table}:2: word 'Zq': 'q' is not a number\n"

@@ -112,3 +112,49 @@ def test_sample_mill_uses_every_key():
     assert m.axes == ("x", "y", "z") and m.travel_max.tolist() == [1000, 1000, 500]
     assert m.tool_lengths == {1: 0.0} and m.tools == {2: {"length": 35.0, "diameter": 6.0}}
     assert m.work_offsets["G54"].tolist() == [0, 0, 0] and m.home.tolist() == [0, 0, 50]
+
+
+def test_parameters_table_and_param_values(tmp_path):
+    from cncinterp.config import with_parameters
+
+    path = tmp_path / "m.toml"
+    path.write_text('servo_period = 1e-3\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\n'
+                    'amax = 1\n[parameters]\n"_hal[plasmac.cut-feed-rate]" = 3000.0\n'
+                    '"_INI[Vars] TOOLCHANGE_X" = 10\n')
+    m = load_machine(path)
+    assert m.parameters == {"_hal[plasmac.cut-feed-rate]": 3000.0,
+                            "_ini[vars]toolchange_x": 10.0}
+    m2 = with_parameters(m, ["#<_HAL[plasmac.cut-feed-rate]>=1500", "_hal[other] = -2.5"])
+    assert m2.parameters == {"_hal[plasmac.cut-feed-rate]": 1500.0,
+                             "_ini[vars]toolchange_x": 10.0, "_hal[other]": -2.5}
+    assert with_parameters(m, []) is m
+
+
+@pytest.mark.parametrize("table,message", [
+    ('"foo" = 1', "m.toml: parameters key 'foo' is not a LinuxCNC HAL or INI name "
+                  "(\"_hal[NAME]\" or \"_ini[SECTION]NAME\")"),
+    ('"_ini[vars]" = 1', "not a LinuxCNC HAL or INI name"),
+    ('"_hal[x]" = "fast"', "m.toml: parameters._hal[x]: expected a number, got 'fast'"),
+    ('"_hal[x]" = nan', "expected a number, got nan"),
+])
+def test_parameters_table_refusals(tmp_path, table, message):
+    path = tmp_path / "m.toml"
+    path.write_text(f"servo_period = 1e-3\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\n"
+                    f"amax = 1\n[parameters]\n{table}\n")
+    with pytest.raises(MachineError) as info:
+        load_machine(path)
+    assert message in str(info.value)
+
+
+@pytest.mark.parametrize("pair,message", [
+    ("_hal[x]", "--param _hal[x]: expected NAME=VALUE, VALUE a finite number"),
+    ("_hal[x]=inf", "--param _hal[x]=inf: expected NAME=VALUE, VALUE a finite number"),
+    ("x=1", "--param x=1: 'x' is not a LinuxCNC HAL or INI name (_hal[NAME] or "
+            "_ini[SECTION]NAME)"),
+])
+def test_param_refusals(pair, message):
+    from cncinterp.config import with_parameters
+
+    with pytest.raises(MachineError) as info:
+        with_parameters(preset(), [pair])
+    assert str(info.value) == message

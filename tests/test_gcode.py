@@ -565,3 +565,75 @@ def test_g92_2_and_g92_3_and_g10_l11(xyz):
 def test_work_offsets_are_read_back_from_the_parameters(xyz):
     got, it = ends("#5241 = 3\nG55 G0 X1", xyz)
     assert got == [[4, 0, 0]] and it.params[5220] == 2.0
+
+
+# -- issue 23's dialect: G80 beside G0, large feeds, NURBS in every plane ---------------------
+
+def test_g80_beside_g0_cancels_nothing_more_and_g0_moves(xyz):
+    """The CAM header line: G0 is the motion; a canned cycle before it ends (G0 is no
+    cycle), as in LinuxCNC where the G80 is dropped."""
+    segs = moves("G0 Z5\nG81 X1 Z-1 R1 F60\nG90 G17 G40 G80 G00 G21 X5\nY3", xyz)
+    assert segs[-2].rapid and segs[-2].end.tolist() == [5, 0, 5]     # G98: back at Z5
+    assert segs[-1].rapid and segs[-1].end.tolist() == [5, 3, 5]
+
+
+@pytest.mark.parametrize("f", ["100000", "9990000", "1" + "0" * 300])
+def test_a_large_feed_is_capped_by_the_axes_not_refused(f):
+    """LinuxCNC's violation_checks feeds (F100000, F9.99e6) and beyond: the feed handed on
+    is at most the interpreter's ceiling, and the plan keeps every axis limit."""
+    from cncinterp.config import preset
+
+    from .conftest import run_plan
+    from .guarantees import check_trajectory
+
+    xyz = preset("router1k")
+
+    text = f"G21 G64\nG1 X20 Y5 F{f}\nG2 X30 Y5 R5\nG1 X0 Y0 Z-2\nM2"
+    segs = moves(text, xyz)
+    ceiling = max(1e6 / 60, float(np.linalg.norm(xyz.vmax)))
+    assert all(s.feed == min(float(f) / 60, ceiling) for s in segs)
+    summary, cols = run_plan(text, xyz)
+    check_trajectory(cols, xyz, segs, corner_tol=0.2)
+    assert max(summary["velocity_fraction_of_limit"].values()) <= 1.0
+    fastest = float(np.linalg.norm(xyz.vmax))
+    assert all(w["feed_mm_s"] <= fastest for w in summary["time_lost"]["worst_lines"])
+
+
+def test_an_inch_or_per_revolution_feed_past_the_float_range_is_capped(xyz):
+    huge = "1" + "0" * 308
+    for text in (f"G20 G1 X1 F{huge}", f"G95 S{huge} G1 X1 F{huge}",
+                 f"G93 G1 X1 F{huge}"):
+        assert moves(text, xyz)[-1].feed == pytest.approx(1e6 / 60)
+
+
+@pytest.mark.parametrize("plane,words,axes", [
+    ("G18", ("Z", "X"), (2, 0)), ("G19", ("Y", "Z"), (1, 2))])
+def test_nurbs_in_g18_and_g19_planes(xyz, plane, words, axes):
+    """The quarter circle of test_nurbs_quarter_circle_is_exact in the XZ and YZ planes: the
+    plane's two axis words, the third axis held."""
+    a, b = words
+    w = math.sqrt(2) / 2
+    text = (f"G0 X0 Y0 Z0\nG0 {a}1 {b}0\n{plane} G5.2 L3 {a}1 {b}1 P{w!r} F60\n"
+            f"{a}0 {b}1 P1\nG5.3")
+    n = moves(text, xyz)[-1]
+    assert type(n).__name__ == "Nurbs" and n.plane == axes
+    p = n.points(np.linspace(0.0, n.length, 201))
+    assert np.abs(np.hypot(p[:, axes[0]], p[:, axes[1]]) - 1.0).max() < 1e-12
+    third = 3 - sum(axes)
+    assert np.all(p[:, third] == 0.0) and n.length == pytest.approx(math.pi / 2, abs=1e-9)
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("G18 G5.2 X1 Y1 F60", "word Y is not valid for G5.2 in this plane"),
+    ("G18 G5.2 X1 F60", "a NURBS control point needs both Z and X"),
+    ("G5.2 X1 Y1 F60\nG18 X2 Y1", "plane changed inside a NURBS block (G5.2)"),
+    ("G10 L2 P1 R30\nG19 G5.2 Y1 Z1 F60", "in a rotated coordinate system"),
+])
+def test_nurbs_plane_errors(xyz, text, needle):
+    exc = error(text, xyz)
+    assert needle in exc.message and exc.line == len(text.splitlines())
+
+
+def test_nurbs_outside_xy_needs_the_axis(xy):
+    exc = error("G18 G5.2 X1 Z1 F60", xy)
+    assert exc.message == "G5.2 in the ZX plane needs an axis this machine lacks"

@@ -627,3 +627,45 @@ def test_which_comments_are_expanded():
 def test_debug_comment_with_an_unterminated_parameter_is_refused(prog):
     err = error(prog)
     assert (err.line, err.message) == (2, "Named parameter not terminated")
+
+
+# -- #<_hal[...]> and #<_ini[...]>: given values, read-only (issue 23) ---------------------------
+
+def test_hal_and_ini_names_read_the_provided_values_folded():
+    params = Parameters()
+    params.provide({"_hal[plasmac.cut-feed-rate]": 3000.0, "_INI[VARS] Toolchange_X": 10})
+    assert texts("G1 X#<_ini[vars]toolchange_x> F#<_HAL[plasmac.cut-feed-rate]>",
+                 params=params) == ["g1 x10.0 f3000.0"]
+    assert texts("(debug, #<_hal[plasmac.cut-feed-rate]> #<_hal[nope]>)",
+                 params=params) == ["(debug, 3000.000000 ######)"]
+    assert texts("#1=EXISTS[#<_hal[nope]>] #2=EXISTS[#<_hal[plasmac.cut-feed-rate]>]\n"
+                 "G1 X#1 Y#2", params=params) == ["g1 x0.0 y1.0"]
+
+
+def test_a_hal_name_not_given_names_both_ways_to_give_it():
+    with pytest.raises(GCodeError) as info:
+        run("G1 X1\nF#<_hal[plasmac.cut-feed-rate]>")
+    assert info.value.line == 2
+    assert info.value.message == (
+        "Named parameter #<_hal[plasmac.cut-feed-rate]> not defined: give it in the machine "
+        "file's [parameters] table (\"_hal[plasmac.cut-feed-rate]\" = VALUE) or with --param "
+        "'_hal[plasmac.cut-feed-rate]=VALUE'")
+
+
+@pytest.mark.parametrize("name", ["_ini[vars]x", "_hal[a.b]"])
+def test_hal_and_ini_names_are_read_only(name):
+    params = Parameters()
+    params.provide({name: 1.0})
+    with pytest.raises(GCodeError) as info:
+        run(f"#<{name}> = 3.1415", params=params)
+    assert info.value.message == f"Cannot assign to read-only parameter #<{name}>"
+
+
+def test_machine_parameters_reach_the_interpreter():
+    from cncinterp.config import machine_from_dict
+
+    machine = machine_from_dict({"servo_period": 1e-3, "parameters": {"_hal[x.pos]": 4.0},
+                                 "axes": {a: {"vmax": 1.0, "amax": 1.0} for a in "xy"}})
+    segs = [s for s in Interpreter(machine).run(lines_of("G0 X#<_hal[x.pos]>"))
+            if not isinstance(s, Stop)]
+    assert segs[0].end.tolist() == [4.0, 0.0]

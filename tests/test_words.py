@@ -225,3 +225,22 @@ def test_errors_keep_the_order_of_the_words():
     assert refusal("G1 X1 X2 Y1..2") == "word X appears twice"
     assert refusal("G1 X1..2 X1 X2") == "malformed number 'X1..2'"
     assert refusal("G1 T1.5 G2 X1") == "two motion codes on one line (G1 and G2)"
+
+
+@pytest.mark.parametrize("text,g", [
+    ("G90 G17 G40 G80 G00 G21", ["G90", "G17", "G40", "G0", "G21"]),    # as CAM posts write it
+    ("G0 G80 X1", ["G0"]),
+    ("G80 G81 X1 Z-1 R1", ["G81"]),
+    ("G80 G80", ["G80"]),
+])
+def test_g80_beside_another_motion_code_is_dropped_as_linuxcnc_reads_it(text, g):
+    """LinuxCNC's read_g: G80 with another group-1 code on a line is ignored, in either
+    order; two real motion codes stay refused (test_linuxcnc_groups_where_pygcode_has_none)."""
+    assert read_block(1, text).g == g
+
+
+def test_polar_words_are_read():
+    block = read_block(1, "G1 @5.5^-90 F100")
+    assert block.words == {"@": 5.5, "^": -90.0, "F": 100.0}
+    assert refusal("G1 @1 @2") == "word @ appears twice"
+    assert refusal("G1 ^") == "word ^ has no number"
