@@ -145,7 +145,7 @@ def test_words_pygcode_misreads_are_read_here(text, pygcode, g, values):
     ("X1..2Y3", [("X", 1.0), ("Y", 3.0)], "malformed number 'X1..2'"),
     ("X1.2.3Y3", [("X", 1.2), ("Y", 3.0)], "malformed number 'X1.2.3'"),
     ("X+-1", "error: word 'X' value invalid", "malformed number 'X+-1'"),
-    ("G1X1@Y2", [("G", 1.0), ("X", 1.0), ("Y", 2.0)], "character '@' is not valid G-code"),
+    ("G1X1&Y2", [("G", 1.0), ("X", 1.0), ("Y", 2.0)], "character '&' is not valid G-code"),
     # pygcode's \d takes any Unicode digit: X\u0663 would be X3
     ("G1X\u0663", [("G", 1.0), ("X", 3.0)],
      "character '\u0663' (U+0663) is not valid G-code outside a comment"),
@@ -168,7 +168,7 @@ def test_m6_t1_keeps_t_as_the_tool_word():
 
 
 @pytest.mark.parametrize("text,message", [
-    ("G80 G0 X1", "two motion codes on one line (G80 and G0)"),       # pygcode: G80 no group
+    ("G80 G0 G1 X1", "two motion codes on one line (G0 and G1)"),     # pygcode: G80 no group
     ("G4 P1 G92 X0", "two codes of one modal group on one line (G4 and G92)"),     # group 0
     ("G52 X1 G10 L2 P1", "two codes of one modal group on one line (G52 and G10)"),   # G52 unknown
     ("M6 M61 Q1", "two codes of one modal group on one line (M6 and M61)"),
@@ -223,3 +223,22 @@ def test_errors_keep_the_order_of_the_words():
     assert refusal("G1 X1 X2 Y1..2") == "word X appears twice"
     assert refusal("G1 X1..2 X1 X2") == "malformed number 'X1..2'"
     assert refusal("G1 T1.5 G2 X1") == "two motion codes on one line (G1 and G2)"
+
+
+@pytest.mark.parametrize("text,g", [
+    ("G90 G17 G40 G80 G00 G21", ["G90", "G17", "G40", "G0", "G21"]),    # as CAM posts write it
+    ("G0 G80 X1", ["G0"]),
+    ("G80 G81 X1 Z-1 R1", ["G81"]),
+    ("G80 G80", ["G80"]),
+])
+def test_g80_beside_another_motion_code_is_dropped_as_linuxcnc_reads_it(text, g):
+    """LinuxCNC's read_g: G80 with another group-1 code on a line is ignored, in either
+    order; two real motion codes stay refused (test_linuxcnc_groups_where_pygcode_has_none)."""
+    assert read_block(1, text).g == g
+
+
+def test_polar_words_are_read():
+    block = read_block(1, "G1 @5.5^-90 F100")
+    assert block.words == {"@": 5.5, "^": -90.0, "F": 100.0}
+    assert refusal("G1 @1 @2") == "word @ appears twice"
+    assert refusal("G1 ^") == "word ^ has no number"
