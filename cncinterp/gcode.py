@@ -200,7 +200,7 @@ class Interpreter(OffsetCodes):
         self._init_offsets(machine)
         #: The largest feed handed on (mm/s): FEED_LIMIT or the fastest path speed the axes
         #: allow in any direction (the norm of vmax), whichever is larger.
-        self.feed_ceiling = max(FEED_LIMIT / 60.0, float(np.linalg.norm(machine.vmax)))
+        self.feed_ceiling = max(FEED_LIMIT / 60.0, pm.norm(machine.vmax))
 
     @property
     def feed(self):

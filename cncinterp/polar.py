@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+from . import portable_math as pm
 from .words import GCodeError
 
 #: The polar words.
@@ -40,7 +41,7 @@ def polar_words(line: int, code, words: dict, current, absolute: bool) -> dict:
         raise GCodeError(line, "Cannot specify X or Y words with polar coordinate")
     cx, cy = float(current[0]), float(current[1])
     at_origin = cx == 0.0 and cy == 0.0
-    radius, angle = math.hypot(cx, cy), math.atan2(cy, cx)
+    radius, angle = pm.hypot(cx, cy), pm.atan2(cy, cx)
     if absolute:
         if "^" not in words and at_origin:
             raise GCodeError(line, "Must specify angle in polar coordinate if at the origin")
@@ -52,7 +53,8 @@ def polar_words(line: int, code, words: dict, current, absolute: bool) -> dict:
                                    "at the origin")
         radius += words.get("@", 0.0)
         angle += math.radians(words.get("^", 0.0))
-    x, y = radius * math.cos(angle), radius * math.sin(angle)
+    sin, cos = pm.sin_cos(angle)
+    x, y = radius * cos, radius * sin
     out = {k: v for k, v in words.items() if k not in POLAR}
     out["X"], out["Y"] = (x, y) if absolute else (x - cx, y - cy)
     return out

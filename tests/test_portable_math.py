@@ -97,7 +97,7 @@ def test_compiled_log_and_exp_give_the_python_bits():
 #: planner and the writer (simulate/, report and plot only read what they write).
 PLANNING = ["band", "cutter", "cycles", "feedrate", "gcode", "geometry", "interpolate", "macro",
             "nurbs", "offsets", "planner", "resample", "smooth", "constraints", "records",
-            "front_process", "words", "output/trajectory", "output/rows"]
+            "front_process", "words", "polar", "tooltable", "output/trajectory", "output/rows"]
 #: Calls whose last bit depends on the CPU: BLAS (vector norms, dot products, matrix
 #: products, LAPACK behind leggauss), numpy's SIMD transcendental loops and libm's
 #: per-CPU variants.
