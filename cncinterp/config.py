@@ -49,7 +49,23 @@ _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
 
 class MachineError(ValueError):
-    """A machine file that cannot be used; the message names the key."""
+    """A machine file (or preset name) that cannot be used. ``message`` names the file and
+    the key; ``key`` is the dotted key at fault ("axes.x.vmax", "plant.x.inertia",
+    "home[1]"), or None where the fault is the file as a whole (unreadable, not TOML, an
+    unknown preset)."""
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.key = key
+
+    def __reduce__(self):
+        return type(self), (self.message, self.key), self.__dict__
+
+
+def key_of(where: str) -> str:
+    """The dotted key of a ``where`` such as "mill.toml: axes.x.vmax" ("axes.x.vmax")."""
+    return where.rpartition(": ")[2]
 
 
 @dataclass(frozen=True)
@@ -102,10 +118,10 @@ def number(value, where: str, lower: str | None = "positive") -> float:
     of the machine file, the plant's table included."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or \
             not math.isfinite(value):
-        raise MachineError(f"{where}: expected a number, got {value!r}")
+        raise MachineError(f"{where}: expected a number, got {value!r}", key_of(where))
     value = float(value)
     if (lower == "positive" and value <= 0.0) or (lower == "non-negative" and value < 0.0):
-        raise MachineError(f"{where}: expected a {lower} number, got {value!r}")
+        raise MachineError(f"{where}: expected a {lower} number, got {value!r}", key_of(where))
     return value
 
 
@@ -115,7 +131,8 @@ def check_keys(table: dict, allowed, where: str):
     unknown = set(table) - set(allowed)
     if unknown:
         source, _, prefix = where.rpartition(": ")
-        raise MachineError(f"{source}: unknown key '{prefix}{sorted(unknown)[0]}'")
+        key = f"{prefix}{sorted(unknown)[0]}"
+        raise MachineError(f"{source}: unknown key '{key}'", key)
 
 
 def _number(value, where: str, positive: bool = True) -> float:
@@ -124,7 +141,8 @@ def _number(value, where: str, positive: bool = True) -> float:
 
 def _vector(value, where: str, n: int) -> np.ndarray:
     if not isinstance(value, list) or len(value) != n:
-        raise MachineError(f"{where}: expected a list of {n} numbers, got {value!r}")
+        raise MachineError(f"{where}: expected a list of {n} numbers, got {value!r}",
+                           key_of(where))
     return np.array([_number(v, f"{where}[{i}]", positive=False) for i, v in enumerate(value)])
 
 
@@ -132,17 +150,18 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
     """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors."""
     check_keys(data, _TOP_KEYS, f"{source}: ")
     if "servo_period" not in data:
-        raise MachineError(f"{source}: missing key 'servo_period'")
+        raise MachineError(f"{source}: missing key 'servo_period'", "servo_period")
     period = _number(data["servo_period"], f"{source}: servo_period")
     axes_table = data.get("axes")
     if not isinstance(axes_table, dict) or not axes_table:
-        raise MachineError(f"{source}: missing table [axes.x], [axes.y]")
+        raise MachineError(f"{source}: missing table [axes.x], [axes.y]", "axes")
     unknown = set(axes_table) - set(AXIS_NAMES)
     if unknown:
-        raise MachineError(f"{source}: unknown axis 'axes.{sorted(unknown)[0]}'")
+        key = f"axes.{sorted(unknown)[0]}"
+        raise MachineError(f"{source}: unknown axis '{key}'", key)
     for required in ("x", "y"):
         if required not in axes_table:
-            raise MachineError(f"{source}: missing table [axes.{required}]")
+            raise MachineError(f"{source}: missing table [axes.{required}]", f"axes.{required}")
     names = tuple(a for a in AXIS_NAMES if a in axes_table)
     vmax, amax, rapid, lo, hi = zip(*(_axis(axes_table[name], name, source) for name in names))
     n = len(names)
@@ -152,19 +171,22 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
     for key, value in (data.get("work_offsets") or {}).items():
         code = key.upper()
         if code not in WORK_OFFSET_CODES:
-            raise MachineError(f"{source}: unknown key 'work_offsets.{key}'")
+            raise MachineError(f"{source}: unknown key 'work_offsets.{key}'",
+                               f"work_offsets.{key}")
         offsets[code] = _vector(value, f"{source}: work_offsets.{key}", n)
     tools = {}
     for key, value in (data.get("tool_lengths") or {}).items():
         if not str(key).isdigit():
-            raise MachineError(f"{source}: tool_lengths key {key!r} is not a tool number")
+            raise MachineError(f"{source}: tool_lengths key {key!r} is not a tool number",
+                               f"tool_lengths.{key}")
         tools[int(key)] = _number(value, f"{source}: tool_lengths.{key}", positive=False)
     plant = data.get("plant", {})
     tool_table = _tools(data.get("tools") or {}, source)
     both = set(tools) & set(tool_table)
     if both:
         raise MachineError(f"{source}: tool {min(both)} is in both [tool_lengths] and [tools] "
-                           f"(give its length as tools.{min(both)}.length)")
+                           f"(give its length as tools.{min(both)}.length)",
+                           f"tools.{min(both)}")
     if "plant" in data:
         from .simulate.plant import plant_from_dict  # it imports this module: load late
         plant_from_dict(plant, period, source)
@@ -177,16 +199,19 @@ def _tools(table: dict, source: str) -> dict:
     out = {}
     for key, entry in table.items():
         if not str(key).isdigit():
-            raise MachineError(f"{source}: tools key {key!r} is not a tool number")
+            raise MachineError(f"{source}: tools key {key!r} is not a tool number",
+                               f"tools.{key}")
         if not isinstance(entry, dict):
-            raise MachineError(f"{source}: tools.{key} must be a table (length, diameter)")
+            raise MachineError(f"{source}: tools.{key} must be a table (length, diameter)",
+                               f"tools.{key}")
         check_keys(entry, _TOOL_KEYS, f"{source}: tools.{key}.")
         length = _number(entry.get("length", 0.0), f"{source}: tools.{key}.length",
                          positive=False)
         diameter = _number(entry.get("diameter", 0.0), f"{source}: tools.{key}.diameter",
                            positive=False)
         if diameter < 0:
-            raise MachineError(f"{source}: tools.{key}.diameter must not be negative")
+            raise MachineError(f"{source}: tools.{key}.diameter must not be negative",
+                               f"tools.{key}.diameter")
         out[int(key)] = {"length": length, "diameter": diameter}
     return out
 
@@ -194,23 +219,25 @@ def _tools(table: dict, source: str) -> dict:
 def _axis(table, name: str, source: str) -> tuple:
     """One ``[axes.<name>]`` table: (vmax mm/s, amax mm/s^2, rapid mm/s, min mm, max mm)."""
     if not isinstance(table, dict):
-        raise MachineError(f"{source}: axes.{name} must be a table")
+        raise MachineError(f"{source}: axes.{name} must be a table", f"axes.{name}")
     check_keys(table, _AXIS_KEYS, f"{source}: axes.{name}.")
     for key in ("vmax", "amax"):
         if key not in table:
-            raise MachineError(f"{source}: missing key 'axes.{name}.{key}'")
+            raise MachineError(f"{source}: missing key 'axes.{name}.{key}'",
+                               f"axes.{name}.{key}")
     v = _number(table["vmax"], f"{source}: axes.{name}.vmax")
     a = _number(table["amax"], f"{source}: axes.{name}.amax")
     r = _number(table.get("rapid", v), f"{source}: axes.{name}.rapid")
     if r > v:
-        raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})")
+        raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})",
+                           f"axes.{name}.rapid")
     lo = _number(table["min"], f"{source}: axes.{name}.min", positive=False) \
         if "min" in table else -math.inf
     hi = _number(table["max"], f"{source}: axes.{name}.max", positive=False) \
         if "max" in table else math.inf
     if lo >= hi:
         raise MachineError(f"{source}: axes.{name}.min ({lo}) must be below axes.{name}.max "
-                           f"({hi})")
+                           f"({hi})", f"axes.{name}.min")
     return v, a, r, lo, hi
 
 

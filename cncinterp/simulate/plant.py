@@ -29,7 +29,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from ..config import MachineError, check_keys, number
+from ..config import MachineError, check_keys, key_of, number
 
 #: Table 3.2 of the thesis: the X and Y axes of the experimental table.
 TABLE_3_2 = {
@@ -113,13 +113,13 @@ def plant_from_dict(table: dict, period: float, source: str = "machine") -> Plan
     """Build the plant from a ``[plant]`` table (SI units); missing keys take Table 3.2's
     values, unknown keys are errors naming the key."""
     if not isinstance(table, dict):
-        raise MachineError(f"{source}: plant must be a table")
+        raise MachineError(f"{source}: plant must be a table", "plant")
     check_keys(table, _TOP_KEYS, f"{source}: plant.")
     axes = []
     for name in ("x", "y"):
         sub = table.get(name, {})
         if not isinstance(sub, dict):
-            raise MachineError(f"{source}: plant.{name} must be a table")
+            raise MachineError(f"{source}: plant.{name} must be a table", f"plant.{name}")
         check_keys(sub, _AXIS_KEYS, f"{source}: plant.{name}.")
         defaults = AxisPlant(**TABLE_3_2[name])
         values = {f.name: _value(sub, f.name, f"{source}: plant.{name}.{f.name}",
@@ -138,11 +138,13 @@ def _encoder_counts(table, where, default) -> int:
     """Counts per revolution from ``encoder_counts`` or ``encoder_lines`` (x ``QUADRATURE``),
     whichever ``table`` gives (not both)."""
     if "encoder_counts" in table and "encoder_lines" in table:
-        raise MachineError(f"{where}: give encoder_lines or encoder_counts, not both")
+        raise MachineError(f"{where}: give encoder_lines or encoder_counts, not both",
+                           f"{key_of(where)}.encoder_lines")
     key = "encoder_lines" if "encoder_lines" in table else "encoder_counts"
     v = _value(table, key, f"{where}.{key}", default)
     if v != int(v):
-        raise MachineError(f"{where}.{key} must be a whole number, got {v!r}")
+        raise MachineError(f"{where}.{key} must be a whole number, got {v!r}",
+                           f"{key_of(where)}.{key}")
     return int(v) * (QUADRATURE if key == "encoder_lines" else 1)
 
 
