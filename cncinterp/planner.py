@@ -24,6 +24,7 @@ time and sample count exactly) and takes the other figures from the guarded knot
 from __future__ import annotations
 
 import math
+from contextlib import closing
 from dataclasses import dataclass
 
 import numpy as np
@@ -395,7 +396,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
-    method; ``sink(positions)`` and ``observer(positions, lines)`` see each written chunk (mm);
+    method; ``sink(positions)`` and ``observer(positions, lines)`` see each written chunk (mm;
+    the sink also the one row of a program without motion);
     ``timeloss`` (default a new ``timeloss.TimeLoss``) splits the cycle time ("time_lost").
     The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
     and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
@@ -404,12 +406,37 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     each record it receives (the CLI raises a signal noted there). ``text_thread``: the CSV
     text is formatted and written by a thread of its own where it can be (output.rows.
     RowStream; the CLI turns it off on a busy machine). Raises gcode.GCodeError."""
+    if time_only and (stream, sink, observer) != (None, None, None):
+        raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
+    chunks = plan_chunks(lines, machine, stream, corner_tol, tolerance, smoother, timeloss,
+                         program_dir, subroutine_path, block_delete, exact, feed_override,
+                         time_only, processes, poll, text_thread)
+    with closing(chunks):                  # an error of sink or observer stops the plan
+        while True:
+            try:
+                written, line, moving = next(chunks)
+            except StopIteration as done:
+                return done.value
+            if sink is not None:
+                sink(written)
+            if observer is not None and moving:
+                observer(written, line)
+
+
+def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
+                tolerance: float = 0.0, smoother: str = "adaptive", timeloss=None,
+                program_dir=None, subroutine_path=(), block_delete=False, exact=False,
+                feed_override=1.0, time_only=False, processes: int = 1, poll=None,
+                text_thread: bool = True):
+    """``plan_program`` as a generator: yields ``(written, line, moving)`` after each chunk
+    is written (``written`` (m, d) mm as the CSV has them, ``line`` (m,), ``moving`` False
+    only for the one row of a program without motion) and returns the summary dict
+    (``StopIteration.value``). Closing it early stops the plan: the front's process ends and
+    the rows not yet written are dropped. The keywords are plan_program's."""
     from .output import TrajectoryWriter
     from .smooth import SMOOTHERS
     from .timeloss import TimeLoss
 
-    if time_only and (stream, sink, observer) != (None, None, None):
-        raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
     writer = TrajectoryWriter(stream, machine, threaded=text_thread)
@@ -430,13 +457,14 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
             for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
                 written = writer.write(pos, line)
                 tl.add(written, line)
-                if sink is not None:
-                    sink(written)
-                if observer is not None:
-                    observer(written, line)
+                yield written, line, True
         finally:
             front.close()
-        warnings = _no_motion(writer, machine, sink)
+        if not writer.j:
+            yield _no_motion(writer, machine), np.zeros(1, np.int64), False
+            warnings = [NO_MOTION]
+        else:
+            warnings = []
     except BaseException:
         writer.close(abandon=True)          # the rows not written yet are dropped
         raise
@@ -489,11 +517,10 @@ def _path_deviation(band, corners) -> dict:
     return {"used": band.max_deviation, "allowed": band.max_allowed}
 
 
-def _no_motion(writer, machine, sink) -> list:
-    """For a program without motion, write one row at the start position; the warnings."""
-    if writer.j:
-        return []
-    written = writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
-    if sink is not None:
-        sink(written)
-    return ["the program has no motion: the trajectory is one row at the start"]
+#: The summary's warning for a program without motion.
+NO_MOTION = "the program has no motion: the trajectory is one row at the start"
+
+
+def _no_motion(writer, machine):
+    """For a program without motion, the one row written at the start position (mm)."""
+    return writer.write(np.zeros((1, machine.n_axes)), np.zeros(1, np.int64))
