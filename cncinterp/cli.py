@@ -188,10 +188,10 @@ def _check_outputs(*paths):
 
 
 def _machine(machine_file, preset_name):
+    from .runner import load_machine
+
     try:
-        if machine_file:
-            return config.load_machine(machine_file)
-        return config.preset(preset_name)
+        return load_machine(machine_file or None, None if machine_file else preset_name)
     except config.MachineError as exc:
         raise _Failure(f"{exc}") from None
 
@@ -301,7 +301,7 @@ def main():
 
 
 def _remember(ctx, param, value):
-    """Keep an option for the planner's keywords (``_macro_options``) in the context."""
+    """Keep an option for the planner (``_plan_options``) in the context."""
     ctx.meta[param.name] = value
     return value
 
@@ -363,17 +363,21 @@ _SUBROUTINE_PATH = click.option(
          "DIR1:DIR2.")
 
 
-def _macro_options(program, subroutine_path):
-    """The macro layer's keywords for planner.plan_program: the program's folder (none for
-    stdin) and the --subroutine-path folders."""
+def _plan_options(program, subroutine_path, tolerance=0.0, smoother="adaptive"):
+    """The api.PlanOptions of the command's options: the program's folder (none for stdin),
+    the --subroutine-path folders, the planner's options kept by ``_remember``."""
+    from .runner import PlanOptions
+
     folder = None if program == "-" else os.path.dirname(os.path.abspath(program))
     dirs = [d for item in subroutine_path for d in item.split(os.pathsep) if d]
     meta = click.get_current_context().meta
-    return {"program_dir": folder, "subroutine_path": dirs,
-            "block_delete": meta.get("block_delete", False), "exact": meta.get("exact", False),
-            "feed_override": meta.get("feed_override", 100.0) / 100.0,
-            "processes": _processes(program, meta.get("processes", "auto")),
-            "text_thread": not _busy(), "poll": _check_signals}
+    return PlanOptions(tolerance=tolerance, smoother=smoother,
+                       exact=meta.get("exact", False),
+                       feed_override=meta.get("feed_override", 100.0) / 100.0,
+                       block_delete=meta.get("block_delete", False),
+                       subroutine_path=tuple(dirs), program_dir=folder,
+                       processes=_processes(program, meta.get("processes", "auto")),
+                       text_thread=not _busy(), poll=_check_signals)
 
 
 def _processes(program, choice) -> int:
@@ -435,7 +439,7 @@ _TIME_ONLY_HELP = (
 def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet,
          subroutine_path, time_only):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""
-    from .planner import plan_program
+    from .runner import run_plan
 
     if time_only:
         if click.get_current_context().get_parameter_source("output").name != "DEFAULT":
@@ -449,10 +453,10 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
     try:
         with _progress(size, quiet, "planning") as progress:
             summary = _produce(output, lambda out: _parquet_or(
-                output, out, lambda out: plan_program(
-                _lines(stream, name, progress), machine, out, tolerance=tolerance,
-                smoother=smoother, time_only=time_only,
-                **_macro_options(program, subroutine_path))), name, summary_file)
+                output, out, lambda out: run_plan(
+                    _lines(stream, name, progress), machine, out,
+                    _plan_options(program, subroutine_path, tolerance, smoother),
+                    time_only=time_only)), name, summary_file)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()
@@ -587,8 +591,9 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     by plan (recognised by its header), or - for stdin."""
     from itertools import chain
 
+    from .runner import controller_and_plant, run_plan, simulation_summary
     from .output import ErrorsWriter, coarsest_resolution, is_trajectory_header, read_trajectory
-    from .simulate import Simulator, get_controller, load_plant
+    from .simulate import Simulator
 
     _check_outputs(output, summary_file)
     _check_summary_target(output, summary_file)
@@ -597,8 +602,7 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     first = stream.readline()
     info, rows, machine, warnings = _file_machine(first, stream, name, machine, machine_file)
     try:
-        plant = load_plant(machine)
-        controller = get_controller(controller_name)
+        plant, controller = controller_and_plant(machine, controller_name)
     except config.MachineError as exc:
         raise _Failure(f"{exc}") from None
 
@@ -612,19 +616,13 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
                                              coarsest_resolution(info or machine)):
                     sim.push(xy)
             else:
-                from .planner import plan_program        # only for a G-code input
-
                 lines = _lines(chain([first], stream), name, progress)
-                plan_summary = plan_program(
-                    lines, machine, None, tolerance=tolerance, smoother=smoother,
-                    sink=sim.push, **_macro_options(input_file, subroutine_path))
+                plan_summary = run_plan(
+                    lines, machine, None,
+                    _plan_options(input_file, subroutine_path, tolerance, smoother),
+                    sink=sim.push)
             summary = sim.finish()
-        summary["input"] = "trajectory CSV" if plan_summary is None else "G-code"
-        summary["simulated_axes"] = ["x", "y"]
-        if plan_summary is not None:
-            summary["plan"] = plan_summary
-        summary["warnings"] = warnings + (plan_summary or {}).get("warnings", [])
-        return summary
+        return simulation_summary(summary, plan_summary, warnings)
 
     _run_and_report(output, work, name, summary_file, stream, quiet, _simulation_summary)
 
@@ -733,9 +731,9 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
     machine = _machine(machine_file, preset_name)
     controller = plant = None
     if controller_name:
-        from .simulate import get_controller, load_plant
+        from .runner import controller_and_plant
         try:
-            plant, controller = load_plant(machine), get_controller(controller_name)
+            plant, controller = controller_and_plant(machine, controller_name)
         except config.MachineError as exc:
             raise _Failure(f"{exc}") from None
     stream, name, size = _open_input(program)
@@ -745,9 +743,9 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
 
     def work(out):
         with _progress(size, quiet, "reporting") as progress:
-            data = collect(_lines(stream, name, progress), machine, options, tolerance,
-                           smoother, controller, plant,
-                           **_macro_options(program, subroutine_path))
+            keywords = _plan_options(program, subroutine_path, tolerance, smoother).keywords()
+            data = collect(_lines(stream, name, progress), machine, options,
+                           controller=controller, plant=plant, **keywords)
         (write_png if kind == "png" else write_html)(data, out)
         if data.simulation is None:
             return data.summary

@@ -219,7 +219,7 @@ def test_auto_keeps_one_process_while_the_other_cpus_are_busy(tmp_path, monkeypa
         assert cli._processes(str(program), "2") == 2
         for others, thread in ((0, True), (1, False)):   # the CSV thread follows the load
             monkeypatch.setattr(cli, "_others_running", lambda n=others: n)
-            assert cli._macro_options(str(program), ())["text_thread"] is thread
+            assert cli._plan_options(str(program), ()).text_thread is thread
     assert cli._others_running() >= 0
 
 

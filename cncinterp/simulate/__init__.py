@@ -16,7 +16,14 @@ the biaxial table, one module per job.
 - loop.py: the compiled closed loop;
 - contour.py: the contour error, the signed shortest distance to the reference path;
 - simulator.py: streaming the reference through all of it, block by block.
+
+Called, this package is the API's ``cncinterp.simulate`` (api.simulate): ``import
+cncinterp.simulate`` binds the name ``cncinterp.simulate`` to the package, so the package
+itself takes the call.
 """
+
+import sys
+import types
 
 from .contour import contour_errors
 from .controllers import CONTROLLERS, Controller, get_controller
@@ -26,3 +33,14 @@ from .simulator import BLOCK, CONTOUR_HORIZON, Simulator
 
 __all__ = ["BLOCK", "CONTOUR_HORIZON", "CONTROLLERS", "Controller", "Plant", "Simulator",
            "contour_errors", "get_controller", "load_plant", "path_frame", "plant_from_dict"]
+
+
+class _Simulate(types.ModuleType):
+    """This package's type: a module that, called, runs api.simulate."""
+
+    def __call__(self, *args, **kwargs):
+        from ..api import simulate
+        return simulate(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _Simulate
