@@ -21,7 +21,7 @@ _HOMES = {
     "TrajectoryFormatError": "output",
 }
 
-__all__ = sorted([*_HOMES, "simulate"])
+__all__ = [*sorted(_HOMES), "simulate"]
 
 
 def __getattr__(name):

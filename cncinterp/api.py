@@ -173,7 +173,7 @@ def _program_lines(program, text):
         return read_lines(io.BytesIO(text.encode("utf-8", "surrogateescape")), "<text>"), \
             None, None
     if isinstance(program, (str, os.PathLike)):
-        f = open(program, "rb")
+        f = open(program, "rb")             # noqa: SIM115 (PlanBlocks.close closes it)
         return read_lines(f, str(program)), f, os.path.dirname(os.path.abspath(program))
     return ((n, str(s).rstrip("\r\n")) for n, s in enumerate(program, start=1)), None, None
 

@@ -591,8 +591,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     by plan (recognised by its header), or - for stdin."""
     from itertools import chain
 
-    from .runner import controller_and_plant, run_plan, simulation_summary
     from .output import ErrorsWriter, coarsest_resolution, is_trajectory_header, read_trajectory
+    from .runner import controller_and_plant, run_plan, simulation_summary
     from .simulate import Simulator
 
     _check_outputs(output, summary_file)

@@ -10,9 +10,9 @@ import pytest
 from click.testing import CliRunner
 
 import cncinterp
-from cncinterp.runner import PlanOptions, load_machine
 from cncinterp.cli import main
 from cncinterp.config import DEFAULT_PRESET, preset
+from cncinterp.runner import PlanOptions, load_machine
 
 from .conftest import SAMPLES
 
@@ -113,13 +113,13 @@ def test_program_error_carries_its_line():
 @pytest.mark.parametrize("toml, key", [
     ('servo_period = 4e-5\n[axes.x]\nvmax = -1\namax = 5000\n[axes.y]\nvmax = 1\namax = 1\n',
      "axes.x.vmax"),
-    ('servo_period = 4e-5\n[axes.x]\nvmax = 1\namax = 1\nspeed = 2\n[axes.y]\nvmax = 1\n'
-     'amax = 1\n', "axes.x.speed"),
+    (('servo_period = 4e-5\n[axes.x]\nvmax = 1\namax = 1\nspeed = 2\n[axes.y]\nvmax = 1\n'
+      'amax = 1\n'), "axes.x.speed"),
     ('[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\namax = 1\n', "servo_period"),
-    ('servo_period = 4e-5\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\namax = 1\n'
-     '[plant.x]\ninertia = 0\n', "plant.x.inertia"),
-    ('servo_period = 4e-5\nhome = [0, "a"]\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\n'
-     'amax = 1\n', "home[1]"),
+    (('servo_period = 4e-5\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\namax = 1\n'
+      '[plant.x]\ninertia = 0\n'), "plant.x.inertia"),
+    (('servo_period = 4e-5\nhome = [0, "a"]\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\n'
+      'vmax = 1\namax = 1\n'), "home[1]"),
 ])
 def test_machine_error_carries_its_key(tmp_path, toml, key):
     path = tmp_path / "m.toml"
@@ -163,7 +163,6 @@ def test_import_is_lazy():
             "('numpy', 'cncinterp.'))], sorted(sys.modules); import cncinterp.simulate; "
             "assert callable(cncinterp.simulate) and cncinterp.plan and cncinterp.Trajectory")
     subprocess.run([sys.executable, "-c", code], check=True)
-    with pytest.raises(AttributeError):
-        cncinterp.no_such_name
+    assert not hasattr(cncinterp, "no_such_name")
     assert set(cncinterp.__all__) <= set(dir(cncinterp))
     assert PlanOptions().keywords()["feed_override"] == 1.0

@@ -83,9 +83,9 @@ def test_cited_name_exists(page, line, name):
 def test_readme_example_prints_what_it_shows():
     """README's ```python block, run, prints its ```text block."""
     text = (ROOT / "README.md").read_text()
-    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
-    shown = re.search(r"```python\n.*?```\n\nprints\n\n```text\n(.*?)```", text, re.S).group(1)
+    code = re.search(r"```python\n(.*?)```", text, re.DOTALL).group(1)
+    shown = re.search(r"```python\n.*?```\n\nprints\n\n```text\n(.*?)```", text, re.DOTALL).group(1)
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        exec(compile(code.replace('"samples/', f'"{ROOT}/samples/'), "README.md", "exec"), {})
+        exec(compile(code.replace('"samples/', f'"{ROOT}/samples/'), "README.md", "exec"), {})  # noqa: S102
     assert out.getvalue() == shown
