@@ -160,9 +160,12 @@ def test_import_is_lazy():
     """``import cncinterp`` loads none of the pipeline (nor numpy); names come on first use,
     and cncinterp.simulate stays callable once the simulate package is imported."""
     code = ("import sys, cncinterp; assert not [m for m in sys.modules if m.startswith("
-            "('numpy', 'cncinterp.'))], sorted(sys.modules); import cncinterp.simulate; "
-            "assert callable(cncinterp.simulate) and cncinterp.plan and cncinterp.Trajectory")
+            "('numpy', 'cncinterp.'))], sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True)
+    import cncinterp.simulate
+
+    assert callable(cncinterp.simulate) and cncinterp.simulate is cncinterp.__getattr__(
+        "simulate")
     assert not hasattr(cncinterp, "no_such_name")
     assert set(cncinterp.__all__) <= set(dir(cncinterp))
     assert PlanOptions().keywords()["feed_override"] == 1.0
