@@ -291,6 +291,9 @@ def _human_summary(s: dict) -> str:
     if "time_lost" in s:
         from .timeloss import describe
         rows += describe(s["time_lost"])
+    if "outside_motion" in s:
+        from .machine_times import describe as describe_outside
+        rows += describe_outside(s["outside_motion"])
     return "\n".join(rows)
 
 

@@ -12,6 +12,9 @@ acceleration, carrying the spindle); the thesis's biaxial tables with the limits
 Tables 3.2, 4.1 and 5.1, all at a 25 kHz servo rate; a 1 kHz hobby router (issue 8's
 test machine) and a 1 kHz industrial mill (catalogue figures of a small vertical machining
 centre: 24 m/min rapids and about 0.4 g on X and Y, 0.3 g on Z).
+
+An optional ``[times]`` table gives the seconds the machine rests outside motion
+(``tool_change``, ``spindle_start``, ``spindle_stop``, ``pause``; machine_times.py).
 """
 
 from __future__ import annotations
@@ -43,7 +46,10 @@ PRESETS = {
 DEFAULT_PRESET = "table5.1-xyz"
 
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "tools",
-             "plant"}
+             "plant", "times"}
+#: The keys of the ``[times]`` table: seconds the machine rests for each M6, M3/M4 from a
+#: stopped spindle, M5 of a turning one, M0/M1 (machine_times.py).
+TIME_KINDS = ("tool_change", "spindle_start", "spindle_stop", "pause")
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
@@ -62,6 +68,8 @@ class Machine:
     last axis by G43). ``plant`` keeps the raw ``[plant]`` table for the simulator.
     ``tools`` maps a tool number to ``{"length": mm, "diameter": mm}`` (the ``[tools]``
     table; ``[tool_lengths]`` is its older form with lengths only).
+    ``times`` is the ``[times]`` table (kind -> s, the kinds of TIME_KINDS it gives), None
+    without one.
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
     """
@@ -79,6 +87,7 @@ class Machine:
     travel_min: np.ndarray = None
     travel_max: np.ndarray = None
     tools: dict = field(default_factory=dict)
+    times: dict | None = None
 
     def __post_init__(self):
         n = len(self.axes)
@@ -169,7 +178,17 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         from .simulate.plant import plant_from_dict  # it imports this module: load late
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
-                   offsets, tools, plant, np.array(lo), np.array(hi), tool_table)
+                   offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
+                   _times(data["times"], source) if "times" in data else None)
+
+
+def _times(table, source: str) -> dict:
+    """The ``[times]`` table: kind -> seconds (>= 0) for the kinds it gives."""
+    if not isinstance(table, dict):
+        raise MachineError(f"{source}: times must be a table")
+    check_keys(table, TIME_KINDS, f"{source}: times.")
+    return {k: number(table[k], f"{source}: times.{k}", "non-negative")
+            for k in TIME_KINDS if k in table}
 
 
 def _tools(table: dict, source: str) -> dict:

@@ -354,6 +354,7 @@ class Front:
 
     def __init__(self, lines, machine, program_side, options: dict):
         self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
+        self.outside = None                # machine_times.OutsideMotion with a [times] table
 
     def records(self):
         from .band import BandReport
@@ -367,8 +368,13 @@ class Front:
         self.corners, self.band = CornerReport(), BandReport()
         source = self.side.lines(expand(self.lines, params, o["program_dir"],
                                         o["subroutine_path"], o["block_delete"]))
+        program = self.interp.run(source, expanded=True)
+        if self.machine.times is not None:
+            from .machine_times import OutsideMotion
+            self.outside = OutsideMotion(self.machine.times)
+            program = self.outside.wrap(program, self.interp)
         shaped = _band_and_corners(
-            self.interp.run(source, expanded=True), self.machine,
+            program, self.machine,
             0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
             self.corners, o["exact"], o["feed_override"])
         yield from nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
@@ -380,10 +386,12 @@ class Front:
         """Nothing to stop (ForkedFront's stops its process)."""
 
     def reports(self) -> dict:
-        """The interpreter's events and path tolerance, the smoother's and band's reports."""
+        """The interpreter's events and path tolerance, the smoother's and band's reports,
+        and with a [times] table the time outside motion (machine_times.py)."""
         return {"events": [{"line": e.line, "word": e.word} for e in self.interp.events],
                 "path_tolerance": self.interp.path_tolerance,
-                "corners": self.corners, "band": self.band}
+                "corners": self.corners, "band": self.band,
+                "outside_motion": None if self.outside is None else self.outside.summary()}
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
@@ -447,7 +455,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         exact_corner_tolerance_mm=corner_tol, program_path_tolerance_mm=rep["path_tolerance"],
         smoother=smoother, tolerance_default_mm=tolerance,
         **_stage_figures(rep["corners"], rep["band"], stats), time_lost=tl.summary(),
-        **({"time_only": True} if time_only else {}))
+        **({"time_only": True} if time_only else {}),
+        **({} if rep["outside_motion"] is None else {"outside_motion": rep["outside_motion"]}))
 
 
 def _stage_figures(corners, band, stats) -> dict:

@@ -348,6 +348,15 @@ def _line_rows(split):
             for w in split["worst_lines"]]
 
 
+def _outside_rows(summary):
+    """The ``[times]`` rows: kind, count, seconds each ("not timed" without one), in all."""
+    from .machine_times import NAMES
+
+    kinds = summary["outside_motion"]["kinds"]
+    return [[NAMES[k][1], v["count"], "not timed" if v["each_s"] is None else f"{v['each_s']:g}",
+             f"{v['time_s']:.3f}"] for k, v in kinds.items()]
+
+
 def _machine_rows(data):
     m = data.machine
     rows = [["servo period", f"{m.servo_period:g} s ({1 / m.servo_period:g} Hz)"]]
@@ -385,6 +394,9 @@ def write_html(data: ReportData, stream):
             parts += ["<h2>Lines that lose the most time</h2>",
                       _table(["line", "text", "time (s)", "at feed (s)", "lost (s)",
                               "length (mm)", "feed (mm/s)"], _line_rows(split), text_col=1)]
+    if "outside_motion" in s:
+        parts += ["<h2>Time outside motion</h2>",
+                  _table(["kind", "count", "each (s)", "time (s)"], _outside_rows(s))]
     parts += ["<h2>Machine and options</h2>",
               _table(["", ""], _machine_rows(data), text_col=1), "</body></html>\n"]
     stream.write("\n".join(parts).encode())
@@ -413,6 +425,9 @@ def write_png(data: ReportData, stream, dpi: int = 100):
     rows = [f"{'line':>6}  {'lost (s)':>9}  text"] + [
         f"{w['line']:>6}  {w['lost_s']:9.4f}  {(w['text'] or '')[:70]}"
         for w in split["worst_lines"]]
+    if "outside_motion" in s:
+        from .machine_times import describe
+        rows += [""] + describe(s["outside_motion"])
     ax["lines"].axis("off")
     ax["lines"].text(0.0, 1.0, "Lines that lose the most time\n" + "\n".join(rows),
                      va="top", family="monospace", fontsize="small",
