@@ -759,6 +759,44 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
     _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
 
 
+@main.group()
+def machine():
+    """Machine files: ``machine import`` reads one from a controller's settings."""
+
+
+@machine.command("import")
+@click.argument("settings_file", metavar="FILE")
+@click.option("--from", "fmt", required=True, type=click.Choice(["grbl", "linuxcnc", "klipper"]),
+              help="FILE's format: grbl's $$ dump, a LinuxCNC INI, Klipper's printer.cfg.")
+@click.option("-o", "--output", default="-", show_default=True,
+              help="Machine TOML file to write (- for stdout).")
+def machine_import(settings_file, fmt, output):
+    """Write a machine file from a controller's own settings FILE, each value commented with
+    the setting it came from (or the default it took)."""
+    from .machine_import import SettingsError, import_machine
+
+    _check_outputs(output)
+    try:
+        text = import_machine(settings_file, fmt)
+    except SettingsError as exc:
+        raise _Failure(str(exc)) from None
+    _write_text(output, text)
+
+
+def _write_text(output, text):
+    """``text`` to stdout (-) or atomically to the file ``output``; an OS error one line."""
+    from .output import atomic_output
+
+    try:
+        if output == "-":
+            click.echo(text, nl=False)
+            return
+        with atomic_output(output) as f:
+            f.write(text.encode())
+    except OSError as exc:
+        raise _Failure(f"{output}: {exc.strerror or exc}") from None
+
+
 @main.command()
 def presets():
     """List the built-in machines (--preset NAME) and their limits."""

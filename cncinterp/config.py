@@ -46,10 +46,23 @@ PRESETS = {
 DEFAULT_PRESET = "table5.1-xyz"
 
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "tools",
-             "plant", "times"}
+             "plant", "times", "controller"}
 #: The keys of the ``[times]`` table: seconds the machine rests for each M6, M3/M4 from a
 #: stopped spindle, M5 of a turning one, M0/M1 (machine_times.py).
 TIME_KINDS = ("tool_change", "spindle_start", "spindle_stop", "pause")
+#: The ``[controller.<name>]`` tables: another controller's planner settings, for
+#: ``cncinterp estimate --like <name>`` (cncinterp.peers) and written by ``machine import``:
+#: grbl's $11, $12 (mm) and planner buffer (blocks); LinuxCNC's MAX_JERK per axis
+#: (mm/s^3, recorded: not planned yet); Klipper's [printer] limits (mm/s, mm/s^2) and corner
+#: settings. The key -> "positive", "non-negative" or "axes" (a table of axis -> number > 0).
+CONTROLLER_KEYS = {
+    "grbl": {"junction_deviation": "non-negative", "arc_tolerance": "positive",
+             "planner_blocks": "positive"},
+    "linuxcnc": {"max_jerk": "axes"},
+    "klipper": {"max_velocity": "positive", "max_accel": "positive",
+                "max_z_velocity": "positive", "max_z_accel": "positive",
+                "minimum_cruise_ratio": "non-negative", "square_corner_velocity": "non-negative"},
+}
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
@@ -69,7 +82,8 @@ class Machine:
     ``tools`` maps a tool number to ``{"length": mm, "diameter": mm}`` (the ``[tools]``
     table; ``[tool_lengths]`` is its older form with lengths only).
     ``times`` is the ``[times]`` table (kind -> s, the kinds of TIME_KINDS it gives), None
-    without one.
+    without one. ``controller`` maps a controller name to its ``[controller.<name>]``
+    settings (CONTROLLER_KEYS).
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
     """
@@ -88,6 +102,7 @@ class Machine:
     travel_max: np.ndarray = None
     tools: dict = field(default_factory=dict)
     times: dict | None = None
+    controller: dict = field(default_factory=dict)
 
     def __post_init__(self):
         n = len(self.axes)
@@ -179,7 +194,32 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
                    offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
-                   _times(data["times"], source) if "times" in data else None)
+                   _times(data["times"], source) if "times" in data else None,
+                   _controllers(data.get("controller", {}), source))
+
+
+def _controllers(table, source: str) -> dict:
+    """The ``[controller.<name>]`` tables, checked against CONTROLLER_KEYS."""
+    if not isinstance(table, dict):
+        raise MachineError(f"{source}: controller must be a table")
+    check_keys(table, CONTROLLER_KEYS, f"{source}: controller.")
+    out = {}
+    for name, settings in table.items():
+        where = f"{source}: controller.{name}"
+        if not isinstance(settings, dict):
+            raise MachineError(f"{where} must be a table")
+        kinds = CONTROLLER_KEYS[name]
+        check_keys(settings, kinds, f"{where}.")
+        out[name] = {}
+        for key, value in settings.items():
+            if kinds[key] != "axes":
+                out[name][key] = number(value, f"{where}.{key}", kinds[key])
+                continue
+            if not isinstance(value, dict):
+                raise MachineError(f"{where}.{key} must be a table of axis = number")
+            check_keys(value, AXIS_NAMES, f"{where}.{key}.")
+            out[name][key] = {a: number(v, f"{where}.{key}.{a}") for a, v in value.items()}
+    return out
 
 
 def _times(table, source: str) -> dict:
