@@ -759,6 +759,68 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
     _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
 
 
+@main.command()
+@click.argument("program")
+@click.option("--like", required=True, type=click.Choice(["grbl", "linuxcnc", "klipper"]),
+              help="The controller whose planner's time is estimated.")
+@click.option("--settings", "settings_file", metavar="FILE",
+              help="The controller's own settings (grbl's $$ dump, a LinuxCNC INI, Klipper's "
+                   "printer.cfg, as machine import reads them): the limits and the "
+                   "controller's settings, instead of --machine.")
+@click.option("--machine", "machine_file",
+              help="Machine TOML file (limits, [times], [controller.<name>]).")
+@click.option("--preset", "preset_name", default=config.DEFAULT_PRESET, show_default=True,
+              type=click.Choice(sorted(config.PRESETS)),
+              help="Built-in machine when neither --machine nor --settings is given.")
+@click.option("--summary", "summary_file", help="Write the figures as JSON (- for stdout).")
+@click.option("--tolerance", default=0.0, show_default=True, type=_TOLERANCE,
+              help="Corner tolerance (mm) where the program sets no G64 P: cncinterp's, and "
+                   "LinuxCNC's G64 P.")
+@click.option("--planner-blocks", type=click.IntRange(min=0), default=None,
+              help="grbl's planner buffer (BLOCK_BUFFER_SIZE; 0: unlimited). Default: the "
+                   "machine file's controller.grbl.planner_blocks, else 16.")
+@click.option("-q", "--quiet", is_flag=True, help="No text on stderr.")
+@_SUBROUTINE_PATH
+def estimate(program, like, settings_file, machine_file, preset_name, summary_file, tolerance,
+             planner_blocks, quiet, subroutine_path):
+    """The time the LIKE controller's planner takes on PROGRAM, beside cncinterp's plan on
+    the same limits, with the difference split as the summary splits time."""
+    from .peers.blocks import Unsupported
+    from .peers.estimate import describe
+    from .peers.estimate import estimate as run_estimate
+
+    _check_outputs(summary_file)
+    if settings_file and machine_file:
+        raise _Failure("give --machine or --settings, not both")
+    machine = _settings_machine(settings_file, like) if settings_file else \
+        _machine(machine_file, preset_name)
+    stream, name, size = _open_input(program)
+    _short_program(stream, size)
+    try:
+        summary = _produce(None, lambda _: run_estimate(
+            _lines(stream, name, None), machine, like, tolerance=tolerance,
+            planner_blocks=planner_blocks, **_macro_options(program, subroutine_path)),
+            name, summary_file)
+    except Unsupported as exc:
+        raise _Failure(f"{name}:{exc.line}: {like}: {exc.message}") from None
+    finally:
+        if stream is not sys.stdin.buffer:
+            stream.close()
+    _report(summary["plan"], name, None if quiet else "\n".join(describe(summary)))
+
+
+def _settings_machine(path, fmt):
+    """The machine a controller's settings file describes (machine import's reading)."""
+    import tomllib
+
+    from .machine_import import SettingsError, import_machine
+
+    try:
+        return config.machine_from_dict(tomllib.loads(import_machine(path, fmt)), str(path))
+    except (SettingsError, config.MachineError) as exc:
+        raise _Failure(str(exc)) from None
+
+
 @main.group()
 def machine():
     """Machine files: ``machine import`` reads one from a controller's settings."""

@@ -61,7 +61,8 @@ CONTROLLER_KEYS = {
     "linuxcnc": {"max_jerk": "axes"},
     "klipper": {"max_velocity": "positive", "max_accel": "positive",
                 "max_z_velocity": "positive", "max_z_accel": "positive",
-                "minimum_cruise_ratio": "non-negative", "square_corner_velocity": "non-negative"},
+                "minimum_cruise_ratio": "non-negative", "square_corner_velocity": "non-negative",
+                "arc_resolution": "positive"},
 }
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}

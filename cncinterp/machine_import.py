@@ -19,8 +19,9 @@ mm/s^2 (grbl's mm/min rates are divided by 60; a LinuxCNC inch configuration is 
   planner does not use jerk yet); [TRAJ] LINEAR_UNITS (inch configurations are converted).
 - Klipper (printer.cfg): [printer] max_velocity, max_accel (toolhead limits, used for X and
   Y), max_z_velocity, max_z_accel, minimum_cruise_ratio, square_corner_velocity (to
-  ``[controller.klipper]``); [stepper_x] (y, z) position_min, position_max. Klipper needs
-  max_velocity, max_accel and position_max: a file without them is refused.
+  ``[controller.klipper]``), [gcode_arcs] resolution; [stepper_x] (y, z) position_min,
+  position_max. Klipper needs max_velocity, max_accel and position_max: a file without them
+  is refused.
 Stepper firmware (grbl, Klipper) has no servo period: the file gets 1 ms, and says so.
 Anything unreadable raises SettingsError(path, line, message).
 """
@@ -260,6 +261,8 @@ def read_klipper(text: str, path) -> Imported:
     controller = {"max_velocity": v, "max_accel": a, "max_z_velocity": vz, "max_z_accel": az}
     for key, default in KLIPPER_DEFAULTS.items():
         controller[key] = number("printer", key, default)
+    if cfg.has_section("gcode_arcs"):
+        controller["arc_resolution"] = number("gcode_arcs", "resolution", 1.0)
     notes = ["Klipper limits the toolhead's speed and acceleration along the path; cncinterp "
              "limits each axis, so on a diagonal it may go up to sqrt(2) faster"]
     return Imported("klipper", Value(STEPPER_PERIOD, "Klipper steps without a servo period: "

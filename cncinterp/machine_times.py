@@ -51,7 +51,7 @@ class OutsideMotion:
             self.spindle_on = False
         return kinds
 
-    def _rests(self, events) -> list:
+    def rests(self, events) -> list:
         """Stops for the new interpreter ``events`` (motion_types.Event)."""
         out = []
         for event in events:
@@ -73,7 +73,7 @@ class OutsideMotion:
         for item in items:
             events = interp.events
             if len(events) > self._seen:
-                yield from self._rests(events[self._seen:])
+                yield from self.rests(events[self._seen:])
                 self._seen = len(events)
             if isinstance(item, Stop) and item.reason in PAUSE_REASONS:
                 item = self.pause(item)
