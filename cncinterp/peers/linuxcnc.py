@@ -19,7 +19,8 @@ mm/s^2, _d mm.
   A move left shorter than 4 servo periods at the blend speed is consumed into the arc.
   Straight joins (within 1e-6 rad) pass without an arc; reversals stop.
 - A corner tolerance of 0 (G61, G64 P0, or the default tolerance 0 where the program sets
-  none, as cncinterp reads it) stops at every join: LinuxCNC's exact-path mode.
+  none, as cncinterp reads it) stops at every join that is not collinear: LinuxCNC's
+  exact-path mode.
 - G2/G3 arcs are one segment each (helices and several turns too): speed at most
   sqrt(a_n R) and the plane's axis limits, tangential acceleration a_max sqrt(1 - (v^2 / R /
   a_max)^2) (tcUpdateCircleAccRatio). A join with an arc is not blended: it is passed at the
@@ -217,8 +218,8 @@ def plan_moves(run, machine):
                else arc_move(arc, speed_v, tol_d, machine))
         prev = out[-1] if out else None
         blend = blend_arc(prev, nxt, machine) if prev is not None else "tangent"
-        if prev is not None and (tol_d == 0.0 or prev.tol_d == 0.0):
-            blend = "stop"                        # exact path (G61)
+        if blend != "tangent" and (tol_d == 0.0 or prev.tol_d == 0.0):
+            blend = "stop"                        # exact path (G61): collinear joins pass
         if blend == "stop":
             nxt.stop_before = True
         elif blend == "tangent":
