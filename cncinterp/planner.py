@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
+from .envelope import Envelope
 from .feedrate import FeedrateStage, ramp_widths
 from .interpolate import CORNER_TOL, NominalInterpolator
 from .geometry import Segment
@@ -421,6 +422,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
     writer = TrajectoryWriter(stream, machine, threaded=text_thread)
+    envelope = Envelope.of(machine)
     stats = PlanStats()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
@@ -434,8 +436,10 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     try:
         try:
             if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl)
+                _time_only(front.outputs(), machine, stats, writer, tl, envelope)
             for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
+                if envelope is not None:
+                    envelope.check(pos, line)
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 if sink is not None:
@@ -471,14 +475,21 @@ def _stage_figures(corners, band, stats) -> dict:
             "window_overflows": stats.window_overflows}
 
 
-def _time_only(outputs, machine, stats, writer, tl):
+def _time_only(outputs, machine, stats, writer, tl, envelope=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
-    ``tl`` the knots, and put the clock's figures into ``writer`` (which writes nothing),
-    rounded to its resolution as the samples would be."""
+    ``tl`` the knots (and their positions to ``envelope``, an envelope.Envelope), and put the
+    clock's figures into ``writer`` (which writes nothing), rounded to its resolution as the
+    samples would be."""
     servo = ServoStages(machine, stats, time_only=True)
+    at = None                                    # the last knot's position (mm)
     for x in outputs:
         for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
+            if envelope is not None and len(spans.dx):
+                at = servo.resampler.start if at is None else at
+                knots = at + np.cumsum(spans.dx, axis=0)
+                envelope.check(knots, spans.line)
+                at = knots[-1]
     clock = servo.resampler
     if clock is None:
         return                                   # no motion: _no_motion writes the row
