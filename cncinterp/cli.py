@@ -721,9 +721,11 @@ def _report_kind(output):
 @click.option("--controller", "controller_name", default=None, type=_Controller(),
               cls=_LazyHelpOption, lazy_help=lambda: "Also simulate with this controller and "
               "show the contour error. " + _controller_help())
+@click.option("--like", type=click.Choice(["grbl", "linuxcnc", "klipper"]), default=None,
+              help="Also show that controller's time beside cncinterp's (as estimate).")
 @_common_options("Report file: .html, one self-contained page (- for stdout), or .png.")
 @_SUBROUTINE_PATH
-def report(program, controller_name, output, machine_file, preset_name, summary_file,
+def report(program, controller_name, like, output, machine_file, preset_name, summary_file,
            tolerance, smoother, quiet, subroutine_path):
     """Report on PROGRAM: the cycle time and where it goes, the path coloured by speed over
     the programmed feed, the lines that lose the most time and, with --controller, the
@@ -749,14 +751,18 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
     def work(out):
         with _progress(size, quiet, "reporting") as progress:
             data = collect(_lines(stream, name, progress), machine, options, tolerance,
-                           smoother, controller, plant,
+                           smoother, controller, plant, like,
                            **_macro_options(program, subroutine_path))
         (write_png if kind == "png" else write_html)(data, out)
-        if data.simulation is None:
-            return data.summary
-        return {**data.summary, "simulation": data.simulation}
+        extra = {} if data.simulation is None else {"simulation": data.simulation}
+        return {**data.summary, **extra,
+                **({} if data.estimate is None else {"estimate": data.estimate})}
 
-    _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
+    from .peers.blocks import Unsupported
+    try:
+        _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
+    except Unsupported as exc:
+        raise _Failure(f"{name}:{exc.line}: {like}: {exc.message}") from None
 
 
 @main.command()

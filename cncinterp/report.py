@@ -180,15 +180,20 @@ class ReportData:
     options: dict
     simulation: dict | None = None
     errors: _ErrorRecorder | None = None
+    estimate: dict | None = None       # peers.estimate.compare: another controller's time
 
 
 def collect(lines, machine, options: dict, tolerance: float = 0.0, smoother: str = "adaptive",
-            controller=None, plant=None, **plan_options) -> ReportData:
+            controller=None, plant=None, like=None, **plan_options) -> ReportData:
     """Plan ``lines`` ((number, text) pairs) on ``machine`` without writing samples and, with
-    a ``controller`` (simulate.Controller) and ``plant``, simulate it. ``plan_options`` go to
-    planner.plan_program (the macro layer's program_dir, subroutine_path). Raises
-    gcode.GCodeError."""
+    a ``controller`` (simulate.Controller) and ``plant``, simulate it; with ``like`` (a name
+    of peers.estimate.CONTROLLERS) also estimate that controller's time. ``plan_options`` go
+    to planner.plan_program (the macro layer's program_dir, subroutine_path). Raises
+    gcode.GCodeError (and peers.blocks.Unsupported)."""
     from .planner import plan_program
+
+    if like is not None:
+        lines = list(lines)
 
     rec = _PathRecorder(machine)
     sim = errors = None
@@ -200,7 +205,12 @@ def collect(lines, machine, options: dict, tolerance: float = 0.0, smoother: str
                            sink=None if sim is None else sim.push, timeloss=rec,
                            **plan_options)
     simulation = sim.finish() if sim is not None else None
-    return ReportData(summary, rec.path, machine, options, simulation, errors)
+    estimate = None
+    if like is not None:
+        from .peers.estimate import compare
+        estimate = compare(summary, like, lines, machine, tolerance)
+        del estimate["plan"]
+    return ReportData(summary, rec.path, machine, options, simulation, errors, estimate)
 
 
 # -- drawing (matplotlib, imported lazily) ---------------------------------------------------
@@ -357,6 +367,22 @@ def _outside_rows(summary):
              f"{v['time_s']:.3f}"] for k, v in kinds.items()]
 
 
+def _estimate_html(e) -> list:
+    """The section comparing cncinterp's time with another controller's (peers.estimate)."""
+    from .peers.estimate import describe
+
+    name = html.escape(e["controller_name"])
+    split = e["split_s"]
+    rows = [[LABELS[p], f"{split['cncinterp'][p]:.4f}", f"{split['controller'][p]:.4f}",
+             f"{split['difference'][p]:+.4f}"] for p in PARTS]
+    rows.append(["cycle time", f"{e['cncinterp_cycle_time_s']:.4f}",
+                 f"{e['controller_cycle_time_s']:.4f}", f"{e['difference_s']:+.4f}"])
+    return [f"<h2>Beside {name}</h2>",
+            _table(["part", "cncinterp (s)", f"{e['controller_name']} (s)", "difference (s)"],
+                   rows),
+            f"<p>{html.escape(describe(e)[-1].split(None, 1)[1])}</p>"]
+
+
 def _machine_rows(data):
     m = data.machine
     rows = [["servo period", f"{m.servo_period:g} s ({1 / m.servo_period:g} Hz)"]]
@@ -397,6 +423,8 @@ def write_html(data: ReportData, stream):
     if "outside_motion" in s:
         parts += ["<h2>Time outside motion</h2>",
                   _table(["kind", "count", "each (s)", "time (s)"], _outside_rows(s))]
+    if data.estimate is not None:
+        parts += _estimate_html(data.estimate)
     parts += ["<h2>Machine and options</h2>",
               _table(["", ""], _machine_rows(data), text_col=1), "</body></html>\n"]
     stream.write("\n".join(parts).encode())
@@ -428,6 +456,9 @@ def write_png(data: ReportData, stream, dpi: int = 100):
     if "outside_motion" in s:
         from .machine_times import describe
         rows += [""] + describe(s["outside_motion"])
+    if data.estimate is not None:
+        from .peers.estimate import describe as describe_estimate
+        rows += [""] + [r[:110] for r in describe_estimate(data.estimate)]
     ax["lines"].axis("off")
     ax["lines"].text(0.0, 1.0, "Lines that lose the most time\n" + "\n".join(rows),
                      va="top", family="monospace", fontsize="small",

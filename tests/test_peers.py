@@ -261,3 +261,17 @@ def test_estimate_refuses_what_the_controller_lacks_with_the_line(tmp_path):
     r = run_cli(["estimate", str(prog), "--like", "grbl"])
     assert r.exit_code == 2
     assert r.output.strip() == f"{prog}:3: grbl: Bezier (grbl has no splines)"
+
+
+def test_report_shows_the_controllers_time_beside_cncinterps(tmp_path):
+    out, summary = tmp_path / "r.html", tmp_path / "s.json"
+    r = run_cli(["report", str(PEERS / "programs" / "star.nc"), "--like", "grbl", "-q",
+                 "--preset", "table5.1", "-o", str(out), "--summary", str(summary)])
+    assert r.exit_code == 0, r.output
+    page = out.read_text()
+    e = json.loads(summary.read_text())["estimate"]
+    assert "<h2>Beside grbl 1.1</h2>" in page
+    assert (f"<td>cycle time</td><td>{e['cncinterp_cycle_time_s']:.4f}</td>"
+            f"<td>{e['controller_cycle_time_s']:.4f}</td>") in page
+    assert e["controller_cycle_time_s"] == pytest.approx(
+        measured("grbl_sim.json")["star"]["0.01"], rel=0.01)

@@ -58,6 +58,12 @@ def estimate(lines, machine, like: str, tolerance: float = 0.0, smoother: str = 
     lines = list(lines)
     ours = plan_program(lines, machine, None, tolerance=tolerance, smoother=smoother,
                         time_only=True, **plan_options)
+    return compare(ours, like, lines, machine, tolerance, planner_blocks)
+
+
+def compare(ours: dict, like: str, lines, machine, tolerance: float = 0.0,
+            planner_blocks=None) -> dict:
+    """``estimate``'s summary for cncinterp's plan summary ``ours`` of ``lines`` (a list)."""
     split, settings = controller_plan(like, lines, machine, tolerance, planner_blocks)
     mine = {p: ours["time_lost"][p] for p in PARTS}
     theirs = dict(split.parts)
