@@ -315,11 +315,14 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     yield from _ticks(stage1_outputs(records, machine), machine, stats)
 
 
-def _ticks(outputs, machine, stats):
-    """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``."""
+def _ticks(outputs, machine, stats, envelope=None):
+    """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``, each
+    chunk first checked against ``envelope`` (envelope.Envelope) when there is one."""
     servo = ServoStages(machine, stats)
     for x in outputs:
         for ticks in servo.push(x):
+            if envelope is not None:
+                envelope.check(ticks.pos, ticks.line)
             yield ticks.pos, ticks.line
 
 
@@ -422,8 +425,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
     writer = TrajectoryWriter(stream, machine, threaded=text_thread)
-    envelope = Envelope.of(machine)
-    stats = PlanStats()
+    envelope, stats = Envelope.of(machine), PlanStats()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
                "program_dir": program_dir, "subroutine_path": subroutine_path,
@@ -437,9 +439,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         try:
             if time_only:
                 _time_only(front.outputs(), machine, stats, writer, tl, envelope)
-            for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
-                if envelope is not None:
-                    envelope.check(pos, line)
+            for pos, line in () if time_only else _ticks(front.outputs(), machine, stats,
+                                                           envelope):
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 if sink is not None:
