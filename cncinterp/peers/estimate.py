@@ -104,6 +104,6 @@ def describe(s: dict) -> list[str]:
                     f"period ({1000 * lim['servo_period_s']:g} ms) of acceleration, at worst "
                     f"{lim['worst_jump_over_servo_period_acceleration']:.1f}x")
     else:
-        rows.append(f"limits        {name}'s plan has no junction passed without a blend: no "
-                    f"velocity jump")
+        rows.append(f"limits        {name}'s plan passes no junction at speed without a "
+                    f"blend: no velocity jump")
     return rows
