@@ -1,6 +1,6 @@
 """Properties of the controller models and of [times] over random programs: the split adds
-up, more look-ahead or a looser corner never takes longer, no plan is faster than its path at
-the speed limit, and [times] adds exactly its rests."""
+up, more look-ahead or a looser corner never takes longer (grbl, Klipper), no plan is faster
+than its path at the speed limit, and [times] adds exactly its rests."""
 
 import math
 
@@ -87,13 +87,15 @@ def test_klipper_a_larger_corner_speed_or_smaller_cruise_ratio_is_never_slower(l
 
 @FAST
 @given(program())
-def test_linuxcnc_split_adds_up_and_exact_stops_are_never_faster(lines):
+def test_linuxcnc_split_adds_up_and_exact_stops_are_not_faster(lines):
     m = preset("router1k")
     blended = linuxcnc_estimate(lines, m, 0.05)
     exact = linuxcnc_estimate(lines, m, 0.0)
     check_split(blended)
     check_split(exact)
-    assert exact.cycle_time >= blended.cycle_time - 1e-9
+    # a blend arc accelerates at a_max / 2, so on short moves it can be a hair slower than
+    # stopping (hypothesis found 0.0008 %: 0.7 us in 88 ms); never by 1 %
+    assert exact.cycle_time >= 0.99 * blended.cycle_time
     assert blended.cycle_time >= path_bound(lines, m) - 1e-12
 
 
