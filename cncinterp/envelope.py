@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .words import GCodeError
 from .output import position_decimals
+from .words import GCodeError
 
 
 class Envelope:

@@ -29,6 +29,7 @@ Anything unreadable raises SettingsError(path, line, message).
 from __future__ import annotations
 
 import configparser
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -184,7 +185,7 @@ def read_linuxcnc(text: str, path) -> Imported:
             raise SettingsError(path, 1, f"no [AXIS_{axis.upper()}] (or [AXIS_{i}], [JOINT_{i}]) "
                                          f"section: the {axis.upper()} axis has no limits")
 
-        def first(key, default=None, factor=scale):
+        def first(key, default=None, factor=scale, sections=sections):
             for s in sections:
                 if ini.has_option(s, key):
                     return number(s, key, factor=factor)
@@ -276,7 +277,7 @@ def _float(raw: str, path, line: int, what: str) -> float:
         value = float(raw)
     except ValueError:
         raise SettingsError(path, line, f"{what}: expected a number, got {raw!r}") from None
-    if value != value or value in (float("inf"), float("-inf")):
+    if not math.isfinite(value):
         raise SettingsError(path, line, f"{what}: expected a finite number, got {raw!r}")
     return value
 

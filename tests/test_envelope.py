@@ -35,7 +35,7 @@ def test_a_compensated_path_leaving_the_travel_is_refused_on_its_line(time_only)
 
 
 def test_a_path_inside_by_1_um_passes():
-    s, cols = run_plan(COMPENSATED, machine(-3.001))
+    _, cols = run_plan(COMPENSATED, machine(-3.001))
     assert cols["y"].min() == pytest.approx(-3.0, abs=1e-6)
     plan_program(lines_of(COMPENSATED), machine(-3.001), None, time_only=True)
 

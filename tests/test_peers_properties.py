@@ -44,8 +44,8 @@ def program(draw, arcs=True, events=False):
 
 def path_bound(lines, machine):
     """No plan is faster than its path length at the largest speed the axes allow."""
-    from cncinterp.peers.blocks import program_items
     from cncinterp.motion_types import Stop
+    from cncinterp.peers.blocks import program_items
     length = sum(i.length for i in program_items(lines, machine) if not isinstance(i, Stop))
     return length / float(math.hypot(*machine.vmax[:2]))
 

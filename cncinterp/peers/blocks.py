@@ -155,7 +155,7 @@ def program_items(lines, machine):
     for item in interp.run(lines):
         new = interp.events[seen:]
         seen = len(interp.events)
-        if new and any([_changes(state, ev.word) for ev in new]):
+        if new and any([_changes(state, ev.word) for ev in new]):    # a list: each updates
             yield Stop(new[-1].line, reason="sync")
         if timer is not None:
             yield from timer.rests(new)

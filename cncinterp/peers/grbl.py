@@ -34,8 +34,8 @@ import numpy as np
 
 from ..geometry import Arc, Line
 from ..motion_types import Stop
-from .blocks import (INSIDE, JOIN, REST, Split, Unsupported, at_nominal, axis_limited,
-                     look_ahead, program_items, trapezoid_parts)
+from .blocks import (INSIDE, JOIN, REST, Split, Unsupported, at_nominal, axis_limited, look_ahead,
+                     program_items, trapezoid_parts)
 
 ARC_TOLERANCE_D = 0.002          # grbl $12 default (mm)
 JUNCTION_DEVIATION_D = 0.01      # grbl $11 default (mm)
@@ -121,7 +121,8 @@ def plan_run(points, speed_v, dev_d, rapid, machine, planner_blocks=None):
     ju = u[1:] - u[:-1]
     jn = np.linalg.norm(ju, axis=1)
     ju = ju / np.where(jn > 0, jn, 1.0)[:, None]
-    sin_h = np.sqrt(0.5 * (1.0 - np.maximum(cos, -COS_LIMIT)))
+    # a reversal's cos may round to 1 + eps
+    sin_h = np.sqrt(np.maximum(0.5 * (1.0 - np.maximum(cos, -COS_LIMIT)), 0.0))
     junction_v2 = axis_limited(machine.amax, ju) * dev_d[1:] * sin_h / (1.0 - sin_h)
     junction_v2 = np.where(cos > COS_LIMIT, 0.0, np.where(cos < -COS_LIMIT, np.inf, junction_v2))
     max_entry = np.zeros(len(length_d))
