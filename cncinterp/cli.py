@@ -298,6 +298,9 @@ def _human_summary(s: dict) -> str:
     if "time_lost" in s:
         from .timeloss import describe
         rows += describe(s["time_lost"])
+    if "outside_motion" in s:
+        from .machine_times import describe as describe_outside
+        rows += describe_outside(s["outside_motion"])
     return "\n".join(rows)
 
 
@@ -731,9 +734,11 @@ def _report_kind(output):
 @click.option("--controller", "controller_name", default=None, type=_Controller(),
               cls=_LazyHelpOption, lazy_help=lambda: "Also simulate with this controller and "
               "show the contour error. " + _controller_help())
+@click.option("--like", type=click.Choice(["grbl", "linuxcnc", "klipper"]), default=None,
+              help="Also show that controller's time beside cncinterp's (as estimate).")
 @_common_options("Report file: .html, one self-contained page (- for stdout), or .png.")
 @_SUBROUTINE_PATH
-def report(program, controller_name, output, machine_file, preset_name, summary_file,
+def report(program, controller_name, like, output, machine_file, preset_name, summary_file,
            tolerance, smoother, quiet, subroutine_path):
     """Report on PROGRAM: the cycle time and where it goes, the path coloured by speed over
     the programmed feed, the lines that lose the most time and, with --controller, the
@@ -760,13 +765,117 @@ def report(program, controller_name, output, machine_file, preset_name, summary_
         with _progress(size, quiet, "reporting") as progress:
             keywords = _plan_options(program, subroutine_path, tolerance, smoother).keywords()
             data = collect(_lines(stream, name, progress), machine, options,
-                           controller=controller, plant=plant, **keywords)
+                           controller=controller, plant=plant, like=like, **keywords)
         (write_png if kind == "png" else write_html)(data, out)
-        if data.simulation is None:
-            return data.summary
-        return {**data.summary, "simulation": data.simulation}
+        extra = {} if data.simulation is None else {"simulation": data.simulation}
+        return {**data.summary, **extra,
+                **({} if data.estimate is None else {"estimate": data.estimate})}
 
-    _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
+    from .peers.blocks import Unsupported
+    try:
+        _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
+    except Unsupported as exc:
+        raise _Failure(f"{name}:{exc.line}: {like}: {exc.message}") from None
+
+
+@main.command()
+@click.argument("program")
+@click.option("--like", required=True, type=click.Choice(["grbl", "linuxcnc", "klipper"]),
+              help="The controller whose planner's time is estimated.")
+@click.option("--settings", "settings_file", metavar="FILE",
+              help="The controller's own settings (grbl's $$ dump, a LinuxCNC INI, Klipper's "
+                   "printer.cfg, as machine import reads them): the limits and the "
+                   "controller's settings, instead of --machine.")
+@click.option("--machine", "machine_file",
+              help="Machine TOML file (limits, [times], [controller.<name>]).")
+@click.option("--preset", "preset_name", default=config.DEFAULT_PRESET, show_default=True,
+              type=click.Choice(sorted(config.PRESETS)),
+              help="Built-in machine when neither --machine nor --settings is given.")
+@click.option("--summary", "summary_file", help="Write the figures as JSON (- for stdout).")
+@click.option("--tolerance", default=0.0, show_default=True, type=_TOLERANCE,
+              help="Corner tolerance (mm) where the program sets no G64 P: cncinterp's, and "
+                   "LinuxCNC's G64 P.")
+@click.option("--planner-blocks", type=click.IntRange(min=0), default=None,
+              help="grbl's planner buffer (BLOCK_BUFFER_SIZE; 0: unlimited). Default: the "
+                   "machine file's controller.grbl.planner_blocks, else 16.")
+@click.option("-q", "--quiet", is_flag=True, help="No text on stderr.")
+@_SUBROUTINE_PATH
+def estimate(program, like, settings_file, machine_file, preset_name, summary_file, tolerance,
+             planner_blocks, quiet, subroutine_path):
+    """The time the LIKE controller's planner takes on PROGRAM, beside cncinterp's plan on
+    the same limits, with the difference split as the summary splits time."""
+    from .peers.blocks import Unsupported
+    from .peers.estimate import describe
+    from .peers.estimate import estimate as run_estimate
+
+    _check_outputs(summary_file)
+    if settings_file and machine_file:
+        raise _Failure("give --machine or --settings, not both")
+    machine = _settings_machine(settings_file, like) if settings_file else \
+        _machine(machine_file, preset_name)
+    stream, name, size = _open_input(program)
+    _short_program(stream, size)
+    try:
+        summary = _produce(None, lambda _: run_estimate(
+            _lines(stream, name, None), machine, like, planner_blocks=planner_blocks,
+            **_plan_options(program, subroutine_path, tolerance).keywords()),
+            name, summary_file)
+    except Unsupported as exc:
+        raise _Failure(f"{name}:{exc.line}: {like}: {exc.message}") from None
+    finally:
+        if stream is not sys.stdin.buffer:
+            stream.close()
+    _report(summary["plan"], name, None if quiet else "\n".join(describe(summary)))
+
+
+def _settings_machine(path, fmt):
+    """The machine a controller's settings file describes (machine import's reading)."""
+    import tomllib
+
+    from .machine_import import SettingsError, import_machine
+
+    try:
+        return config.machine_from_dict(tomllib.loads(import_machine(path, fmt)), str(path))
+    except (SettingsError, config.MachineError) as exc:
+        raise _Failure(str(exc)) from None
+
+
+@main.group()
+def machine():
+    """Machine files: ``machine import`` reads one from a controller's settings."""
+
+
+@machine.command("import")
+@click.argument("settings_file", metavar="FILE")
+@click.option("--from", "fmt", required=True, type=click.Choice(["grbl", "linuxcnc", "klipper"]),
+              help="FILE's format: grbl's $$ dump, a LinuxCNC INI, Klipper's printer.cfg.")
+@click.option("-o", "--output", default="-", show_default=True,
+              help="Machine TOML file to write (- for stdout).")
+def machine_import(settings_file, fmt, output):
+    """Write a machine file from a controller's own settings FILE, each value commented with
+    the setting it came from (or the default it took)."""
+    from .machine_import import SettingsError, import_machine
+
+    _check_outputs(output)
+    try:
+        text = import_machine(settings_file, fmt)
+    except SettingsError as exc:
+        raise _Failure(str(exc)) from None
+    _write_text(output, text)
+
+
+def _write_text(output, text):
+    """``text`` to stdout (-) or atomically to the file ``output``; an OS error one line."""
+    from .output import atomic_output
+
+    try:
+        if output == "-":
+            click.echo(text, nl=False)
+            return
+        with atomic_output(output) as f:
+            f.write(text.encode())
+    except OSError as exc:
+        raise _Failure(f"{output}: {exc.strerror or exc}") from None
 
 
 @main.command()

@@ -12,6 +12,9 @@ acceleration, carrying the spindle); the thesis's biaxial tables with the limits
 Tables 3.2, 4.1 and 5.1, all at a 25 kHz servo rate; a 1 kHz hobby router (issue 8's
 test machine) and a 1 kHz industrial mill (catalogue figures of a small vertical machining
 centre: 24 m/min rapids and about 0.4 g on X and Y, 0.3 g on Z).
+
+An optional ``[times]`` table gives the seconds the machine rests outside motion
+(``tool_change``, ``spindle_start``, ``spindle_stop``, ``pause``; machine_times.py).
 """
 
 from __future__ import annotations
@@ -45,7 +48,24 @@ PRESETS = {
 DEFAULT_PRESET = "table5.1-xyz"
 
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "tools",
-             "plant", "parameters"}
+             "plant", "parameters", "times", "controller"}
+#: The keys of the ``[times]`` table: seconds the machine rests for each M6, M3/M4 from a
+#: stopped spindle, M5 of a turning one, M0/M1 (machine_times.py).
+TIME_KINDS = ("tool_change", "spindle_start", "spindle_stop", "pause")
+#: The ``[controller.<name>]`` tables: another controller's planner settings, for
+#: ``cncinterp estimate --like <name>`` (cncinterp.peers) and written by ``machine import``:
+#: grbl's $11, $12 (mm) and planner buffer (blocks); LinuxCNC's MAX_JERK per axis
+#: (mm/s^3, recorded: not planned yet); Klipper's [printer] limits (mm/s, mm/s^2) and corner
+#: settings. The key -> "positive", "non-negative" or "axes" (a table of axis -> number > 0).
+CONTROLLER_KEYS = {
+    "grbl": {"junction_deviation": "non-negative", "arc_tolerance": "positive",
+             "planner_blocks": "positive"},
+    "linuxcnc": {"max_jerk": "axes"},
+    "klipper": {"max_velocity": "positive", "max_accel": "positive",
+                "max_z_velocity": "positive", "max_z_accel": "positive",
+                "minimum_cruise_ratio": "non-negative", "square_corner_velocity": "non-negative",
+                "arc_resolution": "positive"},
+}
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
 
@@ -80,6 +100,9 @@ class Machine:
     last axis by G43). ``plant`` keeps the raw ``[plant]`` table for the simulator.
     ``tools`` maps a tool number to ``{"length": mm, "diameter": mm}`` (the ``[tools]``
     table; ``[tool_lengths]`` is its older form with lengths only).
+    ``times`` is the ``[times]`` table (kind -> s, the kinds of TIME_KINDS it gives), None
+    without one. ``controller`` maps a controller name to its ``[controller.<name>]``
+    settings (CONTROLLER_KEYS).
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
     ``parameters`` maps the folded names ``_hal[NAME]`` and ``_ini[SECTION]NAME`` to their
@@ -102,6 +125,8 @@ class Machine:
     tools: dict = field(default_factory=dict)
     parameters: dict = field(default_factory=dict)
     notes: tuple = ()
+    times: dict | None = None
+    controller: dict = field(default_factory=dict)
 
     def __post_init__(self):
         n = len(self.axes)
@@ -199,7 +224,9 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
                    offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
-                   parameters(data.get("parameters") or {}, source))
+                   parameters(data.get("parameters") or {}, source),
+                   times=_times(data["times"], source) if "times" in data else None,
+                   controller=_controllers(data.get("controller", {}), source))
 
 
 _PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")
@@ -248,6 +275,41 @@ def parameters(table: dict, source: str) -> dict:
                                f"name (\"_hal[NAME]\" or \"_ini[SECTION]NAME\")")
         out[name] = number(value, f"{source}: parameters.{key}", None)
     return out
+
+
+
+
+def _controllers(table, source: str) -> dict:
+    """The ``[controller.<name>]`` tables, checked against CONTROLLER_KEYS."""
+    if not isinstance(table, dict):
+        raise MachineError(f"{source}: controller must be a table")
+    check_keys(table, CONTROLLER_KEYS, f"{source}: controller.")
+    out = {}
+    for name, settings in table.items():
+        where = f"{source}: controller.{name}"
+        if not isinstance(settings, dict):
+            raise MachineError(f"{where} must be a table")
+        kinds = CONTROLLER_KEYS[name]
+        check_keys(settings, kinds, f"{where}.")
+        out[name] = {}
+        for key, value in settings.items():
+            if kinds[key] != "axes":
+                out[name][key] = number(value, f"{where}.{key}", kinds[key])
+                continue
+            if not isinstance(value, dict):
+                raise MachineError(f"{where}.{key} must be a table of axis = number")
+            check_keys(value, AXIS_NAMES, f"{where}.{key}.")
+            out[name][key] = {a: number(v, f"{where}.{key}.{a}") for a, v in value.items()}
+    return out
+
+
+def _times(table, source: str) -> dict:
+    """The ``[times]`` table: kind -> seconds (>= 0) for the kinds it gives."""
+    if not isinstance(table, dict):
+        raise MachineError(f"{source}: times must be a table")
+    check_keys(table, TIME_KINDS, f"{source}: times.")
+    return {k: number(table[k], f"{source}: times.{k}", "non-negative")
+            for k in TIME_KINDS if k in table}
 
 
 def _tools(table: dict, source: str) -> dict:

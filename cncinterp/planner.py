@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
+from .envelope import Envelope
 from .feedrate import FeedrateStage, ramp_widths
 from .interpolate import CORNER_TOL, NominalInterpolator
 from .geometry import Segment
@@ -315,11 +316,14 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     yield from _ticks(stage1_outputs(records, machine), machine, stats)
 
 
-def _ticks(outputs, machine, stats):
-    """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``."""
+def _ticks(outputs, machine, stats, envelope=None):
+    """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``, each
+    chunk first checked against ``envelope`` (envelope.Envelope) when there is one."""
     servo = ServoStages(machine, stats)
     for x in outputs:
         for ticks in servo.push(x):
+            if envelope is not None:
+                envelope.check(ticks.pos, ticks.line)
             yield ticks.pos, ticks.line
 
 
@@ -355,6 +359,7 @@ class Front:
 
     def __init__(self, lines, machine, program_side, options: dict):
         self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
+        self.outside = None                # machine_times.OutsideMotion with a [times] table
 
     def records(self):
         from .band import BandReport
@@ -368,8 +373,13 @@ class Front:
         self.corners, self.band = CornerReport(), BandReport()
         source = self.side.lines(expand(self.lines, params, o["program_dir"],
                                         o["subroutine_path"], o["block_delete"]))
+        program = self.interp.run(source, expanded=True)
+        if self.machine.times is not None:
+            from .machine_times import OutsideMotion
+            self.outside = OutsideMotion(self.machine.times)
+            program = self.outside.wrap(program, self.interp)
         shaped = _band_and_corners(
-            self.interp.run(source, expanded=True), self.machine,
+            program, self.machine,
             0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
             self.corners, o["exact"], o["feed_override"])
         yield from nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
@@ -381,10 +391,12 @@ class Front:
         """Nothing to stop (ForkedFront's stops its process)."""
 
     def reports(self) -> dict:
-        """The interpreter's events and path tolerance, the smoother's and band's reports."""
+        """The interpreter's events and path tolerance, the smoother's and band's reports,
+        and with a [times] table the time outside motion (machine_times.py)."""
         return {"events": [{"line": e.line, "word": e.word} for e in self.interp.events],
                 "path_tolerance": self.interp.path_tolerance,
-                "corners": self.corners, "band": self.band}
+                "corners": self.corners, "band": self.band,
+                "outside_motion": None if self.outside is None else self.outside.summary()}
 
 
 def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
@@ -440,7 +452,7 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
     if smoother not in SMOOTHERS:
         raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
     writer = TrajectoryWriter(stream, machine, threaded=text_thread)
-    stats = PlanStats()
+    envelope, stats = Envelope.of(machine), PlanStats()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
                "program_dir": program_dir, "subroutine_path": subroutine_path,
@@ -453,8 +465,9 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
     try:
         try:
             if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl)
-            for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
+                _time_only(front.outputs(), machine, stats, writer, tl, envelope)
+            for pos, line in () if time_only else _ticks(front.outputs(), machine, stats,
+                                                           envelope):
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 yield written, line, True
@@ -475,7 +488,8 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
         exact_corner_tolerance_mm=corner_tol, program_path_tolerance_mm=rep["path_tolerance"],
         smoother=smoother, tolerance_default_mm=tolerance,
         **_stage_figures(rep["corners"], rep["band"], stats), time_lost=tl.summary(),
-        **({"time_only": True} if time_only else {}))
+        **({"time_only": True} if time_only else {}),
+        **({} if rep["outside_motion"] is None else {"outside_motion": rep["outside_motion"]}))
 
 
 def _stage_figures(corners, band, stats) -> dict:
@@ -490,14 +504,21 @@ def _stage_figures(corners, band, stats) -> dict:
             "window_overflows": stats.window_overflows}
 
 
-def _time_only(outputs, machine, stats, writer, tl):
+def _time_only(outputs, machine, stats, writer, tl, envelope=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
-    ``tl`` the knots, and put the clock's figures into ``writer`` (which writes nothing),
-    rounded to its resolution as the samples would be."""
+    ``tl`` the knots (and their positions to ``envelope``, an envelope.Envelope), and put the
+    clock's figures into ``writer`` (which writes nothing), rounded to its resolution as the
+    samples would be."""
     servo = ServoStages(machine, stats, time_only=True)
+    at = None                                    # the last knot's position (mm)
     for x in outputs:
         for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
+            if envelope is not None and len(spans.dx):
+                at = servo.resampler.start if at is None else at
+                knots = at + np.cumsum(spans.dx, axis=0)
+                envelope.check(knots, spans.line)
+                at = knots[-1]
     clock = servo.resampler
     if clock is None:
         return                                   # no motion: _no_motion writes the row
