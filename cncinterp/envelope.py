@@ -31,7 +31,7 @@ class Envelope:
         lo, hi = machine.travel_min, machine.travel_max
         if np.all(np.isinf(lo)) and np.all(np.isinf(hi)):
             return None
-        return cls(lo, hi, machine.axes, 10.0 ** -position_decimals(machine) + 1e-9)
+        return cls(lo, hi, machine.axes, 1.0 / 10 ** position_decimals(machine) + 1e-9)
 
     def check(self, pos, line):
         """Raise GCodeError (on the line of the first point outside, naming the axis) if a
