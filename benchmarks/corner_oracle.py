@@ -39,18 +39,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linprog
 from scipy.sparse import coo_matrix
-from scipy.spatial import ConvexHull
+
+try:                                         # run from benchmarks/ or with it on sys.path
+    from corner_geometry import Polytope, ball, box, capsule, hull, segment_distance, side_mask, \
+        sphere_points
+except ImportError:                          # imported as benchmarks.corner_oracle
+    from benchmarks.corner_geometry import Polytope, ball, box, capsule, hull, segment_distance, \
+        side_mask, sphere_points
 
 COARSEST = 60           # steps: fastest() starts from a solution at half the steps down to this
 ADD_TOL = 1e-10          # mm (mm/s for speed rows): a violation above this adds the facet
-
-
-@dataclass(frozen=True)
-class Polytope:
-    """{x : normals @ x <= offsets}; normals (f, d) unit, offsets (f,) in the units of x."""
-
-    normals: np.ndarray
-    offsets: np.ndarray
 
 
 @dataclass
@@ -71,65 +69,6 @@ class Problem:
     @property
     def dim(self):
         return self.points.shape[1]
-
-
-def hull(points) -> Polytope:
-    """The convex hull of ``points`` (n, d) as unique facets."""
-    eq = ConvexHull(np.asarray(points, float)).equations
-    eq = np.unique(np.round(eq, 12), axis=0)
-    return Polytope(eq[:, :-1], -eq[:, -1])
-
-
-def _frame(axis):
-    """An orthonormal basis (d, d) whose first row is ``axis``."""
-    t = np.asarray(axis, float) / np.linalg.norm(axis)
-    if t.size == 2:
-        return np.array([t, [-t[1], t[0]]])
-    e = np.eye(3)[np.argmin(np.abs(t))]
-    e1 = np.cross(t, e)
-    e1 /= np.linalg.norm(e1)
-    return np.array([t, e1, np.cross(t, e1)])
-
-
-def sphere_points(center, radius, sides, axis):
-    """Points on the circle (2-D) or sphere (3-D) of ``radius`` around ``center``: a regular
-    ``sides``-gon with vertices at +-axis and +-its normal (2-D), or rings of ``sides`` points
-    at the latitudes of sides // 2 steps with the poles on ``axis`` (3-D)."""
-    center = np.asarray(center, float)
-    f = _frame(axis)
-    sides = 4 * max(1, sides // 4)
-    phi = 2 * math.pi * np.arange(sides) / sides
-    if center.size == 2:
-        return center + radius * (np.outer(np.cos(phi), f[0]) + np.outer(np.sin(phi), f[1]))
-    theta = math.pi * np.arange(1, sides // 2) / (sides // 2)
-    th, ph = np.meshgrid(theta, phi)
-    ring = (np.outer(np.cos(th).ravel(), f[0]) + np.outer((np.sin(th) * np.cos(ph)).ravel(), f[1])
-            + np.outer((np.sin(th) * np.sin(ph)).ravel(), f[2]))
-    return center + radius * np.vstack([ring, f[0], -f[0]])
-
-
-def capsule(p, q, tol, sides) -> Polytope:
-    """The points within ``tol`` (mm) of segment p-q, inscribed: hull of the end polygons."""
-    axis = np.asarray(q, float) - np.asarray(p, float)
-    return hull(np.vstack([sphere_points(p, tol, sides, axis), sphere_points(q, tol, sides, axis)]))
-
-
-def ball(center, tol, sides, axis) -> Polytope:
-    """The disc or ball of radius ``tol`` (mm) around ``center``, inscribed."""
-    return hull(sphere_points(center, tol, sides, axis))
-
-
-def box(lo, hi) -> Polytope:
-    """The axis-aligned box lo <= x <= hi (mm)."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    d = lo.size
-    return Polytope(np.vstack([np.eye(d), -np.eye(d)]), np.concatenate([hi, -lo]))
-
-
-def side_mask(poly, axis):
-    """Facets of a capsule parallel to its ``axis``: the strip's sides, active from the start."""
-    t = np.asarray(axis, float) / np.linalg.norm(axis)
-    return np.abs(poly.normals @ t) < 1e-9
 
 
 def band_problem(points, tol, vmax, amax, feed=None, jmax=None, sides=128,
@@ -575,23 +514,32 @@ def fastest(problem: Problem, steps: int = 200, switches=None, exact_between=Tru
     raise RuntimeError("switch search did not settle")
 
 
-def segment_distance(x, p, q):
-    """Distances (n,) mm of points x (d, n) from segment p-q."""
-    t = q - p
-    s = np.clip(((x - p[:, None]).T @ t) / (t @ t), 0.0, 1.0)
-    return np.linalg.norm(x - (p[:, None] + np.outer(t, s)), axis=0)
+def integrate(sol: Solution, start):
+    """Knot positions (d, N+1) mm and velocities (d, N+1) mm/s integrated exactly from rest
+    at ``start`` from the solution's accelerations alone (a check of the LP's dynamics)."""
+    h, a = sol.time_s / sol.steps, sol.a
+    dv = h * (a[:, :-1] + a[:, 1:]) / 2 if sol.ramp else h * a
+    v = np.concatenate([np.zeros((a.shape[0], 1)), np.cumsum(dv, axis=1)], axis=1)
+    dp = h * v[:, :-1] + (h * h * (2 * a[:, :-1] + a[:, 1:]) / 6 if sol.ramp else h * h * a / 2)
+    p = np.asarray(start, float)[:, None] + np.concatenate(
+        [np.zeros((a.shape[0], 1)), np.cumsum(dp, axis=1)], axis=1)
+    return p, v
 
 
 def check(problem: Problem, sol: Solution, per_step=16):
     """How the motion meets the limits, sampled ``per_step`` times per step: ratios to the
     limit (<= 1 means met) of the axis accelerations, velocities, jerks, the path speed, the
-    distance from the polyline and from each inner vertex, and the miss of the end (mm)."""
+    distance from the polyline and from each inner vertex, the miss of the end (mm) and how far
+    the knots lie from the exact integral of the accelerations (``integrate``)."""
     t, p, v, a = sol.sample(per_step)
     h = sol.time_s / sol.steps
+    rp, rv = integrate(sol, problem.points[0])
     out = {"accel": float(np.max(np.abs(a) / problem.amax[:, None])),
            "velocity": float(np.max(np.abs(v) / problem.vmax[:, None])),
            "end_mm": float(np.max(np.abs(p[:, -1] - problem.points[-1]))),
-           "end_speed": float(np.max(np.abs(v[:, -1])))}
+           "end_speed": float(np.max(np.abs(v[:, -1]))),
+           "integration_mm": float(np.max(np.abs(rp - sol.p))),
+           "integration_mm_s": float(np.max(np.abs(rv - sol.v)))}
     if problem.jmax is not None:
         da = np.abs(np.diff(sol.a, axis=1, prepend=0.0, append=0.0)) if not sol.ramp else \
             np.abs(np.diff(sol.a, axis=1))
