@@ -4,6 +4,9 @@ against it.
     python benchmarks/corner_limits.py              # checks and the full table, a few minutes
     python benchmarks/corner_limits.py --quick      # fewer steps and a reduced table
     python benchmarks/corner_limits.py --only checks --steps 400 --sides 256
+    python benchmarks/corner_limits.py --only table --table-steps 200 --tolerances 0.01,0.1
+    python benchmarks/corner_limits.py --only checks --jerk-model step
+    python benchmarks/corner_limits.py --only table --multi        # + a square and a star
 
 The oracle (benchmarks/corner_oracle.py) gives the least time from rest to rest through a
 corner inside the tolerance band, no path imposed. Checks, each against the figure the issues
@@ -110,23 +113,25 @@ def ruckig_time(disp, limits, jmax):
 
 
 def jerk_rows(args):
-    print(f"3. with jerk (piecewise-linear acceleration, jerk bounded everywhere), {args.steps} steps")
-    steps = args.steps
+    model = ("piecewise-linear acceleration, jerk bounded everywhere" if args.jerk_model == "ramp"
+             else "piecewise-constant acceleration, |a_i - a_(i-1)| <= jmax h")
+    print(f"3. with jerk ({model}), {args.steps} steps")
+    steps, jm = args.steps, args.jerk_model
     for tol, want in JERK_MS.items():
         prob = band_problem(CORNER, tol, sides=args.sides, jmax=[1e6, 1e6], **THESIS)
-        res = fastest(prob, steps)
+        res = fastest(prob, steps, jerk_model=jm)
         line = (f"   thesis corner jmax 1e6, tol {tol} mm: {1e3 * res.time_s:.4f} ms (issue {want}) "
                 f"{verdict(1e3 * res.time_s, want, 5e-3)}")
         if tol < 0.01 and not args.quick:
-            fine = fastest(prob, 2 * steps).time_s
-            knots = fastest(prob, 2 * steps, exact_between=False).time_s
+            fine = fastest(prob, 2 * steps, jerk_model=jm).time_s
+            knots = fastest(prob, 2 * steps, exact_between=False, jerk_model=jm).time_s
             line += (f"; at {2 * steps} steps {1e3 * fine:.4f}, knots only {1e3 * knots:.4f}")
         print(line + f"; {checked(prob, res)}")
     if ruckig_time([1.0], {"vmax": [1.0], "amax": [1.0]}, 1.0) is None:
         print("   ruckig is not installed (pip install ruckig): its rows are skipped")
         return
     leg = fastest(band_problem([[0, 0], [2.5, 0]], 1e-3, sides=args.sides, jmax=[1e6, 1e6],
-                               **THESIS), steps).time_s
+                               **THESIS), steps, jerk_model=jm).time_s
     rk = ruckig_time([2.5, 0.0], THESIS, 1e6)
     print(f"   two exact-stop legs: LP {2e3 * leg:.4f} ms, Ruckig {2e3 * rk:.4f} ms (issue 100.00) "
           f"{verdict(2e3 * leg, 2e3 * rk, 5e-3)}")
@@ -134,7 +139,7 @@ def jerk_rows(args):
     for name, disp, lim, feed, jmax, want in moves:
         limits = dict(lim, feed=feed)
         prob = band_problem([[0, 0], disp], 1e-3, sides=args.sides, jmax=[jmax] * 2, **limits)
-        res = fastest(prob, steps)
+        res = fastest(prob, steps, jerk_model=jm)
         rk = 1e3 * ruckig_time(disp, limits, jmax)
         print(f"   {name}, jmax {jmax:g}: LP {1e3 * res.time_s:.4f} ms, Ruckig {rk:.4f} "
               f"(issue {want}) {verdict(1e3 * res.time_s, rk, 5e-3)}")
@@ -161,7 +166,7 @@ def table(args):
     turns = (30, 90, 150) if args.quick else (30, 60, 90, 120, 150)
     rigs = [("40 us", preset("table5.1"), THESIS, 2.5, 7200),
             ("1 ms", preset("router1k"), ROUTER, 10.0, 6000)]
-    print(f"\n4. cncinterp against the oracle ({args.steps} steps, {args.sides}-gons); ms")
+    print(f"\n4. cncinterp against the oracle ({args.table_steps} steps, {args.sides}-gons); ms")
     print(f"{'servo':6s} {'turn':>4s} {'orient':>6s} {'tol mm':>6s} {'exact':>8s} {'cncinterp':>9s} "
           f"{'oracle':>8s} {'ratio':>6s}  note")
     ratios, slower = [], 0
@@ -172,7 +177,8 @@ def table(args):
                 exact = cncinterp_time(pts, machine, feed, 0.0)
                 for tol in args.tolerances:
                     ours = cncinterp_time(pts, machine, feed, tol)
-                    res = fastest(band_problem(pts, tol, sides=args.sides, **lim), args.steps)
+                    res = fastest(band_problem(pts, tol, sides=args.sides, **lim),
+                                  args.table_steps)
                     ratio = ours / res.time_s
                     ratios.append(ratio)
                     note = []
@@ -189,17 +195,55 @@ def table(args):
           f"tolerance slower than exact: {slower}")
 
 
+def program_time(pts, machine, feed_mm_min, tol):
+    """cncinterp's cycle time (s) of the G1 polyline through ``pts`` (mm) from its first point."""
+    from cncinterp.planner import plan_program
+    moves = [f"X{x - pts[0][0]:.6f} Y{y - pts[0][1]:.6f}" for x, y in pts[1:]]
+    text = "\n".join([f"G21 G90 G1 {moves[0]} F{feed_mm_min:g}", *moves[1:], "M2"])
+    lines = list(enumerate(text.splitlines(), start=1))
+    return plan_program(lines, machine, None, tolerance=tol, time_only=True)["cycle_time_s"]
+
+
+def multi_corner(args):
+    """A square and a star, one switch knot per corner, against cncinterp (thesis table)."""
+    from cncinterp.config import preset
+    machine = preset("table5.1")
+    square = [[0, 0], [2.5, 0], [2.5, 2.5], [0, 2.5], [0, 0]]
+    star = [[5 * math.cos(math.pi / 2 + k * 4 * math.pi / 5),
+             5 * math.sin(math.pi / 2 + k * 4 * math.pi / 5)] for k in range(6)]
+    steps_per_leg = max(20, args.table_steps // 2)
+    print(f"\n5. multi-corner, thesis table, F7200, {steps_per_leg} steps per leg; ms")
+    print(f"{'path':18s} {'tol mm':>6s} {'exact':>8s} {'cncinterp':>9s} {'oracle':>8s} {'ratio':>6s}")
+    for name, pts in (("square 2.5 mm", square), ("star {5/2} r 5 mm", star)):
+        pts = np.asarray(pts, float)
+        exact = program_time(pts, machine, 7200, 0.0)
+        for tol in (0.1, 0.8):
+            ours = program_time(pts, machine, 7200, tol)
+            res = fastest(band_problem(pts, tol, sides=args.sides, **THESIS),
+                          steps_per_leg * (len(pts) - 1))
+            print(f"{name:18s} {tol:6.2f} {1e3 * exact:8.3f} {1e3 * ours:9.3f} "
+                  f"{1e3 * res.time_s:8.3f} {ours / res.time_s:6.3f}  ({res.lps} LPs)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps, a reduced table")
     ap.add_argument("--steps", type=int, help="LP steps per motion (default 200, quick 100)")
+    ap.add_argument("--table-steps", type=int,
+                    help="LP steps in the cncinterp table (default 100, quick 60)")
     ap.add_argument("--sides", type=int, default=128,
                     help="sides of the polygons inscribed in circles (default 128)")
     ap.add_argument("--tolerances", type=lambda s: [float(x) for x in s.split(",")],
                     help="table tolerances, mm, comma-separated (default 0.01,0.1,0.4,0.8)")
     ap.add_argument("--only", choices=("checks", "table"), help="run one part only")
+    ap.add_argument("--multi", action="store_true",
+                    help="also a square and a star, one switch knot per corner (minutes)")
+    ap.add_argument("--jerk-model", choices=("ramp", "step"), default="ramp",
+                    help="jerk checks: continuous piecewise-linear acceleration (default) or "
+                         "piecewise-constant acceleration with |a_i - a_(i-1)| <= jmax h")
     args = ap.parse_args(argv)
     args.steps = args.steps or (100 if args.quick else 200)
+    args.table_steps = args.table_steps or (60 if args.quick else 100)
     args.tolerances = args.tolerances or ([0.1, 0.8] if args.quick else [0.01, 0.1, 0.4, 0.8])
     t0 = time.perf_counter()
     if args.only != "table":
@@ -208,6 +252,8 @@ def main(argv=None):
         jerk_rows(args)
     if args.only != "checks":
         table(args)
+        if args.multi:
+            multi_corner(args)
     print(f"\n{time.perf_counter() - t0:.0f} s")
 
 

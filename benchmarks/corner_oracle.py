@@ -48,6 +48,8 @@ except ImportError:                          # imported as benchmarks.corner_ora
         side_mask, sphere_points
 
 COARSEST = 60           # steps: fastest() starts from a solution at half the steps down to this
+RETRIES = (("highs", {}), ("highs-ds", {"presolve": False}), ("highs-ipm", {}))
+MU_NOISE = 1e-7         # relative: a knot moves only if it lowers mu by more than the bisection's
 ADD_TOL = 1e-10          # mm (mm/s for speed rows): a violation above this adds the facet
 
 
@@ -149,7 +151,11 @@ class Result:
 
 class Solver:
     """The LPs of one problem at ``steps`` steps; keeps the facets found active (lazily added)
-    across durations and switch knots. ``exact_between=False`` constrains the knots only."""
+    across durations and switch knots. ``exact_between=False`` constrains the knots only.
+    With jmax, ``jerk_model`` "ramp" makes the acceleration continuous and piecewise linear
+    (the jerk bounded everywhere), "step" keeps it piecewise constant with
+    |a_i - a_(i-1)| <= jmax h and a = 0 outside the motion (issue 21 read literally; it
+    undercuts the continuous optimum by O(h))."""
 
     def __init__(self, problem: Problem, steps: int, exact_between: bool = True,
                  jerk_model: str = "ramp"):
@@ -338,9 +344,12 @@ class Solver:
         b_ub = np.concatenate([np.zeros(r - sum(map(len, rhs)))] + rhs)
         c = np.zeros(a_eq.shape[1])
         c[-1] = 1.0
-        self.lps += 1
-        res = linprog(c, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=self._bounds(h),
-                      method="highs")
+        for method, options in RETRIES:           # HiGHS now and then ends without a status
+            self.lps += 1
+            res = linprog(c, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq,
+                          bounds=self._bounds(h), method=method, options=options)
+            if res.status in (0, 2):
+                break
         if res.status == 2:
             return None
         if res.status != 0:
@@ -468,13 +477,13 @@ def _walk(solver, T, switches, j, cache):
         return cache[key]
 
     k = switches[j]
-    down = [s for s in (1, -1) if lo_k <= k + s <= hi_k and mu(k + s) < mu(k)]
+    down = [s for s in (1, -1) if lo_k <= k + s <= hi_k and mu(k + s) < mu(k) * (1 - MU_NOISE)]
     if not down:
         return k
-    s, step, a = down[0], 1, k
-    while lo_k <= k + s * step <= hi_k and mu(k + s * step) < mu(k + s * step // 2 if step > 1 else k):
-        a, step = k + s * step // 2 if step > 1 else k, 2 * step
-    b = min(max(k + s * step, lo_k), hi_k)
+    s, last, before = down[0], k + down[0], k        # knots k + s, k + 2s, k + 4s, ...
+    while lo_k <= k + 2 * (last - k) <= hi_k and mu(k + 2 * (last - k)) < mu(last):
+        before, last = last, k + 2 * (last - k)
+    a, b = before, min(max(k + 2 * (last - k), lo_k), hi_k)
     lo, hi = sorted((a, b))
     while hi - lo > 2:
         m1, m2 = lo + (hi - lo) // 3, hi - (hi - lo) // 3
@@ -501,7 +510,7 @@ def fastest(problem: Problem, steps: int = 200, switches=None, exact_between=Tru
         switches = [int(round(f * steps)) for f in frac]
     switches = list(switches)
     T, sol = solver.least_time(switches, guess or sum(legs), rtol)
-    cache = {}
+    cache = {(T, *switches): sol.mu}
     for _ in range(50):
         moved = False
         for j in range(len(switches)):
@@ -509,6 +518,7 @@ def fastest(problem: Problem, steps: int = 200, switches=None, exact_between=Tru
             if k != switches[j]:
                 switches[j], moved = k, True
                 T, sol = solver.least_time(switches, T, rtol)
+                cache[(T, *switches)] = sol.mu
         if not moved:
             return Result(T, tuple(switches), sol, solver.lps)
     raise RuntimeError("switch search did not settle")
