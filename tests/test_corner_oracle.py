@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("scipy.optimize")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.append(str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from corner_oracle import band_problem, check, fastest, square_problem, square_time  # noqa: E402
 
