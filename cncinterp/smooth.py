@@ -33,7 +33,7 @@ import numpy as np
 
 from . import portable_math as pm
 from .geometry import Arc, Line, Parabola, Trimmed, turn_angle
-from .interpolate import SERVO_SAG
+from .interpolate import CORNER_TOL, SERVO_SAG
 from .jit import kernel
 from .motion_types import Stop
 
@@ -53,6 +53,16 @@ def tolerance_margin(machine=None) -> float:
     accel = pm.norm(machine.amax)
     return TOLERANCE_MARGIN + accel * (machine.servo_period * machine.servo_period) / 8.0
 MIN_TURN = 1e-6
+
+
+def _exact_is_faster(budget: float, theta: float) -> bool:
+    """Whether a corner is better passed exact (within CORNER_TOL, as without a tolerance)
+    than by a blend that may take ``budget`` (mm) of the tolerance: where the budget is at
+    most CORNER_TOL, the exact corner's own allowance (a tolerance of 1 um left a blend of
+    0.19 um: the thesis corner took 89.12 ms rounded against 88.92 ms exact, a router corner
+    414 ms against 404). ``theta`` (rad), the turn, does not enter yet: sharper turns gain
+    from the exact corner over wider budgets when alone, and lose in dense CAM paths."""
+    return budget <= CORNER_TOL
 
 
 def corner_radius(tolerance: float, theta: float) -> float:
@@ -129,8 +139,8 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
     while ahead is not None:
         item, ahead = ahead, next(items, None)
         corner_at = None if pending is None else _roundable(pending, item, tolerance_mm)
-        if corner_at is not None and corner_at[0] <= margin:
-            corner_at = None                 # the margin takes the whole tolerance: exact
+        if corner_at is not None and _exact_is_faster(corner_at[0] - margin, corner_at[1]):
+            corner_at = None     # a blend no wider than the exact corner's own: pass it exact
         if corner_at is None:
             if pending is not None:
                 yield pending

@@ -1,6 +1,7 @@
 """The tolerance smoother: hand-computed corners, where it must not round, and the band kept
 by the planned trajectory on random polylines."""
 
+import io
 import math
 import os
 
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 from cncinterp.config import preset
 from cncinterp.geometry import Arc, Line, Segment, turn_angle
+from cncinterp.planner import plan_program
 from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation, corner_radius, parabola_deviation
 
 from .conftest import lines_of, run_plan, segments
@@ -255,3 +257,16 @@ def test_band_check_matches_the_distance_to_the_sampled_polyline():
             return np.sqrt(np.min(np.sum(gap * gap, axis=2), axis=1)).max()
         want = max(far(drawn, replaced), far(replaced, drawn))
         assert _two_way_deviation(drawn, replaced) == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.parametrize("machine,leg,feed", [("table5.1", 2.5, 7200), ("router1k", 10.0, 6000)])
+@pytest.mark.parametrize("tol", [0.0005, 0.001, 0.0012])
+def test_a_tolerance_below_the_exact_corners_own_is_not_slower(machine, leg, feed, tol):
+    """Issue 22: a tolerance whose blend could use no more than the exact corner's CORNER_TOL
+    passes the corner exact (1 um took 89.12 ms against 88.92 exact on the thesis corner, 414
+    against 404 ms on the router)."""
+    m = preset(machine)
+    text = f"G21 G90 G17\nG1 X{leg} F{feed}\nG1 Y{leg}\nM2"
+    exact = plan_program(lines_of(text), m, io.BytesIO())["cycle_time_s"]
+    rounded = plan_program(lines_of(text), m, io.BytesIO(), tolerance=tol)["cycle_time_s"]
+    assert rounded <= exact
