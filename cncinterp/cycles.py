@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .motion_types import Stop
+from .motion_types import Event, Stop
 from .words import GCodeError
 
 AXES = "XYZ"
@@ -148,8 +148,6 @@ def _g85(m, a, b, r, clear, cc, sticky):
 
 
 def _g86(m, a, b, r, clear, cc, sticky):
-    from .gcode import Event
-
     it = m.interp
     if it.spindle not in ("M3", "M4"):
         raise GCodeError(m.number, "spindle not turning in G86")

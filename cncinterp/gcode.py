@@ -27,6 +27,7 @@ import numpy as np
 from . import portable_math as pm
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
+from .macro import Parameters, expand
 from .motion_types import Event, Stop
 from .cutter import CutterComp, comp_block
 from .cycles import run_cycle
@@ -274,8 +275,6 @@ class Interpreter(OffsetCodes):
         the macro layer one line at a time (unless ``expanded``: the caller ran
         ``macro.expand`` with this interpreter's ``params`` itself); a final Stop closes
         the program."""
-        from .macro import Parameters, expand
-
         if self.params is None:
             self.params = Parameters()
         if self.machine.parameters and hasattr(self.params, "provide"):

@@ -31,7 +31,7 @@ from functools import lru_cache, partial
 import numpy as np
 
 from . import portable_math as pm
-from .gcode import GCodeError
+from .words import GCodeError
 
 MAX_PARAMETER = 5602            # numbered parameters #1..#5602 (LinuxCNC's RS274NGC_MAX_PARAMETERS)
 SUB_PARAMS = 30                 # #1..#30 are local to a subroutine call (INTERP_SUB_PARAMS)
