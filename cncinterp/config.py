@@ -25,6 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .machine_checks import MachineError, check_keys, number
+from .plant_table import plant_from_dict
+
 AXIS_NAMES = ("x", "y", "z")
 
 #: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2)}, description).
@@ -48,10 +51,6 @@ _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_l
              "plant", "parameters"}
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
-
-
-class MachineError(ValueError):
-    """A machine file that cannot be used; the message names the key."""
 
 
 @dataclass(frozen=True)
@@ -103,28 +102,6 @@ class Machine:
         return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
 
 
-def number(value, where: str, lower: str | None = "positive") -> float:
-    """``value`` as a finite float, else a MachineError naming ``where``; ``lower`` is
-    "positive" (> 0), "non-negative" (>= 0) or None (any finite number). The one number check
-    of the machine file, the plant's table included."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value):
-        raise MachineError(f"{where}: expected a number, got {value!r}")
-    value = float(value)
-    if (lower == "positive" and value <= 0.0) or (lower == "non-negative" and value < 0.0):
-        raise MachineError(f"{where}: expected a {lower} number, got {value!r}")
-    return value
-
-
-def check_keys(table: dict, allowed, where: str):
-    """A MachineError naming the first key of ``table`` not in ``allowed``; ``where`` is the
-    source and the dotted prefix, e.g. "mill.toml: plant.x."."""
-    unknown = set(table) - set(allowed)
-    if unknown:
-        source, _, prefix = where.rpartition(": ")
-        raise MachineError(f"{source}: unknown key '{prefix}{sorted(unknown)[0]}'")
-
-
 def _number(value, where: str, positive: bool = True) -> float:
     return number(value, where, "positive" if positive else None)
 
@@ -173,7 +150,6 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         raise MachineError(f"{source}: tool {min(both)} is in both [tool_lengths] and [tools] "
                            f"(give its length as tools.{min(both)}.length)")
     if "plant" in data:
-        from .simulate.plant import plant_from_dict  # it imports this module: load late
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
                    offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
