@@ -483,7 +483,7 @@ def _comp_radius(interp, block, code):
     if code.endswith(".1"):
         if d is None:
             raise GCodeError(number, f"{code} with no D word")
-        return d * interp._scale() / 2.0
+        return d * interp.mm_per_unit() / 2.0
     if d is not None and d != int(d):
         raise GCodeError(number, f"{code} requires D word to be a whole number")
     if d is not None and d < 0:

@@ -36,7 +36,7 @@ def run_cycle(interp, number, code, args):
     if extra:
         raise GCodeError(number, f"word {sorted(extra)[0]} has no meaning with {code}")
     for i in interp.plane:
-        interp._axis(number, AXES[i])
+        interp.axis_index(number, AXES[i])
     sticky = interp.cycle
     first = not sticky
     for letter in (c_letter, "R") + (("P",) if code in ("G82", "G86", "G89") else ()) + \
@@ -97,9 +97,9 @@ class _Mover:
         i0, i1, i2 = it.plane
         prog = np.array(it.program_position())
         prog[i0], prog[i1], prog[i2] = a, b, c
-        target = it.to_machine(prog * it._scale())
-        it._check_travel(self.number, target[None, :])
-        self.items.extend(it._line(self.number, target, rapid=rapid))
+        target = it.to_machine(prog * it.mm_per_unit())
+        it.check_travel(self.number, target[None, :])
+        self.items.extend(it.straight_to(self.number, target, rapid=rapid))
 
     def dwell(self, seconds):
         if seconds < 0:

@@ -211,13 +211,15 @@ class Interpreter(OffsetCodes):
         ``_inverse_time``)."""
         if self.feed_word is None:
             return None
-        f = self.feed_word * self._scale() / 60.0
+        f = self.feed_word * self.mm_per_unit() / 60.0
         if self.feed_mode == "G95":
             f *= self.spindle_word
         return min(f, self.feed_ceiling)
 
     # -- coordinates -------------------------------------------------------------------
-    def _scale(self) -> float:
+    def mm_per_unit(self) -> float:
+        """Millimetres per program unit: 25.4 in G20 (inch), 1 in G21. Cycles, cutter
+        compensation and the offset codes scale their words by it."""
         return INCH if self.units == "inch" else 1.0
 
     def _target(self, axes: dict, line: int, machine_coords=False) -> np.ndarray:
@@ -225,25 +227,26 @@ class Interpreter(OffsetCodes):
         if self.rotation and not machine_coords and ("X" in axes or "Y" in axes):
             prog = self.to_program(self.pos)          # X Y are in the rotated frame
             for letter, value in axes.items():
-                i = self._axis(line, letter)
-                v = value * self._scale()
+                i = self.axis_index(line, letter)
+                v = value * self.mm_per_unit()
                 prog[i] = v if self.absolute else prog[i] + v
             target = self.to_machine(prog)
-            self._check_travel(line, target[None, :])
+            self.check_travel(line, target[None, :])
             return target
         target = self.pos.tolist()          # floats: numpy's values, without its scalars
         off = (0.0, 0.0, 0.0) if machine_coords else self._offset().tolist()
-        scale, absolute = self._scale(), self.absolute or machine_coords
+        scale, absolute = self.mm_per_unit(), self.absolute or machine_coords
         for letter, value in axes.items():
-            i = self._axis(line, letter)
+            i = self.axis_index(line, letter)
             v = value * scale
             target[i] = v + off[i] if absolute else target[i] + v
         target = np.array(target)
-        self._check_travel(line, target[None, :])
+        self.check_travel(line, target[None, :])
         return target
 
-    def _check_travel(self, line: int, points: np.ndarray):
-        """Refuse points (mm, shape (m, 3)) outside the machine's travel or the sanity bound."""
+    def check_travel(self, line: int, points: np.ndarray):
+        """Refuse points (mm, machine coordinates, shape (m, 3)) outside the machine's travel
+        or the sanity bound: a GCodeError naming program line ``line``."""
         if len(points) == 1 and self._inside(points[0]):
             return
         lo, hi = self.machine.travel_min, self.machine.travel_max
@@ -261,7 +264,7 @@ class Interpreter(OffsetCodes):
 
     def _inside(self, point) -> bool:
         """Whether one point (mm, shape (3,)) is inside the travel and the sanity bound, the
-        tests of ``_check_travel`` on floats (its numpy reductions cost more than a line's
+        tests of ``check_travel`` on floats (its numpy reductions cost more than a line's
         other work)."""
         for v, lo, hi in zip(point.tolist()[: self.n], self.machine.travel_min.tolist(),
                              self.machine.travel_max.tolist()):
@@ -309,7 +312,8 @@ class Interpreter(OffsetCodes):
         number = block.line
         if steps.refused is not None:
             raise GCodeError(number, _unsupported(steps.refused))
-        scale = INCH if steps.units == "inch" else 1.0 if steps.units == "mm" else self._scale()
+        scale = (INCH if steps.units == "inch" else 1.0 if steps.units == "mm"
+                 else self.mm_per_unit())
         takes_e = steps.takes_e
         for letter, value in block.words.items():
             if not math.isfinite(value):
@@ -373,12 +377,12 @@ class Interpreter(OffsetCodes):
             if words["P"] < 0:
                 raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
                                          f"P{words['P']:g}")
-            self.path_tolerance = words["P"] * self._scale()
+            self.path_tolerance = words["P"] * self.mm_per_unit()
             q = words.get("Q")
             if q is not None and q < 0:
                 raise GCodeError(number, f"G64 Q (naive CAM tolerance) must not be negative, "
                                          f"got Q{q:g}")
-            self.merge_tolerance = None if q is None else q * self._scale()
+            self.merge_tolerance = None if q is None else q * self.mm_per_unit()
         elif "G64" in names:
             self.path_tolerance = None
             self.merge_tolerance = None
@@ -492,13 +496,13 @@ class Interpreter(OffsetCodes):
         items = []
         if axes:
             mid = self._target(axes, number)
-            items.extend(self._line(number, mid, rapid=True))
+            items.extend(self.straight_to(number, mid, rapid=True))
             end = self.pos.copy()
             for letter in axes:
                 end[AXES.index(letter)] = home[AXES.index(letter)]
         else:
             end = home
-        items.extend(self._line(number, end, rapid=True))
+        items.extend(self.straight_to(number, end, rapid=True))
         return items
 
     def _check_feed(self, number):
@@ -509,7 +513,11 @@ class Interpreter(OffsetCodes):
         if self.feed == 0 and self.feed_mode != "G93":
             raise GCodeError(number, "feed move with a zero feed rate")
 
-    def _line(self, number, target, rapid):
+    def straight_to(self, number, target, rapid):
+        """The straight move (G0 when ``rapid``, else G1 at the feed in force) of program line
+        ``number`` from the current position to ``target`` (mm, machine coordinates, shape
+        (3,), already checked against the travel): ``[Line]``, or ``[]`` when it does not
+        move. The position becomes ``target``."""
         if not rapid:
             self._check_feed(number)
         start = self.pos.copy()
@@ -535,7 +543,7 @@ class Interpreter(OffsetCodes):
             if extra:
                 raise GCodeError(number, f"word {sorted(extra)[0]} has no meaning with {code}")
             target = self._target(axes, number, machine_coords)
-            return self._line(number, target, rapid=(code == "G0"))
+            return self.straight_to(number, target, rapid=(code == "G0"))
         self._check_feed(number)
         if code in ("G5.2", "G5.3"):
             return self._nurbs(number, code, args)
@@ -564,7 +572,7 @@ class Interpreter(OffsetCodes):
         turns = args.get("P", 1)
         if turns != int(turns) or turns < 1:
             raise GCodeError(number, f"P (turns) must be a positive integer, got {turns:g}")
-        scale = self._scale()
+        scale = self.mm_per_unit()
         a0, b0, a1, b1 = start[i0], start[i1], end[i0], end[i1]
         ccw = code == "G3"
         if "R" in args:
@@ -588,7 +596,7 @@ class Interpreter(OffsetCodes):
             if "R" in args:
                 raise GCodeError(number, "R-format arc cannot be a full circle")
         sweep += (turns - 1) * (2 * math.pi if ccw else -2 * math.pi)
-        self._check_travel(number, _arc_extremes(start, end, self.plane, (ca, cb), t0, sweep))
+        self.check_travel(number, _arc_extremes(start, end, self.plane, (ca, cb), t0, sweep))
         self.pos = end
         plane2 = (i0, i1)
         seg = Arc(start[: self.n], end[: self.n], plane2, (ca, cb), sweep, self.feed, number)
@@ -604,7 +612,7 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "R-format arc with start equal to end "
                                      "(a full circle needs I/J/K)")
         half = chord / 2.0
-        tol = RADIUS_TOLERANCE[self.units] * self._scale()
+        tol = RADIUS_TOLERANCE[self.units] * self.mm_per_unit()
         if half > abs(r) + tol:
             raise GCodeError(number, f"arc radius {abs(r):g} mm is too small for a "
                                      f"chord of {chord:g} mm")
@@ -619,7 +627,7 @@ class Interpreter(OffsetCodes):
         """Centre (mm, in the plane) of a centre-format arc, checked against LinuxCNC's
         radius and spiral tolerances; ``offsets`` (mm) are I J K in the plane's order."""
         (a0, b0), (a1, b1) = p0, p1
-        scale = self._scale()
+        scale = self.mm_per_unit()
         i0, i1, _ = self.plane
         if self.arc_absolute:
             centre = self.to_program(self.pos)
@@ -701,14 +709,14 @@ class Interpreter(OffsetCodes):
                                      f"{block.order} control points, got {len(block.points)}")
         i0, i1, i2 = self.plane
         points = np.zeros((len(block.points), 3))
-        points[:, [i0, i1]] = np.array(block.points) * self._scale()
+        points[:, [i0, i1]] = np.array(block.points) * self.mm_per_unit()
         points = self.to_machine(points)[:, [i0, i1]]
         start = self.pos.copy()
         end = start.copy()
         end[[i0, i1]] = points[-1]
         reach = np.zeros((len(points), 3))
         reach[:, [i0, i1]], reach[:, i2] = points, end[i2]
-        self._check_travel(number, reach)
+        self.check_travel(number, reach)
         self.pos = end
         return [Nurbs(start[: self.n], end[: self.n], (i0, i1), points, block.weights,
                       block.order, self.feed, number)]
@@ -720,7 +728,7 @@ class Interpreter(OffsetCodes):
         extra = set(args) - allowed
         if extra:
             raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code}")
-        scale = self._scale()
+        scale = self.mm_per_unit()
         start = self.pos.copy()
         end = self._target({k: v for k, v in args.items() if k in "XY"}, number)
         p0 = start[:2]

@@ -72,7 +72,7 @@ def tool_table(machine) -> dict:
 
 class OffsetCodes:
     """Mixin of :class:`gcode.Interpreter`: G10, G43/G43.1/G49, G52, G92 family, G5x
-    selection, G28.1/G30.1 and the system parameters. Needs ``pos``, ``n``, ``_scale()``,
+    selection, G28.1/G30.1 and the system parameters. Needs ``pos``, ``n``, ``mm_per_unit()``,
     ``params`` (a macro.Parameters or dict-like, or None)."""
 
     def _init_offsets(self, machine):
@@ -125,14 +125,14 @@ class OffsetCodes:
 
     def program_position(self) -> np.ndarray:
         """The current position in program coordinates and units (as #5420-5422)."""
-        return self.to_program(self.pos) / self._scale()
+        return self.to_program(self.pos) / self.mm_per_unit()
 
     # -- system parameters ----------------------------------------------------------
     def _write_parameters(self, everything=False):
         p = self.params
         if p is None:
             return
-        s = self._scale()
+        s = self.mm_per_unit()
         fast = getattr(p, "numbered", None)       # macro.Parameters: its list directly
         if fast is None:
             fast = p
@@ -173,7 +173,7 @@ class OffsetCodes:
         if p is not None:
             first = G54_PARAMETER + 20 * WORK_OFFSET_CODES.index(code)
             self.work_offsets[code] = np.array(
-                [p[first + i] for i in range(3)]) * self._scale()
+                [p[first + i] for i in range(3)]) * self.mm_per_unit()
             self.rotations[code] = float(p[first + ROTATION_SLOT])
         self._offsets_changed = True
 
@@ -185,11 +185,11 @@ class OffsetCodes:
                 raise GCodeError(number, f"{code} needs at least one axis word")
             here = self._in_system(self.work)
             for letter, value in axes.items():
-                i = self._axis(number, letter)
+                i = self.axis_index(number, letter)
                 if code == "G92":    # the current point then reads `value`
-                    self.g92[i] = here[i] - value * self._scale()
+                    self.g92[i] = here[i] - value * self.mm_per_unit()
                 else:
-                    self.g92[i] = value * self._scale()
+                    self.g92[i] = value * self.mm_per_unit()
             self.g92_saved, self.g92_on = self.g92.copy(), True
         if "G92.1" in names:
             self.g92[:] = self.g92_saved[:] = 0.0
@@ -202,7 +202,9 @@ class OffsetCodes:
         self._offsets_changed = self._offsets_changed or bool(
             {"G92", "G52", "G92.1", "G92.2", "G92.3"} & set(names))
 
-    def _axis(self, number, letter) -> int:
+    def axis_index(self, number, letter) -> int:
+        """Index (0, 1, 2) of axis ``letter`` ("X", "Y" or "Z"); a GCodeError naming program
+        line ``number`` if this machine lacks the axis."""
         i = AXES.index(letter)
         if i >= self.n:
             raise GCodeError(number, f"axis {letter} is not on this machine "
@@ -234,7 +236,7 @@ class OffsetCodes:
         if "R" in words and l_word == 20:
             raise GCodeError(number, "R not allowed in G10 L20")
         table = self.work_offsets[code].copy()
-        given = {self._axis(number, k): v * self._scale() for k, v in axes.items()}
+        given = {self.axis_index(number, k): v * self.mm_per_unit() for k, v in axes.items()}
         if l_word == 2:
             for i, v in given.items():
                 table[i] = v
@@ -266,7 +268,7 @@ class OffsetCodes:
         if p_word < 0:
             raise GCodeError(number, f"G10 L{l_word}: tool number P{p_word} is negative")
         tool = self.tools.setdefault(p_word, Tool())
-        given = {self._axis(number, k): v * self._scale() for k, v in axes.items()}
+        given = {self.axis_index(number, k): v * self.mm_per_unit() for k, v in axes.items()}
         if l_word == 1:
             offset = tool.offset.copy()
             for i, v in given.items():
@@ -275,7 +277,7 @@ class OffsetCodes:
             offset = self._touch_off(tool.offset, l_word, given)
         tool.offset = offset
         if "R" in words:
-            tool.diameter = 2.0 * words["R"] * self._scale()
+            tool.diameter = 2.0 * words["R"] * self.mm_per_unit()
 
     def _touch_off(self, old, l_word, given):
         """Tool offsets (mm) for G10 L10/L11 as LinuxCNC's convert_setup_tool: the spindle
@@ -322,7 +324,7 @@ class OffsetCodes:
                 raise GCodeError(number, "G43.1 needs an axis word (the tool offset)")
             offset = np.zeros(3)
             for letter, value in axes.items():
-                offset[self._axis(number, letter)] = value * self._scale()
+                offset[self.axis_index(number, letter)] = value * self.mm_per_unit()
             self.tool_offset = offset
         if "G49" in names:
             self.tool_offset = np.zeros(3)

@@ -8,7 +8,7 @@ import pytest
 
 from cncinterp import jit
 from cncinterp.config import preset
-from cncinterp.output import _PAIRS, TrajectoryFormatError, TrajectoryWriter, atomic_output, \
+from cncinterp.output import DIGIT_PAIRS, TrajectoryFormatError, TrajectoryWriter, atomic_output, \
     coarsest_resolution, format_rows, parse_metadata, position_decimals, position_resolution, \
     read_metadata, read_trajectory, write_rows
 from cncinterp.output.rows import RowStream
@@ -22,7 +22,7 @@ def test_format_rows_matches_exact_decimal_text():
     vals[20:40] = rng.integers(-20, 20, size=(20, 4))
     decimals = np.array([0, 3, 10, 12])
     buf = np.empty(vals.size * 24, np.uint8)
-    n = format_rows(vals, decimals, buf, _PAIRS)
+    n = format_rows(vals, decimals, buf, DIGIT_PAIRS)
     rows = buf[:n].tobytes().decode().splitlines()
     for row, ints in zip(rows, vals, strict=False):
         for text, v, d in zip(row.split(","), ints, decimals, strict=False):
@@ -43,7 +43,7 @@ def test_the_numpy_twins_give_the_kernels_bytes_and_numbers():
         vals[rng.random((m, c)) < 0.2] = 0
         decimals = rng.integers(0, 13, size=c)
         bufs = [np.zeros(vals.size * 24, np.uint8) for _ in range(2)]
-        n = [f(vals, decimals, b, _PAIRS) for f, b in zip((format_rows, _format_rows_numpy),
+        n = [f(vals, decimals, b, DIGIT_PAIRS) for f, b in zip((format_rows, _format_rows_numpy),
                                                           bufs, strict=True)]
         assert n[0] == n[1] and bufs[0][:n[0]].tobytes() == bufs[1][:n[1]].tobytes()
         n_axes, period, q = 1 + trial % 3, (4e-5, 1e-3, 1 / 3000)[trial % 3], 1e-10

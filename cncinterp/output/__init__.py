@@ -18,13 +18,13 @@ from .errors import CURRENT_DECIMALS, ERROR_COLUMNS, ERROR_MM_DECIMALS, ErrorsWr
 from .reader import (READ_BLOCK, TrajectoryFormatError, TrajectoryInfo, coarsest_resolution,
                      is_trajectory_header, parse_metadata, position_resolution, read_metadata,
                      read_rows, read_trajectory)
-from .rows import _PAIRS, format_rows, time_decimals, write_rows
+from .rows import DIGIT_PAIRS, format_rows, time_decimals, write_rows
 from .trajectory import (ACC_DECIMALS, VEL_DECIMALS, TrajectoryWriter, metadata_line,
                          position_decimals)
 
-__all__ = ["ACC_DECIMALS", "CURRENT_DECIMALS", "ERROR_COLUMNS", "ERROR_MM_DECIMALS",
-           "READ_BLOCK", "VEL_DECIMALS", "ErrorsWriter", "TrajectoryFormatError",
-           "TrajectoryInfo", "TrajectoryWriter", "_PAIRS", "atomic_output",
+__all__ = ["ACC_DECIMALS", "CURRENT_DECIMALS", "DIGIT_PAIRS", "ERROR_COLUMNS",
+           "ERROR_MM_DECIMALS", "READ_BLOCK", "VEL_DECIMALS", "ErrorsWriter",
+           "TrajectoryFormatError", "TrajectoryInfo", "TrajectoryWriter", "atomic_output",
            "coarsest_resolution", "format_rows", "is_trajectory_header", "metadata_line",
            "parse_metadata", "position_decimals", "position_resolution", "read_metadata",
            "read_rows", "read_trajectory", "time_decimals", "write_rows"]

@@ -123,12 +123,12 @@ class ParquetLines:
         self.body = self._body()
 
     def _body(self):
-        from .rows import _PAIRS, format_rows
+        from .rows import DIGIT_PAIRS, format_rows
 
         for block in parquet_blocks(self.path, self.columns, self.rows):
             vals = np.rint(block * 10.0 ** self.decimals).astype(np.int64)
             buf = np.empty(vals.size * 24, np.uint8)
-            text = buf[:format_rows(vals, self.decimals, buf, _PAIRS)].tobytes()
+            text = buf[:format_rows(vals, self.decimals, buf, DIGIT_PAIRS)].tobytes()
             yield from text.splitlines(keepends=True)
 
     def readline(self):

@@ -18,7 +18,8 @@ import numpy as np
 from .. import jit
 from ..jit import kernel
 
-_PAIRS = np.array([ord(c) for i in range(100) for c in f"{i:02d}"], np.uint8)
+#: The digits "00" to "99" as 200 ASCII bytes: ``format_rows`` writes two digits at a time.
+DIGIT_PAIRS = np.array([ord(c) for i in range(100) for c in f"{i:02d}"], np.uint8)
 
 
 def _format_rows_numpy(vals, decimals, out, pairs):
@@ -58,7 +59,7 @@ def format_rows(vals, decimals, out, pairs):
     """Write the int64 matrix ``vals`` (m, c) as CSV rows into the uint8 buffer ``out``; the
     value v in column j stands for v * 10**-decimals[j]. Trailing fraction zeros are dropped.
     Returns the number of bytes written. Digits come two at a time from ``pairs`` (the
-    200-byte table ``_PAIRS``: "00" to "99")."""
+    200-byte table ``DIGIT_PAIRS``: "00" to "99")."""
     m, c = vals.shape
     digits = np.empty(24, np.uint8)
     p = 0
@@ -114,7 +115,7 @@ def write_rows(stream, vals, decimals, formatter=format_rows):
     """Format the int64 matrix ``vals`` with ``format_rows`` (or its compiled ``formatter``)
     and write it to ``stream``."""
     buf = np.empty(vals.size * 24, np.uint8)      # 24 bytes hold any int64 and its separator
-    nbytes = formatter(vals, decimals, buf, _PAIRS)
+    nbytes = formatter(vals, decimals, buf, DIGIT_PAIRS)
     stream.write(memoryview(buf)[:nbytes])      # no copy of the bytes
 
 
