@@ -83,6 +83,7 @@ def test_a_plant_table_is_checked_without_loading_the_simulator():
     code = ("import sys; from cncinterp.config import machine_from_dict; "
             "machine_from_dict({'servo_period': 4e-5, 'axes': {'x': {'vmax': 1.0, 'amax': 1.0},"
             " 'y': {'vmax': 1.0, 'amax': 1.0}}, 'plant': {'bandwidth': 50.0}}); "
-            "print(sorted(m for m in ('numba', 'scipy', 'cncinterp.simulate') if m in sys.modules))")
+            "print(sorted(m for m in ('numba', 'scipy', 'cncinterp.simulate')"
+            " if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
