@@ -28,6 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .machine_checks import MachineError, check_keys, key_of, number
+from .plant_table import plant_from_dict
+
 AXIS_NAMES = ("x", "y", "z")
 
 #: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2)}, description).
@@ -68,26 +71,6 @@ CONTROLLER_KEYS = {
 }
 _TOOL_KEYS = {"length", "diameter"}
 _AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
-
-
-class MachineError(ValueError):
-    """A machine file (or preset name) that cannot be used. ``message`` names the file and
-    the key; ``key`` is the dotted key at fault ("axes.x.vmax", "plant.x.inertia",
-    "home[1]"), or None where the fault is the file as a whole (unreadable, not TOML, an
-    unknown preset)."""
-
-    def __init__(self, message: str, key: str | None = None):
-        super().__init__(message)
-        self.message = message
-        self.key = key
-
-    def __reduce__(self):
-        return type(self), (self.message, self.key), self.__dict__
-
-
-def key_of(where: str) -> str:
-    """The dotted key of a ``where`` such as "mill.toml: axes.x.vmax" ("axes.x.vmax")."""
-    return where.rpartition(": ")[2]
 
 
 @dataclass(frozen=True)
@@ -144,29 +127,6 @@ class Machine:
         return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
 
 
-def number(value, where: str, lower: str | None = "positive") -> float:
-    """``value`` as a finite float, else a MachineError naming ``where``; ``lower`` is
-    "positive" (> 0), "non-negative" (>= 0) or None (any finite number). The one number check
-    of the machine file, the plant's table included."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value):
-        raise MachineError(f"{where}: expected a number, got {value!r}", key_of(where))
-    value = float(value)
-    if (lower == "positive" and value <= 0.0) or (lower == "non-negative" and value < 0.0):
-        raise MachineError(f"{where}: expected a {lower} number, got {value!r}", key_of(where))
-    return value
-
-
-def check_keys(table: dict, allowed, where: str):
-    """A MachineError naming the first key of ``table`` not in ``allowed``; ``where`` is the
-    source and the dotted prefix, e.g. "mill.toml: plant.x."."""
-    unknown = set(table) - set(allowed)
-    if unknown:
-        source, _, prefix = where.rpartition(": ")
-        key = f"{prefix}{sorted(unknown)[0]}"
-        raise MachineError(f"{source}: unknown key '{key}'", key)
-
-
 def _number(value, where: str, positive: bool = True) -> float:
     return number(value, where, "positive" if positive else None)
 
@@ -220,7 +180,6 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
                            f"(give its length as tools.{min(both)}.length)",
                            f"tools.{min(both)}")
     if "plant" in data:
-        from .simulate.plant import plant_from_dict  # it imports this module: load late
         plant_from_dict(plant, period, source)
     return Machine(period, names, np.array(vmax), np.array(amax), np.array(rapid), home, home30,
                    offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
