@@ -35,6 +35,7 @@ import numpy as np
 from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
 from .jit import kernel
+from .knots import LongSegment, end_grids, slow
 from .motion_types import CURVED, EDGE, HALF_NEXT, HALF_PREV, MEAN, WIDE, LeadHold, Stop
 from .records import Increments
 
@@ -49,12 +50,12 @@ CORNER_SAG = 4e-4
 #: Turns smaller than this (rad) are treated as smooth joins.
 SMOOTH_TURN = 1e-7
 CHUNK = 8192
+#: A segment with more regular knots than this is handed on in pieces of about CHUNK knots
+#: as they are asked for (knots.LongSegment), not all at once: memory stays bounded
+#: inside one move whatever its length or feed.
+LONG_SEGMENT = 4 * CHUNK
 #: Bisection steps for a blend's local sag caps (``_local_caps``).
 SAG_BISECTIONS = 6
-#: A join is slow, and gets a knot grid, where its speed covers less than this share of the
-#: regular step in a grid period (a grid next to a join passed near the feed buys nothing and
-#: adds knots whose short windows the optimizer's greedy passes handle worse).
-SLOW_JOIN = 0.1
 
 
 def _base_speed(seg: Segment, machine) -> float:
@@ -194,7 +195,7 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin) -> float:
     over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
     about (2 - s) flank / v), and the centripetal limit of a curved neighbour (``amin``:
     the smallest axis limit, mm/s^2). It sets how finely the knots next to the
-    join are spaced (``_end_grid``), not the speed itself."""
+    join are spaced (``knots.end_grid``), not the speed itself."""
     _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
     cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
     v = min(cap_in, cap_out, corner_speed)
@@ -216,81 +217,13 @@ def _accel_along(t, amax) -> float:
     return float(np.min(np.where(t > 1e-12, amax / np.maximum(t, 1e-300), np.inf)))
 
 
-def _slow(lead, step) -> bool:
-    """Whether an end whose speed covers ``lead`` mm in a servo period gets a knot grid
-    against the regular ``step`` (mm): at a stop (lead 0), or under ``SLOW_JOIN`` of it."""
-    return lead < SLOW_JOIN * step
-
-
-def _end_grid(scale, lead, step):
-    """Distances (mm) from a slow end of the knots next to it: the knots of a start at
-    constant acceleration from the end's speed, sampled every servo period,
-    d_i = lead * i + scale * i^2 / 2 (``lead`` = speed * T, ``scale`` = acceleration * T^2),
-    while their spacing stays below ``step``; empty when the end is not slow."""
-    if scale <= 0 or not _slow(lead, step):
-        return np.empty(0)
-    n = int(np.ceil((step - lead) / scale))
-    i = np.arange(1, n + 1)
-    return lead * i + 0.5 * scale * i**2
-
-
-def _end_grids(s, ex, lo, hi, step, ends):
-    """Replace the regular knots next to the slow ends of [lo, hi] (a stop, or a corner or
-    join the path passes slowly) by grids spaced like a start at constant acceleration from
-    that end's speed (``_end_grid``), so the time per increment stays near the servo period
-    there as well; ``ends`` holds (scale, lead) in mm for the start and the end. Where both
-    grids meet they end at the point where their speeds are equal. Returns (s, exact)."""
-    length = hi - lo
-    grids = [_end_grid(sc, lead, step) for sc, lead in ends]
-    if not len(grids[0]) and not len(grids[1]):
-        return s, ex
-    cut = [length, length]
-    meet = len(grids[0]) and len(grids[1]) and grids[0][-1] + grids[1][-1] >= length
-    if meet and ends[0][1] == 0.0 and ends[1][1] == 0.0:
-        # Rest to rest: one grid mirrored, meeting exactly at the middle.
-        k = max(1, int(round(math.sqrt(length / min(ends[0][0], ends[1][0])))))
-        d = 0.5 * (length / k**2) * np.arange(1, k + 1) ** 2     # d_k = length / 2
-        grids, cut = [d, d[:-1]], [length, length]
-    elif meet:
-        # Speeds v^2 = (lead/T)^2 + 2 (scale/T^2) x from each end are equal at x from the start.
-        (sc0, l0), (sc1, l1) = ends
-        x = (l1 * l1 - l0 * l0 + 2.0 * sc1 * length) / (2.0 * (sc0 + sc1))
-        x = min(max(x, 0.0), length)
-        cut = [x, length - x]
-        # No sliver before the meeting knot: each grid stops half its next spacing short.
-        grids = [g[g + 0.5 * (lead + sc * (np.arange(1, len(g) + 1) + 0.5)) < c]
-                 for g, c, (sc, lead) in zip(grids, cut, ends)]
-        grids[0] = np.append(grids[0], x)
-    drop = np.zeros(len(s), bool)
-    added = []
-    for end, d in enumerate(grids):
-        d = d[(d > 0) & (d < length)]
-        if not len(d):
-            continue
-        margin = min(cut[end] if meet else d[-1] + 0.5 * step, length)
-        if end == 0:
-            drop |= (s > lo) & (s < lo + margin) & ~ex
-            added.append(lo + d)
-        else:
-            drop |= (s < hi) & (s > hi - margin) & ~ex
-            added.append(hi - d)
-    if added:
-        s, ex = s[~drop], ex[~drop]
-        grid = np.concatenate(added)
-        s = np.concatenate([s, grid])
-        ex = np.concatenate([ex, np.zeros(len(grid), bool)])
-        order = np.argsort(s, kind="stable")
-        s, ex = s[order], ex[order]
-    return s, ex
-
-
 def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), (0.0, 0.0))):
     """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
     increments that end there; returns (s, exact, carry_out)."""
     length = seg.length
     (sc0, lead0), (sc1, lead1) = ends
-    if flank_start <= 0 and flank_end <= 0 and not (sc0 > 0 and _slow(lead0, step)) and \
-            not (sc1 > 0 and _slow(lead1, step)):
+    if flank_start <= 0 and flank_end <= 0 and not (sc0 > 0 and slow(lead0, step)) and \
+            not (sc1 > 0 and slow(lead1, step)):
         return _plain_knots(step - carry, length, step)    # no flank, no end grid
     first = flank_start + step if flank_start > 0 else step - carry
     lo = flank_start
@@ -313,11 +246,11 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), 
     exact.append(np.array([flank_end > 0]))
     s = np.concatenate(parts)
     ex = np.concatenate(exact)
-    s, ex = _end_grids(s, ex, lo, hi, step, ends)
+    s, ex = end_grids(s, ex, lo, hi, step, ends)
     keep = np.diff(np.concatenate([[0.0], s])) > tiny
     keep[-1] = True
     s, ex = s[keep], ex[keep]
-    slow_end = ends[1][0] > 0 and _slow(ends[1][1], step)     # an end grid was laid there
+    slow_end = ends[1][0] > 0 and slow(ends[1][1], step)     # an end grid was laid there
     last_regular = regular[-1] if len(regular) and flank_end == 0 and not slow_end else None
     carry_out = (length - last_regular) if last_regular is not None else 0.0
     return s, ex, carry_out
@@ -365,7 +298,9 @@ class NominalInterpolator:
     records.Increments of at least ``CHUNK`` increments when that many are ready, a
     motion_types.LeadHold for a dwell before any motion, or None. ``finish()`` returns the
     rest, ending at rest. A segment is held back until the next one is known (its end knot
-    depends on the corner with it)."""
+    depends on the corner with it). After each ``push``, ``more()`` returns the further
+    records of a long segment (over ``LONG_SEGMENT`` knots: knots.LongSegment), those that
+    no corner or slow end after it can change, one at a time until None."""
 
     def __init__(self, machine, corner_tol: float = CORNER_TOL):
         self.machine = machine
@@ -383,6 +318,8 @@ class NominalInterpolator:
         self._seg_id = 0
         self._start_at_rest = True
         self._prev_speed = np.inf    # mm/s: path speed of the segment before, inf after a stop
+        self._long: LongSegment | None = None   # ``_prev`` when it is long: its knots so far
+        self._head = (0.0, None)     # (s mm, pos (d,) mm): its last knot handed out
 
     def push(self, item):
         if isinstance(item, Stop):
@@ -398,7 +335,50 @@ class NominalInterpolator:
             self._pending_flank = flank
             self._pending_join = join
         self._prev = item
+        self._open(item)
         return self._flush() if self._n_buf >= CHUNK else None
+
+    def more(self) -> Increments | None:
+        """The next record of the long segment held back (``_prev``), or None."""
+        while self._long is not None and self._n_buf < CHUNK and self._head_piece():
+            pass
+        return self._flush() if self._n_buf >= CHUNK else None
+
+    def _head_piece(self) -> bool:
+        """Append the long segment's next piece to the buffer; False if it waits for the
+        end."""
+        knots = self._long.head()
+        if knots is None:
+            return False
+        first = self._head[1] is None
+        self._append(self._prev, *knots)
+        if first:                        # the start's caps are on the first piece
+            self._prev_speed, self._pending_flank = np.inf, 0.0
+        return True
+
+    def _open(self, seg):
+        """Start handing out a long ``seg``'s knots piece by piece (``more``), or not."""
+        self._long, self._head = None, (0.0, None)
+        if isinstance(seg, Parabola):
+            return
+        step, ends = self._grid(seg, True, np.inf)
+        flank = self._pending_flank
+        first = flank + step if flank > 0 else step - self._carry
+        self._long = LongSegment.start(seg.length, step, first, flank, ends[0],
+                                       self._end_reach(seg, step), CHUNK, LONG_SEGMENT)
+
+    def _end_reach(self, seg, step) -> float:
+        """How far (mm) from the end of ``seg`` its knots may depend on what follows: twice
+        the longest flank of a corner there (``_flank_length``: the speed change over the
+        corner, v^2 |t_out - t_in| / (span amax) with |t_out - t_in| <= 2 per axis and span
+        >= 1.5, or a servo period at the feed) and the widest grid of a slow end
+        (``knots.end_grid``: lead < SLOW_JOIN step), and some steps more."""
+        v = _path_speed(seg, self.machine)
+        flank = max(2.0 * v * v / (1.5 * self._amin), v * self.period, 1e-9)
+        scale = _accel_along(seg.tangent(seg.length), self.machine.amax) * self.period**2
+        n = math.ceil(step / scale) + 1 if scale > 0 else 0
+        grid = 0.1 * step * n + 0.5 * scale * n * n
+        return 2.0 * (flank + grid) + 16.0 * step
 
     def finish(self) -> Increments | None:
         if self._prev is not None:
@@ -439,7 +419,7 @@ class NominalInterpolator:
             lead = 0.0 if rest else (v * self.period if seg.curvature == 0 else np.inf)
             # only straight moves get a grid next to a slow join; none where it is not slow
             scale = _accel_along(seg.tangent(at), self.machine.amax) * self.period**2 \
-                if _slow(lead, step) else 0.0
+                if slow(lead, step) else 0.0
             ends.append((scale, lead))
         return step, tuple(ends)
 
@@ -448,18 +428,16 @@ class NominalInterpolator:
         """Append the increments of ``seg`` to the buffer (``next_curved``: the segment after
         it, across the corner at its end, is curved)."""
         step, ends = self._grid(seg, rest_after, join_speed)
-        s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank, flank_end,
-                                       ends)
-        s, exact, pos, dx = _drop_twins(seg, s, exact)
-        caps = _knot_caps(seg, self.machine, s)
-        feed = self._feeds(caps, flank_end, next_speed, corner_speed)
-        # Where the feed changes the join is a fixed knot: no ramp may straddle it.
-        fixed = not rest_after and math.isfinite(next_speed) and next_speed != caps[-1]
-        curved = seg.curvature > 0
-        self._buf.append(_Piece(dx, pos, feed, s, exact, seg, self._seg_id, self._s_total,
-                                rest_after, hold, fixed, flank_end > 0, curved,
-                                curved or next_curved))
-        self._n_buf += len(s)
+        if self._long is not None:       # the rest of a long segment
+            while self._head_piece():    # (what ``more`` was not asked for)
+                pass
+            s, exact, self._carry = self._long.tail(flank_end, ends[1])
+            self._long = None
+        else:
+            s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank,
+                                           flank_end, ends)
+        caps = self._append(seg, s, exact, (flank_end, next_speed, corner_speed),
+                            (rest_after, hold, next_curved))
         self._s_total += seg.length
         self._seg_id += 1
         self._pending_flank = 0.0
@@ -467,6 +445,29 @@ class NominalInterpolator:
         self._start_at_rest = rest_after
         self._pending_join = np.inf
         self._prev_speed = np.inf if rest_after else float(caps[-1])
+
+    def _append(self, seg, s, exact, caps_at_end=(0.0, np.inf, np.inf), end=None):
+        """Append a piece of ``seg``'s increments, ending at the knots ``s`` (mm) with the
+        flags ``exact``, to the buffer, after its last knot so far (``_head``): the
+        segment's last piece if ``end`` = (rest_after, hold, next_curved) is given, with the
+        caps of its end (``caps_at_end``: ``_feeds``' flank_end mm, next_speed and
+        corner_speed mm/s). Returns the piece's caps (mm/s)."""
+        s_prev, start = self._head
+        last = end is not None
+        s, exact, pos, dx = _drop_twins(seg, s, exact, start, last)
+        caps = _knot_caps(seg, self.machine, s, s_prev)
+        feed = self._feeds(caps, *caps_at_end)
+        rest_after, hold, next_curved = end if last else (False, 0.0, False)
+        flank_end, next_speed = caps_at_end[0], caps_at_end[1]
+        # Where the feed changes the join is a fixed knot: no ramp may straddle it.
+        fixed = not rest_after and math.isfinite(next_speed) and next_speed != caps[-1]
+        curved = seg.curvature > 0
+        self._buf.append(_Piece(dx, pos, feed, s, exact, seg, self._seg_id, self._s_total,
+                                rest_after, hold, fixed, flank_end > 0, curved,
+                                curved or next_curved, s_prev))
+        self._n_buf += len(s)
+        self._head = (0.0, None) if last else (float(s[-1]), pos[-1].copy())
+        return caps
 
     def _feeds(self, caps, flank_end, next_speed, corner_speed):
         """Path-speed caps (m,) mm/s from the segment's own ``caps``. The velocity changes
@@ -482,11 +483,12 @@ class NominalInterpolator:
         return feed
 
 
-def _knot_caps(seg, machine, s):
-    """``_local_caps`` over the increments that end at the knots ``s`` (m,) mm of ``seg``."""
+def _knot_caps(seg, machine, s, s_prev=0.0):
+    """``_local_caps`` over the increments that end at the knots ``s`` (m,) mm of ``seg``
+    (the first from ``s_prev`` mm)."""
     if isinstance(seg, Parabola) and _path_speed(seg, machine) < _base_speed(seg, machine):
         starts = np.empty(len(s))
-        starts[0] = 0.0
+        starts[0] = s_prev
         starts[1:] = s[:-1]
         return _local_caps(seg, machine, starts, s)
     return np.full(len(s), _path_speed(seg, machine))
@@ -498,15 +500,16 @@ class _Piece:
     and flags), the segment, its ordinal and path position (mm), and what holds for its last
     knot: a stop (``rest``; ``rest_kind`` as its window kind was set), ``hold`` s, ``fixed``,
     a corner's flank after it (``flank_end``); ``curved``, ``curved_end``: the segment, and
-    one side of its end corner, is curved."""
+    one side of its end corner, is curved; ``s_prev``: the arc length (mm) of the knot
+    before its first (0 unless it continues a long segment's earlier pieces)."""
 
     __slots__ = ("dx", "pos", "feed", "s", "exact", "seg", "ordinal", "s0", "rest",
-                 "rest_kind", "hold", "fixed", "flank_end", "curved", "curved_end")
+                 "rest_kind", "hold", "fixed", "flank_end", "curved", "curved_end", "s_prev")
 
     def __init__(self, dx, pos, feed, s, exact, seg, ordinal, s0, rest, hold, fixed,
-                 flank_end, curved, curved_end):
+                 flank_end, curved, curved_end, s_prev=0.0):
         self.dx, self.pos, self.feed, self.s, self.exact = dx, pos, feed, s, exact
-        self.seg, self.ordinal, self.s0 = seg, ordinal, s0
+        self.seg, self.ordinal, self.s0, self.s_prev = seg, ordinal, s0, s_prev
         self.rest = self.rest_kind = rest
         self.hold, self.fixed, self.flank_end = hold, fixed, flank_end
         self.curved, self.curved_end = curved, curved_end
@@ -535,8 +538,8 @@ def _increments_of(pieces) -> Increments | None:
     seg_s0 = spread("s0", float)
     starts = np.empty(total)
     starts[1:] = s[:-1]
-    starts[ends[:-1] + 1] = 0.0
-    starts[0] = 0.0
+    starts[ends[:-1] + 1] = [p.s_prev for p in pieces[1:]]
+    starts[0] = pieces[0].s_prev
     segments = np.empty(len(pieces), object)
     segments[:] = [p.seg for p in pieces]
     flank_end = np.array([p.flank_end for p in pieces], bool)
@@ -552,20 +555,22 @@ def _increments_of(pieces) -> Increments | None:
         segment=np.repeat(segments, counts), seg_s0=seg_s0)
 
 
-def _drop_twins(seg, s, exact):
-    """Knots (s, exact), positions (m, d) mm and increments (m, d) mm of ``seg``, without
-    knots that coincide (a degenerate curve); the segment end stays."""
+def _drop_twins(seg, s, exact, start=None, last=True):
+    """Knots (s, exact), positions (m, d) mm and increments (m, d) mm of ``seg`` from
+    ``start`` (d,) mm (default its start), without knots that coincide (a degenerate curve);
+    the segment end stays (where ``last``: the knots end there)."""
+    start = seg.start if start is None else start
     pos = seg.points(s)
-    dx, still = _increments(seg.start, pos)
+    dx, still = _increments(start, pos)
     if still:
         moving = np.any(dx != 0.0, axis=1)
-        if not moving[-1]:               # keep the segment end, drop its twin before it
+        if last and not moving[-1]:      # keep the segment end, drop its twin before it
             twin = np.flatnonzero(moving[:-1])
             if len(twin):
                 moving[twin[-1]] = False
             moving[-1] = True
         s, exact, pos = s[moving], exact[moving], pos[moving]
-        dx, _ = _increments(seg.start, pos)
+        dx, _ = _increments(start, pos)
     return s, exact, pos, dx
 
 

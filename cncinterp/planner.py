@@ -298,6 +298,8 @@ def nominal_records(items, machine, corner_tol: float = CORNER_TOL):
         rec = interp.push(item)
         if rec is not None:
             yield rec
+        while (rec := interp.more()) is not None:     # a long segment's pieces
+            yield rec
     rec = interp.finish()
     if rec is not None:
         yield rec
