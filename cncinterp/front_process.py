@@ -80,7 +80,7 @@ class ForkedFront:
             if pid == 0:                   # the child: never returns
                 try:
                     ours.close()
-                    _serve(_Channel(theirs), lines, machine, options, parent)
+                    _serve(_Channel(theirs), lines, machine, options, parent, poll)
                 finally:
                     os._exit(1)
         except BaseException:
@@ -203,8 +203,9 @@ def _heads(seg):
     return np.concatenate(([0], heads))
 
 
-def _serve(channel, lines, machine, options, parent):
-    """The child: run the Front, send its records on ``channel``, exit."""
+def _serve(channel, lines, machine, options, parent, poll=None):
+    """The child: run the Front, send its records on ``channel`` (``poll()`` before each:
+    a signal the child got is raised there and sent on as its error), exit."""
     from .planner import Front
     from .timeloss import ProgramEvents
 
@@ -217,6 +218,8 @@ def _serve(channel, lines, machine, options, parent):
             front = Front(lines, machine, side, options)
             try:
                 for rec in front.records():
+                    if poll is not None:
+                        poll()
                     send("record", side.take(), rec)
                 send("end", side.take(), front.reports())
             except BaseException as exc:   # the caller raises it (a signal's too)

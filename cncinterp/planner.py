@@ -402,8 +402,9 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
     and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
     ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
-    (front_process.py, Linux: the same output, on two cores), calling ``poll()`` before
-    each record it receives (the CLI raises a signal noted there). ``text_thread``: the CSV
+    (front_process.py, Linux: the same output, on two cores). ``poll()`` is called
+    between chunks (each of at most some CHUNK increments, also inside a long move), in
+    the front's process too: the CLI raises a signal noted there. ``text_thread``: the CSV
     text is formatted and written by a thread of its own where it can be (output.rows.
     RowStream; the CLI turns it off on a busy machine). Raises gcode.GCodeError."""
     from .output import TrajectoryWriter
@@ -428,8 +429,10 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     try:
         try:
             if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl)
+                _time_only(front.outputs(), machine, stats, writer, tl, poll)
             for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
+                if poll is not None:
+                    poll()
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 if sink is not None:
@@ -464,12 +467,19 @@ def _stage_figures(corners, band, stats) -> dict:
             "window_overflows": stats.window_overflows}
 
 
-def _time_only(outputs, machine, stats, writer, tl):
+def _polled(items, poll):
+    """``items``, ``poll()`` called before each."""
+    for item in items:
+        poll()
+        yield item
+
+
+def _time_only(outputs, machine, stats, writer, tl, poll=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
     ``tl`` the knots, and put the clock's figures into ``writer`` (which writes nothing),
-    rounded to its resolution as the samples would be."""
+    rounded to its resolution as the samples would be; ``poll()`` between chunks."""
     servo = ServoStages(machine, stats, time_only=True)
-    for x in outputs:
+    for x in outputs if poll is None else _polled(outputs, poll):
         for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
     clock = servo.resampler

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from cncinterp.cli import main
@@ -262,3 +263,37 @@ def test_the_printed_summary_gives_the_band_and_the_path_deviation(tmp_path):
     line = next(x for x in r.output.splitlines() if x.startswith("band "))
     assert f"{s['band_vertices_moved']} vertices moved" in line
     assert f"path within {1000 * dev['used']:.1f} um of 100.0 um" in line
+
+
+@pytest.mark.parametrize("processes", ["1", "2"])
+@pytest.mark.parametrize("sig_code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_inside_a_long_move_stops_the_plan_within_a_second(tmp_path, processes,
+                                                                    sig_code):
+    """One slow move of 6000 s (6 M servo ticks, planned in pieces): the signal, sent once
+    the rows are being written, ends the plan within 1 s in either process layout, with the
+    shell's exit code, no temporary file and the previous output as it was."""
+    import signal
+    import time
+
+    sig, code = getattr(signal, sig_code[0]), sig_code[1]
+    prog = tmp_path / "slow.nc"
+    prog.write_text("G1 X100 F1\nM2\n")
+    out = tmp_path / "t.csv"
+    out.write_bytes(b"previous output\n")
+    proc = subprocess.Popen([sys.executable, "-m", "cncinterp.cli", "plan", str(prog), "-o",
+                             str(out), "-q", "--preset", "router1k", "--processes", processes],
+                            stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None and not any(
+            p.name.startswith(".t.csv.") and p.stat().st_size > 0 for p in tmp_path.iterdir()):
+        time.sleep(0.02)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    took = time.monotonic() - sent
+    assert proc.returncode == code, err
+    assert took < 1.0, took
+    assert b"Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.nc", "t.csv"]
+    assert out.read_bytes() == b"previous output\n"

@@ -1,0 +1,133 @@
+"""Peak memory of `cncinterp plan` on long, slow moves against samples/hsm_pocket.nc's, in
+every mode: one process and two (--processes 1|2), --time-only, Parquet output, and the CSV
+text's own thread (output.rows.RowStream).
+
+    python benchmarks/memory.py            # the table below; --all adds the big arc's full plans
+    python benchmarks/memory.py --quick    # G1 X100 F1 and the quarter circle only
+
+Each run is a fresh subprocess with the kernels compiled (CNCINTERP_KERNELS=compiled, after a
+warm-up that fills numba's cache), under an address-space limit (4 GB) and a timeout, so that
+a regression fails instead of swapping the machine; its peak RSS comes from os.wait4 (the
+process and the front's forked child, whichever is larger). The CLI runs every mode but the
+thread's, which the CLI turns off on a busy machine: that one calls planner.plan_program
+with text_thread=True. The long moves run on the router1k preset (1 kHz, F in mm/min);
+hsm_pocket runs on router1k too, the reference of each mode. Trajectories go to a temporary
+folder (the big arc's to /dev/null: 188 M rows, some 20 GB of CSV).
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESET = "router1k"
+LIMIT_BYTES = 4_000_000_000
+TIMEOUT_S = 1800
+BOUND = 1.3
+
+#: name -> program text (None: the sample file)
+PROGRAMS = {
+    "hsm_pocket": None,
+    "G1 X100 F1": "G1 X100 F1\nM2\n",
+    "G2 X50 Y50 I50 J0 F1": "G2 X50 Y50 I50 J0 F1\nM2\n",
+    "G1 X600 F1": "G1 X600 F1\nM2\n",
+    "big arc": "g21\nf1\ng0x0y0z0\ng2 x2000 i[0.9995 * 1000]\nm2\n",
+}
+MODES = ("1 process", "2 processes", "time-only", "parquet", "CSV thread")
+
+THREAD = r"""
+import sys
+from cncinterp.config import preset
+from cncinterp.gcode import read_lines
+from cncinterp.planner import plan_program
+program, name, out = sys.argv[1:4]
+with open(program, "rb") as f, open(out, "wb") as o:
+    plan_program(read_lines(f, program), preset(name), o, processes=1, text_thread=True)
+"""
+
+
+def _command(program, mode, out):
+    """The argv of one run."""
+    if mode == "CSV thread":
+        return [sys.executable, "-c", THREAD, program, PRESET, out]
+    cli = [sys.executable, "-m", "cncinterp.cli", "plan", program, "--preset", PRESET, "-q"]
+    if mode == "time-only":
+        return cli + ["--time-only", "--processes", "1"]
+    if mode == "parquet":
+        return cli + ["-o", out + ".parquet", "--processes", "1"]
+    return cli + ["-o", out, "--processes", "2" if mode == "2 processes" else "1"]
+
+
+def _limit():
+    resource.setrlimit(resource.RLIMIT_AS, (LIMIT_BYTES, LIMIT_BYTES))
+
+
+def peak_rss(program, mode, out) -> tuple:
+    """(peak RSS MB, wall s, exit code or "timeout") of one run."""
+    env = dict(os.environ, CNCINTERP_KERNELS="compiled",
+               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(_command(program, mode, out), env=env, preexec_fn=_limit,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    timer = threading.Timer(TIMEOUT_S, proc.kill)
+    timer.start()
+    try:
+        _, status, usage = os.wait4(proc.pid, 0)     # the child's and its children's peak
+    finally:
+        timer.cancel()
+    proc.returncode = code = os.waitstatus_to_exitcode(status)
+    wall = time.perf_counter() - t0
+    return usage.ru_maxrss / 1024.0, wall, "timeout" if code == -9 else code
+
+
+def main(argv):
+    quick, full = "--quick" in argv, "--all" in argv
+    names = ["hsm_pocket", "G1 X100 F1", "G2 X50 Y50 I50 J0 F1"]
+    if not quick:
+        names += ["G1 X600 F1", "big arc"]
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {}
+        for name in names:
+            text = PROGRAMS[name]
+            if text is None:
+                paths[name] = str(ROOT / "samples" / "hsm_pocket.nc")
+            else:
+                paths[name] = os.path.join(tmp, name.replace(" ", "_") + ".nc")
+                Path(paths[name]).write_text(text)
+        out = os.path.join(tmp, "out.csv")
+        peak_rss(paths["hsm_pocket"], "1 process", out)      # warm-up: numba's cache
+        print(f"peak RSS (MB) of `cncinterp plan --preset {PRESET}`, bound {BOUND}x "
+              f"hsm_pocket's in the same mode; wall s in brackets")
+        print(f"{'program':24s}" + "".join(f"{m:>22s}" for m in MODES))
+        ref = {}
+        for name in names:
+            row = f"{name:24s}"
+            for mode in MODES:
+                target = out
+                if name == "big arc":
+                    if mode != "time-only" and not full:
+                        row += f"{'(--all)':>22s}"
+                        continue
+                    target = os.devnull
+                rss, wall, code = peak_rss(paths[name], mode, target)
+                for leftover in (out, out + ".parquet"):
+                    if os.path.exists(leftover):
+                        os.unlink(leftover)
+                ref.setdefault(mode, rss)
+                ratio = rss / ref[mode]
+                mark = "" if code == 0 and ratio <= BOUND else " !"
+                cell = f"{rss:.0f} {ratio:.2f}x ({wall:.0f}){mark}" if code == 0 else \
+                    f"exit {code}{mark}"
+                row += f"{cell:>22s}"
+            print(row, flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
