@@ -212,8 +212,32 @@ def _progress(size, quiet, label):
     from contextlib import nullcontext
 
     if size and sys.stderr.isatty() and not quiet:
-        return click.progressbar(length=size, label=label, file=sys.stderr)
+        return click.progressbar(length=size, label=label, file=sys.stderr,
+                                 item_show_func=_motion_shown)
     return nullcontext()
+
+
+def _motion_shown(seconds):
+    """The text after the bar: the motion time planned so far, once plan tells it."""
+    return None if seconds is None else f"{seconds:.1f} s of motion"
+
+
+def _motion_display(bar):
+    """plan_program's ``progress`` for the bar ``bar`` (None: no callback): the motion time
+    planned so far shown after the bar, at most 5 times a second, so that the display moves
+    inside a long move too, where no input is read."""
+    if bar is None:
+        return None
+    import time
+    shown = [0.0]
+
+    def show(seconds):
+        now = time.monotonic()
+        if now - shown[0] >= 0.2:
+            shown[0] = now
+            bar.current_item = seconds
+            bar.render_progress()
+    return show
 
 
 def _counted(lines, progress):
@@ -451,7 +475,7 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
             summary = _produce(output, lambda out: _parquet_or(
                 output, out, lambda out: plan_program(
                 _lines(stream, name, progress), machine, out, tolerance=tolerance,
-                smoother=smoother, time_only=time_only,
+                smoother=smoother, time_only=time_only, progress=_motion_display(progress),
                 **_macro_options(program, subroutine_path))), name, summary_file)
     finally:
         if stream is not sys.stdin.buffer:

@@ -207,6 +207,11 @@ class KnotClock:
     def cycle_time(self) -> float:
         return (self.samples - 1) * self.period
 
+    @property
+    def planned(self) -> float:
+        """The motion time (s) of the knots pushed so far."""
+        return max(self._t_knot, self._t_free)
+
     def push(self, timed):
         if timed is None or len(timed) == 0:
             return None
@@ -393,7 +398,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0,
                  time_only=False, processes: int = 1, poll=None,
-                 text_thread: bool = True) -> dict:
+                 text_thread: bool = True, progress=None) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
@@ -404,7 +409,8 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
     (front_process.py, Linux: the same output, on two cores). ``poll()`` is called
     between chunks (each of at most some CHUNK increments, also inside a long move), in
-    the front's process too: the CLI raises a signal noted there. ``text_thread``: the CSV
+    the front's process too: the CLI raises a signal noted there; ``progress(seconds)``
+    then gets the motion time planned so far (s).  ``text_thread``: the CSV
     text is formatted and written by a thread of its own where it can be (output.rows.
     RowStream; the CLI turns it off on a busy machine). Raises gcode.GCodeError."""
     from .output import TrajectoryWriter
@@ -429,10 +435,12 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     try:
         try:
             if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl, poll)
+                _time_only(front.outputs(), machine, stats, writer, tl, poll, progress)
             for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
                 if poll is not None:
                     poll()
+                if progress is not None:
+                    progress(writer.j * machine.servo_period)
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 if sink is not None:
@@ -474,12 +482,15 @@ def _polled(items, poll):
         yield item
 
 
-def _time_only(outputs, machine, stats, writer, tl, poll=None):
+def _time_only(outputs, machine, stats, writer, tl, poll=None, progress=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
     ``tl`` the knots, and put the clock's figures into ``writer`` (which writes nothing),
-    rounded to its resolution as the samples would be; ``poll()`` between chunks."""
+    rounded to its resolution as the samples would be; ``poll()`` between chunks, and
+    ``progress(seconds)`` after each with the motion time planned so far (s)."""
     servo = ServoStages(machine, stats, time_only=True)
     for x in outputs if poll is None else _polled(outputs, poll):
+        if progress is not None and servo.resampler is not None:
+            progress(servo.resampler.planned)
         for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
     clock = servo.resampler

@@ -89,3 +89,21 @@ def test_records_do_not_grow_with_the_length_of_a_move(small_pieces, time_only):
     assert long["nominal"] <= 3 * interp.CHUNK
     for stage in short:
         assert long[stage] <= 1.1 * short[stage] + 64, stage
+
+
+@pytest.mark.parametrize("time_only", [False, True])
+def test_progress_and_poll_are_called_inside_one_long_move(small_pieces, time_only):
+    """plan_program tells the motion time planned (s) and polls between the chunks of a
+    single move: the CLI's display and its signal checks run inside it."""
+    import io
+
+    from cncinterp.planner import plan_program
+
+    from .conftest import lines_of
+    shown, polls = [], []
+    summary = plan_program(lines_of("G1 X0.5 F1\nM2"), preset("router1k"),
+                           None if time_only else io.BytesIO(), time_only=time_only,
+                           progress=shown.append, poll=lambda: polls.append(1))
+    assert len(shown) > 10 and len(polls) >= len(shown)
+    assert np.all(np.diff(shown) >= 0) and shown[-1] <= summary["cycle_time_s"]
+    assert shown[len(shown) // 2] > 0.2 * summary["cycle_time_s"]

@@ -213,6 +213,32 @@ def test_parquet_round_trip_equals_the_csv_to_its_resolution(tmp_path):
     assert b"".join(iter(lines)) == csv.read_bytes()
 
 
+
+def test_parquet_row_groups_gather_the_chunks(tmp_path, monkeypatch):
+    """The writer keeps each row group's metadata until the footer: groups gather chunks up
+    to ROW_GROUP_ROWS rows, so that a long trajectory holds few of them; the rows are those
+    written, in order."""
+    pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    import cncinterp.output.parquet as parquet
+
+    monkeypatch.setattr(parquet, "ROW_GROUP_ROWS", 2500)
+    path = tmp_path / "t.parquet"
+    rows = np.arange(7000 * 3, dtype=np.int64).reshape(7000, 3)
+    with open(path, "wb") as f:
+        sink = parquet.ParquetSink(f)
+        sink.start(["t", "x", "line"], "# servo_period=0.001")
+        for k in range(0, 7000, 1000):
+            sink.write_rows(rows[k:k + 1000], np.array([3, 6, 0]))
+        sink.close()
+    meta = pq.ParquetFile(path).metadata
+    assert [meta.row_group(i).num_rows for i in range(meta.num_row_groups)] == [3000, 3000,
+                                                                                 1000]
+    back = np.concatenate(list(parquet.parquet_blocks(path, ["t", "x", "line"])))
+    np.testing.assert_array_equal(back, rows / [1e3, 1e6, 1])
+
+
 class _Chunks(io.BytesIO):
     """A stream that records the thread of each write and can fail at the ``fail_at``-th."""
 

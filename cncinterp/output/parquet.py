@@ -17,6 +17,11 @@ import numpy as np
 
 #: Compression of the column chunks.
 COMPRESSION = "zstd"
+#: Rows per row group (but the last): the writer keeps each group's metadata (some 14 KB)
+#: until the footer, so groups of the planner's chunks (about 8000 rows) would make a
+#: trajectory of days hold hundreds of MB; this many rows (15 MB of int64 for 15 columns)
+#: keep both small.
+ROW_GROUP_ROWS = 1 << 17
 
 
 class ParquetMissing(RuntimeError):
@@ -45,6 +50,7 @@ class ParquetSink:
         self.pa, self.pq = _pyarrow()
         self.stream = stream
         self.writer = None
+        self._held, self._n_held = [], 0      # rows of the next row group
 
     def start(self, columns, metadata: str):
         """Begin the file: ``columns`` names, ``metadata`` the CSV's ``#`` line."""
@@ -58,16 +64,28 @@ class ParquetSink:
                                             use_byte_stream_split=floats)
 
     def write_rows(self, vals, decimals):
-        """One row group from the fixed-point int64 matrix ``vals`` (m, c) and its column
-        ``decimals``, as ``rows.write_rows`` takes them."""
+        """The fixed-point int64 matrix ``vals`` (m, c) and its column ``decimals``, as
+        ``rows.write_rows`` takes them, as columns of doubles (and the int64 ``line``): a
+        row group is written once ``ROW_GROUP_ROWS`` rows are held."""
         arrays = [self.pa.array(vals[:, j]) if c == "line" else
                   self.pa.array(vals[:, j] / 10.0 ** int(decimals[j]))
                   for j, c in enumerate(self.columns)]
-        self.writer.write_batch(self.pa.record_batch(arrays, names=self.columns))
+        self._held.append(self.pa.record_batch(arrays, names=self.columns))
+        self._n_held += len(vals)
+        if self._n_held >= ROW_GROUP_ROWS:
+            self._write_group()
+
+    def _write_group(self):
+        """One row group of the rows held (their batches, not joined into one first)."""
+        table = self.pa.Table.from_batches(self._held)
+        self.writer.write_table(table, row_group_size=self._n_held)
+        self._held, self._n_held = [], 0
 
     def close(self):
-        """Write the footer (the file is not readable before)."""
+        """Write the rows held and the footer (the file is not readable before)."""
         if self.writer is not None:
+            if self._held:
+                self._write_group()
             self.writer.close()
 
 
