@@ -4,6 +4,7 @@ text's own thread (output.rows.RowStream).
 
     python benchmarks/memory.py            # the table below; --all adds the big arc's full plans
     python benchmarks/memory.py --quick    # G1 X100 F1 and the quarter circle only
+    python benchmarks/memory.py --signals  # seconds from SIGTERM / SIGINT to the exit
 
 Each run is a fresh subprocess with the kernels compiled (CNCINTERP_KERNELS=compiled, after a
 warm-up that fills numba's cache), under an address-space limit (4 GB) and a timeout, so that
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import os
 import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -87,7 +89,50 @@ def peak_rss(program, mode, out) -> tuple:
     return usage.ru_maxrss / 1024.0, wall, "timeout" if code == -9 else code
 
 
+def signal_delay(program, mode, sig, after_s=2.0, out=None) -> tuple:
+    """(seconds from sending ``sig`` ``after_s`` s into the run to its exit, exit code,
+    whether the previous output file is intact and no temporary file is left)."""
+    folder = os.path.dirname(out)
+    written = out + ".parquet" if mode == "parquet" else out      # as _command names it
+    Path(written).write_bytes(b"previous\n")
+    env = dict(os.environ, CNCINTERP_KERNELS="compiled",
+               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+    def child():
+        _limit()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+    proc = subprocess.Popen(_command(program, mode, out), env=env, preexec_fn=child,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(after_s)
+    sent = time.perf_counter()
+    proc.send_signal(sig)
+    code = proc.wait(timeout=TIMEOUT_S)
+    delay = time.perf_counter() - sent
+    clean = Path(written).read_bytes() == b"previous\n" and not any(
+        name.endswith(".tmp") for name in os.listdir(folder))
+    return delay, code, clean
+
+
+def signals_table():
+    """Print signal_delay for G1 X100 F1 in each mode but the thread's."""
+    with tempfile.TemporaryDirectory() as tmp:
+        program = os.path.join(tmp, "slow.nc")
+        Path(program).write_text(PROGRAMS["G1 X100 F1"])
+        out = os.path.join(tmp, "out.csv")
+        peak_rss(program, "time-only", out)             # warm-up: numba's cache
+        print("seconds from the signal (sent 2 s into `cncinterp plan` of G1 X100 F1, "
+              f"--preset {PRESET}) to the exit; exit code; previous output intact, no temp file")
+        for mode in MODES[:4]:
+            cells = []
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                delay, code, clean = signal_delay(program, mode, sig, out=out)
+                cells.append(f"{sig.name} {delay:.2f} s exit {code} {'ok' if clean else 'LEFT'}")
+            print(f"{mode:14s}" + "   ".join(cells), flush=True)
+
+
 def main(argv):
+    if "--signals" in argv:
+        return signals_table()
     quick, full = "--quick" in argv, "--all" in argv
     names = ["hsm_pocket", "G1 X100 F1", "G2 X50 Y50 I50 J0 F1"]
     if not quick:

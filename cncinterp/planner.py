@@ -436,17 +436,9 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
         try:
             if time_only:
                 _time_only(front.outputs(), machine, stats, writer, tl, poll, progress)
-            for pos, line in () if time_only else _ticks(front.outputs(), machine, stats):
-                if poll is not None:
-                    poll()
-                if progress is not None:
-                    progress(writer.j * machine.servo_period)
-                written = writer.write(pos, line)
-                tl.add(written, line)
-                if sink is not None:
-                    sink(written)
-                if observer is not None:
-                    observer(written, line)
+            else:
+                _write_ticks(front.outputs(), machine, stats, writer, (tl.add, sink, observer),
+                             poll, progress)
         finally:
             front.close()
         warnings = _no_motion(writer, machine, sink)
@@ -473,6 +465,24 @@ def _stage_figures(corners, band, stats) -> dict:
             "nominal_increments": stats.nominal_increments,
             "servo_increments": stats.servo_increments, "guard_raised": stats.guard_raised,
             "window_overflows": stats.window_overflows}
+
+
+def _write_ticks(outputs, machine, stats, writer, readers, poll, progress):
+    """Write the servo ticks of Stage1's ``outputs`` with ``writer``, handing each written
+    block to the ``readers`` (TimeLoss.add, sink, observer: None skipped); ``poll()`` and
+    ``progress(seconds planned)`` before each block."""
+    add, sink, observer = readers
+    for pos, line in _ticks(outputs, machine, stats):
+        if poll is not None:
+            poll()
+        if progress is not None:
+            progress(writer.j * machine.servo_period)
+        written = writer.write(pos, line)
+        add(written, line)
+        if sink is not None:
+            sink(written)
+        if observer is not None:
+            observer(written, line)
 
 
 def _polled(items, poll):
