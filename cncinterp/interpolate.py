@@ -35,7 +35,7 @@ import numpy as np
 from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
 from .jit import kernel
-from .knots import LongSegment, end_grids, slow
+from .knots import LongSegment
 from .motion_types import CURVED, EDGE, HALF_NEXT, HALF_PREV, MEAN, WIDE, LeadHold, Stop
 from .records import Increments
 
@@ -56,6 +56,10 @@ CHUNK = 8192
 LONG_SEGMENT = 4 * CHUNK
 #: Bisection steps for a blend's local sag caps (``_local_caps``).
 SAG_BISECTIONS = 6
+#: A join is slow, and gets a knot grid, where its speed covers less than this share of the
+#: regular step in a grid period (a grid next to a join passed near the feed buys nothing and
+#: adds knots whose short windows the optimizer's greedy passes handle worse).
+SLOW_JOIN = 0.1
 
 
 def _base_speed(seg: Segment, machine) -> float:
@@ -195,7 +199,7 @@ def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin) -> float:
     over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
     about (2 - s) flank / v), and the centripetal limit of a curved neighbour (``amin``:
     the smallest axis limit, mm/s^2). It sets how finely the knots next to the
-    join are spaced (``knots.end_grid``), not the speed itself."""
+    join are spaced (``_end_grid``), not the speed itself."""
     _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
     cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
     v = min(cap_in, cap_out, corner_speed)
@@ -217,13 +221,81 @@ def _accel_along(t, amax) -> float:
     return float(np.min(np.where(t > 1e-12, amax / np.maximum(t, 1e-300), np.inf)))
 
 
+def _slow(lead, step) -> bool:
+    """Whether an end whose speed covers ``lead`` mm in a servo period gets a knot grid
+    against the regular ``step`` (mm): at a stop (lead 0), or under ``SLOW_JOIN`` of it."""
+    return lead < SLOW_JOIN * step
+
+
+def _end_grid(scale, lead, step):
+    """Distances (mm) from a slow end of the knots next to it: the knots of a start at
+    constant acceleration from the end's speed, sampled every servo period,
+    d_i = lead * i + scale * i^2 / 2 (``lead`` = speed * T, ``scale`` = acceleration * T^2),
+    while their spacing stays below ``step``; empty when the end is not slow."""
+    if scale <= 0 or not _slow(lead, step):
+        return np.empty(0)
+    n = int(np.ceil((step - lead) / scale))
+    i = np.arange(1, n + 1)
+    return lead * i + 0.5 * scale * i**2
+
+
+def _end_grids(s, ex, lo, hi, step, ends):
+    """Replace the regular knots next to the slow ends of [lo, hi] (a stop, or a corner or
+    join the path passes slowly) by grids spaced like a start at constant acceleration from
+    that end's speed (``_end_grid``), so the time per increment stays near the servo period
+    there as well; ``ends`` holds (scale, lead) in mm for the start and the end. Where both
+    grids meet they end at the point where their speeds are equal. Returns (s, exact)."""
+    length = hi - lo
+    grids = [_end_grid(sc, lead, step) for sc, lead in ends]
+    if not len(grids[0]) and not len(grids[1]):
+        return s, ex
+    cut = [length, length]
+    meet = len(grids[0]) and len(grids[1]) and grids[0][-1] + grids[1][-1] >= length
+    if meet and ends[0][1] == 0.0 and ends[1][1] == 0.0:
+        # Rest to rest: one grid mirrored, meeting exactly at the middle.
+        k = max(1, int(round(math.sqrt(length / min(ends[0][0], ends[1][0])))))
+        d = 0.5 * (length / k**2) * np.arange(1, k + 1) ** 2     # d_k = length / 2
+        grids, cut = [d, d[:-1]], [length, length]
+    elif meet:
+        # Speeds v^2 = (lead/T)^2 + 2 (scale/T^2) x from each end are equal at x from the start.
+        (sc0, l0), (sc1, l1) = ends
+        x = (l1 * l1 - l0 * l0 + 2.0 * sc1 * length) / (2.0 * (sc0 + sc1))
+        x = min(max(x, 0.0), length)
+        cut = [x, length - x]
+        # No sliver before the meeting knot: each grid stops half its next spacing short.
+        grids = [g[g + 0.5 * (lead + sc * (np.arange(1, len(g) + 1) + 0.5)) < c]
+                 for g, c, (sc, lead) in zip(grids, cut, ends)]
+        grids[0] = np.append(grids[0], x)
+    drop = np.zeros(len(s), bool)
+    added = []
+    for end, d in enumerate(grids):
+        d = d[(d > 0) & (d < length)]
+        if not len(d):
+            continue
+        margin = min(cut[end] if meet else d[-1] + 0.5 * step, length)
+        if end == 0:
+            drop |= (s > lo) & (s < lo + margin) & ~ex
+            added.append(lo + d)
+        else:
+            drop |= (s < hi) & (s > hi - margin) & ~ex
+            added.append(hi - d)
+    if added:
+        s, ex = s[~drop], ex[~drop]
+        grid = np.concatenate(added)
+        s = np.concatenate([s, grid])
+        ex = np.concatenate([ex, np.zeros(len(grid), bool)])
+        order = np.argsort(s, kind="stable")
+        s, ex = s[order], ex[order]
+    return s, ex
+
+
 def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), (0.0, 0.0))):
     """Arc lengths of the knots in ``seg`` (ending with its length) and the flags of the
     increments that end there; returns (s, exact, carry_out)."""
     length = seg.length
     (sc0, lead0), (sc1, lead1) = ends
-    if flank_start <= 0 and flank_end <= 0 and not (sc0 > 0 and slow(lead0, step)) and \
-            not (sc1 > 0 and slow(lead1, step)):
+    if flank_start <= 0 and flank_end <= 0 and not (sc0 > 0 and _slow(lead0, step)) and \
+            not (sc1 > 0 and _slow(lead1, step)):
         return _plain_knots(step - carry, length, step)    # no flank, no end grid
     first = flank_start + step if flank_start > 0 else step - carry
     lo = flank_start
@@ -246,11 +318,11 @@ def _knots(seg: Segment, step, carry, flank_start, flank_end, ends=((0.0, 0.0), 
     exact.append(np.array([flank_end > 0]))
     s = np.concatenate(parts)
     ex = np.concatenate(exact)
-    s, ex = end_grids(s, ex, lo, hi, step, ends)
+    s, ex = _end_grids(s, ex, lo, hi, step, ends)
     keep = np.diff(np.concatenate([[0.0], s])) > tiny
     keep[-1] = True
     s, ex = s[keep], ex[keep]
-    slow_end = ends[1][0] > 0 and slow(ends[1][1], step)     # an end grid was laid there
+    slow_end = ends[1][0] > 0 and _slow(ends[1][1], step)     # an end grid was laid there
     last_regular = regular[-1] if len(regular) and flank_end == 0 and not slow_end else None
     carry_out = (length - last_regular) if last_regular is not None else 0.0
     return s, ex, carry_out
@@ -364,7 +436,9 @@ class NominalInterpolator:
         step, ends = self._grid(seg, True, np.inf)
         flank = self._pending_flank
         first = flank + step if flank > 0 else step - self._carry
-        self._long = LongSegment.start(seg.length, step, first, flank, ends[0],
+        grid = _end_grid(*ends[0], step)
+        start = (_end_grids, ends[0], grid[-1] if len(grid) else 0.0)
+        self._long = LongSegment.start(seg.length, step, first, flank, start,
                                        self._end_reach(seg, step), CHUNK, LONG_SEGMENT)
 
     def _end_reach(self, seg, step) -> float:
@@ -372,10 +446,11 @@ class NominalInterpolator:
         the longest flank of a corner there (``_flank_length``: the speed change over the
         corner, v^2 |t_out - t_in| / (span amax) with |t_out - t_in| <= 2 per axis and span
         >= 1.5, or a servo period at the feed) and the widest grid of a slow end
-        (``knots.end_grid``: lead < SLOW_JOIN step), and some steps more."""
+        (``_end_grid``: lead < SLOW_JOIN step), and some steps more."""
         v = _path_speed(seg, self.machine)
         flank = max(2.0 * v * v / (1.5 * self._amin), v * self.period, 1e-9)
-        scale = _accel_along(seg.tangent(seg.length), self.machine.amax) * self.period**2
+        scale = _accel_along(seg.tangent(seg.length), self.machine.amax) * \
+            (self.period * self.period)
         n = math.ceil(step / scale) + 1 if scale > 0 else 0
         grid = 0.1 * step * n + 0.5 * scale * n * n
         return 2.0 * (flank + grid) + 16.0 * step
@@ -419,7 +494,7 @@ class NominalInterpolator:
             lead = 0.0 if rest else (v * self.period if seg.curvature == 0 else np.inf)
             # only straight moves get a grid next to a slow join; none where it is not slow
             scale = _accel_along(seg.tangent(at), self.machine.amax) * self.period**2 \
-                if slow(lead, step) else 0.0
+                if _slow(lead, step) else 0.0
             ends.append((scale, lead))
         return step, tuple(ends)
 
@@ -431,7 +506,8 @@ class NominalInterpolator:
         if self._long is not None:       # the rest of a long segment
             while self._head_piece():    # (what ``more`` was not asked for)
                 pass
-            s, exact, self._carry = self._long.tail(flank_end, ends[1])
+            slow_end = ends[1][0] > 0 and _slow(ends[1][1], step)
+            s, exact, self._carry = self._long.tail(flank_end, ends[1], slow_end)
             self._long = None
         else:
             s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank,

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 import cncinterp.interpolate as interp
-import cncinterp.knots as seg_knots
 from cncinterp.feedrate import EDGE_SHARE
 from cncinterp.interpolate import NominalInterpolator
 from cncinterp.motion_types import LeadHold
@@ -63,15 +62,15 @@ def test_dwell_before_motion_is_a_lead_hold(xy):
 
 def test_end_grid_spaces_knots_like_a_start_from_the_end_speed():
     scale, lead, step = 1e-3, 5e-3, 0.1
-    d = seg_knots.end_grid(scale, lead, step)
+    d = interp._end_grid(scale, lead, step)
     gaps = np.diff(np.concatenate([[0.0], d]))
     # d_i = lead i + scale i^2 / 2: the gaps grow by scale from lead + scale / 2 ...
     assert gaps[0] == pytest.approx(lead + 0.5 * scale)
     assert np.allclose(np.diff(gaps), scale)
     # ... until they reach the regular step; an end that is not slow gets no grid
     assert gaps[-2] < step <= gaps[-1] + scale
-    assert len(seg_knots.end_grid(scale, step, step)) == 0
-    assert len(seg_knots.end_grid(0.0, 0.0, step)) == 0
+    assert len(interp._end_grid(scale, step, step)) == 0
+    assert len(interp._end_grid(0.0, 0.0, step)) == 0
 
 
 def test_end_grids_of_a_short_move_meet_where_their_speeds_are_equal():
@@ -79,7 +78,7 @@ def test_end_grids_of_a_short_move_meet_where_their_speeds_are_equal():
     ends = ((1e-3, 2e-3), (4e-3, 1e-2))        # (scale, lead) mm at the start and the end
     s = np.arange(step, length, step)
     s = np.append(s[s < length - 1e-9], length)
-    knots, exact = seg_knots.end_grids(s, np.zeros(len(s), bool), 0.0, length, step, ends)
+    knots, exact = interp._end_grids(s, np.zeros(len(s), bool), 0.0, length, step, ends)
     assert knots[-1] == length and np.all(np.diff(knots) > 0) and not exact.any()
     # the grids meet at x where lead0^2 + 2 scale0 x = lead1^2 + 2 scale1 (L - x)
     (sc0, l0), (sc1, l1) = ends

@@ -36,7 +36,7 @@ def _nominal(text, machine):
 def test_regular_knots_are_numpy_arange_values():
     rng = np.random.default_rng(7)
     for first, step in rng.uniform(1e-6, 1.0, (200, 2)):
-        piece = LongSegment(1e3, step, first, 0.0, (0.0, 0.0), 1.0, 64)
+        piece = LongSegment(1e3, step, first, 0.0, (None, (0.0, 0.0), 0.0), 1.0, 64)
         whole = np.arange(first, first + 40.5 * step, step)
         assert np.array_equal(piece.regular(0, len(whole)), whole)
         assert np.array_equal(piece.regular(1, 9), whole[1:9])
@@ -58,9 +58,9 @@ def test_a_long_segment_in_pieces_gives_the_increments_of_one_piece(monkeypatch)
 
 def test_a_short_move_ends_the_pieces_where_a_long_one_would_start():
     """A segment whose start and end reaches leave no piece between them is not split."""
-    assert LongSegment.start(10.0, 0.1, 0.1, 0.0, (0.0, 0.0), 4.0, 64, 50) is None
-    assert LongSegment.start(10.0, 0.1, 0.1, 0.0, (0.0, 0.0), 4.0, 64, 500) is None
-    assert LongSegment.start(1e3, 0.1, 0.1, 0.0, (0.0, 0.0), 4.0, 64, 500) is not None
+    assert LongSegment.start(10.0, 0.1, 0.1, 0.0, (None, (0.0, 0.0), 0.0), 4.0, 64, 50) is None
+    assert LongSegment.start(10.0, 0.1, 0.1, 0.0, (None, (0.0, 0.0), 0.0), 4.0, 64, 500) is None
+    assert LongSegment.start(1e3, 0.1, 0.1, 0.0, (None, (0.0, 0.0), 0.0), 4.0, 64, 500) is not None
 
 
 def _largest(text, machine, time_only=False):
