@@ -53,8 +53,33 @@ class _Terminated(BaseException):
 _signalled: list = []
 
 
+#: Seconds a noted signal may wait for the next check (a chunk's work) before the process
+#: ends at once (``_end_now``): the main thread can be where no check comes for longer
+#: (importing numba and loading its kernels, a long compiled call).
+SIGNAL_GRACE_S = 0.5
+#: Whether a noted signal may end the process at once (while _Cli.main runs the command).
+_end_armed: list = []
+
+
 def _on_signal(signum, frame):
     _signalled.append(signum)
+    if _end_armed and len(_signalled) == 1:
+        import threading
+        timer = threading.Timer(SIGNAL_GRACE_S, _end_now, (signum,))
+        timer.daemon = True
+        timer.start()
+
+
+def _end_now(signum):
+    """End the process with the signal's exit code if the signal noted SIGNAL_GRACE_S ago
+    has not ended it yet: its temporary output files removed (the targets stay as they
+    were), a forked front's child killed with it (PR_SET_PDEATHSIG)."""
+    if not _end_armed:
+        return
+    from .output.atomic import remove_temporary_files
+
+    remove_temporary_files()
+    os._exit(143 if signum == signal.SIGTERM else 130)
 
 
 class _Interruptible:
@@ -85,6 +110,7 @@ class _Cli(click.Group):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, False, **extra)
         _signalled.clear()
+        _end_armed.append(True)
         previous = signal.signal(signal.SIGTERM, _on_signal)
         previous_int = signal.getsignal(signal.SIGINT)
         if previous_int is signal.default_int_handler:
@@ -99,6 +125,7 @@ class _Cli(click.Group):
         except _Terminated:
             sys.exit(143)
         finally:
+            _end_armed.clear()
             signal.signal(signal.SIGTERM, previous)
             signal.signal(signal.SIGINT, previous_int)
         sys.exit(rc if isinstance(rc, int) else 0)

@@ -112,6 +112,8 @@ class ForkedFront:
                 try:
                     kind, events, segments, payload = self._channel.receive()
                 except EOFError:
+                    if self._poll is not None:
+                        self._poll()       # a signal that ended the child too
                     raise FrontProcessError(
                         f"the front process ended without finishing ({self._status()})") \
                         from None

@@ -297,3 +297,32 @@ def test_a_signal_inside_a_long_move_stops_the_plan_within_a_second(tmp_path, pr
     assert b"Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.nc", "t.csv"]
     assert out.read_bytes() == b"previous output\n"
+
+
+def test_a_signal_where_no_check_comes_ends_the_process_after_the_grace(tmp_path):
+    """Where the main thread does not reach a signal check (numba's import and cache loading,
+    a long compiled call: here a sleep), the noted signal ends the process SIGNAL_GRACE_S
+    later: exit 143, the temporary file removed, the previous output as it was."""
+    import signal
+    import time
+
+    out = tmp_path / "t.csv"
+    out.write_bytes(b"previous output\n")
+    script = ("import signal, sys, time\n"
+              "from cncinterp import cli\n"
+              "from cncinterp.output.atomic import atomic_output\n"
+              "cli._end_armed.append(True)\n"
+              "signal.signal(signal.SIGTERM, cli._on_signal)\n"
+              f"with atomic_output({str(out)!r}) as f:\n"
+              "    f.write(b'partial')\n"
+              "    print('writing', flush=True)\n"
+              "    time.sleep(30)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
+    assert proc.stdout.readline() == b"writing\n"
+    assert any(p.name.startswith(".t.csv.") for p in tmp_path.iterdir())
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    assert time.monotonic() - sent < 1.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+    assert out.read_bytes() == b"previous output\n"

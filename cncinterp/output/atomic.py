@@ -12,6 +12,21 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+#: The temporary files being written now, as (pid, path): what a process that must end at
+#: once removes (``remove_temporary_files``).
+_WRITING: set = set()
+
+
+def remove_temporary_files():
+    """Remove the temporary files this process is writing (for an exit that skips the
+    ``atomic_output`` blocks, os._exit on a signal); the targets stay as they were."""
+    for pid, tmp in list(_WRITING):
+        if pid == os.getpid():
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+
 
 @contextmanager
 def atomic_output(path: str | Path):
@@ -37,6 +52,8 @@ def atomic_output(path: str | Path):
         if masked:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
         raise
+    entry = (os.getpid(), tmp)
+    _WRITING.add(entry)
     try:
         if masked:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
@@ -45,8 +62,10 @@ def atomic_output(path: str | Path):
         os.chmod(tmp, 0o666 & ~umask)  # the mode an ordinary new file gets, not mkstemp's 0600
         with os.fdopen(fd, "wb", buffering=1 << 20) as f:
             yield f
+        _WRITING.discard(entry)
         os.replace(tmp, path)
     except BaseException:
+        _WRITING.discard(entry)
         try:
             os.unlink(tmp)
         except FileNotFoundError:
