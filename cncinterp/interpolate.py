@@ -431,7 +431,7 @@ class NominalInterpolator:
     def _open(self, seg):
         """Start handing out a long ``seg``'s knots piece by piece (``more``), or not."""
         self._long, self._head = None, (0.0, None)
-        if isinstance(seg, Parabola):
+        if isinstance(seg, Parabola) or not seg.length > LONG_SEGMENT * self._step(seg):
             return
         step, ends = self._grid(seg, True, np.inf)
         flank = self._pending_flank
@@ -485,9 +485,7 @@ class NominalInterpolator:
         ends: the distance covered in a servo period per unit acceleration the axes allow
         along the segment, and at the end's (estimated) speed, ``join_speed`` mm/s at the
         end; 0 at a stop."""
-        step = _path_speed(seg, self.machine) * self.period
-        if seg.curvature > 0:
-            step = min(step, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
+        step = self._step(seg)
         ends = []
         for rest, v, at in ((self._start_at_rest, self._pending_join, 0.0),
                             (rest_after, join_speed, seg.length)):
@@ -497,6 +495,14 @@ class NominalInterpolator:
                 if _slow(lead, step) else 0.0
             ends.append((scale, lead))
         return step, tuple(ends)
+
+    def _step(self, seg) -> float:
+        """Step (mm) of the regular knots of ``seg``: a servo period at its path speed, or
+        shorter where a chord of the curve would leave it by more than CHORD_TOL."""
+        step = _path_speed(seg, self.machine) * self.period
+        if seg.curvature > 0:
+            step = min(step, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
+        return step
 
     def _emit(self, seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf,
               join_speed=np.inf, next_curved=False):
