@@ -67,14 +67,19 @@ def _command(program, mode, out):
     return cli + ["-o", out, "--processes", "2" if mode == "2 processes" else "1"]
 
 
+def _env() -> dict:
+    """The runs' environment: the kernels compiled, this checkout's cncinterp."""
+    return dict(os.environ, CNCINTERP_KERNELS="compiled",
+                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
 def _limit():
     resource.setrlimit(resource.RLIMIT_AS, (LIMIT_BYTES, LIMIT_BYTES))
 
 
 def peak_rss(program, mode, out) -> tuple:
     """(peak RSS MB, wall s, exit code or "timeout") of one run."""
-    env = dict(os.environ, CNCINTERP_KERNELS="compiled",
-               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = _env()
     t0 = time.perf_counter()
     proc = subprocess.Popen(_command(program, mode, out), env=env, preexec_fn=_limit,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -95,8 +100,7 @@ def signal_delay(program, mode, sig, after_s=2.0, out=None) -> tuple:
     folder = os.path.dirname(out)
     written = out + ".parquet" if mode == "parquet" else out      # as _command names it
     Path(written).write_bytes(b"previous\n")
-    env = dict(os.environ, CNCINTERP_KERNELS="compiled",
-               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = _env()
 
     def child():
         _limit()
