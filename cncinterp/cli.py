@@ -53,8 +53,33 @@ class _Terminated(BaseException):
 _signalled: list = []
 
 
+#: Seconds a noted signal may wait for the next check (a chunk's work) before the process
+#: ends at once (``_end_now``): the main thread can be where no check comes for longer
+#: (importing numba and loading its kernels, a long compiled call).
+SIGNAL_GRACE_S = 0.5
+#: Whether a noted signal may end the process at once (while _Cli.main runs the command).
+_end_armed: list = []
+
+
 def _on_signal(signum, frame):
     _signalled.append(signum)
+    if _end_armed and len(_signalled) == 1:
+        import threading
+        timer = threading.Timer(SIGNAL_GRACE_S, _end_now, (signum,))
+        timer.daemon = True
+        timer.start()
+
+
+def _end_now(signum):
+    """End the process with the signal's exit code if the signal noted SIGNAL_GRACE_S ago
+    has not ended it yet: its temporary output files removed (the targets stay as they
+    were), a forked front's child killed with it (PR_SET_PDEATHSIG)."""
+    if not _end_armed:
+        return
+    from .output.atomic import remove_temporary_files
+
+    remove_temporary_files()
+    os._exit(143 if signum == signal.SIGTERM else 130)
 
 
 class _Interruptible:
@@ -85,6 +110,7 @@ class _Cli(click.Group):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, False, **extra)
         _signalled.clear()
+        _end_armed.append(True)
         previous = signal.signal(signal.SIGTERM, _on_signal)
         previous_int = signal.getsignal(signal.SIGINT)
         if previous_int is signal.default_int_handler:
@@ -99,6 +125,7 @@ class _Cli(click.Group):
         except _Terminated:
             sys.exit(143)
         finally:
+            _end_armed.clear()
             signal.signal(signal.SIGTERM, previous)
             signal.signal(signal.SIGINT, previous_int)
         sys.exit(rc if isinstance(rc, int) else 0)
@@ -219,8 +246,32 @@ def _progress(size, quiet, label):
     from contextlib import nullcontext
 
     if size and sys.stderr.isatty() and not quiet:
-        return click.progressbar(length=size, label=label, file=sys.stderr)
+        return click.progressbar(length=size, label=label, file=sys.stderr,
+                                 item_show_func=_motion_shown)
     return nullcontext()
+
+
+def _motion_shown(seconds):
+    """The text after the bar: the motion time planned so far, once plan tells it."""
+    return None if seconds is None else f"{seconds:.1f} s of motion"
+
+
+def _motion_display(bar):
+    """plan_program's ``progress`` for the bar ``bar`` (None: no callback): the motion time
+    planned so far shown after the bar, at most 5 times a second, so that the display moves
+    inside a long move too, where no input is read."""
+    if bar is None:
+        return None
+    import time
+    shown = [0.0]
+
+    def show(seconds):
+        now = time.monotonic()
+        if now - shown[0] >= 0.2:
+            shown[0] = now
+            bar.current_item = seconds
+            bar.render_progress()
+    return show
 
 
 def _counted(lines, progress):
@@ -474,7 +525,8 @@ def plan(program, output, machine_file, preset_name, summary_file, tolerance, sm
                 output, out, lambda out: run_plan(
                     _lines(stream, name, progress), machine, out,
                     _plan_options(program, subroutine_path, tolerance, smoother),
-                    time_only=time_only)), name, summary_file)
+                    time_only=time_only, progress=_motion_display(progress))), name,
+                summary_file)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()

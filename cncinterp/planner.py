@@ -209,6 +209,11 @@ class KnotClock:
     def cycle_time(self) -> float:
         return (self.samples - 1) * self.period
 
+    @property
+    def planned(self) -> float:
+        """The motion time (s) of the knots pushed so far."""
+        return max(self._t_knot, self._t_free)
+
     def push(self, timed):
         if timed is None or len(timed) == 0:
             return None
@@ -299,6 +304,8 @@ def nominal_records(items, machine, corner_tol: float = CORNER_TOL):
     for item in items:
         rec = interp.push(item)
         if rec is not None:
+            yield rec
+        while (rec := interp.more()) is not None:     # a long segment's pieces
             yield rec
     rec = interp.finish()
     if rec is not None:
@@ -404,7 +411,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0,
                  time_only=False, processes: int = 1, poll=None,
-                 text_thread: bool = True) -> dict:
+                 text_thread: bool = True, progress=None) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
@@ -414,15 +421,17 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
     and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
     ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
-    (front_process.py, Linux: the same output, on two cores), calling ``poll()`` before
-    each record it receives (the CLI raises a signal noted there). ``text_thread``: the CSV
+    (front_process.py, Linux: the same output, on two cores). ``poll()`` is called
+    between chunks (each of at most some CHUNK increments, also inside a long move), in
+    the front's process too: the CLI raises a signal noted there; ``progress(seconds)``
+    then gets the motion time planned so far (s).  ``text_thread``: the CSV
     text is formatted and written by a thread of its own where it can be (output.rows.
     RowStream; the CLI turns it off on a busy machine). Raises gcode.GCodeError."""
     if time_only and (stream, sink, observer) != (None, None, None):
         raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
     chunks = plan_chunks(lines, machine, stream, corner_tol, tolerance, smoother, timeloss,
                          program_dir, subroutine_path, block_delete, exact, feed_override,
-                         time_only, processes, poll, text_thread)
+                         time_only, processes, poll, text_thread, progress)
     with closing(chunks):                  # an error of sink or observer stops the plan
         while True:
             try:
@@ -439,7 +448,7 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
                 tolerance: float = 0.0, smoother: str = "adaptive", timeloss=None,
                 program_dir=None, subroutine_path=(), block_delete=False, exact=False,
                 feed_override=1.0, time_only=False, processes: int = 1, poll=None,
-                text_thread: bool = True):
+                text_thread: bool = True, progress=None):
     """``plan_program`` as a generator: yields ``(written, line, moving)`` after each chunk
     is written (``written`` (m, d) mm as the CSV has them, ``line`` (m,), ``moving`` False
     only for the one row of a program without motion) and returns the summary dict
@@ -465,9 +474,13 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
     try:
         try:
             if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl, envelope)
+                _time_only(front.outputs(), machine, stats, writer, tl, envelope, poll, progress)
             for pos, line in () if time_only else _ticks(front.outputs(), machine, stats,
                                                            envelope):
+                if poll is not None:
+                    poll()
+                if progress is not None:
+                    progress(writer.j * machine.servo_period)
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 yield written, line, True
@@ -504,14 +517,24 @@ def _stage_figures(corners, band, stats) -> dict:
             "window_overflows": stats.window_overflows}
 
 
-def _time_only(outputs, machine, stats, writer, tl, envelope=None):
+def _polled(items, poll):
+    """``items``, ``poll()`` called before each."""
+    for item in items:
+        poll()
+        yield item
+
+
+def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, progress=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
     ``tl`` the knots (and their positions to ``envelope``, an envelope.Envelope), and put the
     clock's figures into ``writer`` (which writes nothing), rounded to its resolution as the
-    samples would be."""
+    samples would be; ``poll()`` between chunks, and ``progress(seconds)`` after each with
+    the motion time planned so far (s)."""
     servo = ServoStages(machine, stats, time_only=True)
     at = None                                    # the last knot's position (mm)
-    for x in outputs:
+    for x in outputs if poll is None else _polled(outputs, poll):
+        if progress is not None and servo.resampler is not None:
+            progress(servo.resampler.planned)
         for spans in servo.push(x):
             tl.add_timed(spans.dx, spans.line, spans.dt, spans.duration)
             if envelope is not None and len(spans.dx):

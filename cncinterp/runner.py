@@ -66,15 +66,16 @@ class PlanOptions:
 
 
 def run_plan(lines, machine: Machine, stream, options: PlanOptions, *, sink=None,
-             time_only: bool = False) -> dict:
+             time_only: bool = False, progress=None) -> dict:
     """Plan ``lines`` ((number, text) pairs) on ``machine``: the trajectory CSV to the binary
     ``stream`` (None: none; an output.parquet.ParquetSink: Parquet), ``sink(positions mm)``
-    called with each chunk; returns the summary dict. ``cncinterp plan`` and ``simulate``
-    plan through this. Raises GCodeError."""
+    called with each chunk, ``progress(seconds)`` with the motion time planned so far (s);
+    returns the summary dict. ``cncinterp plan`` and ``simulate`` plan through this. Raises
+    GCodeError."""
     from .planner import plan_program
 
     return plan_program(lines, machine, stream, sink=sink, time_only=time_only,
-                        **options.keywords())
+                        progress=progress, **options.keywords())
 
 
 def controller_and_plant(machine: Machine, controller: str):

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from cncinterp.cli import main
@@ -315,3 +316,66 @@ def test_tool_table_feeds_g41_d_and_wins_with_a_note(tmp_path):
     r = _run(["plan", str(prog), "--tool-table", str(table), "-o", str(tmp_path / "v.csv")])
     assert r.exit_code == 2 and not (tmp_path / "v.csv").exists()
     assert r.output == f"{table}:2: word 'Zq': 'q' is not a number\n"
+
+
+@pytest.mark.parametrize("processes", ["1", "2"])
+@pytest.mark.parametrize("sig_code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_inside_a_long_move_stops_the_plan_within_a_second(tmp_path, processes,
+                                                                    sig_code):
+    """One slow move of 6000 s (6 M servo ticks, planned in pieces): the signal, sent once
+    the rows are being written, ends the plan within 1 s in either process layout, with the
+    shell's exit code, no temporary file and the previous output as it was."""
+    import signal
+    import time
+
+    sig, code = getattr(signal, sig_code[0]), sig_code[1]
+    prog = tmp_path / "slow.nc"
+    prog.write_text("G1 X100 F1\nM2\n")
+    out = tmp_path / "t.csv"
+    out.write_bytes(b"previous output\n")
+    proc = subprocess.Popen([sys.executable, "-m", "cncinterp.cli", "plan", str(prog), "-o",
+                             str(out), "-q", "--preset", "router1k", "--processes", processes],
+                            stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None and not any(
+            p.name.startswith(".t.csv.") and p.stat().st_size > 0 for p in tmp_path.iterdir()):
+        time.sleep(0.02)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    took = time.monotonic() - sent
+    assert proc.returncode == code, err
+    assert took < 1.0, took
+    assert b"Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["slow.nc", "t.csv"]
+    assert out.read_bytes() == b"previous output\n"
+
+
+def test_a_signal_where_no_check_comes_ends_the_process_after_the_grace(tmp_path):
+    """Where the main thread does not reach a signal check (numba's import and cache loading,
+    a long compiled call: here a sleep), the noted signal ends the process SIGNAL_GRACE_S
+    later: exit 143, the temporary file removed, the previous output as it was."""
+    import signal
+    import time
+
+    out = tmp_path / "t.csv"
+    out.write_bytes(b"previous output\n")
+    script = ("import signal, sys, time\n"
+              "from cncinterp import cli\n"
+              "from cncinterp.output.atomic import atomic_output\n"
+              "cli._end_armed.append(True)\n"
+              "signal.signal(signal.SIGTERM, cli._on_signal)\n"
+              f"with atomic_output({str(out)!r}) as f:\n"
+              "    f.write(b'partial')\n"
+              "    print('writing', flush=True)\n"
+              "    time.sleep(30)\n")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE)
+    assert proc.stdout.readline() == b"writing\n"
+    assert any(p.name.startswith(".t.csv.") for p in tmp_path.iterdir())
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=30) == 143
+    assert time.monotonic() - sent < 1.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+    assert out.read_bytes() == b"previous output\n"
