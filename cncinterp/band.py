@@ -45,7 +45,8 @@ from .motion_types import Stop
 from .records import row_norms
 from .smooth import TOLERANCE_MARGIN
 
-#: Share of the tolerance a vertex may move (the rest is left for its rounded corners).
+#: Share of the tolerance a vertex may move; the rest rounds its corners (0.6 -> 0.8 -> 0.85
+#: with other changes took hsm_pocket at 0.8 mm from 20.10 to 19.20 s, 1d9bbf7 and 00c9803).
 MERGE_SHARE = 0.85
 #: What the band leaves of the tolerance (mm) however large G64 Q is: a corner whose legs
 #: used the rest is passed exact, within CORNER_TOL, and a blend leaves TOLERANCE_MARGIN.
@@ -53,13 +54,15 @@ BAND_RESERVE = CORNER_TOL + TOLERANCE_MARGIN
 #: Largest half-window of the running average, in tolerances.
 H_MAX = 20.0
 #: Steps of the half-window's ladder (each ``RUNG`` times the last) tried before a vertex
-#: is left where it is: down to h_max / 32.
+#: is left where it is: down to h_max / 32 (it was 6 halvings before 1d9bbf7, whose finer
+#: steps took tball-pocket at 0.8 mm from 356.0 to 340.8 s).
 LADDER = 11
 RUNG = math.sqrt(0.5)
 #: Largest change of the half-window per mm of arc length in the slope-limited variant.
 SLOPE = 1.0
 #: The slope-limited variant replaces the plain one where it is estimated this much faster
-#: (the estimate is rough; below that the plain one planned faster as often as not).
+#: (the estimate is rough; below 1 % the plain one planned faster as often as not, 1d9bbf7:
+#: windows on different rungs left a ripple that made tball-pocket's path longer).
 SLOPE_GAIN = 0.99
 #: ... and is tried where the largest window spans at least this many mean legs (shorter
 #: windows cannot change much between neighbours).
@@ -67,8 +70,9 @@ SLOPE_LEGS = 4.0
 #: Relative slack of ``_spans_neighbours``' comparison of a window with a leg's length.
 SPAN_SLACK = 1e-9
 #: Share of a vertex's budget q within which the vertices of very short moves are dropped,
-#: and at most this far (mm): CAM's slivers are of a micron or so, and a larger share of the
-#: band is better left to the average.
+#: and at most this far (mm): CAM's slivers are of a micron or so (100 of them in
+#: tball-pocket's first 3000 lines: 0.01 mm 359.605 -> 359.322 s, 0342307), and a larger share
+#: of the band is better left to the average.
 MICRO_SHARE = 0.1
 MICRO_MAX = 0.002
 #: Moves per run at least.

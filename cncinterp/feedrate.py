@@ -47,11 +47,15 @@ _GROW = 1e-12
 #: EDGE_OUT, EDGE); the corner's ramp (WIDE) takes the rest. On a curve a flank is a chord,
 #: which turns from the curve's tangent by curvature * length / 2 at its outer end: the half
 #: share passes that turn at the curve's own centripetal speed, sqrt(2 s amax / kappa).
-#: Defined here, beside the kernels that read them: numba's cache only sees this file.
+#: 0.25 took benchmarks/optimality.py's rotated corner from 1.013 to 1.003 of the optimum
+#: (a67f1cd). Defined here, beside the kernels that read them: numba's cache only sees this
+#: file.
 EDGE_SHARE = 0.25
 CURVED_EDGE_SHARE = 0.5
 #: The corner kinds' two-axis search (``_best_ray``) runs only where the single directions
-#: raise a + b by more than this share: it could save less than that of a smaller raise.
+#: raise a + b by more than this share: it could save less than that of a smaller raise
+#: (hsm_pocket exact keeps 21.506 s with it and costs 0.95 s of CPU, 0.91-0.97 without the
+#: search, 2956411).
 RAY_SKIP = 1e-3
 #: The thesis's windows, whose start from rest has a zero increment of time 0 before it.
 THESIS_KINDS = (MEAN, HALF_PREV, HALF_NEXT)

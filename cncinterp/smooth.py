@@ -52,6 +52,8 @@ def tolerance_margin(machine=None) -> float:
         return TOLERANCE_MARGIN
     accel = pm.norm(machine.amax)
     return TOLERANCE_MARGIN + accel * (machine.servo_period * machine.servo_period) / 8.0
+#: Turns (rad) below this are smooth joins, left alone: a blend there would deviate by less
+#: than 1e-6 of its half-length (a nanometre on a millimetre).
 MIN_TURN = 1e-6
 
 
