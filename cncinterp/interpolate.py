@@ -55,6 +55,12 @@ SAG_BISECTIONS = 6
 #: regular step in a grid period (a grid next to a join passed near the feed buys nothing and
 #: adds knots whose short windows the optimizer's greedy passes handle worse).
 SLOW_JOIN = 0.1
+#: Where the feed drops at a join, the increments within this many servo periods' travel at
+#: the lower feed before it are capped to that feed (``NominalInterpolator._cap_run_in``).
+#: The servo step that crosses into the slower line spans up to a period of the motion before
+#: the join, and the ramp into the capped stretch reaches half a step into it: 2.5 periods
+#: leave more than one at the lower feed (docs/pending-feed.md gives the bound).
+RUN_IN = 2.5
 
 
 def _base_speed(seg: Segment, machine) -> float:
@@ -372,6 +378,7 @@ class NominalInterpolator:
         self.period = machine.servo_period
         self.corner_tol = corner_tol
         self._amin = float(np.min(machine.amax))     # mm/s^2: the smallest axis limit
+        self._vpath = math.sqrt(sum(v * v for v in machine.vmax.tolist()))  # mm/s: fastest
         self._s_total = 0.0          # mm of path before the next segment
         self._carry = 0.0            # mm of the current nominal increment already travelled
         self._pending_flank = 0.0    # mm: flank that starts the next segment
@@ -394,11 +401,12 @@ class NominalInterpolator:
             join = _join_speed(self._prev, item, flank, corner_speed, self.machine,
                                self._amin)
             self._emit(self._prev, flank, False, 0.0, _end_caps(item, self.machine)[0],
-                       corner_speed, join, item.curvature > 0)
+                       corner_speed, join, item.curvature > 0,
+                       np.inf if item.rapid else item.feed)   # a rapid's line has no feed
             self._pending_flank = flank
             self._pending_join = join
         self._prev = item
-        return self._flush() if self._n_buf >= CHUNK else None
+        return self._flush(final=False) if self._n_buf >= CHUNK else None
 
     def finish(self) -> Increments | None:
         if self._prev is not None:
@@ -406,7 +414,7 @@ class NominalInterpolator:
             self._prev = None
         elif self._buf:
             self._buf[-1].rest = True
-        return self._flush()
+        return self._flush(final=True)
 
     def _stop(self, item: Stop):
         if self._prev is not None:
@@ -420,10 +428,47 @@ class NominalInterpolator:
             return LeadHold(item.hold)
         return None
 
-    def _flush(self) -> Increments | None:
-        out = _increments_of(self._buf)
-        self._buf, self._n_buf = [], 0
+    def _flush(self, final) -> Increments | None:
+        """The buffered increments as one record, but for those a feed drop at the end of
+        the held segment could still cap (``_reachable``), unless ``final``."""
+        keep = len(self._buf) if final else self._reachable()
+        out = _increments_of(self._buf[:keep])
+        self._buf = self._buf[keep:]
+        self._n_buf = sum(len(p.s) for p in self._buf)
         return out
+
+    def _cap_run_in(self, feed, reach):
+        """Cap to ``feed`` (mm/s, the next line's) the buffered increments that end within
+        ``reach`` mm of path (``RUN_IN`` servo periods at that feed) before the join just
+        emitted, back to the last stop: so the path speed is at most ``feed`` for more than
+        a servo period before the slower line begins (``_split_at`` put a knot at the start
+        of the reach where it lies on the last segment)."""
+        after = 0.0                    # mm of path from the end of the piece to the join
+        for k in range(len(self._buf) - 1, -1, -1):
+            piece = self._buf[k]
+            if after >= reach or (piece.rest and k < len(self._buf) - 1):
+                break
+            length = piece.seg.length
+            np.minimum(piece.feed, feed, out=piece.feed, where=piece.s > length - (reach - after))
+            after += length
+
+    def _reachable(self) -> int:
+        """Index of the first buffered piece that ``_cap_run_in`` at the end of the held
+        segment could still reach: one within ``RUN_IN`` periods of travel at its own speed
+        (at most the machine's largest path speed) from that end, with no stop between."""
+        if self._prev is None:
+            return len(self._buf)
+        span = RUN_IN * self.period
+        after = self._prev.length
+        first = len(self._buf)
+        for k in range(len(self._buf) - 1, -1, -1):
+            piece = self._buf[k]
+            if piece.rest or after >= span * self._vpath:
+                break
+            if after < span * min(float(piece.feed.max()), self._vpath):
+                first = k
+            after += piece.seg.length
+        return first
 
     def _grid(self, seg, rest_after, join_speed):
         """Step (mm) of the regular knots and the end grids' (scale, lead) in mm at both
@@ -444,12 +489,18 @@ class NominalInterpolator:
         return step, tuple(ends)
 
     def _emit(self, seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf,
-              join_speed=np.inf, next_curved=False):
+              join_speed=np.inf, next_curved=False, next_feed=np.inf):
         """Append the increments of ``seg`` to the buffer (``next_curved``: the segment after
-        it, across the corner at its end, is curved)."""
+        it, across the corner at its end, is curved; ``next_feed``: its line's feed, mm/s,
+        which ``_cap_run_in`` keeps before the join where it is lower)."""
         step, ends = self._grid(seg, rest_after, join_speed)
         s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank, flank_end,
                                        ends)
+        run_in = RUN_IN * next_feed * self.period if next_feed < self._vpath else 0.0
+        cap = _base_speed(seg, self.machine) if isinstance(seg, Parabola) else \
+            _path_speed(seg, self.machine)        # the most any increment of seg is allowed
+        if run_in > 0.0 and next_feed < cap:      # a knot where the run-in starts
+            s, exact = _split_at(s, exact, seg.length - run_in, 1e-6 * step)
         s, exact, pos, dx = _drop_twins(seg, s, exact)
         caps = _knot_caps(seg, self.machine, s)
         feed = self._feeds(caps, flank_end, next_speed, corner_speed)
@@ -459,6 +510,8 @@ class NominalInterpolator:
         self._buf.append(_Piece(dx, pos, feed, s, exact, seg, self._seg_id, self._s_total,
                                 rest_after, hold, fixed, flank_end > 0, curved,
                                 curved or next_curved))
+        if run_in > 0.0:
+            self._cap_run_in(next_feed, run_in)
         self._n_buf += len(s)
         self._s_total += seg.length
         self._seg_id += 1
@@ -480,6 +533,17 @@ class NominalInterpolator:
         if flank_end > 0:
             feed[-1] = min(feed[-1], corner_speed)
         return feed
+
+
+def _split_at(s, exact, x, tiny):
+    """The knots (s, exact) of a segment with one more at ``x`` mm (its increment not exact)
+    where ``x`` falls inside an increment that is not exact, more than ``tiny`` mm from both
+    of its ends."""
+    i = int(np.searchsorted(s, x))           # the increment ending at s[i] holds x
+    if x <= tiny or i >= len(s) or exact[i] or s[i] - x <= tiny or \
+            (i > 0 and x - s[i - 1] <= tiny):
+        return s, exact
+    return np.insert(s, i, x), np.insert(exact, i, False)
 
 
 def _knot_caps(seg, machine, s):

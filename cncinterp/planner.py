@@ -35,7 +35,7 @@ from .geometry import Segment
 from .motion_types import RAMP, LeadHold
 from .output import position_decimals
 from .records import Record
-from .resample import ServoResampler, TimeLaw
+from .resample import ServoResampler, TimeLaw, dwell_end
 
 #: Relative head-room of the first (thesis) pass under the limits, so that the servo-rate
 #: guard rarely has to slow anything down.
@@ -185,7 +185,8 @@ class KnotClock:
         self.period = float(period)
         self.start = np.asarray(start_pos, float)
         self.end = self.start.copy()
-        self._t_free = float(lead_hold)   # at rest: when the next start ramp may begin (s)
+        self._t_free = dwell_end(0.0, float(lead_hold), self.period)  # at rest: when the next
+        #                                                           start ramp may begin (s)
         self._t_knot = 0.0                # moving: time of the last knot (s)
         self._at_rest = True
         self._w_prev = np.zeros_like(self.start)
@@ -211,25 +212,45 @@ class KnotClock:
         if timed is None or len(timed) == 0:
             return None
         dt, inc = timed.dt, timed.inc
-        rest, hold = inc.rest_after, inc.hold
+        rest = inc.rest_after
         start_rest = np.concatenate([[self._at_rest], rest[:-1]])
-        extra = np.zeros(len(dt))
-        sr = np.flatnonzero(start_rest[1:]) + 1
-        extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
         base = self._t_free + 0.5 * dt[0] if self._at_rest else self._t_knot
-        t_end = base + np.cumsum(dt + np.concatenate([[0.0], extra[1:]]))
+        t_end, dwell = self._knot_times(dt, inc.hold, start_rest, base)
         self._t_knot = t_end[-1]
         if rest[-1]:
-            self._t_free = t_end[-1] + 0.5 * dt[-1] + hold[-1]
+            self._t_free = dwell_end(t_end[-1] + 0.5 * dt[-1], float(inc.hold[-1]), self.period)
+            dwell[-1] = self._t_free - (t_end[-1] + 0.5 * dt[-1])
         self._figures(timed, start_rest)
         self._at_rest = bool(rest[-1])
-        spans = KnotSpans.of(timed, start_rest)
+        spans = KnotSpans.of(timed, start_rest, dwell)
         if self.lead_hold > 0.0:                   # a dwell before the first motion
-            spans = KnotSpans.concat([KnotSpans.rest(self.lead_hold, inc.line[0], len(self.start)),
-                                      spans])
+            lead = dwell_end(0.0, self.lead_hold, self.period)
+            spans = KnotSpans.concat([KnotSpans.rest(lead, inc.line[0], len(self.start)), spans])
             self.lead_hold = 0.0
         self._line = int(inc.line[-1])
         return spans
+
+    def _knot_times(self, dt, hold, start_rest, base):
+        """The time (s) of the knot at the end of each increment (sample times ``dt`` s),
+        the first starting at ``base`` s, as ServoResampler's clock: after a stop the next
+        start ramp begins when the end ramp and the dwell (``dwell_end``) are over. Also the
+        time (s) at rest after each increment that ends at a stop (0 elsewhere)."""
+        extra = np.zeros(len(dt))
+        sr = np.flatnonzero(start_rest[1:]) + 1
+        extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
+        t_end, dwell = np.empty(len(dt)), np.zeros(len(dt))
+        dwell[sr - 1] = hold[sr - 1]
+        first = 0                        # the clock restarts after each dwell, on a tick
+        for end in np.append(sr[hold[sr - 1] > 0.0], len(dt)).tolist():
+            t_end[first:end] = base + np.cumsum(dt[first:end] +
+                                                np.concatenate([[0.0], extra[first + 1:end]]))
+            if end < len(dt):
+                arrive = t_end[end - 1] + 0.5 * dt[end - 1]
+                free = dwell_end(arrive, float(hold[end - 1]), self.period)
+                dwell[end - 1] = free - arrive
+                base = free + 0.5 * dt[end]
+            first = end
+        return t_end, dwell
 
     def _figures(self, timed, start_rest):
         """Peak velocity and acceleration per axis, path length and speed, over the knots."""
@@ -271,7 +292,8 @@ class KnotSpans(Record):
     duration: np.ndarray
 
     @classmethod
-    def of(cls, timed, start_rest):
+    def of(cls, timed, start_rest, dwell):
+        """The spans of ``timed``, with ``dwell`` (m,) s at rest after each stop."""
         dt, inc = timed.dt, timed.inc
         rest = inc.rest_after
         duration = dt + 0.5 * dt * (start_rest.astype(float) + rest)
@@ -280,7 +302,7 @@ class KnotSpans(Record):
         at = np.flatnonzero(rest) + 1               # a dwell after each stop
         zeros = np.zeros((len(at), inc.dx.shape[1]))
         return cls(np.insert(inc.dx, at, zeros, axis=0), np.insert(inc.line, at, inc.line[at - 1]),
-                   np.insert(dt, at, 1.0), np.insert(duration, at, inc.hold[at - 1]))
+                   np.insert(dt, at, 1.0), np.insert(duration, at, dwell[at - 1]))
 
     @classmethod
     def rest(cls, duration, line, n_axes):

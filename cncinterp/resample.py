@@ -123,6 +123,7 @@ class TimeLaw:
         self._last_pos = np.asarray(start_pos, float)
         self._span_exact = False  # the knots emitted last opened an exact increment
         self._keep_from = 0       # first buffered increment still needed after a piece
+        self._feed_after = np.inf  # mm/s: cap of the next servo increment (a feed change)
 
     @property
     def buffered(self) -> int:
@@ -309,8 +310,11 @@ class TimeLaw:
             hold[-1] = inc.hold[-1]
         exact = np.concatenate([[span_exact], opens[:-1]])   # the servo increment is a flank
         curved = _curved_flanks(inc, k_all, start_flag, owner, exact, opens)
+        change = fixed & ~start_flag & inc.fixed[k_all] & ~inc.exact[k_all]
+        feed, self._feed_after = _feeds_after_changes(inc.feed[owner], change,
+                                                      self._feed_after)
         result = ServoIncrements(dx=_steps(pos, self._last_pos), pos=pos, rest_after=rest,
-                                 hold=hold, line=inc.line[owner], feed=inc.feed[owner],
+                                 hold=hold, line=inc.line[owner], feed=feed,
                                  dt_grid=_steps(t_all, self._grid_last),
                                  kind=_servo_kinds(exact, opens, wide, rest, curved))
         self._advance(law, s_all, t_all, pos, closes)
@@ -380,6 +384,22 @@ def _increasing(s, fixed, last_s, keep):
         keep[t] = fixed[t] or keep[t] and s[t] > prev + 1e-12
         every = every and keep[t]
     return every
+
+
+def _feeds_after_changes(feed, change, carried):
+    """The servo increments' path-speed caps ``feed`` (m,) mm/s, where the one after each
+    feed change (``change``: its knot is one, at the end of that increment) runs at no more
+    than the one before, as the nominal increments around it do: the velocity ramp at the
+    knot reaches half an increment into the slower line, and the servo increment after the
+    knot may end past the short nominal increment that starts the faster one. ``carried``
+    (mm/s) caps the first; returns the caps and what caps the next piece's first."""
+    if not len(feed):
+        return feed, carried
+    out = feed.copy()
+    at = np.flatnonzero(change[:-1]) + 1
+    out[at] = np.minimum(out[at], feed[at - 1])
+    out[0] = min(out[0], carried)
+    return out, (float(feed[-1]) if change[-1] else np.inf)
 
 
 def _steps(x, before):
@@ -579,7 +599,8 @@ class ServoResampler:
         self._dt_prev = 0.0
         self._kind_prev = RAMP
         self._at_rest = True
-        self._t_free = float(lead_hold)  # at rest: time when the next start ramp may begin
+        self._t_free = dwell_end(0.0, float(lead_hold), self.period)  # at rest: time when the
+        #                                                               next start ramp may begin
         self._t_knot = 0.0               # moving: time of the knot before the next increment
         self._line = 0
 
@@ -626,7 +647,8 @@ class ServoResampler:
         base = self._t_free + 0.5 * dt[0] if self._at_rest else self._t_knot
         w, w_in, x_start, t_start, width_start, width_end = _ramp_rows(
             inc.dx, inc.pos, dt, float(dt_last), inc.kind, rest, inc.hold, start_rest,
-            self._x_prev, self._w_prev, float(self._dt_prev), int(self._kind_prev), float(base))
+            self._x_prev, self._w_prev, float(self._dt_prev), int(self._kind_prev), float(base),
+            self.period)
         t_end = t_start + dt
         ramps = (t_start, width_start, x_start, w_in, w)    # t_start never decreases: in order
         if rest.any():
@@ -645,7 +667,7 @@ class ServoResampler:
         # Ticks that are known now: before the ramp at the end of the last increment, or, at a
         # stop, up to the end of the dwell (and at the program end, the first tick after it).
         if rest[-1]:
-            t_free = t_end[-1] + 0.5 * dt[-1] + hold[-1]
+            t_free = dwell_end(t_end[-1] + 0.5 * dt[-1], float(hold[-1]), period)
             j_end = int(np.ceil(t_free / period - 1e-9)) - (0 if final else 1)
         else:
             t_free = None
@@ -656,8 +678,15 @@ class ServoResampler:
         before = r < 0
         pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1)
         # The line of the increment being traversed at each tick (before the first one
-        # starts, the line of the motion that came before).
-        lines = inc.line[np.minimum(_rank(t_end, tau), n - 1)]
+        # starts, the line of the motion that came before); after a stop, that of the
+        # increment that stopped, until the next start ramp begins: its ramp to rest and the
+        # dwell are on its line.
+        edges = t_end
+        stops = np.flatnonzero(rest[:-1])
+        if len(stops):
+            edges = t_end.copy()
+            edges[stops] = t_start[stops + 1] - 0.5 * width_start[stops + 1]
+        lines = inc.line[np.minimum(_rank(edges, tau), n - 1)]
         if self._next_j and before.any():
             lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self._line
         # State for the next chunk.
@@ -676,7 +705,7 @@ class ServoResampler:
 
 
 def _ramp_rows_numpy(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev,
-                     dt_prev, kind_prev, base):
+                     dt_prev, kind_prev, base, period):
     """``_ramp_rows`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
     w = dx / dt[:, None]
     width_end = np.where(rest, dt, ramp_widths(dt, np.append(dt[1:], dt_last), kind))
@@ -687,25 +716,35 @@ def _ramp_rows_numpy(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev,
     extra = np.zeros(len(dt))
     sr = np.flatnonzero(start_rest[1:]) + 1
     extra[sr] = 0.5 * dt[sr - 1] + hold[sr - 1] + 0.5 * dt[sr]
-    t_start = base + np.concatenate([[0.0], np.cumsum(dt[:-1] + extra[1:])])
+    t_start = np.empty(len(dt))
+    first = 0                        # the clock restarts after each dwell, on a tick
+    for end in np.append(sr[hold[sr - 1] > 0.0], len(dt)).tolist():
+        t_start[first:end] = base + np.concatenate([[0.0], np.cumsum(dt[first:end - 1] +
+                                                                     extra[first + 1:end])])
+        if end < len(dt):
+            arrive = (t_start[end - 1] + dt[end - 1]) + 0.5 * dt[end - 1]
+            base = dwell_end(arrive, hold[end - 1], period) + 0.5 * dt[end]
+        first = end
     return w, w_in, np.vstack([x_prev[None, :], pos[:-1]]), t_start, width_start, width_end
 
 
 @kernel(python=_ramp_rows_numpy)
 def _ramp_rows(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev, dt_prev,
-               kind_prev, base):
+               kind_prev, base, period):
     """Per increment (m of them: ``dx``, ``pos`` (m, d) mm, sample times ``dt`` (s), window
     ``kind``, ``rest`` after it with a dwell of ``hold`` s, a ``start_rest`` before it;
     ``dt_last`` s: the time of the one after the last): its velocity w = dx / dt (mm/s),
     the velocity before it (``w_prev`` first, 0 after a rest), the position before it
     (``x_prev`` first), the time of its start (``base`` s first; after a stop the next start
-    ramp, dt wide, begins when the end ramp, dt wide, and the dwell are over), and the
+    ramp, dt wide, begins when the end ramp, dt wide, and the dwell are over: ``dwell_end``
+    on the servo ``period`` s), and the
     widths (s) of the ramps at its start (``dt_prev``, ``kind_prev``: the increment before
     the first) and at its end (dt at a stop)."""
     m, d = dx.shape
     w, w_in, x_start = np.empty((m, d)), np.empty((m, d)), np.empty((m, d))
     t_start, width_start, width_end = np.empty(m), np.empty(m), np.empty(m)
     acc = 0.0
+    first = 0                            # the increment the clock last restarted at
     for i in range(m):
         nxt = dt[i + 1] if i + 1 < m else dt_last
         width_end[i] = dt[i] if rest[i] else _ramp_width(dt[i], nxt, kind[i])
@@ -721,11 +760,28 @@ def _ramp_rows(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_pre
             w_in[i, j] = 0.0 if start_rest[i] else (w_prev[j] if i == 0 else w[i - 1, j])
         if i == 0:
             t_start[i] = base + 0.0
-        else:                            # base + np.cumsum, the dwells' extra time added
+        elif start_rest[i] and hold[i - 1] > 0.0:   # after a dwell: from its last tick
+            arrive = (t_start[i - 1] + dt[i - 1]) + 0.5 * dt[i - 1]
+            base = dwell_end(arrive, hold[i - 1], period) + 0.5 * dt[i]
+            first = i
+            t_start[i] = base + 0.0
+        else:                            # base + np.cumsum, the stops' extra time added
             extra = 0.5 * dt[i - 1] + hold[i - 1] + 0.5 * dt[i] if start_rest[i] else 0.0
-            acc = dt[i - 1] + extra if i == 1 else acc + (dt[i - 1] + extra)
+            acc = dt[i - 1] + extra if i == first + 1 else acc + (dt[i - 1] + extra)
             t_start[i] = base + acc
     return w, w_in, x_start, t_start, width_start, width_end
+
+
+@kernel
+def dwell_end(arrive, hold, period):
+    """When a dwell of ``hold`` s ends (s) that begins as the motion comes to rest at
+    ``arrive`` s: ``ceil(hold / period)`` servo periods after the first tick at or after the
+    arrival, so that the ticks at rest span at least ``hold`` (LinuxCNC dwells at least P);
+    ``arrive + hold`` without a dwell (hold 0)."""
+    if not hold > 0.0:
+        return arrive + hold
+    ticks = math.ceil(arrive / period - 1e-9) + math.ceil(hold / period - 1e-9)
+    return ticks * period
 
 
 @kernel

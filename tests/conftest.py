@@ -45,10 +45,11 @@ def refusal(text, machine):
     return info.value
 
 
-def run_plan(text, machine):
-    """Plan ``text``; returns (summary, columns dict of float arrays)."""
+def run_plan(text, machine, **options):
+    """Plan ``text`` (``options``: plan_program's keywords); returns (summary, columns dict
+    of float arrays)."""
     buf = io.BytesIO()
-    summary = plan_program(lines_of(text), machine, buf)
+    summary = plan_program(lines_of(text), machine, buf, **options)
     buf.seek(0)
     header = buf.readline().decode().strip().split(",")
     data = np.loadtxt(buf, delimiter=",", ndmin=2)

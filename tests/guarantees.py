@@ -4,6 +4,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cncinterp.geometry import Segment
+from cncinterp.output import position_decimals
 
 
 def dense_path(segs, spacing=2e-4):
@@ -48,6 +49,33 @@ def exact_distance_to_path(points, path):
     return np.array(out)
 
 
+def feed_ratios(steps, lines, feed_by_line, machine):
+    """Speed over allowed speed (m,) of the servo steps ``steps`` (m, d) mm, each on the
+    source line in ``lines`` (m,): the chord over the servo period against the feed of its
+    line (mm/s, from ``feed_by_line``; a line not in it is not bounded) plus what rounding
+    the written positions to their resolution q allows, 2 q / T."""
+    T = machine.servo_period
+    slack = 2.0 * 10.0 ** -position_decimals(machine) / T
+    speed = np.sqrt(np.sum(np.asarray(steps, float) ** 2, axis=1)) / T
+    feed = np.array([feed_by_line.get(int(n), np.inf) for n in lines], float)
+    return speed / (feed + slack)
+
+
+def check_feed(cols, machine, feed_by_line):
+    """Assert the feed rule on CSV columns ``cols``: every servo step (row j: from the
+    position of row j - 1 to that of row j) moves at most at the feed of its row's line
+    (``feed_by_line``: mm/s by line number), to the rounding of the positions
+    (``feed_ratios``). A blend between lines of different feeds takes the lower one, so
+    the rule holds on the line it carries as well."""
+    pos = np.stack([cols[a] for a in machine.axes], axis=1)
+    ratio = feed_ratios(np.diff(pos, axis=0), cols["line"][1:], feed_by_line, machine)
+    if len(ratio) and ratio.max() > 1.0:
+        j = int(np.argmax(ratio)) + 1
+        raise AssertionError(f"row {j} (line {int(cols['line'][j])}, t = "
+                             f"{j * machine.servo_period:.6f} s) moves at {ratio[j - 1]:.6f} "
+                             f"times its feed")
+
+
 def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corner_tol=1e-3):
     """Assert the guarantees of ``cncinterp plan`` on CSV columns ``cols``."""
     axes = machine.axes
@@ -71,12 +99,9 @@ def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corn
     assert np.all(np.abs(pos[1] - pos[0]) <= rest_step)
     assert np.all(np.abs(pos[-1] - pos[-2]) <= rest_step)
     if feed_by_line is not None:
-        speed = np.linalg.norm(np.diff(pos, axis=0), axis=1) / T
-        line = cols["line"].astype(int)
-        allowed = np.array([feed_by_line.get(n, np.inf) for n in line])
-        allowed = np.maximum(np.maximum(allowed[1:], allowed[:-1]),
-                             np.concatenate([allowed[2:], allowed[-1:]]))
-        assert np.all(speed <= allowed * (1 + 1e-6)), (speed / allowed).max()
+        rapid = {s.line for s in motion if s.rapid} - {s.line for s in motion if not s.rapid}
+        check_feed(cols, machine, {n: np.inf if n in rapid else f
+                                   for n, f in feed_by_line.items()})
     path = dense_path(motion)
     d = distance_to_path(pos, path)
     assert d.max() <= path_tol, d.max()

@@ -1,14 +1,14 @@
 """A streaming check of the hard guarantees, for programs too long to hold: it is fed the
 written positions chunk by chunk (the ``sink`` of ``planner.plan_program``) and checks, at the
-servo rate, |v| <= vmax and |a| <= amax per axis, path speed <= the programmed feed of the
-line (or of a neighbouring tick's line, at a join), and the distance of every sample to the
+servo rate, |v| <= vmax and |a| <= amax per axis, path speed <= the programmed feed of each
+step's line (guarantees.feed_ratios), and the distance of every sample to the
 programmed segments of its line."""
 
 import numpy as np
 
 from cncinterp.geometry import Arc, Line
 
-from .guarantees import distance_to_path
+from .guarantees import distance_to_path, feed_ratios
 
 
 def _arc_distance(seg, pts):
@@ -89,11 +89,8 @@ class StreamingCheck:
         a = np.diff(p, 2, axis=0) / T**2
         if len(v):
             self.worst["v"] = max(self.worst["v"], float(np.max(np.abs(v) / self.m.vmax)))
-            speed = np.linalg.norm(v, axis=1)
-            feed = np.array([self.feed.get(n, np.inf) for n in ln])
-            allowed = np.maximum.reduce([feed[1:], feed[:-1],
-                                         np.concatenate([feed[2:], feed[-1:]])])
-            self.worst["feed"] = max(self.worst["feed"], float(np.max(speed / allowed)))
+            ratio = feed_ratios(np.diff(p, axis=0), ln[1:], self.feed, self.m)
+            self.worst["feed"] = max(self.worst["feed"], float(np.max(ratio)))
         if len(a):
             self.worst["a"] = max(self.worst["a"], float(np.max(np.abs(a) / self.m.amax)))
         for n in np.unique(lines):
@@ -109,7 +106,7 @@ class StreamingCheck:
         w = self.worst
         assert w["v"] <= 1 + 1e-6, w
         assert w["a"] <= 1 + 1e-3, w
-        assert w["feed"] <= 1 + 1e-6, w
+        assert w["feed"] <= 1.0, w
         assert w["path"] <= self.tol, w
         assert np.allclose(self.first, start, atol=1e-9) and np.allclose(self.last, end,
                                                                          atol=1e-9)

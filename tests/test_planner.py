@@ -1,5 +1,6 @@
 """Regression tests of the planner on real-machine settings (issue 8): near-stops between arcs
-at coarse servo periods, samples on the curve on a fast machine, the feed at crawl speeds."""
+at coarse servo periods, samples on the curve on a fast machine, the feed at crawl speeds;
+issue 19: feed drops next to joins keep every line's feed, a dwell lasts its P."""
 
 import numpy as np
 import pytest
@@ -7,8 +8,9 @@ import pytest
 from cncinterp.config import machine_from_dict, preset
 from cncinterp.geometry import Segment
 from cncinterp.interpolate import CORNER_SAG, CORNER_TOL
+from cncinterp.planner import plan_program
 
-from .conftest import run_plan, segments
+from .conftest import lines_of, run_plan, segments
 from .guarantees import check_trajectory
 
 
@@ -251,3 +253,59 @@ def test_right_angle_at_45_degrees_is_within_half_a_percent_of_the_optimum():
     accel, feed, leg = 2**0.5 * 5000.0, 120.0, 2.5
     optimum = 2 * (2 * feed / accel + (leg - feed**2 / accel) / feed)      # 0.07561 s
     assert optimum * 0.995 <= summary["cycle_time_s"] <= optimum * 1.005
+
+
+# -- issue 19: the programmed feed is never exceeded, a dwell lasts its P ---------------------
+
+@pytest.mark.parametrize("name,tolerance", [("feed_drop_rounded_corner.nc", 0.03091),
+                                            ("feed_changes_splines.nc", 0.0)])
+def test_feed_drops_next_to_joins_keep_every_lines_feed(name, tolerance):
+    """Issue 19's reproducers on the fast machine: a rounded corner that carried line 6's
+    feed 1.25x into line 7's first step, and spline joins 2.2 % over the slower line's feed.
+    Every step keeps the feed of its line (guarantees.check_feed)."""
+    from .conftest import DATA
+
+    machine = fast()
+    text = (DATA / name).read_text()
+    segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
+    summary, cols = run_plan(text, machine, tolerance=tolerance, smoother="adaptive")
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs},
+                     path_tol=max(tolerance, 1e-3), corner_tol=max(tolerance, 1e-3))
+    assert summary["window_overflows"] == 0
+
+
+def test_a_fast_line_that_stops_before_a_slow_one_is_not_labelled_slow():
+    """The ticks of the ramp to rest at a stop and of the dwell carry the line that stopped:
+    they were labelled with the next (slow) line, 9.5x its feed, when both were planned in
+    one chunk."""
+    machine = fast()
+    text = ("G21 G90\nG1 X-1.6607 Y1.4188 Z0.3534 F3354.915\nG4 P0.0123\n"
+            "G1 X-1.649 Y1.4192 F24.91\nM2")
+    segs, _, cols = planned(text, machine)
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs})
+
+
+def _rest_at(cols, machine, point):
+    """First and last row at ``point`` (mm) after the motion has left the start."""
+    pos = np.stack([cols[a] for a in machine.axes], axis=1)
+    at = np.flatnonzero(np.all(pos == point, axis=1))
+    return int(at[0]), int(at[-1])
+
+
+@pytest.mark.parametrize("period", [1e-3, 4e-5])
+@pytest.mark.parametrize("hold", [0.5, 0.6, 0.0123, 0.00053])
+def test_a_dwell_holds_at_least_its_p(period, hold):
+    """G4 P holds the machine still at the dwell's position for at least P, counted in
+    servo ticks from the arrival to the departure (LinuxCNC dwells at least P), and for
+    less than P plus two periods; before any motion too."""
+    machine = router(period)
+    text = f"G21 G90\nG1 X2 F600\nG4 P{hold}\nG1 X4\nM2"
+    _, summary, cols = planned(text, machine)
+    first, last = _rest_at(cols, machine, [2.0, 0.0])
+    assert hold <= (last - first) * period + 1e-12 < hold + 2 * period
+    lead = f"G21 G90\nG4 P{hold}\nG1 X2 F600\nM2"
+    _, _, cols = planned(lead, machine)
+    first, last = _rest_at(cols, machine, [0.0, 0.0])
+    assert first == 0 and hold <= last * period + 1e-12 < hold + period
+    timed = plan_program(lines_of(text), machine, None, time_only=True)
+    assert timed["cycle_time_s"] == summary["cycle_time_s"]

@@ -214,3 +214,94 @@ def test_random_cam_programs_with_a_tolerance_keep_band_limits_and_end(machine, 
     check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs}, path_tol=tol,
                      corner_tol=tol)
     assert summary["window_overflows"] == 0
+
+
+# -- issue 19: per-line feed changes keep every line's feed -----------------------------------
+
+def _feed_machine(period):
+    """The fuzz machines of issue 19: three axes, a 1 ms router-like servo with fast axes or
+    the 40 us table."""
+    from cncinterp.config import machine_from_dict
+
+    vmax, amax = (3000.0, 30000.0) if period >= 1e-3 else (120.0, 5000.0)
+    axis = {"vmax": vmax, "amax": amax}
+    return machine_from_dict({"servo_period": period,
+                              "axes": {"x": dict(axis), "y": dict(axis), "z": dict(axis)}})
+
+
+@st.composite
+def feed_move(draw):
+    """A move with its own feed, 6-20000 mm/min as CAM varies it line to line: a short or a
+    long line, an arc in any plane, a helix, a spline; sometimes a dwell after it. Below
+    3000 mm/min the move shrinks with its feed, which bounds its duration."""
+    f = round(math.exp(draw(st.floats(math.log(6.0), math.log(20000.0)))), 3)
+    kind = draw(st.sampled_from(["short", "G1", "G17", "G18", "G19", "helix", "G5", "G5.1"]))
+    scale = min(1.0, f / 3000.0)         # a slow move is short: a few thousand ticks at most
+    c = [round(scale * draw(st.floats(-2.0, 2.0)), 4) for _ in range(4)]
+    dwell = draw(st.sampled_from(["", "", "", "\nG4 P0.0023"]))
+    if kind == "short":
+        return lambda p: (f"G1 X{p[0] + c[0] / 100:.4f} Y{p[1] + c[1] / 100:.4f} F{f}",
+                          (p[0] + c[0] / 100, p[1] + c[1] / 100, p[2]), dwell)
+    if kind == "G1":
+        return lambda p: (f"G1 X{p[0] + c[0]:.4f} Y{p[1] + c[1]:.4f} Z{p[2] + c[2] / 4:.4f} "
+                          f"F{f}", (p[0] + c[0], p[1] + c[1], p[2] + c[2] / 4), dwell)
+    if kind == "G5":
+        return lambda p: (f"G17 G5 X{p[0] + c[0]:.4f} Y{p[1] + c[1]:.4f} I{c[2]} J{c[3]} "
+                          f"P{c[1]} Q{c[0]} F{f}", (p[0] + c[0], p[1] + c[1], p[2]), dwell)
+    if kind == "G5.1":
+        return lambda p: (f"G17 G5.1 X{p[0] + c[0]:.4f} Y{p[1] + c[1]:.4f} I{c[2]} J{c[3]} "
+                          f"F{f}", (p[0] + c[0], p[1] + c[1], p[2]), dwell)
+    r = round(scale * draw(st.floats(0.05, 3.0)), 4) or 0.001
+    phi, sweep = draw(st.floats(-math.pi, math.pi)), draw(st.floats(0.2, 5.0))
+    code = draw(st.sampled_from(["G2", "G3"]))
+    plane, (i, j), letters = {"G18": ("G18", (2, 0), "KI"), "G19": ("G19", (1, 2), "JK")}.get(
+        kind, ("G17", (0, 1), "IJ"))
+    lift = c[2] / 2 if kind == "helix" else 0.0
+
+    def arc(p):
+        centre = (p[i] - r * math.cos(phi), p[j] - r * math.sin(phi))
+        end = phi + (sweep if code == "G3" else -sweep)
+        q = list(p)
+        q[i], q[j] = centre[0] + r * math.cos(end), centre[1] + r * math.sin(end)
+        if kind == "helix":
+            q[2] = p[2] + lift
+        q = [round(v, 5) for v in q]
+        words = " ".join(f"{a}{v:.5f}" for a, v in zip("XYZ", q))
+        return (f"{plane} {code} {words} {letters[0]}{centre[0] - p[i]:.5f} "
+                f"{letters[1]}{centre[1] - p[j]:.5f} F{f}", tuple(q), dwell)
+    return arc
+
+
+@st.composite
+def feed_program(draw):
+    steps = draw(st.lists(feed_move(), min_size=2, max_size=5))
+    lines = ["G21 G90 G17", "G0 X0 Y0 Z0"]
+    p = (0.0, 0.0, 0.0)
+    for make in steps:
+        text, p, dwell = make(p)
+        p = tuple(round(v, 5) for v in p)
+        lines.append(text + dwell)
+    lines.append("M2")
+    return "\n".join(lines)
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 2, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(st.sampled_from([1e-3, 4e-5]), feed_program(),
+       st.sampled_from([0.0, 0.0, 0.002, 0.03, 0.2]), st.sampled_from(["adaptive", "arc"]))
+def test_per_line_feed_changes_keep_every_lines_feed(period, text, tol, smoother):
+    """Issue 19: each line its own feed, with and without a tolerance, at 1 ms and 40 us;
+    every servo step keeps the feed of its line (guarantees.check_feed) and every other
+    guarantee holds."""
+    from cncinterp.gcode import GCodeError
+
+    machine = _feed_machine(period)
+    try:
+        segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
+    except GCodeError:            # an arc or a spline the rounding made invalid
+        return
+    summary, cols = run_plan(text, machine, tolerance=tol, smoother=smoother)
+    bound = max(tol, 1e-3)
+    check_trajectory(cols, machine, segs, {s.line: s.feed for s in segs}, path_tol=bound,
+                     corner_tol=bound)
+    assert summary["window_overflows"] == 0

@@ -222,7 +222,7 @@ def test_ramp_rows_compiled_and_numpy_agree(at_rest):
     start_rest = np.concatenate([[at_rest], rest[:-1]])
     args = (dx, np.cumsum(dx, axis=0), dt, 3e-5, kind, rest, hold, start_rest,
             np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, 0.0] if at_rest else [5.0, 1.0, 0.0]),
-            0.0 if at_rest else 4e-5, RAMP if at_rest else 7, 0.125)
+            0.0 if at_rest else 4e-5, RAMP if at_rest else 7, 0.125, 4e-5)
     got, want = _ramp_rows(*args), _ramp_rows_numpy(*args)
     for a, b in zip(got, want):
         assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
