@@ -1,12 +1,12 @@
 """The pipeline's front in a second process, so that a long program plans on two cores.
 
-    front = ForkedFront(lines, machine, timeloss, options)   # forks; as planner.Front
+    front = ForkedFront(lines, machine, timeloss, options)   # forks; as front.Front
     for x in front.outputs(): ...       # feedrate stage 1's outputs, in order
     front.reports(); front.close()
 
-The child (os.fork) runs planner.Front: the macro layer, interpreter, band stage, corner
+The child (os.fork) runs front.Front: the macro layer, interpreter, band stage, corner
 smoother and nominal interpolator. It sends the interpolator's records to the calling
-process, which runs the stages after it (planner.Stage1 and ServoStages) and writes the
+process, which runs the stages after it (stages.Stage1 and ServoStages) and writes the
 output. Stage 1 on the caller's side balances the two processes best: on hsm_pocket the
 caller's share is 0.52 s of CPU against the child's 0.41 s, and with stage 1 in the child
 both commands were slower (1.35 s against 1.31 s, and 1.86 s against 1.76 s on the CAM-like
@@ -60,7 +60,7 @@ class FrontProcessError(RuntimeError):
 
 
 class ForkedFront:
-    """planner.Front run in a child process (see the module docstring); ``timeloss`` gets
+    """front.Front run in a child process (see the module docstring); ``timeloss`` gets
     the program side's events."""
 
     def __init__(self, lines, machine, timeloss, options: dict, poll=None):
@@ -99,7 +99,7 @@ class ForkedFront:
 
     def outputs(self):
         """Stage 1's outputs, made here of the records the child sends."""
-        from .planner import stage1_outputs
+        from .stages import stage1_outputs
 
         return stage1_outputs(self._received(), self._machine)
 
@@ -131,7 +131,7 @@ class ForkedFront:
             self.close()
 
     def reports(self) -> dict:
-        """planner.Front.reports() of the child, once the records have all arrived."""
+        """front.Front.reports() of the child, once the records have all arrived."""
         return self._reports
 
     def close(self):
@@ -208,7 +208,7 @@ def _heads(seg):
 def _serve(channel, lines, machine, options, parent, poll=None):
     """The child: run the Front, send its records on ``channel`` (``poll()`` before each:
     a signal the child got is raised there and sent on as its error), exit."""
-    from .planner import Front
+    from .front import Front
     from .timeloss import ProgramEvents
 
     code = 1

@@ -200,7 +200,7 @@ class TimeLoss(_ProgramSide):
     def add_timed(self, dx, line, dt, duration):
         """Account for increments ``dx`` (m, n_axes) mm on ``line`` (m,) taking ``dt`` (m,) s
         each (their speed is |dx| / dt) and counting ``duration`` (m,) s of the cycle time:
-        a time-only plan's knots (planner.KnotClock), where a zero increment is time at rest
+        a time-only plan's knots (stages.KnotClock), where a zero increment is time at rest
         (a dwell). The parts then add up to the sum of ``duration``."""
         dx = np.asarray(dx, float)
         if len(dx):

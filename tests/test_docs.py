@@ -19,7 +19,7 @@ PACKAGES = ("cncinterp", "cncinterp.simulate", "cncinterp.output")
 #: Dotted names of other libraries and of objects, not modules of cncinterp.
 FOREIGN = {"np", "numpy", "numba", "scipy", "math", "click", "pygcode", "self", "sys", "os",
            "matplotlib", "toppra", "pandas", "pyarrow"}
-#: A dotted Python name at the start of a backticked span: `planner.Stage1`,
+#: A dotted Python name at the start of a backticked span: `stages.Stage1`,
 #: `interpolate.NominalInterpolator.push(Line)`, `smooth.SMOOTHERS["adaptive"]`.
 DOTTED = re.compile(r"`([a-z_][a-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)+)(?=[`(\[ ])")
 FILE_SUFFIXES = {"nc", "ngc", "py", "md", "toml", "csv", "json", "png", "html", "parquet",
@@ -70,7 +70,7 @@ CITED = [(page.relative_to(ROOT), number, name)
 def test_pages_cite_names():
     """The scan finds what docs/pipeline.md is made of (so the check below checks)."""
     names = {name for page, _, name in CITED if page.name == "pipeline.md"}
-    assert {"planner.Stage1", "interpolate.NominalInterpolator.push",
+    assert {"stages.Stage1", "interpolate.NominalInterpolator.push",
             "feedrate._final_rows"} <= names
     assert len(names) > 80
 

@@ -8,7 +8,7 @@ import cncinterp.interpolate as interp
 from cncinterp.config import preset
 from cncinterp.knots import LongSegment
 from cncinterp.motion_types import LeadHold
-from cncinterp.planner import ServoStages, nominal_records, stage1_outputs
+from cncinterp.stages import ServoStages, nominal_records, stage1_outputs
 from cncinterp.records import Increments
 
 from .conftest import segments

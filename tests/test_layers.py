@@ -26,8 +26,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cncinterp"
 #: Cycles left, each with its reason. Remove an entry when the cycle is gone:
 #: test_allowed_cycles_are_still_there then says so.
 ALLOWED_CYCLES = {
-    # issue 20's remaining item: the front's second process and the plan that forks it
-    frozenset({"cncinterp.planner", "cncinterp.front_process"}),
     # the simulate package, called as cncinterp.simulate(...), runs api.simulate at call
     # time (``import cncinterp.simulate`` binds that name to the package): no import-time
     # cycle, but an edge the graph counts

@@ -123,7 +123,7 @@ def test_near_tangent_joins_pass_at_the_feed(name):
 
 # -- time-only plans (issue 12 item 2) --------------------------------------------------------
 
-#: Summary figures the time-only plan takes from the knots (planner.KnotClock): peaks, which
+#: Summary figures the time-only plan takes from the knots (stages.KnotClock): peaks, which
 #: bound the samples' (up to their resolution) and equal them within PEAK_TOL at 25 kHz, and
 #: the path length, within LENGTH_TOL. The time split's parts are within SPLIT_TOL of the
 #: cycle time plus SPLIT_PERIODS servo periods.

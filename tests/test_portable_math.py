@@ -95,10 +95,10 @@ def test_compiled_log_and_exp_give_the_python_bits():
 
 #: Modules whose arithmetic reaches the trajectory's bytes: the interpreter, the path, the
 #: planner and the writer (simulate/, report and plot only read what they write).
-PLANNING = ["band", "cutter", "cycles", "feedrate", "gcode", "geometry", "interpolate", "macro",
-            "nurbs", "offsets", "planner", "resample", "smooth", "constraints", "records",
-            "front_process", "words", "polar", "tooltable", "machine_times", "envelope", "knots", "output/trajectory",
-            "output/rows"]
+PLANNING = ["band", "constraints", "cutter", "cycles", "envelope", "feedrate", "front",
+            "front_process", "gcode", "geometry", "interpolate", "knots", "machine_times",
+            "macro", "nurbs", "offsets", "planner", "polar", "records", "resample", "smooth",
+            "stages", "tooltable", "words", "output/trajectory", "output/rows"]
 #: Calls whose last bit depends on the CPU: BLAS (vector norms, dot products, matrix
 #: products, LAPACK behind leggauss), numpy's SIMD transcendental loops and libm's
 #: per-CPU variants.

@@ -8,7 +8,7 @@ from cncinterp.constraints import AxisAcceleration, AxisVelocity, GridTime, Path
 from cncinterp.feedrate import FeedrateStage
 from cncinterp.interpolate import NominalInterpolator
 from cncinterp.motion_types import RAMP
-from cncinterp.planner import plan_positions
+from cncinterp.stages import plan_positions
 from cncinterp.records import ServoIncrements, Timed
 from cncinterp import jit
 from cncinterp.geometry import Line
