@@ -601,6 +601,7 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         controller = get_controller(controller_name)
     except config.MachineError as exc:
         raise _Failure(f"{exc}") from None
+    _python_while_cold(is_trajectory_header(first))
 
     def work(out):
         sim = Simulator(plant, controller, ErrorsWriter(out, machine.servo_period), settle)
@@ -627,6 +628,17 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         return summary
 
     _run_and_report(output, work, name, summary_file, stream, quiet, _simulation_summary)
+
+
+def _python_while_cold(trajectory):
+    """Where numba's cache lacks a kernel of the simulation (or, for a G-code input, of the
+    planner), run the kernels as Python first (jit.python_first): compiling them all would
+    take far longer than a short simulation does as Python. Warm, they run compiled."""
+    from .jit import python_first
+
+    if not trajectory:
+        from . import planner  # noqa: F401  (its kernels count too)
+    python_first(cold_only=True)
 
 
 def _file_machine(first, stream, name, machine, machine_file):

@@ -17,6 +17,11 @@ arguments); tests/test_jit.py plans the samples both ways.
     @kernel
     def f(x, out): ...      # called as before; nested kernel calls stay inside numba
 
+Where numba's cache lacks one of the kernels imported so far (numba_cache.py: after an
+install, or a change of the source), compiling them all would cost 15-45 s of CPU, so the
+budget is ``COLD_BUDGET_S`` instead; ``python_first(cold_only=True)`` starts the Python phase
+only then (a command whose kernels are cheap to load compiled, when cached, starts compiled).
+
 The environment variable ``CNCINTERP_KERNELS`` pins one mode: ``python`` or ``compiled``.
 The Python phase needs the main thread and ``signal.setitimer`` (POSIX); elsewhere kernels
 run compiled.
@@ -33,12 +38,17 @@ import numpy as np
 
 #: Python-phase budget: CPU time (s) of top-level kernel calls before compiling.
 BUDGET_S = 0.15
+#: The budget (s of CPU) where numba's cache lacks a kernel: about a third of what compiling
+#: them all costs, so that a run which turns out long loses at most that much.
+COLD_BUDGET_S = 6.0
 
 
 class _State:
     pinned = os.environ.get("CNCINTERP_KERNELS", "") in ("python", "compiled")
     compiled = os.environ.get("CNCINTERP_KERNELS", "") != "python"
     spent = 0.0              # s of CPU in top-level kernel calls run as Python
+    budget = BUDGET_S        # s of CPU the Python phase may spend
+    cold = False             # numba's cache lacked a kernel when the Python phase began
     depth = 0                # > 0 inside a kernel running as Python
     armed = False            # the budget timer may stop the running kernel
     numba = False            # whether a kernel has been handed to numba (its start-up paid)
@@ -54,15 +64,28 @@ def _on_timer(signum, frame):
         raise _OverBudget()
 
 
-def python_first():
-    """Run the kernels as Python until the budget is spent (unless pinned, numba already in
-    use, or no timer can stop a kernel here)."""
-    if _State.pinned or _State.numba or _State.spent >= BUDGET_S or \
-            not hasattr(signal, "setitimer") or \
+def python_first(cold_only=False):
+    """Run the kernels as Python until the budget is spent: ``BUDGET_S``, or
+    ``COLD_BUDGET_S`` where numba's cache lacks a kernel (``cache_is_cold``); with
+    ``cold_only``, only then. Nothing changes where the mode is pinned, numba is in use
+    already, or no timer can stop a kernel here."""
+    if _State.pinned or _State.numba or not hasattr(signal, "setitimer") or \
             threading.current_thread() is not threading.main_thread():
         return
+    cold = cache_is_cold()
+    budget = COLD_BUDGET_S if cold else BUDGET_S
+    if (cold_only and not cold) or _State.spent >= budget:
+        return
     signal.signal(signal.SIGVTALRM, _on_timer)
-    _State.compiled = False
+    _State.compiled, _State.budget, _State.cold = False, budget, cold
+
+
+def cache_is_cold() -> bool:
+    """Whether numba's cache lacks (or holds a stale index for) a kernel of cncinterp's
+    imported so far (numba_cache.py)."""
+    from .numba_cache import missing
+
+    return bool(missing([k.py_func for k in _KERNELS if k.__module__.startswith("cncinterp.")]))
 
 
 def load_numba():
@@ -125,6 +148,7 @@ class Kernel:
         self.__name__, self.__qualname__ = func.__name__, func.__qualname__
         self.__doc__, self.__module__ = func.__doc__, func.__module__
         self.__wrapped__ = func
+        _KERNELS.append(self)
 
     @property
     def dispatcher(self):
@@ -149,7 +173,7 @@ class Kernel:
             return self._timed(args, None)
         saved = [(a, a.copy()) for a in args if isinstance(a, np.ndarray) and a.flags.writeable]
         try:
-            return self._timed(args, BUDGET_S - _State.spent)
+            return self._timed(args, _State.budget - _State.spent)
         except _OverBudget:
             _settle(0.0, 0.0)
             for a, copy in saved:
@@ -171,6 +195,10 @@ class Kernel:
             return self.python(*args)
         finally:
             _settle(t0, time.process_time())
+
+
+#: Every Kernel created, in order.
+_KERNELS: list = []
 
 
 class _ScipyLinalgAbsent:

@@ -91,11 +91,12 @@ def _hashes_both_ways(path, tolerance, monkeypatch):
 
 @pytest.fixture
 def fresh_state(monkeypatch):
-    """Nothing pinned, no budget spent, numba not yet used: ``python_first()`` may start
-    the Python phase."""
+    """Nothing pinned, no budget spent, numba not yet used, its cache warm:
+    ``python_first()`` may start the Python phase, with the warm budget."""
     for name, value in (("pinned", False), ("compiled", True), ("spent", 0.0),
-                        ("numba", False)):
+                        ("numba", False), ("budget", jit.BUDGET_S), ("cold", False)):
         monkeypatch.setattr(jit._State, name, value)
+    monkeypatch.setattr(jit, "cache_is_cold", lambda: False)
 
 
 @jit.kernel

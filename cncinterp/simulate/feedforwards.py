@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from .plant import AxisPlant
 from .regulators import Regulator, closed_loop, transmission_zeros
@@ -81,6 +80,8 @@ class ZpetcPrefilter(NoFeedforward):
                    for f in self.filters]
 
     def apply(self, ref_ext, m):
+        from scipy import signal    # here: 1.2-1.5 s of CPU to import, for ZPETC only
+
         cmd = np.empty((m, 2))
         for ax, f in enumerate(self.filters):
             lead = ref_ext[1 + f.delay:, ax] - self.p0[ax]

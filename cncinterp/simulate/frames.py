@@ -20,7 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ..jit import kernel
 
 AXES = 0
 TANGENT_NORMAL = 1
@@ -39,7 +40,7 @@ FLAT_CURVATURE = 1e-3
 CURVATURE_NOISE = 10.0
 
 
-@njit(cache=True)
+@kernel
 def measure(frame, err, meas, tx, ty, kap, rx, ry, e, y):
     """Fill the regulators' inputs e (errors, m) and y (measured positions, m) from the axis
     errors ``err`` and encoder positions ``meas`` (2,) m, with the reference's unit tangent
@@ -79,7 +80,7 @@ def measure(frame, err, meas, tx, ty, kap, rx, ry, e, y):
     return gx, gy
 
 
-@njit(cache=True)
+@kernel
 def act(frame, u, tx, ty, gx, gy):
     """The table acceleration (acc_x, acc_y) m/s^2 from the regulators' outputs ``u``."""
     if frame == TANGENT_NORMAL:

@@ -15,8 +15,8 @@ outputs it fills.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from ..jit import kernel
 from .frames import act, measure
 from .plant import encoder_angle, step_axis
 
@@ -29,7 +29,7 @@ SATURATED_X, SATURATED_Y = 1, 2
  AMPS_PER_ACC) = range(len(AXIS_ROWS))
 
 
-@njit(cache=True)
+@kernel
 def run_loop(frame, inputs, regs, state, axis, period, outputs):
     """Run the closed loop over the ticks of the block. ``inputs`` = (cmd (m, 2) m,
     feedforward acceleration (m, 2) m/s^2, unit tangent (m, 2), curvature (m,) 1/m, reference
@@ -62,7 +62,7 @@ def run_loop(frame, inputs, regs, state, axis, period, outputs):
                             out_current[k], out_voltage[k])
 
 
-@njit(cache=True)
+@kernel
 def _regulate(reg_a, reg_b, reg_c, reg_d, x_reg, e, y, u_ch, new):
     """One tick of every channel's regulator: outputs into ``u_ch``, states advanced."""
     n_s = reg_a.shape[1]
@@ -80,7 +80,7 @@ def _regulate(reg_a, reg_b, reg_c, reg_d, x_reg, e, y, u_ch, new):
             x_reg[c, i] = new[i]
 
 
-@njit(cache=True)
+@kernel
 def _drive(acc_x, acc_y, axis, theta, omega, period, current, voltage):
     """Amplifiers and motors over one tick: the commanded accelerations (m/s^2) as current,
     clipped to the current limit and to what the supply allows against the back-EMF, then

@@ -27,9 +27,9 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit
 
 from ..config import MachineError, check_keys, number
+from ..jit import kernel
 
 #: Table 3.2 of the thesis: the X and Y axes of the experimental table.
 TABLE_3_2 = {
@@ -162,7 +162,7 @@ def zoh_model(axis: AxisPlant, period: float):
     return A, B
 
 
-@njit(cache=True)
+@kernel
 def encoder_angle(theta, step):
     """The motor angle (rad) the encoder reports: ``theta`` rounded to the count ``step``
     (rad; 0 = ideal sensor)."""
@@ -171,7 +171,7 @@ def encoder_angle(theta, step):
     return theta
 
 
-@njit(cache=True)
+@kernel
 def _phi(a, t):
     """phi1 = (1 - e^{-a t}) / a and phi2 = (t - phi1) / a, with their limits as a -> 0."""
     x = a * t
@@ -184,7 +184,7 @@ def _phi(a, t):
     return phi1, phi2
 
 
-@njit(cache=True)
+@kernel
 def _advance(theta, omega, accel, a, t):
     """Exact motion for time t (s) under constant acceleration term ``accel`` (rad/s^2) and
     viscous rate a = b/J (1/s): theta'' = accel - a theta'."""
@@ -192,7 +192,7 @@ def _advance(theta, omega, accel, a, t):
     return theta + omega * phi1 + accel * phi2, omega * math.exp(-a * t) + accel * phi1
 
 
-@njit(cache=True)
+@kernel
 def step_axis(theta, omega, torque, inertia, viscous, coulomb, period):
     """Advance one axis by ``period`` (s) with the motor torque (N m) held constant, exactly:
     Coulomb friction opposes the motion, and at standstill holds the motor as long as
