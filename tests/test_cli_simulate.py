@@ -280,3 +280,30 @@ def test_parquet_without_pyarrow_is_one_line(tmp_path, monkeypatch):
     assert r.exit_code == 2 and r.stderr.strip() == (f"{out}: Parquet needs pyarrow: pip "
                                                      f"install 'cncinterp[parquet]'")
     assert not out.exists()
+
+
+def test_simulate_on_a_cold_cache_runs_as_python_and_writes_the_warm_bytes(tmp_path):
+    """With numba's cache empty (a fresh NUMBA_CACHE_DIR) ``simulate`` of a short G-code
+    program runs its kernels as Python: numba and scipy are never imported, and the errors
+    CSV and summary are the compiled run's (made first, warm)."""
+    import os
+
+    program = tmp_path / "arc.nc"
+    program.write_text("G21 G90 G17\nG1 X2 F3000\nG3 X2 Y2 I0 J1\nM2\n")
+    args = ["simulate", str(program), "--preset", "table3.2", "--controller", "lccc-sf", "-q"]
+    child = ("import sys\nfrom cncinterp.cli import main\n"
+             "try:\n    main(sys.argv[1:])\n"
+             "except SystemExit as exc:\n    assert exc.code == 0, exc.code\n"
+             "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy'}))\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("CNCINTERP_KERNELS",
+                                                            "NUMBA_CACHE_DIR")}
+    outs = []
+    for name, extra in (("warm", {"CNCINTERP_KERNELS": "compiled"}),
+                        ("cold", {"NUMBA_CACHE_DIR": str(tmp_path / "empty")})):
+        files = [str(tmp_path / f"{name}.csv"), str(tmp_path / f"{name}.json")]
+        r = subprocess.run([sys.executable, "-c", child, *args, "-o", files[0], "--summary",
+                            files[1]], capture_output=True, text=True, check=True,
+                           env={**env, **extra})
+        outs.append([open(f, "rb").read() for f in files] + [r.stdout.strip()])
+    assert outs[1][2] == "[]"
+    assert outs[0][:2] == outs[1][:2]

@@ -94,3 +94,56 @@ def test_distance_equals_brute_force(vertices, points):
     got = np.abs(contour_errors(pts, path))
     want = _brute(pts, path)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def _both_ways(points, path, ref_index=None, horizon=None):
+    """contour_errors with its search run compiled, then by its numpy twin (jit.py's Python
+    phase), as bytes."""
+    from cncinterp.simulate import contour
+
+    out = []
+    for search in (contour._nearest.dispatcher, contour._nearest_numpy):
+        original = contour._nearest
+        contour._nearest = search
+        try:
+            out.append(contour_errors(points, path, ref_index, horizon).tobytes())
+        finally:
+            contour._nearest = original
+    return out
+
+
+@settings(max_examples=EXAMPLES, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["walk", "rounded", "rests"]),
+       st.booleans())
+def test_the_numpy_twin_finds_the_compiled_searchs_segment(seed, kind, windowed):
+    """The same bits, ties included: paths rounded to 0.1 (equal distances everywhere) and
+    paths that rest in place (zero-length segments) as well as random walks; points on the
+    path, near it and far from it; the whole path or a window per point."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 3000))
+    path = np.cumsum(rng.normal(size=(n, 2)), axis=0)
+    if kind != "walk":
+        path = np.round(path, 1)
+    if kind == "rests":
+        path[rng.integers(0, n, n // 3)] = path[0]
+    m = int(rng.integers(1, 300))
+    points = path[rng.integers(0, n, m)] + rng.normal(
+        scale=rng.choice([0.0, 1e-6, 0.1, 3.0]), size=(m, 2))
+    if kind != "walk":
+        points = np.round(points, 1)
+    ref, horizon = (rng.integers(0, n, m), int(rng.integers(1, n + 5))) if windowed \
+        else (None, None)
+    compiled, numpy_twin = _both_ways(points, path, ref, horizon)
+    assert compiled == numpy_twin
+
+
+def test_a_point_nearest_to_where_the_reference_rests_is_plus():
+    """The reference arrives at (1, 0) along -y, then rests there. A point beyond the end
+    and right of the arrival is as near to the arrival's end as to the rest point, which has
+    no side: + (the arrival alone would give -), both ways."""
+    path = np.array([[1.0, 1.0], [1.0, 0.5], [1.0, 0.0], [1.0, 0.0], [1.0, 0.0]])
+    point = np.array([[0.5, -0.5]])
+    compiled, numpy_twin = _both_ways(point, path)
+    assert compiled == numpy_twin
+    assert np.frombuffer(compiled)[0] == np.hypot(0.5, 0.5)
+    assert contour_errors(point, path[:3])[0] == -np.hypot(0.5, 0.5)

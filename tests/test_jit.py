@@ -196,3 +196,46 @@ def test_numbas_llvm_lock_events_are_off_once_numba_is_loaded():
     assert not [a for a, _ in ffi.lib._lock._cblist if a.__module__ == "numba.core.base"]
     assert feedrate.window(1.0, 2.0, 1) >= 0.0
     assert njit(lambda x: 2 * x)(21) == 42
+
+
+def test_a_cold_cache_gives_the_python_phase_the_cold_budget(fresh_state, monkeypatch):
+    """Warm, ``python_first(cold_only=True)`` leaves the kernels compiled and
+    ``python_first()`` gives BUDGET_S; cold, both give COLD_BUDGET_S."""
+    jit.python_first(cold_only=True)
+    assert jit.compiled()
+    jit.python_first()
+    assert not jit.compiled() and jit._State.budget == jit.BUDGET_S and not jit._State.cold
+    for cold_only in (True, False):
+        monkeypatch.setattr(jit._State, "compiled", True)
+        monkeypatch.setattr(jit, "cache_is_cold", lambda: True)
+        jit.python_first(cold_only=cold_only)
+        assert not jit.compiled() and jit._State.budget == jit.COLD_BUDGET_S
+        assert jit._State.cold
+    monkeypatch.setattr(jit._State, "spent", jit.BUDGET_S)      # over the warm budget only
+    assert _double_sum(np.arange(3.0)) == 6.0 and not jit.compiled()
+
+
+def test_the_cache_index_is_where_numba_keeps_it_and_missing_until_compiled(tmp_path):
+    """numba_cache.index_path agrees with numba's own cache (NUMBA_CACHE_DIR, and the
+    __pycache__ beside the source), and ``missing`` names a kernel until numba has compiled
+    it into the cache; an index for another source counts as missing. In a fresh process
+    (numba reads NUMBA_CACHE_DIR when imported)."""
+    probe = (
+        "import json, os, shutil\n"
+        "from cncinterp import feedrate, numba_cache\n"
+        "f = feedrate._exp\n"
+        "ours = numba_cache.index_path(f.py_func)\n"
+        "theirs = f.dispatcher._cache._cache_file._index_path\n"
+        "before = numba_cache.missing([f.py_func]) == [f.py_func]\n"
+        "f.dispatcher(1.0)\n"
+        "after = numba_cache.missing([f.py_func])\n"
+        "numba_cache._source_digest = lambda path: b'another source' * 3\n"
+        "stale = numba_cache.missing([f.py_func]) == [f.py_func]\n"
+        "print(json.dumps([ours == theirs, before, after == [], stale]))\n")
+    for env in ({"NUMBA_CACHE_DIR": str(tmp_path / "cache")}, {}):
+        run = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+        r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                           check=True, env={**run, **env, "CNCINTERP_KERNELS": "compiled"})
+        same_path, before, after, stale = json.loads(r.stdout)
+        assert same_path and after and stale
+        assert before or not env                 # the fresh NUMBA_CACHE_DIR starts empty

@@ -240,3 +240,26 @@ def test_contour_error_after_a_closed_contour_includes_its_start(corners):
                                rtol=1e-9, atol=1e-15)
     to_end = np.hypot(*(pos - corners[-1] * 1e-3).T)
     assert np.count_nonzero(np.abs(whole) < 0.5 * to_end) > 100   # the start side is nearer
+
+
+@pytest.mark.parametrize("name, ticks", [("tff-csc-pid", None), ("lccc-sf", 2500),
+                                         ("tc-pid", 2500), ("ccc-sf", 2500)])
+def test_the_python_phase_writes_the_compiled_bytes(circle, monkeypatch, name, ticks):
+    """The simulation's kernels as Python (the contour search by its numpy twin), as a
+    command does while numba's cache is cold, give the compiled run's errors CSV: one
+    controller of each frame, with Coulomb friction (sticking) and the current limit, the
+    whole circle (its end searched against its start) or its first ticks."""
+    from cncinterp import jit
+
+    plant = plant_from_dict({"x": {"coulomb": 0.02}, "y": {"coulomb": 0.02}}, T)
+    outs = []
+    monkeypatch.setattr(jit._State, "pinned", True)
+    for compiled in (True, False):
+        monkeypatch.setattr(jit._State, "compiled", compiled)
+        buf = io.BytesIO()
+        sim = Simulator(plant, get_controller(name), ErrorsWriter(buf, T))
+        sim.push(circle[:ticks])
+        summary = sim.finish()
+        outs.append(buf.getvalue())
+    assert summary["saturated_samples"] > 0
+    assert outs[0] == outs[1]

@@ -6,10 +6,11 @@
 
 The reference path is the polyline through the servo-rate reference samples (at 25 kHz its
 chords are a few micrometres long and sag from the programmed curve by far less than a
-nanometre). Each point's distance is that of the nearest segment, the first (lowest index)
-of equally near ones, found exactly: a compiled search walks from the previous point's
-nearest segment to a local minimum, then scans every group of ``GROUP`` segments whose
-bounding circle (and that of its super-group) could hold one as near, so no part of the path
+nanometre). Each point's distance is that of the nearest segment (of equally near ones, one
+where the reference rests, else the lowest index: ``_before``), found exactly: a compiled
+search walks from the previous point's nearest segment to a local minimum, then scans every
+group of ``GROUP`` segments whose bounding circle (and that of its super-group) could hold
+one as near, so no part of the path
 inside the horizon is missed (the corner an actual point cuts, a pass it strays towards).
 Its numpy twin for the kernels' Python phase (jit.py) finds the same segment for all points
 at once, from the circles that can hold one: the same bits. The sign is + when the point is
@@ -45,6 +46,19 @@ def _segment_distance2(px, py, path, j):
         u = min(1.0, max(0.0, (qx * bx + qy * by) / length2))
     dx, dy = qx - u * bx, qy - u * by
     return dx * dx + dy * dy, bx * dy - by * dx
+
+
+@kernel
+def _before(e2, c, k, d2, cross, j):
+    """Whether segment k (squared distance e2, cross product c) comes before segment j (d2,
+    cross) in the order of ``_nearest``: nearer; as near and in line with the point (c = 0: a
+    stretch where the reference rests, which has no side, so the distance counts as +) where
+    j is not; else the lower index."""
+    if e2 != d2:
+        return e2 < d2
+    if (c == 0.0) != (cross == 0.0):
+        return c == 0.0
+    return k < j
 
 
 @kernel
@@ -91,7 +105,7 @@ def _nearest_chunk(points, path, lo, hi, levels):
     rows, k = _ranges(np.maximum(lo[pt], idx * size), np.minimum(hi[pt], (idx + 1) * size))
     pt, k = np.r_[np.arange(len(points)), pt[rows]], np.r_[lo, k]   # each point has one
     e2, cross = _distances2(points[pt], path, k)
-    order = np.lexsort((k, e2, pt))             # per point: nearest first, lowest index first
+    order = np.lexsort((k, cross != 0.0, e2, pt))        # per point, in _before's order
     pt, e2, cross = pt[order], e2[order], cross[order]
     head = np.flatnonzero(np.r_[True, pt[1:] != pt[:-1]])
     d = np.sqrt(e2[head])
@@ -163,7 +177,7 @@ def _nearest(points, path, ref_index, horizon, centers, radii, super_c, super_r,
                     continue
                 for k in range(max(lo, g * GROUP), min(hi, (g + 1) * GROUP)):
                     e2, c = _segment_distance2(px, py, path, k)
-                    if e2 < d2 or (e2 == d2 and k < j):
+                    if _before(e2, c, k, d2, cross, j):
                         j, d2, cross = k, e2, c
                 d = math.sqrt(d2)
         best_j = j
