@@ -776,7 +776,8 @@ def presets():
 
 def run():
     """The console script: ``main``, then ``os._exit`` with its exit code once stdout and
-    stderr are flushed. Python's own shutdown frees numba's and LLVM's tables object by
+    stderr are flushed (and, after a command that ran its kernels as Python because numba's
+    cache was cold, the background warm-up of warm.py started). Python's own shutdown frees numba's and LLVM's tables object by
     object, some 0.1 s of every command; every file cncinterp writes is closed (and put in
     place) before ``main`` returns, so nothing is lost by skipping it."""
     try:
@@ -791,6 +792,10 @@ def run():
             stream.flush()
         except (OSError, ValueError):      # a closed pipe (| head) or a closed stream
             pass
+    jit = sys.modules.get("cncinterp.jit")
+    if code == 0 and jit is not None and jit.ran_cold():
+        from .warm import spawn
+        spawn()                            # numba's cache filled in the background
     os._exit(code)
 
 

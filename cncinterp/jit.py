@@ -80,6 +80,12 @@ def python_first(cold_only=False):
     _State.compiled, _State.budget, _State.cold = False, budget, cold
 
 
+def ran_cold() -> bool:
+    """Whether the Python phase began with numba's cache cold and no kernel has been
+    compiled since (so the cache is cold still)."""
+    return _State.cold and not _State.numba
+
+
 def cache_is_cold() -> bool:
     """Whether numba's cache lacks (or holds a stale index for) a kernel of cncinterp's
     imported so far (numba_cache.py)."""

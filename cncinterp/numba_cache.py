@@ -22,7 +22,7 @@ import hashlib
 import os
 import pickle
 import sys
-from functools import lru_cache
+from functools import cache, lru_cache
 
 
 def missing(functions) -> list:
@@ -71,7 +71,7 @@ def _fresh(path, digest, version) -> bool:
     return (version is None or made_by == version) and digest in rest
 
 
-@lru_cache(maxsize=None)
+@cache
 def _source_digest(path) -> bytes:
     try:
         with open(path, "rb") as f:

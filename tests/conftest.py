@@ -2,6 +2,7 @@
 program text through the whole pipeline and returns the written CSV as arrays."""
 
 import io
+import os
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,9 @@ import pytest
 from cncinterp.config import machine_from_dict, preset
 from cncinterp.gcode import Interpreter
 from cncinterp.planner import plan_program
+
+#: No background warm-up of numba's cache (cncinterp/warm.py) from the commands tests run.
+os.environ["CNCINTERP_WARM"] = "0"
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
 DATA = Path(__file__).resolve().parent / "data"

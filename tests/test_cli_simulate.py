@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 from click.testing import CliRunner
@@ -304,6 +305,6 @@ def test_simulate_on_a_cold_cache_runs_as_python_and_writes_the_warm_bytes(tmp_p
         r = subprocess.run([sys.executable, "-c", child, *args, "-o", files[0], "--summary",
                             files[1]], capture_output=True, text=True, check=True,
                            env={**env, **extra})
-        outs.append([open(f, "rb").read() for f in files] + [r.stdout.strip()])
+        outs.append([Path(f).read_bytes() for f in files] + [r.stdout.strip()])
     assert outs[1][2] == "[]"
     assert outs[0][:2] == outs[1][:2]

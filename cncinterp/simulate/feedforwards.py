@@ -80,7 +80,7 @@ class ZpetcPrefilter(NoFeedforward):
                    for f in self.filters]
 
     def apply(self, ref_ext, m):
-        from scipy import signal    # here: 1.2-1.5 s of CPU to import, for ZPETC only
+        from scipy import signal  # here: 1.2-1.5 s of CPU to import, for ZPETC only
 
         cmd = np.empty((m, 2))
         for ax, f in enumerate(self.filters):

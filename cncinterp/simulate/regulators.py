@@ -103,7 +103,7 @@ def transmission_zeros(A, B, C, D):
     """Finite zeros of a single-input single-output state-space model: the generalised
     eigenvalues of its Rosenbrock pencil (better conditioned than the roots of the transfer
     function's numerator when poles cluster near z = 1, as they do at 25 kHz)."""
-    from scipy import linalg        # here: only ZPETC needs it (0.3-0.4 s of CPU to import)
+    from scipy import linalg  # here: only ZPETC needs it (0.3-0.4 s of CPU to import)
 
     n = len(A)
     M = np.block([[A, B], [C, D]])
