@@ -66,7 +66,9 @@ def run(command: str, cwd: Path, cache: Path) -> tuple[float, float]:
                "PYTHONPATH", "").split(os.pathsep) if p])}
     env.pop("CNCINTERP_KERNELS", None)
     env["CNCINTERP_WARM"] = "0"          # no background warm-up between the measurements
-    shell = command.replace("cncinterp ", CNC + " ").replace("python ", sys.executable + " ")
+    shell = command.replace("cncinterp ", CNC + " ")
+    if shell.startswith("python "):
+        shell = sys.executable + shell[len("python"):]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     r = subprocess.run(["bash", "-o", "pipefail", "-c", shell], cwd=cwd, env=env, check=False,

@@ -17,10 +17,11 @@ arguments); tests/test_jit.py plans the samples both ways.
     @kernel
     def f(x, out): ...      # called as before; nested kernel calls stay inside numba
 
-Where numba's cache lacks one of the kernels imported so far (numba_cache.py: after an
-install, or a change of the source), compiling them all would cost 15-45 s of CPU, so the
-budget is ``COLD_BUDGET_S`` instead; ``python_first(cold_only=True)`` starts the Python phase
-only then (a command whose kernels are cheap to load compiled, when cached, starts compiled).
+Where numba's cache lacks kernels imported so far (numba_cache.py: after an install, or a
+change of the source), compiling them costs about ``COMPILE_S`` each (15-45 s of CPU for all),
+so the budget grows to a third of that, up to ``COLD_BUDGET_S`` (``cold_budget``);
+``python_first(cold_only=True)`` starts the Python phase only then (a command whose kernels
+are cheap to load compiled, when cached, starts compiled).
 
 The environment variable ``CNCINTERP_KERNELS`` pins one mode: ``python`` or ``compiled``.
 The Python phase needs the main thread and ``signal.setitimer`` (POSIX); elsewhere kernels
@@ -38,8 +39,12 @@ import numpy as np
 
 #: Python-phase budget: CPU time (s) of top-level kernel calls before compiling.
 BUDGET_S = 0.15
-#: The budget (s of CPU) where numba's cache lacks a kernel: about a third of what compiling
-#: them all costs, so that a run which turns out long loses at most that much.
+#: CPU time (s) numba takes to compile one kernel into its cache, about (20-35 s for the 58
+#: here, on a loaded machine); the Python phase may spend ``COLD_SHARE`` of what compiling
+#: the kernels numba's cache lacks would cost, at most ``COLD_BUDGET_S``: a run that turns
+#: out long loses at most that much.
+COMPILE_S = 0.45
+COLD_SHARE = 1.0 / 3.0
 COLD_BUDGET_S = 6.0
 
 
@@ -65,15 +70,15 @@ def _on_timer(signum, frame):
 
 
 def python_first(cold_only=False):
-    """Run the kernels as Python until the budget is spent: ``BUDGET_S``, or
-    ``COLD_BUDGET_S`` where numba's cache lacks a kernel (``cache_is_cold``); with
-    ``cold_only``, only then. Nothing changes where the mode is pinned, numba is in use
-    already, or no timer can stop a kernel here."""
+    """Run the kernels as Python until the budget is spent: ``BUDGET_S``, more where
+    numba's cache lacks kernels (``cold_budget``); with ``cold_only``, only then. Nothing
+    changes where the mode is pinned, numba is in use already, or no timer can stop a kernel
+    here."""
     if _State.pinned or _State.numba or not hasattr(signal, "setitimer") or \
             threading.current_thread() is not threading.main_thread():
         return
-    cold = cache_is_cold()
-    budget = COLD_BUDGET_S if cold else BUDGET_S
+    budget = cold_budget()
+    cold = budget > BUDGET_S
     if (cold_only and not cold) or _State.spent >= budget:
         return
     signal.signal(signal.SIGVTALRM, _on_timer)
@@ -86,12 +91,15 @@ def ran_cold() -> bool:
     return _State.cold and not _State.numba
 
 
-def cache_is_cold() -> bool:
-    """Whether numba's cache lacks (or holds a stale index for) a kernel of cncinterp's
-    imported so far (numba_cache.py)."""
+def cold_budget() -> float:
+    """The Python phase's budget (s of CPU) for the kernels of cncinterp's imported so far:
+    ``COLD_SHARE`` of ``COMPILE_S`` for each that numba's cache lacks (or holds a stale
+    index for: numba_cache.py), within ``BUDGET_S`` .. ``COLD_BUDGET_S``. A kernel that no
+    run of this program calls may be missing for good; it counts for little."""
     from .numba_cache import missing
 
-    return bool(missing([k.py_func for k in _KERNELS if k.__module__.startswith("cncinterp.")]))
+    n = len(missing([k.py_func for k in _KERNELS if k.__module__.startswith("cncinterp.")]))
+    return min(COLD_BUDGET_S, max(BUDGET_S, COLD_SHARE * COMPILE_S * n))
 
 
 def load_numba():

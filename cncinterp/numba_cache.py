@@ -8,11 +8,11 @@ function, ``<module>.<qualname>-<first line>.py<XY><abiflags>.nbi``, in the firs
 folders that it can write to (numba.core.caching's locators): ``NUMBA_CACHE_DIR`` (in a
 subfolder named after the source folder and the SHA-1 of its path), the ``__pycache__``
 beside the source, the user's cache folder (``~/.cache/numba`` on Linux, in the same kind of
-subfolder). The index starts with numba's version, pickled, and holds the SHA-256 of the
-source it was made from (numba's freshness stamp): an index of another numba version or
-another source is stale. These are numba's internals (0.68): tests/test_jit.py checks the
-path against numba's own. Where the locators are overridden (``NUMBA_CACHE_LOCATOR_CLASSES``)
-every index counts as present. An index made on another CPU counts as present too: numba then
+subfolder). The index, pickled, holds the SHA-256 of the source it was made from (numba's
+freshness stamp): an index of another source is stale. These are numba's internals (0.68):
+tests/test_jit.py checks the path against numba's own. Where the locators are overridden
+(``NUMBA_CACHE_LOCATOR_CLASSES``) every index counts as present. An index made on another CPU or by another numba version (its version is not
+checked: importlib.metadata alone takes 0.3 s to import) counts as present too: numba then
 compiles as before.
 """
 
@@ -20,18 +20,16 @@ from __future__ import annotations
 
 import hashlib
 import os
-import pickle
 import sys
-from functools import cache, lru_cache
+from functools import cache
 
 
 def missing(functions) -> list:
     """The functions of ``functions`` whose numba cache index is absent or stale."""
     if os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES"):
         return []
-    version = _numba_version()
-    return [f for f in functions if not _fresh(index_path(f), _source_digest(
-        f.__code__.co_filename), version)]
+    return [f for f in functions
+            if not _fresh(index_path(f), _source_digest(f.__code__.co_filename))]
 
 
 def index_path(func) -> str:
@@ -59,16 +57,14 @@ def _user_cache() -> str:
                         "numba")
 
 
-def _fresh(path, digest, version) -> bool:
-    """Whether the index at ``path`` is numba ``version``'s (None: any) for the source of
-    SHA-256 ``digest``."""
+def _fresh(path, digest) -> bool:
+    """Whether the index at ``path`` is one for the source of SHA-256 ``digest`` (its
+    pickled stamp holds those 32 bytes as they are)."""
     try:
         with open(path, "rb") as f:
-            made_by = pickle.load(f)              # a str: numba's version
-            rest = f.read()
-    except (OSError, EOFError, pickle.UnpicklingError, ValueError):
+            return digest in f.read()
+    except OSError:
         return False
-    return (version is None or made_by == version) and digest in rest
 
 
 @cache
@@ -78,14 +74,3 @@ def _source_digest(path) -> bytes:
             return hashlib.sha256(f.read()).digest()
     except OSError:
         return b""
-
-
-@lru_cache(maxsize=1)
-def _numba_version():
-    """The installed numba's version, from its metadata (None where unknown)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("numba")
-    except PackageNotFoundError:
-        return None

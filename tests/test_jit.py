@@ -96,7 +96,7 @@ def fresh_state(monkeypatch):
     for name, value in (("pinned", False), ("compiled", True), ("spent", 0.0),
                         ("numba", False), ("budget", jit.BUDGET_S), ("cold", False)):
         monkeypatch.setattr(jit._State, name, value)
-    monkeypatch.setattr(jit, "cache_is_cold", lambda: False)
+    monkeypatch.setattr(jit, "cold_budget", lambda: jit.BUDGET_S)
 
 
 @jit.kernel
@@ -200,19 +200,27 @@ def test_numbas_llvm_lock_events_are_off_once_numba_is_loaded():
 
 def test_a_cold_cache_gives_the_python_phase_the_cold_budget(fresh_state, monkeypatch):
     """Warm, ``python_first(cold_only=True)`` leaves the kernels compiled and
-    ``python_first()`` gives BUDGET_S; cold, both give COLD_BUDGET_S."""
+    ``python_first()`` gives BUDGET_S; cold, both give the larger budget, and the budget
+    grows with the kernels missing from numba's cache up to COLD_BUDGET_S."""
     jit.python_first(cold_only=True)
     assert jit.compiled()
     jit.python_first()
     assert not jit.compiled() and jit._State.budget == jit.BUDGET_S and not jit._State.cold
     for cold_only in (True, False):
         monkeypatch.setattr(jit._State, "compiled", True)
-        monkeypatch.setattr(jit, "cache_is_cold", lambda: True)
+        monkeypatch.setattr(jit, "cold_budget", lambda: jit.COLD_BUDGET_S)
         jit.python_first(cold_only=cold_only)
         assert not jit.compiled() and jit._State.budget == jit.COLD_BUDGET_S
-        assert jit._State.cold
+        assert jit._State.cold and jit.ran_cold()
     monkeypatch.setattr(jit._State, "spent", jit.BUDGET_S)      # over the warm budget only
     assert _double_sum(np.arange(3.0)) == 6.0 and not jit.compiled()
+    monkeypatch.undo()
+    from cncinterp import numba_cache
+
+    for n, budget in ((0, jit.BUDGET_S), (1, jit.BUDGET_S), (10, 1.5),
+                      (len(jit._KERNELS), jit.COLD_BUDGET_S)):
+        monkeypatch.setattr(numba_cache, "missing", lambda fs, n=n: list(fs)[:n])
+        assert jit.cold_budget() == pytest.approx(budget)
 
 
 def test_the_cache_index_is_where_numba_keeps_it_and_missing_until_compiled(tmp_path):
