@@ -95,14 +95,16 @@ def main():
                "tff-csc-pid", "-q", "-o", str(tmp / "e.csv")]
         t = time.perf_counter()
         subprocess.run(cli, check=True, cwd=ROOT,
-                       env={**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cold")})
+                       env={**os.environ, "NUMBA_CACHE_DIR": str(tmp / "numba-cold"),
+                            "CNCINTERP_WARM": "0"})
         cold = time.perf_counter() - t
         child(short, machine, "gcode-csv", "tff-csc-pid")          # warm numba's cache
         t = time.perf_counter()
         subprocess.run(cli, check=True, cwd=ROOT)
         warm = time.perf_counter() - t
         print(f"`cncinterp simulate samples/thesis_circle.nc` (0.5 s of motion): {warm:.2f} s "
-              f"with numba's cache warm, {cold:.2f} s with it empty (compiling the kernels)")
+              f"with numba's cache warm, {cold:.2f} s with it empty (as Python: jit.py's cold "
+              f"budget; benchmarks/cold_start.py for all of README's commands)")
         print(f"{'input':22s} {'controller':14s} {'mode':15s} {'motion s':>9s} {'ticks':>9s} "
               f"{'wall s':>7s} {'ticks/s':>9s} {'x real time':>11s} {'peak MB':>8s}")
         cases = [(short, "tff-csc-pid", "gcode-nocsv"), (short, "tff-csc-pid", "gcode-csv"),

@@ -285,7 +285,7 @@ def test_parquet_without_pyarrow_is_one_line(tmp_path, monkeypatch):
 
 def test_simulate_on_a_cold_cache_runs_as_python_and_writes_the_warm_bytes(tmp_path):
     """With numba's cache empty (a fresh NUMBA_CACHE_DIR) ``simulate`` of a short G-code
-    program runs its kernels as Python: numba and scipy are never imported, and the errors
+    program runs its kernels as Python (but the contour search, compiled), and the errors
     CSV and summary are the compiled run's (made first, warm)."""
     import os
 
@@ -306,5 +306,5 @@ def test_simulate_on_a_cold_cache_runs_as_python_and_writes_the_warm_bytes(tmp_p
                             files[1]], capture_output=True, text=True, check=True,
                            env={**env, **extra})
         outs.append([Path(f).read_bytes() for f in files] + [r.stdout.strip()])
-    assert outs[1][2] == "[]"
+    assert "numba" in outs[1][2]
     assert outs[0][:2] == outs[1][:2]

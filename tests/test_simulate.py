@@ -245,7 +245,7 @@ def test_contour_error_after_a_closed_contour_includes_its_start(corners):
 @pytest.mark.parametrize("name, ticks", [("tff-csc-pid", None), ("lccc-sf", 2500),
                                          ("tc-pid", 2500), ("ccc-sf", 2500)])
 def test_the_python_phase_writes_the_compiled_bytes(circle, monkeypatch, name, ticks):
-    """The simulation's kernels as Python (the contour search by its numpy twin), as a
+    """The simulation's kernels as Python (the contour search stays compiled), as a
     command does while numba's cache is cold, give the compiled run's errors CSV: one
     controller of each frame, with Coulomb friction (sticking) and the current limit, the
     whole circle (its end searched against its start) or its first ticks."""
