@@ -675,6 +675,7 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         plant, controller = controller_and_plant(machine, controller_name)
     except config.MachineError as exc:
         raise _Failure(f"{exc}") from None
+    _python_while_cold(is_trajectory_header(first))
 
     def work(out):
         sim = Simulator(plant, controller, ErrorsWriter(out, machine.servo_period), settle)
@@ -695,6 +696,17 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
         return simulation_summary(summary, plan_summary, warnings)
 
     _run_and_report(output, work, name, summary_file, stream, quiet, _simulation_summary)
+
+
+def _python_while_cold(trajectory):
+    """Where numba's cache lacks a kernel of the simulation (or, for a G-code input, of the
+    planner), run the kernels as Python first (jit.python_first): compiling them all would
+    take far longer than a short simulation does as Python. Warm, they run compiled."""
+    from .jit import python_first
+
+    if not trajectory:
+        from . import planner  # noqa: F401  (its kernels count too)
+    python_first(cold_only=True)
 
 
 def _file_machine(first, stream, name, machine, machine_file):
@@ -938,7 +950,8 @@ def presets():
 
 def run():
     """The console script: ``main``, then ``os._exit`` with its exit code once stdout and
-    stderr are flushed. Python's own shutdown frees numba's and LLVM's tables object by
+    stderr are flushed (and, after a command that ran its kernels as Python because numba's
+    cache was cold, the background warm-up of warm.py started). Python's own shutdown frees numba's and LLVM's tables object by
     object, some 0.1 s of every command; every file cncinterp writes is closed (and put in
     place) before ``main`` returns, so nothing is lost by skipping it."""
     try:
@@ -953,6 +966,10 @@ def run():
             stream.flush()
         except (OSError, ValueError):      # a closed pipe (| head) or a closed stream
             pass
+    jit = sys.modules.get("cncinterp.jit")
+    if code == 0 and jit is not None and jit.ran_cold():
+        from .warm import spawn
+        spawn()                            # numba's cache filled in the background
     os._exit(code)
 
 
