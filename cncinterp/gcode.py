@@ -44,6 +44,9 @@ AXES = "XYZ"
 COORDINATE_LIMIT = 1.0e6
 #: Feeds above this (mm/min, 16.7 m/s) are read as ``Interpreter.feed_ceiling``.
 FEED_LIMIT = 1.0e6
+#: Longest dwell accepted (s, 11.6 days): a sanity bound like COORDINATE_LIMIT (a G4 P of
+#: 1e300 once planned the motion away).
+DWELL_LIMIT = 1.0e6
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
 # of a centre-format arc (absolute, in program units, and relative).
 RADIUS_TOLERANCE = {"mm": 0.00127, "inch": 0.00005}
@@ -370,6 +373,8 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "G4 dwell needs P (seconds)")
         if p < 0:
             raise GCodeError(number, "negative dwell time")
+        if not p <= DWELL_LIMIT:
+            raise GCodeError(number, f"dwell P{p:g} is beyond the sanity bound of {DWELL_LIMIT:g} s")
         return Stop(number, hold=float(p), reason="dwell")
 
     def _path_control(self, number, names, words):

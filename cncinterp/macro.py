@@ -218,7 +218,7 @@ def _mod(a, b):
 
 
 def _pow(a, b):
-    if a < 0.0 and math.floor(b) != b:
+    if a < 0.0 and not (math.isfinite(b) and math.floor(b) == b):
         raise ParameterError("Attempt to raise negative to non integer power")
     if a == 0.0 and b < 0.0:
         raise ParameterError("Attempt to divide by zero")

@@ -327,22 +327,35 @@ def norm(v) -> float:
 
 def power(x: float, y: float) -> float:
     """x**y: by repeated squaring for an integral |y| <= 64 (so 2**3 is 8 exactly), sqrt for
-    y = 1/2, else exp(y log x) (relative error about |y log x| ulps); NaN for x < 0 and a
-    non-integral y."""
+    y = 1/2, else exp(y log |x|) (relative error about |y log x| ulps), negative for a
+    negative x and an odd integral y; NaN for x < 0 and a non-integral y, or a NaN argument.
+    Results that overflow are inf, those that underflow 0."""
+    if y != y or x != x:
+        return math.nan
     if y == 0.0:
         return 1.0
-    if y == math.floor(y) and abs(y) <= 64.0:
+    if x == 0.0:
+        return 0.0 if y > 0.0 else math.inf
+    integral = abs(y) != math.inf and y == math.floor(y)
+    if integral and abs(y) <= 64.0:
         n, base, acc = int(abs(y)), x, 1.0
         while n:
             if n & 1:
                 acc *= base
             base *= base
             n >>= 1
-        return acc if y > 0.0 else 1.0 / acc
-    if x < 0.0 or x != x or y != y:
+        if y > 0.0:
+            return acc
+        return 1.0 / acc if acc != 0.0 else math.copysign(math.inf, acc)
+    if x < 0.0 and not integral:
         return math.nan
-    if x == 0.0:
-        return 0.0 if y > 0.0 else math.inf
     if y == 0.5:
         return math.sqrt(x)
-    return exp.py_func(y * log.py_func(x))
+    if abs(x) == 1.0:
+        magnitude = 1.0
+    elif abs(y) == math.inf:
+        magnitude = math.inf if (abs(x) > 1.0) == (y > 0.0) else 0.0
+    else:
+        magnitude = exp.py_func(y * log.py_func(abs(x)))
+    odd = integral and abs(y) < 2.0 ** 53 and int(y) % 2 == 1
+    return -magnitude if x < 0.0 and odd else magnitude

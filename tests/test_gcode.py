@@ -635,3 +635,10 @@ def test_nurbs_plane_errors(xyz, text, needle):
 def test_nurbs_outside_xy_needs_the_axis(xy):
     exc = error("G18 G5.2 X1 Z1 F60", xy)
     assert exc.message == "G5.2 in the ZX plane needs an axis this machine lacks"
+
+
+def test_an_absurd_dwell_is_refused(xy):
+    """A G4 P beyond DWELL_LIMIT (11.6 days) is one line, not a plan without its motion."""
+    exc = error("G1 X1 F100\nG4 P" + "1" + "0" * 300 + "\nG1 X2", xy)
+    assert exc.line == 2 and "sanity bound" in exc.message
+    assert moves("G4 P1000000\nG1 X1 F100", xy)

@@ -669,3 +669,11 @@ def test_machine_parameters_reach_the_interpreter():
     segs = [s for s in Interpreter(machine).run(lines_of("G0 X#<_hal[x.pos]>"))
             if not isinstance(s, Stop)]
     assert segs[0].end.tolist() == [4.0, 0.0]
+
+
+def test_powers_of_negative_bases_and_non_finite_exponents():
+    """[-1 ** 100] is 1 (beyond 64, the exponent's parity gives the sign); a NaN exponent of
+    a negative base is refused like a non-integral one, not a traceback."""
+    assert value("[-1 ** 100]") == 1.0
+    assert error("G1 X[-2 ** [exp[1000]-exp[1000]]]").message == \
+        "Attempt to raise negative to non integer power"

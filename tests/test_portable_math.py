@@ -75,6 +75,9 @@ def test_power_is_exact_on_integral_exponents():
     assert pm.power(2.0, 0.5) == math.sqrt(2.0) and pm.power(0.0, 2.5) == 0.0
     assert pm.power(10.0, 2.5) == pytest.approx(10.0 ** 2.5, rel=4e-16)
     assert math.isnan(pm.power(-2.0, 0.5))
+    assert pm.power(-1.0, 100.0) == 1.0 and pm.power(-2.0, 65.0) < -3.6e19    # beyond 64
+    assert pm.power(1e-10, -40.0) == math.inf and pm.power(0.5, math.inf) == 0.0
+    assert math.isnan(pm.power(2.0, math.nan)) and pm.power(2.0, math.inf) == math.inf
 
 
 def test_dot_and_norm_sum_in_order():
