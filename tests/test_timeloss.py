@@ -6,7 +6,8 @@ import pytest
 
 from cncinterp import timeloss
 from cncinterp.gcode import Interpreter
-from cncinterp.planner import plan_positions, plan_program
+from cncinterp.planner import plan_program
+from cncinterp.stages import plan_positions
 from cncinterp.timeloss import PARTS, TimeLoss
 
 from .conftest import lines_of
