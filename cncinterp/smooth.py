@@ -352,6 +352,8 @@ def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
         p_out = seg_out.points(np.array([d]))[0]
         control = _tangent_meet(p_in, seg_in.tangent(length_in - d), p_out,
                                 seg_out.tangent(d))
+        if control is not None and _degenerate(p_in, control, p_out):
+            control = None           # a control point on an end: a cusp, no finite curvature
         if control is not None:
             blend = Parabola(p_in, control, p_out, feed, seg_out.line)
             replaced = np.vstack([
@@ -365,6 +367,16 @@ def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
         else:
             d *= 0.5
     raise AssertionError("no blend fits the band")    # d -> 0 always fits: unreachable
+
+
+def _degenerate(p_in, control, p_out) -> bool:
+    """Whether the parabola p_in, ``control``, p_out (mm) has its control point on an end
+    (within 1e-9 of the chord): it would start or end in a cusp. A full circle consumed
+    whole by a blend puts its start on the corner (a 0.16 mm circle's blend once had a
+    curvature of 2.4e31 /mm and asked for 1e16 knots)."""
+    chord = pm.norm(p_out - p_in)
+    tiny = 1e-9 * chord
+    return chord == 0.0 or pm.norm(control - p_in) <= tiny or pm.norm(p_out - control) <= tiny
 
 
 def _tangent_meet(p_in, t_in, p_out, t_out):

@@ -15,7 +15,7 @@ from cncinterp.geometry import Arc, Line, Segment, turn_angle
 from cncinterp.planner import plan_program
 from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation, corner_radius, parabola_deviation
 
-from .conftest import lines_of, run_plan, segments
+from .conftest import DATA, lines_of, run_plan, segments
 from .guarantees import check_trajectory
 
 
@@ -270,3 +270,16 @@ def test_a_tolerance_below_the_exact_corners_own_is_not_slower(machine, leg, fee
     exact = plan_program(lines_of(text), m, io.BytesIO())["cycle_time_s"]
     rounded = plan_program(lines_of(text), m, io.BytesIO(), tolerance=tol)["cycle_time_s"]
     assert rounded <= exact
+
+
+@pytest.mark.parametrize("tol", [0.05, 0.2])
+def test_a_full_circle_before_a_corner_gets_no_cusp_blend(tol):
+    """A 0.16 mm full circle (G2 back to its start), a line, a spline that turns back: the
+    blend may not take the whole circle, whose start is the corner (a parabola with its
+    control point on an end had a curvature of 2.4e31 /mm and the knots 1e16 elements).
+    Found by a fuzz campaign; it crashed at e045157 too."""
+    m = preset("router1k")
+    text = (DATA / "full_circle_into_a_corner.nc").read_text()
+    summary, cols = run_plan(text, m, tolerance=tol)
+    check_trajectory(cols, m, segments(text, m), path_tol=tol, corner_tol=tol)
+    assert 80.0 < summary["cycle_time_s"] < 100.0
