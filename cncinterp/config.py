@@ -236,8 +236,6 @@ def parameters(table: dict, source: str) -> dict:
     return out
 
 
-
-
 def _controllers(table, source: str) -> dict:
     """The ``[controller.<name>]`` tables, checked against CONTROLLER_KEYS."""
     if not isinstance(table, dict):

@@ -42,7 +42,7 @@ class PlanOptions:
     program_dir      the program's own folder (None for stdin or lines)
     processes        1, or 2 to plan in two processes (Linux; the same output)
     text_thread      format the CSV text in a thread of its own where that helps
-    poll             called while planning in two processes (the CLI raises signals there)
+    poll             called between chunks, in both processes (the CLI raises signals there)
     """
 
     tolerance: float = 0.0
