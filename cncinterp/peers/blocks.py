@@ -162,3 +162,16 @@ def program_items(lines, machine):
             if isinstance(item, Stop) and item.reason in PAUSE_REASONS:
                 item = timer.pause(item)
         yield item
+
+
+def feed_program(collector, lines, machine):
+    """Hand the ``program_items`` of ``lines`` to a model's ``collector``: each segment to
+    ``add(segment)``, each stop to ``sync(hold s)``, and a last ``sync()`` at the end; returns
+    the collector."""
+    for item in program_items(lines, machine):
+        if isinstance(item, Stop):
+            collector.sync(item.hold)
+        else:
+            collector.add(item)
+    collector.sync()
+    return collector

@@ -33,9 +33,8 @@ import math
 import numpy as np
 
 from ..geometry import Arc, Line
-from ..motion_types import Stop
 from .blocks import (INSIDE, JOIN, REST, Split, Unsupported, at_nominal, axis_limited, look_ahead,
-                     program_items, trapezoid_parts)
+                     feed_program, trapezoid_parts)
 
 ARC_TOLERANCE_D = 0.002          # grbl $12 default (mm)
 JUNCTION_DEVIATION_D = 0.01      # grbl $11 default (mm)
@@ -98,13 +97,8 @@ class Runs:
 
 def grbl_runs(lines, machine, junction_deviation, arc_tolerance=ARC_TOLERANCE_D):
     """Parse (number, text) ``lines`` and cut them into grbl blocks: (runs, rest time s)."""
-    runs = Runs(np.zeros(machine.n_axes), junction_deviation, arc_tolerance)
-    for item in program_items(lines, machine):
-        if isinstance(item, Stop):
-            runs.sync(item.hold)
-        else:
-            runs.add(item)
-    runs.sync()
+    runs = feed_program(Runs(np.zeros(machine.n_axes), junction_deviation, arc_tolerance),
+                        lines, machine)
     return runs.runs, runs.holds_t
 
 

@@ -39,8 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import Arc, Line
-from ..motion_types import Stop
-from .blocks import INSIDE, JOIN, REST, Split, Unsupported, at_nominal, program_items
+from .blocks import INSIDE, JOIN, REST, Split, Unsupported, at_nominal, feed_program
 
 DEFAULT_SPEED_V = 25.0           # gcode_move's speed before any F (mm/s)
 ARC_RESOLUTION_D = 1.0           # [gcode_arcs] resolution default (mm)
@@ -194,13 +193,7 @@ def move_times(d, accel, start_v2, cruise_v2, end_v2):
 
 def klipper_runs(lines, machine, settings: KlipperSettings):
     """The program cut into Klipper's moves: (runs, rest time s)."""
-    moves = Moves(machine.n_axes, settings)
-    for item in program_items(lines, machine):
-        if isinstance(item, Stop):
-            moves.sync(item.hold)
-        else:
-            moves.add(item)
-    moves.sync()
+    moves = feed_program(Moves(machine.n_axes, settings), lines, machine)
     return moves.runs, moves.rest_t
 
 
