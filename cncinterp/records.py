@@ -27,12 +27,6 @@ def row_norms(x):
     return np.sqrt(acc, out=acc)
 
 
-def sequential_rows(x) -> bool:
-    """Whether ``row_norms(x)`` adds the squares of each row one after the other, from the
-    first column, which a kernel repeats exactly: for every 2-d array."""
-    return x.ndim == 2
-
-
 class Record:
     """Arrays of equal length m (or records of them), sliced and joined together."""
 

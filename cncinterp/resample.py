@@ -32,7 +32,7 @@ from .feedrate import ramp_widths, window
 from .geometry import Line, closed_parabola, parabola_points, segment_rows
 from .jit import kernel
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
-from .records import ServoIncrements, Ticks, Timed, row_norms, sequential_rows
+from .records import ServoIncrements, Ticks, Timed, row_norms
 
 
 #: Samples before a fixed knot are spaced gradually so that they land on it; over this many
@@ -172,10 +172,8 @@ class TimeLaw:
         self._kind_before_ex = np.where(ex > 0, kind[ex - 1], kind_prev)
         left = _half_ramps(np.where(ex > 0, dt[ex - 1], dt_prev), dt[ex], self._kind_before_ex)
         right = _half_ramps(dt[ex], np.append(dt, np.inf)[ex + 1], kind[ex])
-        dx = inc.dx
-        norms = np.empty(0) if sequential_rows(dx) else row_norms(dx)   # else in the kernel
         c, un, s_nodes, node_inc, width, slope = _law_nodes(
-            dt, dx, norms, exact, left, right, inc.s_start, inc.s_end,
+            dt, inc.dx, exact, left, right, inc.s_start, inc.s_end,
             float(c0), float(u0), float(s0), bool(closes))
         self._node_inc = node_inc
         # An exact last increment waits for its right node: it is not complete yet.
@@ -454,9 +452,9 @@ def _half_ramps(a, b, kind):
     return np.where((kind == RAMP) | (kind >= EDGE_IN), 0.5 * ramp_widths(a, b, kind), 0.0)
 
 
-def _law_nodes_numpy(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, s0, closes):
+def _law_nodes_numpy(dt, dx, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     """``_law_nodes`` in numpy (the same numbers) for the kernels' Python phase (jit.py)."""
-    u = (norms if len(norms) else row_norms(dx)) / dt
+    u = row_norms(dx) / dt
     n = len(dt)
     ex = np.flatnonzero(exact)
     first = 0.5 * (s_start + s_end)
@@ -480,10 +478,10 @@ def _law_nodes_numpy(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, 
 
 
 @kernel(python=_law_nodes_numpy)
-def _law_nodes(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, s0, closes):
+def _law_nodes(dt, dx, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     """The time law's nodes (TimeLaw._nodes) of increments ``dx`` (m, d) mm with sample times
-    ``dt`` (s), so path speeds u = |dx| / dt (mm/s; |dx| from ``norms``, or if it is empty,
-    records.row_norms' sum of each row in turn, here), path positions ``s_start``, ``s_end``
+    ``dt`` (s), so path speeds u = |dx| / dt (mm/s; |dx| as records.row_norms sums each
+    row, in order), path positions ``s_start``, ``s_end``
     (mm), flags ``exact`` and the half ramps (s) at the ``left`` and ``right`` end of each
     exact one, after the carried node (time c0 s, speed u0 mm/s, position s0 mm);
     ``closes``: the last ends at rest. Returns node times c (s), speeds un (mm/s), positions
@@ -492,13 +490,10 @@ def _law_nodes(dt, dx, norms, exact, left, right, s_start, s_end, c0, u0, s0, cl
     n = len(dt)
     u = np.empty(n)
     for i in range(n):
-        if len(norms):
-            u[i] = norms[i] / dt[i]
-        else:
-            acc = dx[i, 0] * dx[i, 0]
-            for j in range(1, dx.shape[1]):
-                acc += dx[i, j] * dx[i, j]
-            u[i] = math.sqrt(acc) / dt[i]
+        acc = dx[i, 0] * dx[i, 0]
+        for j in range(1, dx.shape[1]):
+            acc += dx[i, j] * dx[i, j]
+        u[i] = math.sqrt(acc) / dt[i]
     last = n if closes else n - 1        # increments whose right node is known
     s_nodes, un = np.empty(2 * n + 2), np.empty(2 * n + 2)
     node_inc = np.empty(2 * n + 2, np.int64)

@@ -12,7 +12,7 @@ from cncinterp.stages import plan_positions
 from cncinterp.records import ServoIncrements, Timed
 from cncinterp import jit
 from cncinterp.geometry import Line
-from cncinterp.records import row_norms, sequential_rows
+from cncinterp.records import row_norms
 from cncinterp.resample import (ServoResampler, TimeLaw, _increasing, _increasing_numpy,
                                 _law_nodes, _law_nodes_numpy, _line_points, _ramp_rows,
                                 _ramp_rows_numpy, _rank, _sample_runs, _sample_runs_numpy)
@@ -241,9 +241,7 @@ def test_law_nodes_compiled_and_numpy_agree(d, closes):
     k = int(exact.sum())
     s_end = np.cumsum(row_norms(dx))
     s_start = s_end - row_norms(dx)
-    norms = np.empty(0) if sequential_rows(dx) else row_norms(dx)
-    assert len(norms) == 0
-    args = (dt, dx, norms, exact, rng.uniform(0.0, 1e-5, k), rng.uniform(0.0, 1e-5, k),
+    args = (dt, dx, exact, rng.uniform(0.0, 1e-5, k), rng.uniform(0.0, 1e-5, k),
             s_start, s_end, 0.5, 10.0, s_start[0] - 1e-3, closes)
     got, want = _law_nodes(*args), _law_nodes_numpy(*args)
     for a, b in zip(got, want):
