@@ -71,6 +71,7 @@ class Segment:
     curvature: float = 0.0
     blend: float | None = None      # corner tolerance in force (mm); None: the default
     merge: float | None = None      # G64 Q (mm): how far the band may move it; None: a share
+    jerk: bool = True               # plan within the axes' jmax (False after G64 R0 or less)
 
     def points(self, s: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
