@@ -33,7 +33,10 @@ from .plant_table import plant_from_dict
 
 AXIS_NAMES = ("x", "y", "z")
 
-#: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2)}, description).
+#: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2[, jmax mm/s^3])},
+#: description). The ``-jerk`` presets add jerk limits of the size real drives have
+#: (LinuxCNC advises MAX_JERK of 10-100x MAX_ACCELERATION): 200x on the thesis table, whose
+#: 25 kHz loop and light axes are stiff, 100x on the router and 50x on the mill.
 PRESETS = {
     "table5.1-xyz": (4.0e-5, {"x": (120.0, 5000.0), "y": (120.0, 5000.0), "z": (60.0, 2000.0)},
                      "thesis table, Table 5.1 limits in XY, with a Z axis"),
@@ -47,6 +50,15 @@ PRESETS = {
                  "hobby router, 1 kHz servo"),
     "mill1k": (1.0e-3, {"x": (400.0, 4000.0), "y": (400.0, 4000.0), "z": (400.0, 3000.0)},
                "industrial vertical mill, 1 kHz servo (24 m/min rapids)"),
+    "table5.1-xyz-jerk": (4.0e-5, {"x": (120.0, 5000.0, 1.0e6), "y": (120.0, 5000.0, 1.0e6),
+                                   "z": (60.0, 2000.0, 5.0e5)},
+                          "table5.1-xyz with jerk limits"),
+    "router1k-jerk": (1.0e-3, {"x": (100.0, 1000.0, 1.0e5), "y": (100.0, 1000.0, 1.0e5),
+                               "z": (50.0, 500.0, 5.0e4)},
+                      "router1k with jerk limits"),
+    "mill1k-jerk": (1.0e-3, {"x": (400.0, 4000.0, 2.0e5), "y": (400.0, 4000.0, 2.0e5),
+                             "z": (400.0, 3000.0, 1.5e5)},
+                    "mill1k with jerk limits"),
 }
 DEFAULT_PRESET = "table5.1-xyz"
 
@@ -70,7 +82,7 @@ CONTROLLER_KEYS = {
                 "arc_resolution": "positive"},
 }
 _TOOL_KEYS = {"length", "diameter"}
-_AXIS_KEYS = {"vmax", "amax", "rapid", "min", "max"}
+_AXIS_KEYS = {"vmax", "amax", "jmax", "rapid", "min", "max"}
 
 
 @dataclass(frozen=True)
@@ -85,7 +97,8 @@ class Machine:
     table; ``[tool_lengths]`` is its older form with lengths only).
     ``times`` is the ``[times]`` table (kind -> s, the kinds of TIME_KINDS it gives), None
     without one. ``controller`` maps a controller name to its ``[controller.<name>]``
-    settings (CONTROLLER_KEYS).
+    settings (CONTROLLER_KEYS). ``jmax`` is each axis's jerk limit (mm/s^3; inf where the
+    file gives none): with one given, ``jerk.JerkFilter`` shapes the plan to it.
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
     ``parameters`` maps the folded names ``_hal[NAME]`` and ``_ini[SECTION]NAME`` to their
@@ -110,16 +123,23 @@ class Machine:
     notes: tuple = ()
     times: dict | None = None
     controller: dict = field(default_factory=dict)
+    jmax: np.ndarray = None
 
     def __post_init__(self):
         n = len(self.axes)
-        for name, default in (("travel_min", -math.inf), ("travel_max", math.inf)):
+        for name, default in (("travel_min", -math.inf), ("travel_max", math.inf),
+                              ("jmax", math.inf)):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(n, default))
 
     @property
     def n_axes(self) -> int:
         return len(self.axes)
+
+    @property
+    def jerk_limited(self) -> bool:
+        """Whether any axis has a jerk limit (``jmax``, mm/s^3; inf where none is given)."""
+        return bool(np.any(np.isfinite(self.jmax)))
 
     @property
     def stopping_distance(self) -> float:
@@ -155,7 +175,8 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         if required not in axes_table:
             raise MachineError(f"{source}: missing table [axes.{required}]", f"axes.{required}")
     names = tuple(a for a in AXIS_NAMES if a in axes_table)
-    vmax, amax, rapid, lo, hi = zip(*(_axis(axes_table[name], name, source) for name in names))
+    vmax, amax, jmax, rapid, lo, hi = zip(*(_axis(axes_table[name], name, source)
+                                            for name in names))
     n = len(names)
     home = _vector(data["home"], f"{source}: home", n) if "home" in data else np.zeros(n)
     home30 = _vector(data["home_g30"], f"{source}: home_g30", n) if "home_g30" in data else home
@@ -185,7 +206,8 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
                    offsets, tools, plant, np.array(lo), np.array(hi), tool_table,
                    parameters(data.get("parameters") or {}, source),
                    times=_times(data["times"], source) if "times" in data else None,
-                   controller=_controllers(data.get("controller", {}), source))
+                   controller=_controllers(data.get("controller", {}), source),
+                   jmax=np.array(jmax))
 
 
 _PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")
@@ -292,7 +314,8 @@ def _tools(table: dict, source: str) -> dict:
 
 
 def _axis(table, name: str, source: str) -> tuple:
-    """One ``[axes.<name>]`` table: (vmax mm/s, amax mm/s^2, rapid mm/s, min mm, max mm)."""
+    """One ``[axes.<name>]`` table: (vmax mm/s, amax mm/s^2, jmax mm/s^3 or inf, rapid mm/s,
+    min mm, max mm)."""
     if not isinstance(table, dict):
         raise MachineError(f"{source}: axes.{name} must be a table", f"axes.{name}")
     check_keys(table, _AXIS_KEYS, f"{source}: axes.{name}.")
@@ -302,6 +325,7 @@ def _axis(table, name: str, source: str) -> tuple:
                                f"axes.{name}.{key}")
     v = _number(table["vmax"], f"{source}: axes.{name}.vmax")
     a = _number(table["amax"], f"{source}: axes.{name}.amax")
+    j = _number(table["jmax"], f"{source}: axes.{name}.jmax") if "jmax" in table else math.inf
     r = _number(table.get("rapid", v), f"{source}: axes.{name}.rapid")
     if r > v:
         raise MachineError(f"{source}: axes.{name}.rapid ({r}) exceeds vmax ({v})",
@@ -313,7 +337,7 @@ def _axis(table, name: str, source: str) -> tuple:
     if lo >= hi:
         raise MachineError(f"{source}: axes.{name}.min ({lo}) must be below axes.{name}.max "
                            f"({hi})", f"axes.{name}.min")
-    return v, a, r, lo, hi
+    return v, a, j, r, lo, hi
 
 
 WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
@@ -325,16 +349,19 @@ def preset(name: str = DEFAULT_PRESET) -> Machine:
         raise MachineError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     period, axes, _ = PRESETS[name]
     return machine_from_dict({"servo_period": period, "axes": {
-        axis: {"vmax": v, "amax": a} for axis, (v, a) in axes.items()}}, source=name)
+        axis: dict(zip(("vmax", "amax", "jmax"), limits)) for axis, limits in axes.items()}},
+        source=name)
 
 
 def preset_table() -> str:
     """Every preset and its values, one line each (mm/s, mm/s^2, servo rate in Hz)."""
     rows = []
     for name, (period, axes, description) in PRESETS.items():
-        limits = "  ".join(f"{axis} {v:g} mm/s {a:g} mm/s^2" for axis, (v, a) in axes.items())
+        limits = "  ".join(f"{axis} {lim[0]:g} mm/s {lim[1]:g} mm/s^2"
+                           + (f" {lim[2]:g} mm/s^3" if len(lim) > 2 else "")
+                           for axis, lim in axes.items())
         mark = " (default)" if name == DEFAULT_PRESET else ""
-        rows.append(f"{name:<13} {1.0 / period:>6.0f} Hz  {limits}  {description}{mark}")
+        rows.append(f"{name:<18} {1.0 / period:>6.0f} Hz  {limits}  {description}{mark}")
     return "\n".join(rows)
 
 
