@@ -224,7 +224,7 @@ class PlanBlocks:
 def plan_blocks(program=None, machine=None, *, preset: str | None = None,
                 text: str | None = None, tolerance: float = 0.0, smoother: str = "adaptive",
                 exact: bool = False, feed_override: float = 1.0, block_delete: bool = False,
-                subroutine_path=(), processes: int = 1) -> PlanBlocks:
+                subroutine_path=(), processes: int = 1, jerk: bool = True) -> PlanBlocks:
     """Plan a program block by block: ``plan``'s arguments; returns a ``PlanBlocks``
     iterator of TrajectoryBlock, whose ``summary`` is set once the last block is out."""
     from .planner import plan_chunks
@@ -232,7 +232,7 @@ def plan_blocks(program=None, machine=None, *, preset: str | None = None,
     m = load_machine(machine, preset)
     lines, file, folder = _program_lines(program, text)
     options = PlanOptions(tolerance, smoother, exact, feed_override, block_delete,
-                          tuple(subroutine_path), folder, processes)
+                          tuple(subroutine_path), folder, processes, jerk=jerk)
     rows = _Rows(m.axes)
     return PlanBlocks(plan_chunks(lines, m, rows, **options.keywords()), rows, file, m)
 
@@ -240,7 +240,7 @@ def plan_blocks(program=None, machine=None, *, preset: str | None = None,
 def plan(program=None, machine=None, *, preset: str | None = None, text: str | None = None,
          tolerance: float = 0.0, smoother: str = "adaptive", exact: bool = False,
          feed_override: float = 1.0, block_delete: bool = False, subroutine_path=(),
-         processes: int = 1) -> Trajectory:
+         processes: int = 1, jerk: bool = True) -> Trajectory:
     """Plan a G-code program into servo-rate positions, as ``cncinterp plan`` does.
 
     program    the path of a G-code file, or an iterable of its lines (str)
@@ -249,7 +249,8 @@ def plan(program=None, machine=None, *, preset: str | None = None, text: str | N
     text       the G-code as one string, in place of ``program``
     tolerance  corner tolerance (mm) where the program sets none with G64 P
     the rest   as PlanOptions: smoother, exact, feed_override (1.0 = 100 %), block_delete,
-               subroutine_path (folders), processes (1 or 2)
+               subroutine_path (folders), processes (1 or 2), jerk (False: without the
+               axes' jmax)
 
     Returns a Trajectory: t (s), position, increment (mm), velocity (mm/s), acceleration
     (mm/s^2) per axis, line, the machine and the summary. Raises GCodeError (with ``line``)
@@ -257,7 +258,7 @@ def plan(program=None, machine=None, *, preset: str | None = None, text: str | N
     with plan_blocks(program, machine, preset=preset, text=text, tolerance=tolerance,
                      smoother=smoother, exact=exact, feed_override=feed_override,
                      block_delete=block_delete, subroutine_path=subroutine_path,
-                     processes=processes) as blocks:
+                     processes=processes, jerk=jerk) as blocks:
         parts = list(blocks)
     return _joined(Trajectory, parts, machine=blocks.machine, summary=blocks.summary)
 

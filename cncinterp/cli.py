@@ -335,8 +335,14 @@ def _human_summary(s: dict) -> str:
                 for a, v in s["max_velocity_mm_s"].items()),
             "max |a|       " + "  ".join(
                 f"{a} {v:.1f} mm/s^2 ({100 * s['acceleration_fraction_of_limit'][a]:.2f} %)"
-                for a, v in s["max_acceleration_mm_s2"].items()),
-            f"stops         {s['stops']}"]
+                for a, v in s["max_acceleration_mm_s2"].items())]
+    if "max_jerk_mm_s3" in s:
+        rows.append("max |j|       " + "  ".join(
+            f"{a} {v:.4g} mm/s^3" + (f" ({100 * f:.2f} %)" if (f := s["jerk_fraction_of_limit"][a])
+                                     is not None else " (no limit)")
+            for a, v in s["max_jerk_mm_s3"].items()) + ("" if s.get("jerk_limited", True)
+                                                         else "  (planned with --no-jerk)"))
+    rows.append(f"stops         {s['stops']}")
     if s["corners_rounded"]:
         rows.append(f"corners       {s['corners_rounded']} rounded ({s['smoother']}), tolerance "
                     f"used {1000 * s['tolerance_used_mm']:.1f} um of "
@@ -393,6 +399,10 @@ def _common_options(output_help):
         click.option("--exact", is_flag=True, expose_value=False, callback=_remember,
                      help="Plan the exact path even where the program sets G64 P or Q (for "
                           "comparison): no corner is rounded."),
+        click.option("--no-jerk", "no_jerk", is_flag=True, expose_value=False,
+                     callback=_remember,
+                     help="Plan without the machine's jmax (for comparison): acceleration "
+                          "may step, as on a machine without jerk limits."),
         click.option("--feed-override", default=100.0, show_default=True, type=_PERCENT,
                      expose_value=False, callback=_remember,
                      help="Feed override (%), as on a control panel: every feed move's F is "
@@ -446,7 +456,8 @@ def _plan_options(program, subroutine_path, tolerance=0.0, smoother="adaptive"):
                        block_delete=meta.get("block_delete", False),
                        subroutine_path=tuple(dirs), program_dir=folder,
                        processes=_processes(program, meta.get("processes", "auto")),
-                       text_thread=not _busy(), poll=_check_signals)
+                       text_thread=not _busy(), poll=_check_signals,
+                       jerk=not meta.get("no_jerk", False))
 
 
 def _processes(program, choice) -> int:

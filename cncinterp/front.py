@@ -24,14 +24,26 @@ def _overridden(items, exact, feed_scale):
         yield item
 
 
-def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact, feed_scale):
+def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact, feed_scale,
+                      jerk=None):
     """The interpreter's items with the overrides applied, then the band stage and the
-    corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``."""
+    corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``. With a
+    ``jerk.JerkShape`` the two get the tolerances' base share and its rests and caps follow."""
     from .band import fit_band
 
-    items = fit_band(_overridden(items, exact, feed_scale), tolerance, band,
-                     amax=float(np.min(machine.amax)))
-    return smoother(items, tolerance, corners, machine=machine)
+    items = _overridden(items, exact, feed_scale)
+    if jerk is not None:
+        items, tolerance = jerk.shrink(items), jerk.base_tolerance(tolerance)
+    items = fit_band(items, tolerance, band, amax=float(np.min(machine.amax)))
+    items = smoother(items, tolerance, corners, machine=machine)
+    return items if jerk is None else jerk.items(items, tolerance)
+
+
+def jerk_shape(machine, options):
+    """The jerk.JerkShape of ``machine`` unless ``options["jerk"]`` is False (--no-jerk)."""
+    from .jerk import JerkShape
+
+    return JerkShape.of(machine) if options.get("jerk", True) else None
 
 
 class Front:
@@ -66,7 +78,7 @@ class Front:
         shaped = _band_and_corners(
             program, self.machine,
             0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
-            self.corners, o["exact"], o["feed_override"])
+            self.corners, o["exact"], o["feed_override"], jerk_shape(self.machine, o))
         yield from nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
 
     def outputs(self):

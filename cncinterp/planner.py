@@ -16,8 +16,9 @@ from contextlib import closing
 import numpy as np
 
 from .envelope import Envelope
-from .front import Front
+from .front import Front, jerk_shape
 from .interpolate import CORNER_TOL
+from .jerk import PAD
 from .stages import PlanStats, ServoStages, servo_ticks
 
 
@@ -26,7 +27,7 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                  timeloss=None, program_dir=None, subroutine_path=(),
                  block_delete=False, exact=False, feed_override=1.0,
                  time_only=False, processes: int = 1, poll=None,
-                 text_thread: bool = True, progress=None) -> dict:
+                 text_thread: bool = True, progress=None, jerk: bool = True) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
     ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
     where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
@@ -41,12 +42,13 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
     the front's process too: the CLI raises a signal noted there; ``progress(seconds)``
     then gets the motion time planned so far (s).  ``text_thread``: the CSV
     text is formatted and written by a thread of its own where it can be (output.rows.
-    RowStream; the CLI turns it off on a busy machine). Raises gcode.GCodeError."""
+    RowStream; the CLI turns it off on a busy machine). ``jerk`` False plans without the
+    axes' jmax (--no-jerk). Raises gcode.GCodeError."""
     if time_only and (stream, sink, observer) != (None, None, None):
         raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
     chunks = plan_chunks(lines, machine, stream, corner_tol, tolerance, smoother, timeloss,
                          program_dir, subroutine_path, block_delete, exact, feed_override,
-                         time_only, processes, poll, text_thread, progress)
+                         time_only, processes, poll, text_thread, progress, jerk)
     with closing(chunks):                  # an error of sink or observer stops the plan
         while True:
             try:
@@ -63,7 +65,7 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
                 tolerance: float = 0.0, smoother: str = "adaptive", timeloss=None,
                 program_dir=None, subroutine_path=(), block_delete=False, exact=False,
                 feed_override=1.0, time_only=False, processes: int = 1, poll=None,
-                text_thread: bool = True, progress=None):
+                text_thread: bool = True, progress=None, jerk: bool = True):
     """``plan_program`` as a generator: yields ``(written, line, moving)`` after each chunk
     is written (``written`` (m, d) mm as the CSV has them, ``line`` (m,), ``moving`` False
     only for the one row of a program without motion) and returns the summary dict
@@ -80,7 +82,10 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
     tl = timeloss if timeloss is not None else TimeLoss(machine)
     options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
                "program_dir": program_dir, "subroutine_path": subroutine_path,
-               "block_delete": block_delete, "exact": exact, "feed_override": feed_override}
+               "block_delete": block_delete, "exact": exact, "feed_override": feed_override,
+               "jerk": jerk}
+    shape = jerk_shape(machine, options)
+    writer.padding = 0 if shape is None else PAD
     if processes > 1:
         from .front_process import ForkedFront
         front = ForkedFront(lines, machine, tl, options, poll)
@@ -89,16 +94,21 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
     try:
         try:
             if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl, envelope, poll, progress)
+                _time_only(front.outputs(), machine, stats, writer, tl, envelope, poll, progress,
+                           shape)
             for pos, line in () if time_only else servo_ticks(front.outputs(), machine, stats,
-                                                           envelope):
+                                                           envelope, shape):
                 if poll is not None:
                     poll()
                 if progress is not None:
                     progress(writer.j * machine.servo_period)
+                if writer.j == 0 and writer.padding:      # rest ticks before the start
+                    yield _pad(writer, pos[0], line[0])
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 yield written, line, True
+            if writer.padding and not time_only and writer.j:   # and after the end
+                yield _pad(writer, written[-1], line[-1])
         finally:
             front.close()
         if not writer.j:
@@ -117,6 +127,9 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
         smoother=smoother, tolerance_default_mm=tolerance,
         **_stage_figures(rep["corners"], rep["band"], stats), time_lost=tl.summary(),
         **({"time_only": True} if time_only else {}),
+        **({"jerk_limited": shape is not None,
+            "jerk_window_s": 0.0 if shape is None else shape.span} if machine.jerk_limited
+           else {}),
         **({} if rep["outside_motion"] is None else {"outside_motion": rep["outside_motion"]}))
 
 
@@ -139,7 +152,8 @@ def _polled(items, poll):
         yield item
 
 
-def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, progress=None):
+def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, progress=None,
+               jerk=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
     ``tl`` the knots (and their positions to ``envelope``, an envelope.Envelope), and put the
     clock's figures into ``writer`` (which writes nothing), rounded to its resolution as the
@@ -162,10 +176,25 @@ def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, pr
         return                                   # no motion: _no_motion writes the row
     q = writer.q
     writer.j = clock.samples
+    if jerk is not None:             # the moving average's end and the rest ticks (jerk.py)
+        writer.j += jerk.window - 1 + 2 * writer.padding
+        tl.add_timed(np.zeros((1, machine.n_axes)), np.array([clock.line], np.int64),
+                     np.ones(1), np.array([(jerk.window - 1) * machine.servo_period]))
+    if writer.max_j is not None:     # no samples: the moving average's bound (jerk.py)
+        writer.max_j = clock.max_a * (2.0 / (jerk.span if jerk is not None else
+                                             machine.servo_period))
     writer.start = np.rint(clock.start / q).astype(np.int64) * q
     writer.end = np.rint(clock.end / q).astype(np.int64) * q
     writer.length, writer.max_speed = clock.length, clock.max_speed
     writer.max_v, writer.max_a = clock.max_v.copy(), clock.max_a.copy()
+
+
+def _pad(writer, at, line):
+    """Write ``writer.padding`` rest ticks at ``at`` (mm) on ``line``: the jerk limit's rest
+    before the first tick and after the last (jerk.PAD; not in the cycle time)."""
+    pos, lines = np.repeat(np.asarray(at, float)[None, :], writer.padding, axis=0), \
+        np.full(writer.padding, int(line), np.int64)
+    return writer.write(pos, lines), lines, True
 
 
 def _path_deviation(band, corners) -> dict:

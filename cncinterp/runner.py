@@ -43,6 +43,7 @@ class PlanOptions:
     processes        1, or 2 to plan in two processes (Linux; the same output)
     text_thread      format the CSV text in a thread of its own where that helps
     poll             called between chunks, in both processes (the CLI raises signals there)
+    jerk             plan within the axes' jmax (False: --no-jerk, for comparison)
     """
 
     tolerance: float = 0.0
@@ -55,6 +56,7 @@ class PlanOptions:
     processes: int = 1
     text_thread: bool = True
     poll: object = None
+    jerk: bool = True
 
     def keywords(self) -> dict:
         """The keywords of planner.plan_program and planner.plan_chunks."""
@@ -62,7 +64,7 @@ class PlanOptions:
                 "feed_override": self.feed_override, "block_delete": self.block_delete,
                 "subroutine_path": list(self.subroutine_path),
                 "program_dir": self.program_dir, "processes": self.processes,
-                "text_thread": self.text_thread, "poll": self.poll}
+                "text_thread": self.text_thread, "poll": self.poll, "jerk": self.jerk}
 
 
 def run_plan(lines, machine: Machine, stream, options: PlanOptions, *, sink=None,

@@ -211,6 +211,11 @@ class KnotClock:
         return (self.samples - 1) * self.period
 
     @property
+    def line(self) -> int:
+        """The source line of the last knot pushed."""
+        return self._line
+
+    @property
     def planned(self) -> float:
         """The motion time (s) of the knots pushed so far."""
         return max(self._t_knot, self._t_free)
@@ -345,12 +350,25 @@ def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanSt
     yield from servo_ticks(stage1_outputs(records, machine), machine, stats)
 
 
-def servo_ticks(outputs, machine, stats, envelope=None):
+def servo_ticks(outputs, machine, stats, envelope=None, jerk=None):
     """(pos, line) of the servo ticks that ServoStages makes of Stage1's ``outputs``, each
-    chunk first checked against ``envelope`` (envelope.Envelope) when there is one."""
+    chunk first checked against ``envelope`` (envelope.Envelope) when there is one; with a
+    ``jerk.JerkShape``, through its moving average (jerk.JerkFilter), whose ``PAD`` rest
+    ticks come first and last."""
     servo = ServoStages(machine, stats)
+    average = None
+    if jerk is not None:
+        from .jerk import JerkFilter
+        average = JerkFilter(jerk)
     for x in outputs:
         for ticks in servo.push(x):
             if envelope is not None:
                 envelope.check(ticks.pos, ticks.line)
-            yield ticks.pos, ticks.line
+            if average is None:
+                yield ticks.pos, ticks.line
+            else:
+                yield average.push(ticks.pos, ticks.line)
+    if average is not None:
+        pos, line = average.finish()
+        if len(pos):
+            yield pos, line

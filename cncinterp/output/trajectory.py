@@ -12,7 +12,8 @@ positions exactly, over any length of program.
 
 The second line records what the file was planned for, as ``# key=value`` pairs:
 ``# servo_period=4e-05 axes=x,y vmax=200.0,200.0 amax=5000.0,5000.0 resolution=1e-10`` (s,
-axis names, mm/s, mm/s^2 per axis, mm); readers that skip ``#`` comments read the rows as
+axis names, mm/s, mm/s^2 per axis, mm), and ``jmax=...`` (mm/s^3 per axis, inf for none) on
+a machine with jerk limits; readers that skip ``#`` comments read the rows as
 before. Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
 (mm/s^2), line. v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
 the written positions (T the servo period), with the machine at rest before the first row.
@@ -43,7 +44,8 @@ def metadata_line(machine, resolution) -> str:
         return ",".join(repr(float(v)) for v in values)
     return (f"# servo_period={float(machine.servo_period)!r} axes={','.join(machine.axes)} "
             f"vmax={floats(machine.vmax)} amax={floats(machine.amax)} "
-            f"resolution={float(resolution)!r}\n")
+            f"resolution={float(resolution)!r}"
+            + (f" jmax={floats(machine.jmax)}" if machine.jerk_limited else "") + "\n")
 
 
 class TrajectoryWriter:
@@ -69,10 +71,13 @@ class TrajectoryWriter:
                                  [VEL_DECIMALS] * self.n + [ACC_DECIMALS] * self.n + [0],
                                  np.int64)
         self.j = 0
+        self.padding = 0               # rest ticks before the first and after the last tick
         self.last = None               # last position counts
         self.last_dx = np.zeros(self.n, np.int64)
         self.max_v = np.zeros(self.n)
         self.max_a = np.zeros(self.n)
+        self.max_j = np.zeros(self.n) if machine.jerk_limited else None
+        self.tail = None               # the last three position counts, for the jerk
         self.max_speed = 0.0
         self.length = 0.0
         self.start = None
@@ -105,6 +110,8 @@ class TrajectoryWriter:
             float(10**VEL_DECIMALS), float(10**ACC_DECIMALS), float(10**self.pdec))
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(step.max()) / self.period)
+        if self.max_j is not None:
+            self._jerk(counts)
         if self.sink:
             self.stream.write_rows(vals, self.decimals)
         elif self._rows is not None:
@@ -117,6 +124,16 @@ class TrajectoryWriter:
         self.end = counts[-1] * self.q
         return written
 
+    def _jerk(self, counts):
+        """Raise ``max_j`` (mm/s^3) by the third differences of the written counts, the
+        machine at rest before the first row."""
+        before = np.repeat(counts[:1], 3, axis=0) if self.tail is None else self.tail
+        both = np.concatenate([before, counts])
+        if len(both) > 3:
+            third = np.abs(np.diff(both, 3, axis=0)).max(axis=0)
+            np.maximum(self.max_j, third * (self.q / self.period ** 3), out=self.max_j)
+        self.tail = both[-3:]
+
     def close(self, abandon=False):
         """Wait until every row is in the stream (``threaded``); ``abandon``, on an error:
         drop what is not written yet. Raises an error of the stream's writes."""
@@ -128,7 +145,7 @@ class TrajectoryWriter:
         of the limits, start and end positions (mm), and anything in ``extra``."""
         names = self.machine.axes
         out = {
-            "cycle_time_s": (self.j - 1) * self.period if self.j else 0.0,
+            "cycle_time_s": (self.j - 1 - 2 * self.padding) * self.period if self.j else 0.0,
             "samples": self.j,
             "servo_period_s": self.period,
             "path_length_mm": self.length,
@@ -143,6 +160,14 @@ class TrajectoryWriter:
             "start_mm": None if self.start is None else self.start.tolist(),
             "end_mm": None if self.end is None else self.end.tolist(),
         }
+        if self.max_j is not None:
+            limits = self.machine.jmax
+            out["max_jerk_mm_s3"] = dict(zip(names, self.max_j.tolist(), strict=False))
+            out["jerk_fraction_of_limit"] = {
+                a: (float(j / lim) if np.isfinite(lim) else None)
+                for a, j, lim in zip(names, self.max_j, limits, strict=False)}
+            out["jmax_mm_s3"] = {a: (float(lim) if np.isfinite(lim) else None)
+                                 for a, lim in zip(names, limits, strict=False)}
         out.update(extra)
         return out
 
