@@ -76,11 +76,35 @@ def check_feed(cols, machine, feed_by_line):
                              f"times its feed")
 
 
-def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corner_tol=1e-3):
-    """Assert the guarantees of ``cncinterp plan`` on CSV columns ``cols``."""
+def jerk_allowance(machine):
+    """What the CSV's rounding to resolution q allows a third difference (mm/s^3): 4 q / T^3."""
+    return 4.0 * 10.0 ** -position_decimals(machine) / machine.servo_period ** 3
+
+
+def check_jerk(pos, machine, allowance=None):
+    """Assert the jerk guarantee on positions ``pos`` (m, d) mm of a machine with jmax: three
+    rest ticks at each end, and |x[k+3] - 3 x[k+2] + 3 x[k+1] - x[k]| / T^3 <= jmax on every
+    axis with one, plus ``allowance`` (mm/s^3; default the CSV's rounding, jerk_allowance)."""
+    pos = np.asarray(pos, float)
+    if np.all(pos == pos[0]):
+        return np.zeros(pos.shape[1])          # no motion: one row at the start
+    assert np.all(pos[:4] == pos[0]) and np.all(pos[-4:] == pos[-1]), "no rest at the ends"
+    extra = jerk_allowance(machine) if allowance is None else allowance
+    jerk = np.abs(np.diff(pos, 3, axis=0)).max(axis=0) / machine.servo_period ** 3
+    over = jerk - (machine.jmax + extra)
+    assert np.all(over <= 0.0), f"jerk {jerk} over jmax {machine.jmax} + {extra}"
+    return jerk
+
+
+def check_trajectory(cols, machine, segs, feed_by_line=None, path_tol=1e-3, corner_tol=1e-3,
+                     jerk=True):
+    """Assert the guarantees of ``cncinterp plan`` on CSV columns ``cols`` (with the jerk
+    limit where the machine has one, unless ``jerk`` is False: a --no-jerk plan)."""
     axes = machine.axes
     T = machine.servo_period
     pos = np.stack([cols[a] for a in axes], axis=1)
+    if jerk and machine.jerk_limited:
+        check_jerk(pos, machine)
     inc = np.stack([cols["d" + a] for a in axes], axis=1)
     # increments add up to the positions (to the printed resolution)
     assert np.allclose(np.cumsum(inc, axis=0) + pos[0], pos, atol=1e-9, rtol=0)

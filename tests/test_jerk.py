@@ -1,0 +1,153 @@
+"""Jerk limits (jerk.py): the moving average is exact and streams; planned programs keep
+|third difference| / T^3 <= jmax on the unrounded and on the written positions, with every
+other guarantee; without jmax (or with --no-jerk) the plan is the jerk-free one."""
+
+import io
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cncinterp.config import machine_from_dict, preset
+from cncinterp.front import Front, jerk_shape
+from cncinterp.geometry import Segment
+from cncinterp.jerk import PAD, JerkFilter, JerkShape
+from cncinterp.planner import plan_program
+from cncinterp.stages import PlanStats, servo_ticks
+from cncinterp.timeloss import TimeLoss
+
+from .conftest import lines_of, run_plan, segments
+from .guarantees import check_jerk, check_trajectory
+from .test_planner_properties import program
+
+EXAMPLES = int(os.environ.get("CNCINTERP_EXAMPLES", "60"))
+
+
+def _naive(x, n):
+    """Moving average over n ticks of x, at rest before and after."""
+    padded = np.vstack([np.repeat(x[:1], n - 1, axis=0), x, np.repeat(x[-1:], n - 1, axis=0)])
+    return np.array([padded[k - n + 1:k + 1].mean(axis=0) for k in range(n - 1, len(padded))])
+
+
+@pytest.mark.parametrize("cuts", [(), (1,), (7, 8, 30), (2, 3, 4, 5, 6)])
+def test_the_average_is_exact_and_does_not_depend_on_the_blocks(cuts):
+    rng = np.random.default_rng(3)
+    x = 400.0 + np.cumsum(rng.normal(size=(60, 3)), axis=0)
+    f = JerkFilter(JerkShape(9, 1e-3))
+    parts = [f.push(b, np.arange(len(b)))[0] for b in np.split(x, list(cuts))]
+    parts.append(f.finish()[0])
+    got = np.vstack(parts)
+    assert got.shape == (60 + 8, 3)
+    assert np.abs(got - _naive(x, 9)).max() < 1e-12          # counts of 2^-40 mm
+    whole = JerkFilter(JerkShape(9, 1e-3))
+    same = np.vstack([whole.push(x, np.arange(60))[0], whole.finish()[0]])
+    assert np.array_equal(got, same)
+
+
+def test_the_window_covers_twice_amax_over_jmax_on_the_tightest_axis():
+    m = machine_from_dict({"servo_period": 1e-3, "axes": {
+        "x": {"vmax": 100, "amax": 1000, "jmax": 1e5}, "y": {"vmax": 100, "amax": 1000},
+        "z": {"vmax": 50, "amax": 500, "jmax": 2e4}}})
+    shape = JerkShape.of(m)
+    assert shape.window == 51                 # 2 * 500 / 2e4 = 50 ms, and the rounding room
+    assert JerkShape.of(preset("router1k")) is None
+    assert jerk_shape(m, {"jerk": False}) is None
+
+
+def _unrounded(text, machine, tolerance=0.0):
+    """The planner's positions before the writer rounds them (mm), and its summary stats."""
+    options = {"tolerance": tolerance, "smoother": "adaptive", "corner_tol": 5e-4,
+               "program_dir": None, "subroutine_path": (), "block_delete": False,
+               "exact": False, "feed_override": 1.0, "jerk": True}
+    front = Front(lines_of(text), machine, TimeLoss(machine), options)
+    shape = jerk_shape(machine, options)
+    blocks = [pos for pos, _ in servo_ticks(front.outputs(), machine, PlanStats(), None, shape)]
+    pos = np.vstack(blocks)
+    return np.vstack([np.repeat(pos[:1], PAD, axis=0), pos, np.repeat(pos[-1:], PAD, axis=0)])
+
+
+@pytest.mark.parametrize("name", ["table5.1-xyz-jerk", "router1k-jerk"])
+def test_the_planners_own_positions_meet_jmax_exactly(name):
+    m = preset(name)
+    text = ("G21 G90 G17\nG0 X1 Y1 Z1\nG1 X5 F3000\nG2 X7 Y3 I0 J2\nG1 Y2 F1200\nG4 P0.01\n"
+            "G1 X0 Y0 Z0 F6000\nM2")
+    pos = _unrounded(text, m)
+    # float64 positions: the third difference of doubles carries a few ulps of them
+    ulp = 8 * np.spacing(np.abs(pos).max()) / m.servo_period ** 3
+    jerk = check_jerk(pos, m, allowance=ulp)
+    assert np.all(jerk[:2] > 0.45 * m.jmax[:2])           # and it is used
+
+
+def _written(text, machine, **options):
+    summary, cols = run_plan(text, machine, **options)
+    return summary, cols, np.stack([cols[a] for a in machine.axes], axis=1)
+
+
+def test_no_jerk_plans_the_jerk_free_trajectory():
+    text = "G21 G90\nG1 X2.5 F7200\nG1 Y2.5\nG2 X5 Y0 I0 J-2.5\nM2"
+    free, _, pos_free = _written(text, preset("table5.1-xyz"))
+    off, _, pos_off = _written(text, preset("table5.1-xyz-jerk"), jerk=False)
+    assert np.array_equal(pos_free, pos_off)
+    assert off["cycle_time_s"] == free["cycle_time_s"] and off["jerk_limited"] is False
+    assert off["max_jerk_mm_s3"]["x"] > 10 * 1e6              # steps of acceleration
+    on, _, _ = _written(text, preset("table5.1-xyz-jerk"))
+    assert on["jerk_limited"] is True and on["max_jerk_mm_s3"]["x"] <= 1e6 + 6250
+
+
+def test_the_summary_and_the_csv_name_jmax():
+    buf = io.BytesIO()
+    summary = plan_program(lines_of("G1 X1 F600\nM2"), preset("router1k-jerk"), buf)
+    assert b"jmax=100000.0,100000.0,50000.0" in buf.getvalue().split(b"\n")[1]
+    assert summary["jmax_mm_s3"] == {"x": 1e5, "y": 1e5, "z": 5e4}
+    assert 0.45 < summary["jerk_fraction_of_limit"]["x"] <= 1.0 + 1e-6
+    plain = io.BytesIO()
+    plan_program(lines_of("G1 X1 F600\nM2"), preset("router1k"), plain)
+    assert b"jmax" not in plain.getvalue()
+
+
+def test_time_only_gives_the_full_plans_cycle_time():
+    m = preset("table5.1-xyz-jerk")
+    text = "G1 X2 F6000\nG1 Y2\nG4 P0.02\nG3 X0 Y2 I-1 J0\nM2"
+    full = plan_program(lines_of(text), m, None)
+    quick = plan_program(lines_of(text), m, None, time_only=True)
+    assert quick["samples"] == full["samples"]
+    assert quick["cycle_time_s"] == pytest.approx(full["cycle_time_s"], abs=1e-12)
+    total = sum(full["time_lost"]["time_s"].values()) if "time_s" in full["time_lost"] else None
+    if total is not None:
+        assert total == pytest.approx(full["cycle_time_s"], abs=1e-9)
+
+
+def test_a_dwell_still_rests_its_time():
+    m = preset("router1k-jerk")
+    _, cols, pos = _written("G1 X5 F3000\nG4 P0.25\nG1 X0\nM2", m)
+    still = np.all(np.diff(pos, axis=0) == 0.0, axis=1)
+    runs, run = [], 0
+    for s in still:
+        run = run + 1 if s else 0
+        runs.append(run)
+    assert max(runs) * m.servo_period >= 0.25
+
+
+def _check(text, machine, tol=0.0):
+    segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
+    summary, cols = run_plan(text, machine, tolerance=tol)
+    feeds = {s.line: s.feed for s in segs}
+    check_trajectory(cols, machine, segs, feeds, path_tol=max(tol, 1e-3),
+                     corner_tol=max(tol, 1e-3))
+    assert summary["window_overflows"] == 0
+
+
+@settings(max_examples=max(EXAMPLES // 10, 3), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(program(), st.sampled_from([0.0, 0.01, 0.2]))
+def test_random_programs_at_1ms_keep_jmax_and_every_guarantee(text, tol):
+    _check(text, preset("router1k-jerk"), tol)
+
+
+@settings(max_examples=max(EXAMPLES // 30, 2), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(program(), st.sampled_from([0.0, 0.05]))
+def test_random_programs_at_40us_keep_jmax_and_every_guarantee(text, tol):
+    _check(text, preset("table5.1-xyz-jerk"), tol)
