@@ -302,9 +302,12 @@ def main():
                         help="only the time-only table (issue 12 item 2)")
     parser.add_argument("--startup", action="store_true",
                         help="only the start-up of `plan` on a one-line program")
+    parser.add_argument("--machine", type=Path, default=ROOT / "samples" / "mill3.toml",
+                        help="machine file (default samples/mill3.toml; "
+                             "samples/mill3_jerk.toml has jerk limits)")
     args = parser.parse_args()
     compile_bytecode()
-    machine = ROOT / "samples" / "mill3.toml"
+    machine = args.machine.resolve()
     short = ROOT / "samples" / "hsm_pocket.nc"
     if args.stages or args.startup:
         with tempfile.TemporaryDirectory() as tmp:

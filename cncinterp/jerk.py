@@ -22,10 +22,11 @@ What the average costs, and how the stages pay it:
   exactly; so does a join where the programmed feed or the rapid mode changes (a mean mixes the
   speeds of both lines) or G64 R's mode. Programmed stops and dwells get the same N + 1 ticks
   more, so the written rest still lasts the dwell.
-- on a curve of curvature k the mean of the points within a path length S leaves the curve by
-  at most k S^2 / 2; the speed on every curved segment is capped so that S = v N T keeps that
-  within the deviation share ``DEVIATION_SHARE`` of the tolerance in force (within
-  ``EXACT_DEVIATION`` without one). The rest of the tolerance goes to the band and the blends.
+- on a curve the mean of N points leaves it by a bound that grows with the curvature and the
+  window's span of path (``JerkShape._curve_speed``); the speed on every curved segment is
+  capped to keep that within the deviation share ``DEVIATION_SHARE`` of the tolerance in
+  force (within ``EXACT_DEVIATION`` without one). The rest of the tolerance goes to the band
+  and the blends.
 
 The average is computed exactly: positions are counted in units of 2^-40 mm from the start and
 summed as integers modulo 2^64 (numpy's unsigned arithmetic wraps), the window's sum taken
@@ -54,7 +55,7 @@ EXACT_DEVIATION = 5e-4
 #: the stream starts and ends at zero acceleration for a check of its third differences.
 PAD = 3
 #: Resolution (mm) of the exact sums.
-UNIT = 2.0 ** -40
+UNIT = 1.0 / 1099511627776.0     # 2^-40
 #: Relative room left between the plan's acceleration and the amax that sets N.
 MARGIN = 1e-9
 
@@ -66,6 +67,7 @@ class JerkShape:
 
     window: int
     period: float
+    accel: float = math.inf          # bound (mm/s^2) on the path acceleration, |amax|
 
     @classmethod
     def of(cls, machine):
@@ -76,7 +78,8 @@ class JerkShape:
         need = 2.0 * machine.amax * (1.0 + MARGIN) / machine.jmax     # s, inf-safe: 0 without
         # the quantisation of the sums moves a second difference by 4 UNIT at most
         need = need + 4.0 * UNIT / (machine.jmax * T * T)
-        return cls(max(int(math.ceil(float(np.max(need)) / T)), 1), T)
+        return cls(max(int(math.ceil(float(np.max(need)) / T)), 1), T,
+                   float(np.sqrt(np.sum(machine.amax * machine.amax))))
 
     @property
     def span(self) -> float:
@@ -131,10 +134,26 @@ class JerkShape:
         yield from waiting
 
     def _cap(self, seg, default_tol):
-        """Cap the feed of a curved ``seg`` so the average's deviation stays within its share."""
+        """Cap the feed of a curved ``seg`` so the average's deviation stays within its share:
+        the larger of two speeds that each keep it there (``_curve_speed``)."""
         if seg.curvature > 0.0 and not seg.rapid:
-            e = self.deviation(seg, default_tol)
-            seg.feed = min(seg.feed, math.sqrt(2.0 * e / seg.curvature) / self.span)
+            seg.feed = min(seg.feed, self._curve_speed(seg.curvature,
+                                                       self.deviation(seg, default_tol)))
+
+    def _curve_speed(self, kappa, e) -> float:
+        """Path speed (mm/s) on a curve of curvature ``kappa`` (1/mm) at which the average of
+        a window leaves it by ``e`` (mm) at most, by the better of two bounds:
+        - the window's points lie within a path length S = v N T, at most k S^2 / 2 from the
+          curve wherever they sit (a line's points with a curve's: the hull of both);
+        - about the mean path position s of the window, p(s') = p(s) + t (s' - s) + r with
+          |r| <= k (s' - s)^2 / 2, so the mean leaves the curve by k Var(s') / 2 at most, and
+          N points whose steps are at most D apart have Var <= D^2 (N^2 - 1) / 12. A step next
+          to the curve, within the window's time of it, is at most (v + A N T) T: the speed
+          falls to v within that time at the path acceleration A <= |amax|."""
+        span, n = self.span, self.window
+        hull = math.sqrt(2.0 * e / kappa) / span
+        spread = math.sqrt(24.0 * e / kappa) / (self.period * math.sqrt(max(n * n - 1, 1)))
+        return max(hull, spread - self.accel * span)
 
     def _must_rest(self, a, a_feed, b, default_tol) -> bool:
         """Whether the join from ``a`` (programmed feed ``a_feed`` mm/s, before its cap) into
