@@ -131,7 +131,7 @@ class TrajectoryWriter:
         both = np.concatenate([before, counts])
         if len(both) > 3:
             third = np.abs(np.diff(both, 3, axis=0)).max(axis=0)
-            np.maximum(self.max_j, third * (self.q / self.period ** 3), out=self.max_j)
+            np.maximum(self.max_j, third * (self.q / (self.period * self.period * self.period)), out=self.max_j)
         self.tail = both[-3:]
 
     def close(self, abandon=False):
