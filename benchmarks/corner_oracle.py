@@ -41,11 +41,12 @@ from scipy.optimize import linprog
 from scipy.sparse import coo_matrix
 
 try:                                         # run from benchmarks/ or with it on sys.path
-    from corner_geometry import Polytope, ball, box, capsule, hull, segment_distance, side_mask, \
-        sphere_points
+    from corner_check import check, integrate  # noqa: F401 (the oracle's API: check(prob, sol))
+    from corner_geometry import Polytope, ball, box, capsule, hull, side_mask, sphere_points
 except ImportError:                          # imported as benchmarks.corner_oracle
-    from benchmarks.corner_geometry import Polytope, ball, box, capsule, hull, segment_distance, \
-        side_mask, sphere_points
+    from benchmarks.corner_check import check, integrate  # noqa: F401
+    from benchmarks.corner_geometry import Polytope, ball, box, capsule, hull, side_mask, \
+        sphere_points
 
 COARSEST = 60           # steps: fastest() starts from a solution at half the steps down to this
 RETRIES = (("highs", {}), ("highs-ds", {"presolve": False}), ("highs-ipm", {}))
@@ -84,9 +85,12 @@ def band_problem(points, tol, vmax, amax, feed=None, jmax=None, sides=128,
         seeds.append(side_mask(legs[-1], q - p))
     visits = [ball(b, tol, sides, b - a) if visit else None for a, b in zip(pts[:-2], pts[1:-1])]
     d = pts.shape[1]
+    if jmax is not None:                     # a scalar for every axis; inf: no jerk limit
+        jmax = np.broadcast_to(np.asarray(jmax, float), (d,)).copy()
+        jmax = None if np.all(np.isinf(jmax)) else jmax
     speed = hull(sphere_points(np.zeros(d), feed, sides, np.eye(d)[0])) if feed else None
     return Problem(pts, np.asarray(vmax, float), np.asarray(amax, float), legs, visits, speed,
-                   None if jmax is None else np.asarray(jmax, float), seeds, tol, feed)
+                   jmax, seeds, tol, feed)
 
 
 def square_problem(leg, tol, amax, vmax) -> Problem:
@@ -250,6 +254,8 @@ class Solver:
                 cols += [u[d], np.full(na, mu)]
                 vals += [np.full(na, sign), np.full(na, -1.0)]
                 r += na
+            if pr.jmax is None or not np.isfinite(pr.jmax[d]):
+                continue                       # no jerk limit on this axis: no jerk rows
             if self.ramp:
                 kj, i = pr.jmax[d] * h / pr.amax[d], np.arange(self.n)
                 for sign in (1.0, -1.0):
@@ -318,7 +324,12 @@ class Solver:
         sp = self.prob.speed
         if not (self.ramp and self.exact_between):
             return np.zeros(len(sp.offsets))
-        return h * h / 8 * (np.abs(sp.normals) @ self.prob.jmax)
+        return h * h / 8 * (np.abs(sp.normals) @ self._jerk_bound(h))
+
+    def _jerk_bound(self, h):
+        """Each axis's largest jerk (mm/s^3) in the ramp model: jmax, or where that is inf
+        (or larger) 2 amax / h, the most a step's acceleration can change."""
+        return np.minimum(self.prob.jmax, 2.0 * self.prob.amax / h)
 
     def _bounds(self, h):
         pr = self.prob
@@ -326,7 +337,7 @@ class Solver:
         b = np.full((mu + 1, 2), [-np.inf, np.inf])
         b[p[:, 0]] = np.column_stack([pr.points[0]] * 2)
         b[p[:, -1]] = np.column_stack([pr.points[-1]] * 2)
-        vtight = h * h / 8 * pr.jmax / pr.vmax if self.ramp and self.exact_between else 0.0
+        vtight = h * h / 8 * self._jerk_bound(h) / pr.vmax if self.ramp and self.exact_between else 0.0
         lim = np.broadcast_to(1.0 - np.asarray(vtight), (pr.dim,))
         b[w, 0], b[w, 1] = -lim[:, None], lim[:, None]
         b[w[:, [0, -1]]] = 0.0
@@ -524,50 +535,21 @@ def fastest(problem: Problem, steps: int = 200, switches=None, exact_between=Tru
     raise RuntimeError("switch search did not settle")
 
 
-def integrate(sol: Solution, start):
-    """Knot positions (d, N+1) mm and velocities (d, N+1) mm/s integrated exactly from rest
-    at ``start`` from the solution's accelerations alone (a check of the LP's dynamics)."""
-    h, a = sol.time_s / sol.steps, sol.a
-    dv = h * (a[:, :-1] + a[:, 1:]) / 2 if sol.ramp else h * a
-    v = np.concatenate([np.zeros((a.shape[0], 1)), np.cumsum(dv, axis=1)], axis=1)
-    dp = h * v[:, :-1] + (h * h * (2 * a[:, :-1] + a[:, 1:]) / 6 if sol.ramp else h * h * a / 2)
-    p = np.asarray(start, float)[:, None] + np.concatenate(
-        [np.zeros((a.shape[0], 1)), np.cumsum(dp, axis=1)], axis=1)
-    return p, v
+#: The thesis corner of issues 21 and 22: 2.5 mm along X, then 2.5 mm along Y (mm).
+THESIS_CORNER = ((0.0, 0.0), (2.5, 0.0), (2.5, 2.5))
+#: Table 5.1's limits at F7200: per axis vmax (mm/s) and amax (mm/s^2), the feed (mm/s).
+THESIS_LIMITS = dict(vmax=(120.0, 120.0), amax=(5000.0, 5000.0), feed=120.0)
 
 
-def check(problem: Problem, sol: Solution, per_step=16):
-    """How the motion meets the limits, sampled ``per_step`` times per step: ratios to the
-    limit (<= 1 means met) of the axis accelerations, velocities, jerks, the path speed, the
-    distance from the polyline and from each inner vertex, the miss of the end (mm) and how far
-    the knots lie from the exact integral of the accelerations (``integrate``)."""
-    t, p, v, a = sol.sample(per_step)
-    h = sol.time_s / sol.steps
-    rp, rv = integrate(sol, problem.points[0])
-    out = {"accel": float(np.max(np.abs(a) / problem.amax[:, None])),
-           "velocity": float(np.max(np.abs(v) / problem.vmax[:, None])),
-           "end_mm": float(np.max(np.abs(p[:, -1] - problem.points[-1]))),
-           "end_speed": float(np.max(np.abs(v[:, -1]))),
-           "integration_mm": float(np.max(np.abs(rp - sol.p))),
-           "integration_mm_s": float(np.max(np.abs(rv - sol.v)))}
-    if problem.jmax is not None:
-        da = np.abs(np.diff(sol.a, axis=1, prepend=0.0, append=0.0)) if not sol.ramp else \
-            np.abs(np.diff(sol.a, axis=1))
-        out["jerk"] = float(np.max(da / (problem.jmax[:, None] * h)))
-    if problem.feed:
-        out["speed"] = float(np.max(np.linalg.norm(v, axis=0)) / problem.feed)
-    edges = [0, *sol.switches, sol.steps]
-    step = np.minimum((t / h).astype(int), sol.steps - 1)
-    worst = 0.0
-    for leg, poly in enumerate(problem.legs):
-        inside = (step >= edges[leg]) & (step < edges[leg + 1])
-        worst = max(worst, float(np.max(poly.normals @ p[:, inside] - poly.offsets[:, None],
-                                        initial=-np.inf)))
-    out["region_excess_mm"] = worst
-    if problem.tol:
-        pts = problem.points
-        dist = np.min([segment_distance(p, a0, b0) for a0, b0 in zip(pts[:-1], pts[1:])], axis=0)
-        out["band"] = float(np.max(dist) / problem.tol)
-        out["visit"] = max((float(np.min(np.linalg.norm(p - b[:, None], axis=0))) / problem.tol
-                            for b in pts[1:-1]), default=0.0)
-    return out
+def corner_time(tol, jmax=None, points=THESIS_CORNER, vmax=THESIS_LIMITS["vmax"],
+                amax=THESIS_LIMITS["amax"], feed=THESIS_LIMITS["feed"], steps=200, sides=128,
+                jerk_model="ramp") -> float:
+    """The least time (s) from rest at points[0] (mm) past each inner vertex to rest at
+    points[-1], every point within ``tol`` (mm) of the polyline and each vertex within ``tol``
+    of the motion, per-axis ``vmax`` (mm/s), ``amax`` (mm/s^2) and ``jmax`` (mm/s^3, one for
+    every axis or per axis; None or inf: no jerk limit), path speed within ``feed`` (mm/s,
+    None: free); the thesis corner by default. With jmax the "ramp" model is conservative: its
+    motion is a continuous jerk-limited one, so the time is an upper bound that falls to the
+    least time as ``steps`` grows ("step" undercuts it by O(T / steps))."""
+    prob = band_problem(points, tol, vmax, amax, feed, jmax, sides)
+    return fastest(prob, steps, jerk_model=jerk_model).time_s

@@ -13,7 +13,8 @@ import pytest
 pytest.importorskip("scipy.optimize")
 sys.path.append(str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
-from corner_oracle import band_problem, check, fastest, square_problem, square_time  # noqa: E402
+from corner_oracle import (band_problem, check, corner_time, fastest,  # noqa: E402
+                           square_problem, square_time)
 
 THESIS = dict(vmax=[120.0, 120.0], amax=[5000.0, 5000.0], feed=120.0)
 CORNER = [[0.0, 0.0], [2.5, 0.0], [2.5, 2.5]]
@@ -69,3 +70,49 @@ def test_three_axis_corner():
                         [5000, 5000, 2000], feed=120.0, sides=8)
     res = fastest(prob, 40)
     assert_meets(prob, res)
+
+
+def ruckig_rest_to_rest(length, vmax, amax, jmax):
+    """Ruckig's time-optimal rest-to-rest duration (s) of ``length`` mm on one axis."""
+    ruckig = pytest.importorskip("ruckig")
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [length]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [vmax], [amax], [jmax]
+    traj = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, traj)
+    return traj.duration
+
+
+@pytest.mark.parametrize("points, jmax", [
+    ([[0.0, 0.0], [2.5, 0.0]], 1e5),                      # one leg
+    ([[0.0, 0.0], [1.25, 0.0], [2.5, 0.0]], 1e6),         # a corner that does not turn
+])
+def test_jerk_lp_matches_ruckig_on_a_straight_move(points, jmax):
+    """The ramp model's motion is a continuous jerk-limited one, so it cannot beat Ruckig's
+    time optimum; on 40 steps it comes within 1 % of it, and meets every limit."""
+    want = ruckig_rest_to_rest(2.5, 120.0, 5000.0, jmax)
+    prob = band_problem(points, 0.01, jmax=jmax, sides=16, **THESIS)
+    res = fastest(prob, 40)
+    assert want * (1 - 1e-7) <= res.time_s <= 1.01 * want
+    assert_meets(prob, res)
+
+
+def test_time_falls_as_jmax_grows():
+    """A larger jerk limit never costs time, and no jerk limit is fastest (thesis corner,
+    0.1 mm, 40 steps): 142.4 > 80.6 > 76.7 > 74.8 ms."""
+    times = [corner_time(0.1, jmax, steps=40, sides=16) for jmax in (1e5, 1e6, 1e7, None)]
+    assert all(a > b for a, b in zip(times, times[1:])), times
+
+
+def test_infinite_jmax_is_the_jerk_free_lp():
+    """jmax inf on every axis is the LP without jerk, to the bit; inf on one axis only lifts
+    that axis's jerk rows, so the time lies between the two and the limits still hold."""
+    free = fastest(band_problem(CORNER, 0.1, sides=16, **THESIS), 40)
+    inf = fastest(band_problem(CORNER, 0.1, jmax=math.inf, sides=16, **THESIS), 40)
+    assert inf.time_s == free.time_s and inf.switches == free.switches
+    assert (inf.solution.a == free.solution.a).all()
+    both = corner_time(0.1, 1e6, steps=40, sides=16)
+    prob = band_problem(CORNER, 0.1, jmax=[math.inf, 1e6], sides=16, **THESIS)
+    one = fastest(prob, 40)
+    assert free.time_s < one.time_s < both
+    assert_meets(prob, one)
