@@ -4,6 +4,7 @@
     prob = band_problem([[0, 0], [2.5, 0], [2.5, 2.5]], tol=0.1, vmax=[120, 120],
                         amax=[5000, 5000], feed=120.0)          # mm, mm/s, mm/s^2
     res = fastest(prob, steps=200)        # res.time_s, res.switches, res.solution
+    corner_time(0.1, jmax=1e6)            # s, the thesis corner (0.0803336 at 200 steps)
 
 The motion starts at rest at the first vertex and ends at rest at the last. Over ``steps``
 steps of h = T / steps each axis's acceleration is piecewise constant (no jerk limit) or,
@@ -14,6 +15,14 @@ knots (one per inner vertex) every constraint is convex: the knots between two s
 in their leg's region, a switch knot also in the visit region of its vertex (the vertex within
 the tolerance of the motion), the velocity inside the feed polytope. Circles, spheres and
 cylinders are replaced by inscribed polygons or polyhedra, so every solution is achievable.
+
+The jerk model ("ramp", the default) is piecewise-constant jerk: every LP solution is a motion
+whose jerk, acceleration, velocity and band hold at every instant, so its time bounds the least
+time from above, and falls to it as the steps grow (Ruckig's rest-to-rest optimum is met to
+0.05 %). ``jerk_model="step"`` keeps the acceleration piecewise constant and bounds its change
+per step by jmax h: acceleration steps of up to jmax h, which no jerk-limited drive follows, so
+it undercuts the least time by O(h) (0.5 % at 200 steps), a check from below. jmax may be inf
+on an axis (no jerk rows there; inf on every axis is the jerk-free LP).
 
 Between knots the position is a parabola (a cubic with jerk): along a facet normal n it rises
 above the higher of its two knots by at most h^2/8 max(0, -n.a) over the step, so each facet at
