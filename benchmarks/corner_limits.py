@@ -33,18 +33,19 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from corner_oracle import (band_problem, check, fastest, square_problem,  # noqa: E402
                            square_time)
+from jerk_references import THESIS as THESIS_RIG  # noqa: E402
+from jerk_references import moves as ruckig_moves  # noqa: E402
+from jerk_references import straight_time  # noqa: E402
 
 THESIS = dict(vmax=[120.0, 120.0], amax=[5000.0, 5000.0], feed=120.0)
 ROUTER = dict(vmax=[100.0, 100.0], amax=[1000.0, 1000.0], feed=100.0)
 CORNER = [[0.0, 0.0], [2.5, 0.0], [2.5, 2.5]]
 LIMIT_MS = {0.1: 74.72, 0.2: 69.63, 0.4: 63.98, 0.8: 58.66}
 JERK_MS = {0.1: 80.09, 0.8: 63.75, 0.001: 94.59}
-#: Issue 21's Ruckig table: (name, displacement mm, limits, feed mm/s, jmax, Ruckig ms).
-MOVES = [("2.5 mm along X", [2.5, 0.0], THESIS, 120.0, j, ms)
-         for j, ms in ((1e5, 92.83), (1e6, 50.00), (1e7, 45.22))]
-MOVES += [("2.5 mm at 45 deg", [2.5 / math.sqrt(2)] * 2, THESIS, 10182 / 60, j, ms)
-          for j, ms in ((1e5, 82.70), (1e6, 42.94), (1e7, 38.11))]
-MOVES += [("10 mm, router", [10.0, 0.0], ROUTER, 100.0, 5e4, 221.0)]
+#: Issue 21's Ruckig table, its single moves (jerk_references.moves): (name, displacement mm,
+#: limits, feed mm/s, jmax, Ruckig ms).
+MOVES = [(m.name, list(m.legs[0]), THESIS if m.rig is THESIS_RIG else ROUTER, m.feed / 60,
+          m.jmax, m.issue_ms) for m in ruckig_moves() if len(m.legs) == 1]
 
 
 def verdict(got, want, rel):
@@ -97,19 +98,13 @@ def convergence(args):
 
 
 def ruckig_time(disp, limits, jmax):
-    """Ruckig's time-optimal rest-to-rest duration (s), or None without ruckig."""
+    """Ruckig's time-optimal rest-to-rest duration (s) along the line, or None without
+    ruckig (jerk_references.straight_time)."""
     try:
-        from ruckig import InputParameter, Ruckig, Trajectory
+        import ruckig  # noqa: F401
     except ImportError:
         return None
-    n = len(disp)
-    inp = InputParameter(n)
-    inp.current_position, inp.target_position = [0.0] * n, list(disp)
-    inp.max_velocity, inp.max_acceleration = list(limits["vmax"]), list(limits["amax"])
-    inp.max_jerk = [jmax] * n
-    traj = Trajectory(n)
-    Ruckig(n).calculate(inp, traj)
-    return traj.duration
+    return straight_time(disp, limits, jmax, limits.get("feed") or math.inf)
 
 
 def jerk_rows(args):

@@ -92,12 +92,16 @@ def _ruckig(n, target, vmax, amax, jmax, phase):
 
 def path_limits(leg, rig, jmax, feed_mm_s):
     """The straight move's limits along its path: (length mm, v mm/s, a mm/s^2, j mm/s^3),
-    each axis's limit over its direction cosine, the speed also within the feed."""
+    each axis's limit (``rig``'s vmax, amax and ``jmax``, a number or one per axis) over its
+    direction cosine, the speed also within the feed."""
     leg = np.asarray(leg, float)
-    length = float(np.linalg.norm(leg))
-    u = np.abs(leg[np.abs(leg) > 1e-12]) / length
-    v = min(float(np.min(rig["vmax"] / u)), feed_mm_s)
-    return length, v, float(np.min(rig["amax"] / u)), float(np.min(jmax / u))
+    length, moving = float(np.linalg.norm(leg)), np.abs(leg) > 1e-12
+    u = np.abs(leg[moving]) / length
+
+    def along(limit):                       # one limit for every axis, or one per axis
+        return float(np.min(np.broadcast_to(np.asarray(limit, float), leg.shape)[moving] / u))
+
+    return length, min(along(rig["vmax"]), feed_mm_s), along(rig["amax"]), along(jmax)
 
 
 def straight_time(leg, rig, jmax, feed_mm_s) -> float:
