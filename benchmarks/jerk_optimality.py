@@ -25,7 +25,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from corner_oracle import THESIS_CORNER, corner_time  # noqa: E402
+from corner_oracle import (THESIS_CORNER, THESIS_LIMITS, band_problem, check,  # noqa: E402
+                           corner_time, fastest)
 from jerk_references import NO_JERK, THESIS, jerk_keys, plan_summary, straight_time  # noqa: E402
 
 JMAX = 1e6                            # mm/s^3
@@ -56,6 +57,14 @@ def ruckig_checks(args):
               f"{pct(t, factor * rk)}")
 
 
+def worst_ratio(prob, res):
+    """The oracle's motion checked between its knots (corner_check.check): the largest ratio
+    of any axis's velocity, acceleration, jerk, the path speed or a band distance to its
+    limit (<= 1 where met)."""
+    c = check(prob, res.solution)
+    return max(c[k] for k in ("accel", "velocity", "jerk", "speed", "band", "visit"))
+
+
 def corner_rows(args):
     """The oracle and cncinterp on the thesis corner at each tolerance."""
     print(f"\n2. thesis corner, jmax {JMAX:g} on X and Y: the oracle ({args.steps} steps, "
@@ -64,8 +73,9 @@ def corner_rows(args):
           f"{'no jmax':>8s} {'ratio':>6s}  verdict (1 %); jerk")
     for tol, want in ISSUE_MS.items():
         t0 = time.perf_counter()
-        oracle = corner_time(tol, JMAX, points=THESIS_CORNER, steps=args.steps,
-                             sides=args.sides, jerk_model=args.jerk_model)
+        prob = band_problem(THESIS_CORNER, tol, jmax=JMAX, sides=args.sides, **THESIS_LIMITS)
+        res = fastest(prob, args.steps, jerk_model=args.jerk_model)
+        oracle, worst = res.time_s, worst_ratio(prob, res)
         plan_tol = 0.0 if tol < 0.01 else tol
         summary = plan_summary(PROGRAM, THESIS, JMAX, plan_tol)
         ours = summary["cycle_time_s"]
@@ -77,7 +87,8 @@ def corner_rows(args):
         label = f"{tol:g}" if plan_tol else "exact"
         print(f"{label:>7s} {1e3 * oracle:9.4f} {want:7.2f} {pct(1e3 * oracle, want):>9s} "
               f"{1e3 * ours:9.3f} {1e3 * free:8.3f} {ratio:6.3f}  {verdict}; "
-              f"{', '.join(keys) if keys else NO_JERK}  ({time.perf_counter() - t0:.1f} s)")
+              f"{', '.join(keys) if keys else NO_JERK}  (oracle's motion: limits, jerk, band "
+              f"<= {worst:.6f} of allowed; {time.perf_counter() - t0:.1f} s)")
         allowance = summary.get("exact_corner_tolerance_mm")
         if not plan_tol and allowance:
             own = corner_time(allowance, JMAX, steps=args.steps, sides=args.sides,
