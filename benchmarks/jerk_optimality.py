@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from corner_oracle import (THESIS_CORNER, THESIS_LIMITS, band_problem, check,  # noqa: E402
                            corner_time, fastest)
-from jerk_references import NO_JERK, THESIS, jerk_keys, plan_summary, straight_time  # noqa: E402
+from jerk_references import THESIS, jerk_note, plan_summary, straight_time  # noqa: E402
 
 JMAX = 1e6                            # mm/s^3
 FEED = 7200.0                         # mm/min
@@ -83,11 +83,10 @@ def corner_rows(args):
         ratio = ours / oracle
         verdict = "PASS" if abs(ratio - 1) <= 0.01 else \
             ("FAIL (below the jerk-limited optimum)" if ratio < 1 else "FAIL")
-        keys = jerk_keys(summary)
         label = f"{tol:g}" if plan_tol else "exact"
         print(f"{label:>7s} {1e3 * oracle:9.4f} {want:7.2f} {pct(1e3 * oracle, want):>9s} "
               f"{1e3 * ours:9.3f} {1e3 * free:8.3f} {ratio:6.3f}  {verdict}; "
-              f"{', '.join(keys) if keys else NO_JERK}  (oracle's motion: limits, jerk, band "
+              f"{jerk_note(summary)}  (oracle's motion: limits, jerk, band "
               f"<= {worst:.6f} of allowed; {time.perf_counter() - t0:.1f} s)")
         allowance = summary.get("exact_corner_tolerance_mm")
         if not plan_tol and allowance:

@@ -17,8 +17,8 @@ cncinterp plans each move as a tiny G-code program (F7200 on the line, F10182 on
 F6000 on the router) on a machine TOML with the limits and ``jmax`` under each [axes.NAME]
 (``cncinterp.plan``), and once more without ``jmax``. A plan passes within 0.5 % plus one
 servo period per move of the reference. A plan well below the reference breaks the jerk limit:
-the column "jerk" says whether the plan's summary reports jerk at all (a key containing
-"jerk"); "jerk not applied by this build" where it does not. Times in ms.
+the last column gives the summary's peak jerk against jmax, or its keys that contain "jerk",
+or "jerk not applied by this build" where it has none. Times in ms.
 """
 
 from __future__ import annotations
@@ -150,6 +150,19 @@ def jerk_keys(summary, prefix="") -> list:
     return out
 
 
+def jerk_note(summary) -> str:
+    """What the plan's summary says of jerk: its peak against jmax where it gives
+    ``jerk_fraction_of_limit`` (per axis), else its jerk keys, else ``NO_JERK``."""
+    keys = jerk_keys(summary)
+    if not keys:
+        return NO_JERK
+    frac = summary.get("jerk_fraction_of_limit")
+    if isinstance(frac, dict) and frac:
+        worst = max(frac.values())
+        return f"peak jerk {worst:.6f} of jmax" + (" OVER THE LIMIT" if worst > 1 + 1e-9 else "")
+    return "summary reports " + ", ".join(keys)
+
+
 def plan_summary(program, rig, jmax, tolerance=0.0) -> dict:
     """The summary (``cncinterp plan --summary``'s dict) of cncinterp's plan of the G-code
     ``program`` on ``rig`` with ``jmax`` (mm/s^3, None: none) and ``tolerance`` (mm), both
@@ -164,9 +177,9 @@ def plan_summary(program, rig, jmax, tolerance=0.0) -> dict:
 
 
 def plan_time(program, rig, jmax, tolerance=0.0):
-    """``plan_summary``'s cycle time (s) and the summary's jerk keys."""
+    """``plan_summary``'s cycle time (s) and its ``jerk_note``."""
     summary = plan_summary(program, rig, jmax, tolerance)
-    return summary["cycle_time_s"], jerk_keys(summary)
+    return summary["cycle_time_s"], jerk_note(summary)
 
 
 def verdict(ours, ref, allowed):
@@ -198,10 +211,9 @@ def print_plans(items):
           f"{'allowed':>8s} {'no jmax':>10s}  verdict; jerk")
     for move in items:
         ref = reference_s(move)
-        ours, keys = plan_time(move.program(), move.rig, move.jmax)
+        ours, jerk = plan_time(move.program(), move.rig, move.jmax)
         free, _ = plan_time(move.program(), move.rig, None)
         allowed = REL * ref + len(move.legs) * move.rig["servo"]
-        jerk = ", ".join(keys) if keys else NO_JERK
         print(f"{move.name:24s} {move.jmax:6.0e} {1e3 * ours:10.3f} {1e3 * ref:10.3f} "
               f"{ours / ref:7.4f} {1e3 * allowed:8.3f} {1e3 * free:10.3f}  "
               f"{verdict(ours, ref, allowed)}; {jerk}")
