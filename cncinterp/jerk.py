@@ -115,32 +115,50 @@ class JerkShape:
         above: a ``Stop(reason="jerk")`` of ``rest`` s at each join the average must not
         cross moving, ``rest`` more at every programmed stop but the last, and the feed of
         every curved segment capped."""
-        prev, prev_feed, waiting = None, 0.0, []     # waiting: the items since a stop
+        last, last_feed, rest_before = None, 0.0, True
+        queue, waiting = [], []        # the last segment and what followed it; after a stop
+
+        def release(rest_after):
+            self._cap(last, default_tol, isolated=rest_before and rest_after)
+            yield from queue
+            queue.clear()
+
         for item in items:
             if isinstance(item, Stop) or (waiting and not isinstance(item, Segment)):
+                if last is not None:
+                    yield from release(True)
+                    last = None
                 waiting.append(item)
-                prev = None
                 continue
             if waiting:                        # motion follows: the last stop rests longer
                 next(x for x in reversed(waiting) if isinstance(x, Stop)).hold += self.rest
                 yield from waiting
                 waiting = []
-            if isinstance(item, Segment):
-                if prev is not None and self._must_rest(prev, prev_feed, item, default_tol):
-                    yield Stop(prev.line, self.rest, reason="jerk")
-                prev, prev_feed = item, item.feed        # the feed before its cap
-                self._cap(item, default_tol)
-            yield item
+            if not isinstance(item, Segment):
+                queue.append(item) if last is not None else (yield item)
+                continue
+            rest = True
+            if last is not None:
+                rest = self._must_rest(last, last_feed, item, default_tol)
+                yield from release(rest)
+                if rest:
+                    yield Stop(last.line, self.rest, reason="jerk")
+            last, last_feed, rest_before = item, item.feed, rest    # the feed before its cap
+            queue.append(item)
+        if last is not None:
+            yield from release(True)
         yield from waiting
 
-    def _cap(self, seg, default_tol):
+    def _cap(self, seg, default_tol, isolated=False):
         """Cap the feed of a curved ``seg`` so the average's deviation stays within its share:
-        the larger of two speeds that each keep it there (``_curve_speed``)."""
+        the larger of two speeds that each keep it there (``_curve_speed``; ``isolated``: a
+        rest at both ends, so no faster neighbour shares a window with it)."""
         if seg.curvature > 0.0 and not seg.rapid:
             seg.feed = min(seg.feed, self._curve_speed(seg.curvature,
-                                                       self.deviation(seg, default_tol)))
+                                                       self.deviation(seg, default_tol),
+                                                       isolated))
 
-    def _curve_speed(self, kappa, e) -> float:
+    def _curve_speed(self, kappa, e, isolated=False) -> float:
         """Path speed (mm/s) on a curve of curvature ``kappa`` (1/mm) at which the average of
         a window leaves it by ``e`` (mm) at most, by the better of two bounds:
         - the window's points lie within a path length S = v N T, at most k S^2 / 2 from the
@@ -149,11 +167,12 @@ class JerkShape:
           |r| <= k (s' - s)^2 / 2, so the mean leaves the curve by k Var(s') / 2 at most, and
           N points whose steps are at most D apart have Var <= D^2 (N^2 - 1) / 12. A step next
           to the curve, within the window's time of it, is at most (v + A N T) T: the speed
-          falls to v within that time at the path acceleration A <= |amax|."""
+          falls to v within that time at the path acceleration A <= |amax|; between two rests
+          (``isolated``) every step of a window on the curve is at most v T."""
         span, n = self.span, self.window
         hull = math.sqrt(2.0 * e / kappa) / span
         spread = math.sqrt(24.0 * e / kappa) / (self.period * math.sqrt(max(n * n - 1, 1)))
-        return max(hull, spread - self.accel * span)
+        return max(hull, spread - (0.0 if isolated else self.accel * span))
 
     def _must_rest(self, a, a_feed, b, default_tol) -> bool:
         """Whether the join from ``a`` (programmed feed ``a_feed`` mm/s, before its cap) into
