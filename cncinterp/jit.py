@@ -185,7 +185,7 @@ class Kernel:
             return self.py_func(*args)
         if _State.pinned:
             return self._timed(args, None)
-        saved = [(a, a.copy()) for a in args if isinstance(a, np.ndarray) and a.flags.writeable]
+        saved = [(a, a.copy()) for a in _writable_arrays(args)]
         try:
             return self._timed(args, _State.budget - _State.spent)
         except _OverBudget:
@@ -209,6 +209,18 @@ class Kernel:
             return self.python(*args)
         finally:
             _settle(t0, time.process_time())
+
+
+def _writable_arrays(args):
+    """The writeable arrays among ``args``, those inside tuples and lists included (a kernel
+    may take its state packed, as simulate's ``run_loop`` does): what a call stopped midway
+    may have changed."""
+    for a in args:
+        if isinstance(a, np.ndarray):
+            if a.flags.writeable:
+                yield a
+        elif isinstance(a, (tuple, list)):
+            yield from _writable_arrays(a)
 
 
 #: Every Kernel created, in order.

@@ -136,6 +136,26 @@ def test_a_call_that_runs_over_the_budget_is_redone_compiled(fresh_state, monkey
     assert np.array_equal(out, 1.0 + np.cumsum(x)) and total == np.cumsum(x)[-1]
 
 
+@jit.kernel
+def _running_sum_packed(x, packed):
+    """``_running_sum`` with ``out`` inside a tuple, as simulate's run_loop takes its state."""
+    (out,) = packed
+    return _running_sum(x, out)
+
+
+def test_arrays_packed_in_tuples_are_put_back_too(fresh_state, monkeypatch):
+    """A call stopped by the timer is redone compiled from the state it was given, also where
+    that state is packed in tuples (simulate's loop once went on from the half-advanced
+    state: 12.6 mm of contour error instead of 0.23 mm, in 2 of 8 runs here)."""
+    monkeypatch.setattr(jit, "BUDGET_S", 0.05)
+    jit.python_first()
+    x = np.arange(6e6) / 7.0
+    out = np.ones_like(x)
+    _running_sum_packed(x, (out,))
+    assert jit.compiled()
+    assert np.array_equal(out, 1.0 + np.cumsum(x))
+
+
 def test_a_short_program_plans_without_numba_or_scipy(tmp_path):
     """The start-up the Python phase saves: numba and scipy.linalg are never imported."""
     prog = tmp_path / "one.nc"
