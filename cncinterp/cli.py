@@ -746,7 +746,11 @@ def _simulation_summary(s: dict) -> str:
         "peak voltage  " + "  ".join(f"{a} {v:.2f} V of {s['voltage_limit_v'][a]:g}"
                                      for a, v in u.items()),
         f"saturated     {s['saturated_samples']} samples (" + ", ".join(
-            f"{a} {v}" for a, v in s["saturated_samples_per_axis"].items()) + ")"])
+            f"{a} {v}" for a, v in s["saturated_samples_per_axis"].items()) + ")"] + [
+        "flexible      " + "  ".join(
+            f"{a} {f['resonance_hz']:g} Hz, damping {f['damping']:g}, load share "
+            f"{f['load_share']:g}" for a, f in s["flexible_axes"].items()) +
+        " (errors at the tool)"] * ("flexible_axes" in s))
 
 
 @main.command()

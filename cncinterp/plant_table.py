@@ -8,7 +8,9 @@ Missing keys take Table 3.2's values; unknown keys and bad numbers are ``Machine
 the key. Table 3.2's "1000 line encoders" have 1000 lines (slots) per revolution; decoded in
 quadrature (every edge of both channels, as the dSPACE 1103's encoder interface does) that is
 4000 counts, the default. A ``[plant]`` table gives either ``encoder_lines`` (x 4) or
-``encoder_counts``. Pure Python (no numba, no scipy), so that ``config`` checks the table
+``encoder_counts``. An axis table with ``resonance_hz``, ``damping`` and ``load_share`` (all
+three, or none) is a flexible axis: the two-mass model of ``simulate.plant.flexible_model``.
+Pure Python (no numba, no scipy), so that ``config`` checks the table
 without loading the simulator; ``simulate.plant`` integrates the motion.
 """
 
@@ -47,6 +49,14 @@ class AxisPlant:
     coulomb: float = 0.0             # N m, Coulomb (and breakaway) friction torque
     viscous: float = 0.0             # N m s/rad, viscous friction b of (3.2a)
     encoder_counts: int = 4 * 1000   # counts per motor revolution (1000 lines, x4); 0 = ideal
+    resonance_hz: float = 0.0        # Hz, the two-mass resonance; 0 = a rigid axis (chapter 3)
+    damping: float = 0.0             # damping ratio of the resonance, 0 <= damping < 1
+    load_share: float = 0.0          # share of ``inertia`` beyond the spring, 0 < share < 1
+
+    @property
+    def flexible(self) -> bool:
+        """Whether the axis is the two-mass model (simulate.plant.flexible_model)."""
+        return self.resonance_hz > 0.0 and 0.0 < self.load_share < 1.0
 
     @property
     def encoder_step(self) -> float:
@@ -87,6 +97,10 @@ class Plant:
 #: Counts per line of a quadrature-decoded incremental encoder (both edges of both channels).
 QUADRATURE = 4
 _AXIS_KEYS = {f.name for f in fields(AxisPlant)} | {"encoder_lines"}
+#: The keys of a flexible axis (all three or none): resonance (Hz), damping ratio, load share.
+FLEXIBLE_KEYS = ("resonance_hz", "damping", "load_share")
+#: Axis keys read by their own checks, not ``_value``'s.
+_SPECIAL_KEYS = {"encoder_counts", *FLEXIBLE_KEYS}
 _TOP_KEYS = {"bandwidth", "derivative_filter", "x", "y"}
 
 
@@ -114,9 +128,10 @@ def plant_from_dict(table: dict, period: float, source: str = "machine") -> Plan
         defaults = AxisPlant(**TABLE_3_2[name])
         values = {f.name: _value(sub, f.name, f"{source}: plant.{name}.{f.name}",
                                  getattr(defaults, f.name))
-                  for f in fields(AxisPlant) if f.name != "encoder_counts"}
+                  for f in fields(AxisPlant) if f.name not in _SPECIAL_KEYS}
         values["encoder_counts"] = _encoder_counts(sub, f"{source}: plant.{name}",
                                                    defaults.encoder_counts)
+        values.update(_flexible(sub, f"{source}: plant.{name}", values["coulomb"]))
         axes.append(AxisPlant(**values))
     bandwidth = _value(table, "bandwidth", f"{source}: plant.bandwidth", DEFAULT_BANDWIDTH)
     filt = _value(table, "derivative_filter", f"{source}: plant.derivative_filter",
@@ -136,6 +151,34 @@ def _encoder_counts(table, where, default) -> int:
         raise MachineError(f"{where}.{key} must be a whole number, got {v!r}",
                            f"{key_of(where)}.{key}")
     return int(v) * (QUADRATURE if key == "encoder_lines" else 1)
+
+
+def _flexible(table, where, coulomb) -> dict:
+    """The two-mass keys of an axis table: none of them (a rigid axis), or all three, with
+    0 < resonance_hz, 0 <= damping < 1, 0 < load_share < 1, and no Coulomb friction (whose
+    stick-slip the exact step of the two-mass model does not take)."""
+    given = [k for k in FLEXIBLE_KEYS if k in table]
+    if not given:
+        return {}
+    key = key_of(where)
+    for k in FLEXIBLE_KEYS:
+        if k not in table:
+            raise MachineError(f"{where}.{k}: missing; a flexible axis ({given[0]}) needs "
+                               f"all of {', '.join(FLEXIBLE_KEYS)}", f"{key}.{k}")
+    out = {"resonance_hz": number(table["resonance_hz"], f"{where}.resonance_hz"),
+           "damping": number(table["damping"], f"{where}.damping", "non-negative"),
+           "load_share": number(table["load_share"], f"{where}.load_share")}
+    if out["damping"] >= 1.0:
+        raise MachineError(f"{where}.damping: expected a damping ratio below 1, got "
+                           f"{table['damping']!r}", f"{key}.damping")
+    if out["load_share"] >= 1.0:
+        raise MachineError(f"{where}.load_share: expected a share of the inertia between 0 "
+                           f"and 1, got {table['load_share']!r}", f"{key}.load_share")
+    if coulomb > 0.0:
+        raise MachineError(f"{where}.coulomb: Coulomb friction is not modelled on a flexible "
+                           f"axis ({where.rpartition(': ')[2]}.resonance_hz); set it to 0",
+                           f"{key}.coulomb")
+    return out
 
 
 def load_plant(machine) -> Plant:

@@ -16,7 +16,9 @@ so memory does not grow with the program. After the reference ends the loop runs
 ``settle`` s with the reference held at its end, so the errors CSV shows the table coming to
 rest. The tangential error is t.E: the axis error E = reference - actual along the unit
 tangent t of the reference at that tick (NOTES.md), + when the table lags; the contour error is
-the signed shortest distance to the reference path (contour.py).
+the signed shortest distance to the reference path (contour.py). On a flexible axis (the
+two-mass model, plant.py) the actual position is the load side's, the tool's, so every error
+is measured at the tool while the controller reads the motor's encoder.
 
 Units: mm, s and A in what is read and written; SI (m, rad) inside.
 """
@@ -168,6 +170,11 @@ class Simulator:
                    bandwidth_rad_s=self.plant.bandwidth,
                    derivative_filter_rad_s=self.plant.derivative_filter,
                    servo_period_s=self.T)
+        flexible = {n: {"resonance_hz": a.resonance_hz, "damping": a.damping,
+                        "load_share": a.load_share}
+                    for n, a in zip(("x", "y"), self.plant.axes, strict=True) if a.flexible}
+        if flexible:                     # errors at the tool, the encoder on the motor
+            out["flexible_axes"] = flexible
         return out
 
 
