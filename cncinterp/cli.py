@@ -731,6 +731,8 @@ def _file_machine(first, stream, name, machine, machine_file):
 
 def _simulation_summary(s: dict) -> str:
     i, u = s["peak_current_a"], s["peak_voltage_v"]
+    flexible = [f"{a} {f['resonance_hz']:g} Hz, damping {f['damping']:g}, load share "
+                f"{f['load_share']:g}" for a, f in s.get("flexible_axes", {}).items()]
     return "\n".join([
         f"controller    {s['controller']} ({s['controller_description']}), bandwidth "
         f"{s['bandwidth_rad_s']:g} rad/s",
@@ -746,11 +748,8 @@ def _simulation_summary(s: dict) -> str:
         "peak voltage  " + "  ".join(f"{a} {v:.2f} V of {s['voltage_limit_v'][a]:g}"
                                      for a, v in u.items()),
         f"saturated     {s['saturated_samples']} samples (" + ", ".join(
-            f"{a} {v}" for a, v in s["saturated_samples_per_axis"].items()) + ")"] + [
-        "flexible      " + "  ".join(
-            f"{a} {f['resonance_hz']:g} Hz, damping {f['damping']:g}, load share "
-            f"{f['load_share']:g}" for a, f in s["flexible_axes"].items()) +
-        " (errors at the tool)"] * ("flexible_axes" in s))
+            f"{a} {v}" for a, v in s["saturated_samples_per_axis"].items()) + ")"] +
+        ["flexible      " + "  ".join(flexible) + " (errors at the tool)"] * bool(flexible))
 
 
 @main.command()

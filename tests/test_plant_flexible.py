@@ -29,7 +29,7 @@ def _axis(f=60.0, zeta=0.05, share=0.5, viscous=0.0):
 def _torque_step(axis, torque, seconds, period=T):
     """Motor and load angles (rad) at each period from rest under a held torque (N m)."""
     phi, gamma = flexible_model(axis, period)
-    n = int(round(seconds / period))
+    n = round(seconds / period)
     theta, omega, twist, rate = 0.0, 0.0, 0.0, 0.0
     motor, load = np.empty(n + 1), np.empty(n + 1)
     motor[0] = load[0] = 0.0
@@ -40,12 +40,12 @@ def _torque_step(axis, torque, seconds, period=T):
 
 
 def _ringing(axis, torque, seconds):
-    """The load's motion about the rigid body's (torque t^2 / 2J, no friction) and about its
-    static twist: the residual vibration (rad) at each period."""
+    """The load's motion about the centre of mass's (torque t^2 / 2J, no friction) and about
+    its static lag there, (1 - s) times the static twist -torque / (J_m w^2): the residual
+    vibration (rad) at each period."""
     _, load = _torque_step(axis, torque, seconds)
     t = np.arange(len(load)) * T
-    static = -(1.0 - axis.load_share) * torque / ((1.0 - axis.load_share) * axis.inertia
-                                                  * (2 * math.pi * axis.resonance_hz) ** 2)
+    static = -torque / (axis.inertia * (2 * math.pi * axis.resonance_hz) ** 2)
     return load - torque * t ** 2 / (2 * axis.inertia) - static
 
 
