@@ -176,3 +176,13 @@ def test_flexible_axes_show_in_the_summary_and_only_there():
     assert summary["flexible_axes"] == {"x": flex}
     _, rigid = simulate(plant_from_dict({}, T), "tff-csc-pid", ref)
     assert "flexible_axes" not in rigid
+
+
+def test_the_sample_machine_is_flexible_with_jerk_limits():
+    """samples/table_flexible.toml (the benchmark's): X and Y flexible, jmax on every axis."""
+    from cncinterp.config import load_machine
+    from cncinterp.simulate.plant import load_plant
+
+    machine = load_machine(SAMPLES / "table_flexible.toml")
+    assert [a.flexible for a in load_plant(machine).axes] == [True, True]
+    assert list(machine.jmax) == [1e6, 1e6, 5e5]
