@@ -68,6 +68,9 @@ class JerkShape:
     window: int
     period: float
     accel: float = math.inf          # bound (mm/s^2) on the path acceleration, |amax|
+    tight: int = 1                   # amax / (jmax T) ticks: the window where it may do
+    amax: tuple = ()                 # per axis, mm/s^2
+    jmax: tuple = ()                 # per axis, mm/s^3 (inf: none)
 
     @classmethod
     def of(cls, machine):
@@ -78,8 +81,33 @@ class JerkShape:
         need = 2.0 * machine.amax * (1.0 + MARGIN) / machine.jmax     # s, inf-safe: 0 without
         # the quantisation of the sums moves a second difference by 4 UNIT at most
         need = need + 4.0 * UNIT / (machine.jmax * T * T)
+        tight = int(math.ceil(float(np.max(machine.amax / machine.jmax)) / T - 1e-9))
         return cls(max(int(math.ceil(float(np.max(need)) / T)), 1), T,
-                   float(np.sqrt(np.sum(machine.amax * machine.amax))))
+                   float(np.sqrt(np.sum(machine.amax * machine.amax))), max(tight, 1),
+                   tuple(float(a) for a in machine.amax), tuple(float(j) for j in machine.jmax))
+
+    def fits(self, start, counts) -> bool:
+        """Whether the moving average over ``tight`` ticks keeps jmax on the stretch of
+        ``counts`` (int64, UNIT) from and back to rest at ``start`` and ``counts[-1]``: no
+        axis's second difference changes by more than jmax ``tight`` T^3 over ``tight``
+        ticks (exactly, on the integers)."""
+        n, T = self.tight, self.period
+        full = np.vstack([np.repeat(np.asarray(start)[None, :], n + 2, axis=0), counts,
+                          np.repeat(counts[-1:], n + 2, axis=0)])
+        second = np.diff(full, 2, axis=0)
+        change = np.abs(second[n:] - second[:-n])
+        limit = np.asarray(self.jmax) * (n * T * T * T / UNIT)
+        return bool(np.all(change <= limit))
+
+    def keeps_limits(self, start, pos) -> bool:
+        """Whether ticks ``pos`` (m, d) mm from and to rest (at ``start`` and ``pos[-1]``)
+        keep every axis within amax and jmax (their second and third differences)."""
+        T = self.period
+        full = np.vstack([np.repeat(np.asarray(start)[None, :], 3, axis=0), pos,
+                          np.repeat(pos[-1:], 3, axis=0)])
+        acc = np.abs(np.diff(full, 2, axis=0)).max(axis=0) / (T * T)
+        jerk = np.abs(np.diff(full, 3, axis=0)).max(axis=0) / (T * T * T)
+        return bool(np.all(acc <= np.asarray(self.amax)) and np.all(jerk <= np.asarray(self.jmax)))
 
     @property
     def span(self) -> float:
@@ -190,44 +218,20 @@ class JerkShape:
         return 0.5 * speed * self.span * pm.sin(0.5 * theta) > e
 
 
-class JerkFilter:
-    """The moving average over ``shape.window`` servo ticks, streamed: ``push(pos, line)``
-    takes consecutive ticks (m, d) mm and their source lines and returns as many filtered
-    ticks; ``finish()`` returns the N - 1 ticks that finish the average. Each filtered tick
-    carries the line of the newest tick in its window. (The writer adds the ``PAD`` rest
-    ticks at both ends: planner.plan_chunks.)"""
+#: Longest stretch between two rests (ticks) that ``JerkFilter`` holds to choose how to shape
+#: it; a longer one streams through the moving average of ``JerkShape.window``.
+SECTION = 1 << 17
 
-    def __init__(self, shape: JerkShape):
-        self.n = shape.window
-        self.origin = None                 # the first tick (mm): counts are relative to it
-        self.hist = None                   # (n, d) int64 counts of the last n ticks
-        self.line = 0
 
-    def _counts(self, pos):
-        return np.rint((np.asarray(pos, float) - self.origin) / UNIT).astype(np.int64)
+class MovingAverage:
+    """Mean (mm) over ``n`` ticks of position counts (int64, units of UNIT from ``origin``),
+    streamed; ``hist`` (d,) counts of the rest it starts from."""
 
-    def push(self, pos, line):
-        pos = np.asarray(pos, float)
-        if len(pos) == 0:
-            return pos, np.asarray(line, np.int64)
-        if self.origin is None:
-            self.origin = pos[0].copy()
-            self.hist = np.zeros((self.n, pos.shape[1]), np.int64)
-        out = self._average(self._counts(pos))
-        line = np.asarray(line, np.int64)
-        self.line = int(line[-1])
-        return out, line
+    def __init__(self, n, origin, hist):
+        self.n, self.origin = n, origin
+        self.hist = np.repeat(np.asarray(hist, np.int64)[None, :], n, axis=0)
 
-    def finish(self):
-        """The ticks after the last one pushed, up to the first with the average at rest."""
-        if self.origin is None or self.n == 1:
-            return np.zeros((0, 0)), np.zeros(0, np.int64)
-        tail = np.repeat(self.hist[-1:], self.n - 1, axis=0)
-        out = self._average(tail)
-        return out, np.full(len(out), self.line, np.int64)
-
-    def _average(self, counts):
-        """Mean (mm) of each tick's window of n counts, the history before them included."""
+    def push(self, counts):
         n, m = self.n, len(counts)
         full = np.concatenate([self.hist, counts])
         prefix = np.cumsum(full.view(np.uint64), axis=0, dtype=np.uint64)
@@ -235,3 +239,157 @@ class JerkFilter:
         offset = (window - counts.view(np.uint64) * np.uint64(n)).view(np.int64)
         self.hist = full[-n:]
         return self.origin + (counts + offset / n) * UNIT
+
+
+class JerkFilter:
+    """Shapes the servo ticks to the jerk limits, streamed: ``push(pos, line)`` takes
+    consecutive ticks (m, d) mm and their source lines and returns filtered ticks (not as
+    many: a stretch between two rests comes out when it ends); ``finish()`` returns the rest.
+
+    Each stretch of motion between two rests (every rest lasts N + 1 ticks or more:
+    ``JerkShape.items``), up to ``SECTION`` ticks, is shaped by the first of these that
+    applies, each checked exactly before it is used:
+    - a straight stretch becomes the least-time rest-to-rest motion along its line
+      (scurve.SCurve) within the stretch's own peak speed and the axes' amax and jmax;
+    - where no axis's acceleration changes by more than jmax N' T over N' ticks (checked on
+      the integer counts), the moving average over N' = amax / (jmax T) ticks;
+    - else the moving average over N = ``shape.window`` ticks, which needs no check.
+    A longer stretch streams through the last. The N - 1 rest ticks the last would spend on
+    finishing its average are left out after a stretch shaped otherwise, so a rest keeps the
+    length it has after the moving average. A shaped tick carries the line of the newest tick
+    of the plan in its window, or on an S-curve the line of the plan's tick at its position.
+    (The writer adds the ``PAD`` rest ticks at both ends: planner.plan_chunks.)"""
+
+    def __init__(self, shape: JerkShape):
+        self.shape, self.n = shape, shape.window
+        self.origin = None                 # the first tick (mm): counts are relative to it
+        self.prev = self.prev_pos = None   # the last tick's counts and position (mm)
+        self.section = None                # [(counts, pos, line)] of the stretch held
+        self.size = 0
+        self.stream = None                 # the MovingAverage a long stretch streams through
+        self.drop = 0                      # rest ticks still to leave out
+        self.line = 0
+
+    def _counts(self, pos):
+        return np.rint((np.asarray(pos, float) - self.origin) / UNIT).astype(np.int64)
+
+    def push(self, pos, line):
+        pos = np.asarray(pos, float)
+        line = np.asarray(line, np.int64)
+        if len(pos) == 0:
+            return pos, line
+        if self.origin is None:
+            self.origin = pos[0].copy()
+            self.prev, self.prev_pos = np.zeros(pos.shape[1], np.int64), pos[0].copy()
+        counts = self._counts(pos)
+        before = np.vstack([self.prev[None, :], counts[:-1]])
+        still = np.all(counts == before, axis=1)
+        edges = np.flatnonzero(still[1:] != still[:-1]) + 1
+        out = []
+        for a, b in zip([0, *edges.tolist()], [*edges.tolist(), len(pos)], strict=True):
+            if a:                              # the tick before the run
+                self.prev, self.prev_pos = counts[a - 1], pos[a - 1]
+            run = (counts[a:b], pos[a:b], line[a:b])
+            out.extend(self._rest(*run) if still[a] else self._moving(*run))
+        self.prev, self.prev_pos, self.line = counts[-1].copy(), pos[-1].copy(), int(line[-1])
+        return _joined(out, pos.shape[1])
+
+    def finish(self):
+        """What is held, and the end of the moving average."""
+        if self.origin is None:
+            return np.zeros((0, 0)), np.zeros(0, np.int64)
+        d = len(self.prev)
+        if self.section is not None and self.stream is None:
+            return _joined(self._shaped(), d)
+        if self.stream is not None and self.n > 1:
+            tail = np.repeat(self.prev[None, :], self.n - 1, axis=0)
+            return self.stream.push(tail), np.full(self.n - 1, self.line, np.int64)
+        return np.zeros((0, d)), np.zeros(0, np.int64)
+
+    def _moving(self, counts, pos, line):
+        if self.section is None:           # a stretch begins at the rest before it
+            self.section, self.size, self.stream, self.drop = [], 0, None, 0
+            self.start, self.start_pos = self.prev.copy(), self.prev_pos.copy()
+        if self.stream is not None:
+            return [(self.stream.push(counts), line)]
+        self.section.append((counts, pos, line))
+        self.size += len(counts)
+        if self.size <= SECTION:
+            return []
+        self.stream = MovingAverage(self.n, self.origin, self.start)
+        held, self.section = self.section, []
+        return [(self.stream.push(c), ln) for c, _, ln in held]
+
+    def _rest(self, counts, pos, line):
+        out = []
+        if self.section is not None:
+            if self.stream is not None:    # a long stretch: its average ends in the rest
+                self.section = None
+            else:
+                out = self._shaped()
+                self.drop = self.n - 1
+        if self.stream is not None:
+            return out + [(self.stream.push(counts), line)]
+        skip = min(self.drop, len(counts))
+        self.drop -= skip
+        if skip < len(counts):
+            here = self.origin + counts[skip:] * UNIT
+            out.append((here, line[skip:]))
+        return out
+
+    def _shaped(self):
+        """The held stretch, shaped (see the class), with the end of its average."""
+        counts = np.vstack([c for c, _, _ in self.section])
+        pos = np.vstack([p for _, p, _ in self.section])
+        line = np.concatenate([ln for _, _, ln in self.section])
+        self.section = None
+        curve = straight_motion(self.shape, self.start_pos, pos, line)
+        if curve is not None:
+            return [curve]
+        n = self.shape.tight if self.shape.fits(self.start, counts) else self.n
+        avg = MovingAverage(n, self.origin, self.start)
+        shaped = avg.push(np.vstack([counts, np.repeat(counts[-1:], n - 1, axis=0)]))
+        return [(shaped, np.concatenate([line, np.full(n - 1, line[-1])]))]
+
+
+def _joined(parts, d):
+    """The (pos, line) pairs ``parts`` as one pair."""
+    if not parts:
+        return np.zeros((0, d)), np.zeros(0, np.int64)
+    return np.vstack([p for p, _ in parts]), np.concatenate([ln for _, ln in parts])
+
+
+def straight_motion(shape, start, pos, line):
+    """The least-time rest-to-rest motion from ``start`` through the ticks ``pos`` (m, d) mm,
+    when they lie on the line from ``start`` to ``pos[-1]`` and go one way: (ticks, lines),
+    checked against the limits; else None."""
+    from .scurve import SCurve
+
+    chord = pos[-1] - start
+    length = float(np.sqrt(np.sum(chord * chord)))
+    if length <= 0.0:
+        return None
+    u = chord / length
+    rel = pos - start
+    along = np.sum(rel * u, axis=1)
+    off = rel - along[:, None] * u
+    if np.max(np.abs(off)) > 1e-9 or np.any(np.diff(along) < 0.0):
+        return None
+    T = shape.period
+    steps = np.diff(np.concatenate([[0.0], along]))
+    moving = np.abs(u) > 0.0
+    speed = float(np.max(steps)) / T                       # the plan's own peak speed
+    accel = float(np.min(np.asarray(shape.amax)[moving] / np.abs(u[moving]))) * (1.0 - 1e-4)
+    jerk = float(np.min(np.asarray(shape.jmax)[moving] / np.abs(u[moving]))) * (1.0 - 1e-6)
+    if not (math.isfinite(jerk) and speed > 0.0):
+        return None
+    curve = SCurve.rest_to_rest(length, speed, accel, jerk)
+    n = max(int(math.ceil(curve.duration / T - 1e-9)), 1)
+    s = curve.positions(np.arange(1, n + 1) * (curve.duration / n))
+    s[-1] = length
+    out = start + s[:, None] * u
+    out[-1] = pos[-1]
+    if not shape.keeps_limits(start, out):
+        return None
+    at = np.minimum(np.searchsorted(along, s, side="left"), len(line) - 1)
+    return out, line[at]

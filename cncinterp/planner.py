@@ -6,7 +6,8 @@ each block of ticks (output.TrajectoryWriter) and returns the summary; ``plan_ch
 the same as a generator of the written blocks.
 
 A time-only plan (``plan_program(..., time_only=True)``) runs every stage up to the guard and
-replaces the resampler by ``stages.KnotClock`` (the cycle time and sample count exactly).
+replaces the resampler by ``stages.KnotClock`` (the cycle time and sample count exactly); with
+jerk limits it computes the ticks (jerk.JerkFilter shapes them) and writes none.
 """
 
 from __future__ import annotations
@@ -93,11 +94,11 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
         front = Front(lines, machine, tl, options)
     try:
         try:
-            if time_only:
-                _time_only(front.outputs(), machine, stats, writer, tl, envelope, poll, progress,
-                           shape)
-            for pos, line in () if time_only else servo_ticks(front.outputs(), machine, stats,
-                                                           envelope, shape):
+            knots_only = time_only and shape is None   # jerk.JerkFilter needs the ticks
+            if knots_only:
+                _time_only(front.outputs(), machine, stats, writer, tl, envelope, poll, progress)
+            for pos, line in () if knots_only else servo_ticks(front.outputs(), machine, stats,
+                                                            envelope, shape):
                 if poll is not None:
                     poll()
                 if progress is not None:
@@ -107,7 +108,7 @@ def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
                 written = writer.write(pos, line)
                 tl.add(written, line)
                 yield written, line, True
-            if writer.padding and not time_only and writer.j:   # and after the end
+            if writer.padding and writer.j:                # and after the end
                 yield _pad(writer, written[-1], line[-1])
         finally:
             front.close()
@@ -152,8 +153,7 @@ def _polled(items, poll):
         yield item
 
 
-def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, progress=None,
-               jerk=None):
+def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, progress=None):
     """Plan Stage1's ``outputs`` up to the guard with a ``KnotClock`` at the end, feeding
     ``tl`` the knots (and their positions to ``envelope``, an envelope.Envelope), and put the
     clock's figures into ``writer`` (which writes nothing), rounded to its resolution as the
@@ -176,13 +176,8 @@ def _time_only(outputs, machine, stats, writer, tl, envelope=None, poll=None, pr
         return                                   # no motion: _no_motion writes the row
     q = writer.q
     writer.j = clock.samples
-    if jerk is not None:             # the moving average's end and the rest ticks (jerk.py)
-        writer.j += jerk.window - 1 + 2 * writer.padding
-        tl.add_timed(np.zeros((1, machine.n_axes)), np.array([clock.line], np.int64),
-                     np.ones(1), np.array([(jerk.window - 1) * machine.servo_period]))
-    if writer.max_j is not None:     # no samples: the moving average's bound (jerk.py)
-        writer.max_j = clock.max_a * (2.0 / (jerk.span if jerk is not None else
-                                             machine.servo_period))
+    if writer.max_j is not None:     # --no-jerk on a machine with jmax: a bound, no samples
+        writer.max_j = clock.max_a * (2.0 / machine.servo_period)
     writer.start = np.rint(clock.start / q).astype(np.int64) * q
     writer.end = np.rint(clock.end / q).astype(np.int64) * q
     writer.length, writer.max_speed = clock.length, clock.max_speed

@@ -211,11 +211,6 @@ class KnotClock:
         return (self.samples - 1) * self.period
 
     @property
-    def line(self) -> int:
-        """The source line of the last knot pushed."""
-        return self._line
-
-    @property
     def planned(self) -> float:
         """The motion time (s) of the knots pushed so far."""
         return max(self._t_knot, self._t_free)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from cncinterp.config import machine_from_dict, preset
 from cncinterp.front import Front, jerk_shape
 from cncinterp.geometry import Segment
-from cncinterp.jerk import PAD, JerkFilter, JerkShape
+from cncinterp.jerk import PAD, UNIT, JerkFilter, JerkShape, MovingAverage
 from cncinterp.planner import plan_program
 from cncinterp.stages import PlanStats, servo_ticks
 from cncinterp.timeloss import TimeLoss
@@ -35,15 +35,38 @@ def _naive(x, n):
 def test_the_average_is_exact_and_does_not_depend_on_the_blocks(cuts):
     rng = np.random.default_rng(3)
     x = 400.0 + np.cumsum(rng.normal(size=(60, 3)), axis=0)
-    f = JerkFilter(JerkShape(9, 1e-3))
-    parts = [f.push(b, np.arange(len(b)))[0] for b in np.split(x, list(cuts))]
-    parts.append(f.finish()[0])
-    got = np.vstack(parts)
+    origin = x[0].copy()
+    counts = np.rint((x - origin) / UNIT).astype(np.int64)
+    tail = np.repeat(counts[-1:], 8, axis=0)
+    avg = MovingAverage(9, origin, counts[0])
+    got = np.vstack([avg.push(b) for b in np.split(np.vstack([counts, tail]), list(cuts))])
     assert got.shape == (60 + 8, 3)
-    assert np.abs(got - _naive(x, 9)).max() < 1e-12          # counts of 2^-40 mm
-    whole = JerkFilter(JerkShape(9, 1e-3))
-    same = np.vstack([whole.push(x, np.arange(60))[0], whole.finish()[0]])
-    assert np.array_equal(got, same)
+    assert np.abs(got[1:] - _naive(x, 9)[1:]).max() < 1e-12      # counts of 2^-40 mm
+    whole = MovingAverage(9, origin, counts[0]).push(np.vstack([counts, tail]))
+    assert np.array_equal(got, whole)
+
+
+@pytest.mark.parametrize("cuts", [(), (1,), (500, 501, 2000), (1200, 1300)])
+def test_the_shaped_ticks_do_not_depend_on_the_blocks(cuts):
+    m = preset("router1k-jerk")
+    pos, line = _base_ticks("G1 X5 Y1 F3000\nG1 X7\nG2 X9 Y3 I0 J2\nG4 P0.05\nG1 X0 Y0\nM2", m)
+    shape = JerkShape.of(m)
+    f = JerkFilter(shape)
+    parts = [f.push(b, ln) for b, ln in zip(np.split(pos, list(cuts)), np.split(line, list(cuts)))]
+    parts.append(f.finish())
+    got = np.vstack([p for p, _ in parts])
+    one = JerkFilter(shape)
+    a, b = one.push(pos, line), one.finish()
+    assert np.array_equal(got, np.vstack([a[0], b[0]]))
+    check_jerk(np.vstack([np.repeat(got[:1], PAD, axis=0), got,
+                          np.repeat(got[-1:], PAD, axis=0)]), m, allowance=1e-6)
+
+
+def test_a_straight_move_between_rests_is_the_least_time_s_curve():
+    m = preset("table5.1-xyz-jerk")
+    summary, _, pos = _written("G1 X2.5 F7200\nM2", m)
+    assert summary["cycle_time_s"] == pytest.approx(0.05, abs=m.servo_period)   # Ruckig 50.00
+    check_jerk(pos, m)
 
 
 def test_the_window_covers_twice_amax_over_jmax_on_the_tightest_axis():
@@ -54,6 +77,16 @@ def test_the_window_covers_twice_amax_over_jmax_on_the_tightest_axis():
     assert shape.window == 51                 # 2 * 500 / 2e4 = 50 ms, and the rounding room
     assert JerkShape.of(preset("router1k")) is None
     assert jerk_shape(m, {"jerk": False}) is None
+
+
+def _base_ticks(text, machine):
+    """The jerk-free plan's ticks (pos mm, line) of ``text``, with the rests jerk.py adds."""
+    options = {"tolerance": 0.0, "smoother": "adaptive", "corner_tol": 5e-4,
+               "program_dir": None, "subroutine_path": (), "block_delete": False,
+               "exact": False, "feed_override": 1.0, "jerk": True}
+    front = Front(lines_of(text), machine, TimeLoss(machine), options)
+    blocks = list(servo_ticks(front.outputs(), machine, PlanStats(), None, None))
+    return np.vstack([p for p, _ in blocks]), np.concatenate([ln for _, ln in blocks])
 
 
 def _unrounded(text, machine, tolerance=0.0):
