@@ -49,6 +49,11 @@ class TrajectoryInfo:
     vmax: np.ndarray
     amax: np.ndarray
     resolution: float
+    jmax: np.ndarray = None          # mm/s^3 per axis (inf: none), from ``jmax=`` if given
+
+    @property
+    def jerk_limited(self) -> bool:
+        return self.jmax is not None and bool(np.any(np.isfinite(self.jmax)))
 
     def disagreements(self, machine) -> list:
         """What ``machine`` says otherwise, as phrases ("servo period 4e-05 s, not 0.001 s")."""
@@ -81,18 +86,22 @@ def read_metadata(lines):
 
 
 def parse_metadata(line: bytes) -> TrajectoryInfo:
-    """The ``TrajectoryInfo`` of a ``# key=value ...`` line (keys beyond the five ignored)."""
+    """The ``TrajectoryInfo`` of a ``# key=value ...`` line (keys beyond the five and
+    ``jmax`` ignored)."""
     pairs = dict(p.split("=", 1) for p in line.decode("ascii", "replace").lstrip("#").split()
                  if "=" in p)
     try:
         axes = tuple(pairs["axes"].split(","))
         vmax, amax = (np.array([float(v) for v in pairs[k].split(",")]) for k in ("vmax", "amax"))
+        jmax = np.array([float(v) for v in pairs["jmax"].split(",")]) if "jmax" in pairs \
+            else None
         info = TrajectoryInfo(float(pairs["servo_period"]), axes, vmax, amax,
-                              float(pairs["resolution"]))
+                              float(pairs["resolution"]), jmax)
     except (KeyError, ValueError) as exc:
         raise TrajectoryFormatError(2, f"the # line needs servo_period, axes, vmax, amax and "
                                        f"resolution as key=value ({exc})") from None
-    if len(vmax) != len(axes) or len(amax) != len(axes) or not info.servo_period > 0:
+    if len(vmax) != len(axes) or len(amax) != len(axes) or not info.servo_period > 0 or \
+            (jmax is not None and len(jmax) != len(axes)):
         raise TrajectoryFormatError(2, "the # line's vmax and amax need one value per axis, "
                                        "and its servo period must be positive")
     return info
