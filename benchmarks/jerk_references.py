@@ -158,8 +158,12 @@ def jerk_note(summary) -> str:
         return NO_JERK
     frac = summary.get("jerk_fraction_of_limit")
     if isinstance(frac, dict) and frac:
-        worst = max(frac.values())
-        return f"peak jerk {worst:.6f} of jmax" + (" OVER THE LIMIT" if worst > 1 + 1e-9 else "")
+        worst = max(v for v in frac.values() if v is not None)
+        limits = [v for v in summary.get("jmax_mm_s3", {}).values() if v]
+        room = summary.get("jerk_rounding_mm_s3", 0.0) / min(limits) if limits else 0.0
+        return f"peak jerk {worst:.6f} of jmax" + (
+            f" OVER THE LIMIT (+ {room:.4f} for the CSV's rounding)" if worst > 1 + room + 1e-9
+            else (f" (within the CSV's rounding, {room:.4f})" if worst > 1 else ""))
     return "summary reports " + ", ".join(keys)
 
 

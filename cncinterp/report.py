@@ -386,9 +386,13 @@ def _estimate_html(e) -> list:
 def _machine_rows(data):
     m = data.machine
     rows = [["servo period", f"{m.servo_period:g} s ({1 / m.servo_period:g} Hz)"]]
+    peak = data.summary.get("max_jerk_mm_s3", {})
     for i, a in enumerate(m.axes):
+        jerk = "" if not np.isfinite(m.jmax[i]) else f", jmax {m.jmax[i]:g} mm/s^3"
+        if a in peak:
+            jerk += f" (peak jerk {peak[a]:.4g} mm/s^3)"
         rows.append([f"axis {a}", f"vmax {m.vmax[i]:g} mm/s, amax {m.amax[i]:g} mm/s^2, "
-                                  f"rapid {m.rapid[i]:g} mm/s"])
+                                  f"rapid {m.rapid[i]:g} mm/s{jerk}"])
     rows += [[k, v] for k, v in data.options.items()]
     return rows
 

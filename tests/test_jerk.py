@@ -184,3 +184,19 @@ def test_random_programs_at_1ms_keep_jmax_and_every_guarantee(text, tol):
 @given(program(), st.sampled_from([0.0, 0.05]))
 def test_random_programs_at_40us_keep_jmax_and_every_guarantee(text, tol):
     _check(text, preset("table5.1-xyz-jerk"), tol)
+
+
+def test_the_report_and_the_summary_give_the_peak_jerk(tmp_path):
+    from click.testing import CliRunner
+
+    from cncinterp.cli import main
+
+    prog = tmp_path / "p.nc"
+    prog.write_text("G1 X3 Y1 F3000\nG1 X0\nM2\n")
+    out = tmp_path / "r.html"
+    res = CliRunner().invoke(main, ["report", str(prog), "--preset", "router1k-jerk", "-o",
+                                    str(out)])
+    assert res.exit_code == 0, res.output
+    assert "jmax 100000 mm/s^3 (peak jerk" in out.read_text()
+    res = CliRunner().invoke(main, ["plan", str(prog), "--preset", "router1k-jerk", "--time-only"])
+    assert res.exit_code == 0 and "max |j|" in res.output

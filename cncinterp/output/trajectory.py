@@ -168,6 +168,8 @@ class TrajectoryWriter:
                 for a, j, lim in zip(names, self.max_j, limits, strict=False)}
             out["jmax_mm_s3"] = {a: (float(lim) if np.isfinite(lim) else None)
                                  for a, lim in zip(names, limits, strict=False)}
+            # what rounding the positions to q allows a third difference beyond jmax
+            out["jerk_rounding_mm_s3"] = 4.0 * self.q / (self.period * self.period * self.period)
         out.update(extra)
         return out
 
