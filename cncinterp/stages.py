@@ -362,7 +362,9 @@ def servo_ticks(outputs, machine, stats, envelope=None, jerk=None):
             if average is None:
                 yield ticks.pos, ticks.line
             else:
-                yield average.push(ticks.pos, ticks.line)
+                pos, line = average.push(ticks.pos, ticks.line)
+                if len(pos):                  # it holds a stretch until the stretch ends
+                    yield pos, line
     if average is not None:
         pos, line = average.finish()
         if len(pos):
