@@ -5,6 +5,7 @@ text's own thread (output.rows.RowStream).
     python benchmarks/memory.py            # the table below; --all adds the big arc's full plans
     python benchmarks/memory.py --quick    # G1 X100 F1 and the quarter circle only
     python benchmarks/memory.py --signals  # seconds from SIGTERM / SIGINT to the exit
+    python benchmarks/memory.py --dwell    # G4 P10, P1000, P100000 between two moves
 
 Each run is a fresh subprocess with the kernels compiled (CNCINTERP_KERNELS=compiled, after a
 warm-up that fills numba's cache), under an address-space limit (4 GB) and a timeout, so that
@@ -14,6 +15,11 @@ thread's, which the CLI turns off on a busy machine: that one calls planner.plan
 with text_thread=True. The long moves run on the router1k preset (1 kHz, F in mm/min);
 hsm_pocket runs on router1k too, the reference of each mode. Trajectories go to a temporary
 folder (the big arc's to /dev/null: 188 M rows, some 20 GB of CSV).
+
+``--dwell`` plans a dwell of P s between two short moves (``DWELL``, P ticks per ms on
+router1k), before the first move and at the end, for P in ``DWELL_P``: peak RSS and wall time
+of the CSV written to /dev/null (P100000 is 1e8 rows) and of ``--time-only``, one process.
+Memory must stay flat and the time grow linearly with P: wall s per million rows at rest.
 """
 
 from __future__ import annotations
@@ -43,6 +49,11 @@ PROGRAMS = {
     "big arc": "g21\nf1\ng0x0y0z0\ng2 x2000 i[0.9995 * 1000]\nm2\n",
 }
 MODES = ("1 process", "2 processes", "time-only", "parquet", "CSV thread")
+#: Where the dwell sits -> program text, P s in {p}
+DWELL = {"between moves": "G1 X1 F600\nG4 P{p}\nG1 X2\nM2\n",
+         "before the first": "G4 P{p}\nG1 X1 F600\nM2\n",
+         "at the end": "G1 X1 F600\nG4 P{p}\nM2\n"}
+DWELL_P = (10, 1000, 100000)
 
 THREAD = r"""
 import sys
@@ -134,9 +145,37 @@ def signals_table():
             print(f"{mode:14s}" + "   ".join(cells), flush=True)
 
 
+def dwell_table():
+    """Print peak RSS and wall time of each DWELL program for each P of DWELL_P, the CSV
+    written to /dev/null and --time-only, one process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        program = os.path.join(tmp, "dwell.nc")
+        Path(program).write_text(DWELL["between moves"].format(p=1))
+        peak_rss(program, "1 process", os.devnull)         # warm-up: numba's cache
+        print(f"peak RSS (MB) and wall s of `cncinterp plan --preset {PRESET} --processes 1` "
+              "with a dwell of P s (P/1000 M rows at rest); in brackets, wall s per M rows "
+              f"more than P{DWELL_P[0]}'s")
+        print(f"{'dwell':18s}{'P':>8s}{'CSV to /dev/null':>30s}{'--time-only':>22s}")
+        for where, text in DWELL.items():
+            first = {}
+            for p in DWELL_P:
+                Path(program).write_text(text.format(p=p))
+                cells = []
+                for mode in ("1 process", "time-only"):
+                    rss, wall, code = peak_rss(program, mode, os.devnull)
+                    first.setdefault(mode, (p, wall))
+                    p0, wall0 = first[mode]
+                    per = f" ({(wall - wall0) / ((p - p0) / 1000.0):.3f})" if p > p0 else ""
+                    cells.append(f"{rss:.0f} MB {wall:.1f} s{per}" if code == 0 else
+                                 f"exit {code} ({wall:.0f} s)")
+                print(f"{where:18s}{p:>8d}{cells[0]:>30s}{cells[1]:>22s}", flush=True)
+
+
 def main(argv):
     if "--signals" in argv:
         return signals_table()
+    if "--dwell" in argv:
+        return dwell_table()
     quick, full = "--quick" in argv, "--all" in argv
     names = ["hsm_pocket", "G1 X100 F1", "G2 X50 Y50 I50 J0 F1"]
     if not quick:

@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from . import interpolate
 from .feedrate import ramp_widths, window
 from .geometry import Line, closed_parabola, parabola_points, segment_rows
 from .jit import kernel
@@ -582,7 +583,10 @@ class ServoResampler:
     guard and returns the records.Ticks it can now compute, or None; ``finish()`` returns
     the last ticks, up to the first at or after the end. ``start_pos`` (d,) mm is the
     position before the first increment; ``lead_hold`` seconds of rest come first (a G4
-    before any motion).
+    before any motion). Where a push or the finish knows more than
+    ``interpolate.LONG_SEGMENT`` ticks (a long dwell, a [times] rest, the lead hold) it
+    returns the first ``interpolate.CHUNK`` of them and ``more()`` the next piece each, then
+    None: call it until None before the next push, as the stages do.
     """
 
     def __init__(self, period, start_pos, lead_hold=0.0):
@@ -598,6 +602,7 @@ class ServoResampler:
         #                                                               next start ramp may begin
         self._t_knot = 0.0               # moving: time of the knot before the next increment
         self._line = 0
+        self._rest: _TickRows | None = None  # the ticks known but not returned yet
 
     @property
     def ticks(self) -> int:
@@ -605,6 +610,7 @@ class ServoResampler:
         return self._next_j
 
     def push(self, timed: Timed | None) -> Ticks | None:
+        self._drained()
         items = Timed.concat([self._pending, timed])
         self._pending = None
         if items is None or len(items) == 0:
@@ -617,7 +623,22 @@ class ServoResampler:
                 return None
         return self._ramps(items, final=False)
 
+    def more(self) -> Ticks | None:
+        """The next piece of the ticks the last push or finish knew (at most
+        ``interpolate.CHUNK``), or None when all are out."""
+        if self._rest is None:
+            return None
+        ticks = self._rest.piece()
+        if self._rest.done:
+            self._rest = None
+        return ticks
+
+    def _drained(self):
+        if self._rest is not None:
+            raise RuntimeError("ServoResampler: call more() until None before the next push")
+
     def finish(self) -> Ticks | None:
+        self._drained()
         items, self._pending = self._pending, None
         if items is not None and len(items):
             return self._ramps(items, final=True)
@@ -654,7 +675,6 @@ class ServoResampler:
     def _ramps(self, it: Timed, final):
         period = self.period
         dt, inc = it.dt, it.inc
-        n = len(dt)
         rest, hold = inc.rest_after, inc.hold
         ramps, t_start, t_end, width_start, width_end, x_start, w = self._ramp_table(it)
         centre, width, x_c, v0, v1 = ramps
@@ -667,11 +687,6 @@ class ServoResampler:
         else:
             t_free = None
             j_end = int(np.ceil((t_end[-1] - 0.5 * width_end[-1]) / period)) - 1
-        js = np.arange(self._next_j, j_end + 1)
-        tau = js * period
-        r = _rank(r_start, tau) - 1
-        before = r < 0
-        pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1)
         # The line of the increment being traversed at each tick (before the first one
         # starts, the line of the motion that came before); after a stop, that of the
         # increment that stopped, until the next start ramp begins: its ramp to rest and the
@@ -681,12 +696,11 @@ class ServoResampler:
         if len(stops):
             edges = t_end.copy()
             edges[stops] = t_start[stops + 1] - 0.5 * width_start[stops + 1]
-        lines = inc.line[np.minimum(_rank(edges, tau), n - 1)]
-        if self._next_j and before.any():
-            lines[before & (tau < t_start[0] - 0.5 * width_start[0])] = self._line
+        before = (t_start[0] - 0.5 * width_start[0], self._line if self._next_j else None)
+        rows = _TickRows((centre, r_start, width, x_c, v0, v1), edges, inc.line, before,
+                         self._next_j, j_end, period)
         # State for the next chunk.
-        if len(js):
-            self._next_j = int(js[-1]) + 1
+        self._next_j = max(self._next_j, j_end + 1)
         self._x_prev = inc.pos[-1].copy()
         self._w_prev = w[-1].copy()
         self._dt_prev = dt[-1]
@@ -696,7 +710,49 @@ class ServoResampler:
         if t_free is not None:
             self._t_free = t_free
         self._line = int(inc.line[-1])
+        ticks = rows.piece()
+        self._rest = None if rows.done else rows
+        return ticks
+
+
+class _TickRows:
+    """The ticks ``j0`` .. ``j_end`` of one ServoResampler._ramps call (at t = j * ``period``
+    s), in pieces: all at once up to ``interpolate.LONG_SEGMENT`` of them, else
+    ``interpolate.CHUNK`` per ``piece()``, each tick's values the same either way. ``ramps``
+    is the call's ramp table (centre s, start s, width s, position mm, velocities before and
+    after mm/s); tick j is on increment ``rank(edges, t)`` (its ``line``), but before
+    ``before`` = (time s, line) that of the motion before (line None: the increment's)."""
+
+    def __init__(self, ramps, edges, line, before, j0, j_end, period):
+        self.ramps, self.edges, self.line, self.before = ramps, edges, line, before
+        self.j, self.j_end, self.period = j0, j_end, period
+        self.whole = j_end + 1 - j0 <= interpolate.LONG_SEGMENT
+
+    @property
+    def done(self) -> bool:
+        return self.j > self.j_end
+
+    def piece(self) -> Ticks:
+        """The next ticks: all of them if few (merged ranks, ``_rank``), else a chunk."""
+        last = self.j_end if self.whole else min(self.j_end, self.j + interpolate.CHUNK - 1)
+        tau = np.arange(self.j, last + 1) * self.period
+        self.j = max(self.j, last + 1)
+        rank = _rank if self.whole else _searched_rank      # the same counts
+        centre, r_start, width, x_c, v0, v1 = self.ramps
+        r = rank(r_start, tau) - 1
+        pos = _ramp_positions(tau, r, centre, r_start, width, x_c, v0, v1)
+        lines = self.line[np.minimum(rank(self.edges, tau), len(self.line) - 1)]
+        t_before, line_before = self.before
+        before = r < 0
+        if line_before is not None and before.any():
+            lines[before & (tau < t_before)] = line_before
         return Ticks(pos, lines)
+
+
+def _searched_rank(edges, keys):
+    """``_rank(edges, keys)`` by bisection, for a few keys among many edges: how many of
+    ``edges`` are at or before each key (np.searchsorted, as _rank where edges decrease)."""
+    return np.searchsorted(edges, keys, side="right")
 
 
 def _ramp_rows_numpy(dx, pos, dt, dt_last, kind, rest, hold, start_rest, x_prev, w_prev,

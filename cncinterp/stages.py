@@ -126,9 +126,10 @@ def stage1_outputs(records, machine):
 
 class ServoStages:
     """The stages after Stage1 in a row: the time law, the servo-rate guard (feedrate stage
-    2) and the servo resampler. ``push(x)`` takes each Stage1 output and returns the list of
-    records.Ticks now known (``time_only``: of KnotSpans, from a KnotClock in the
-    resampler's place). ``stats`` counts as it goes."""
+    2) and the servo resampler. ``push(x)`` takes each Stage1 output and returns an iterable
+    of the records.Ticks now known (``time_only``: of KnotSpans, from a KnotClock in the
+    resampler's place), made as they are taken: take them all before the next push.
+    ``stats`` counts as it goes."""
 
     def __init__(self, machine, stats: PlanStats | None = None, time_only: bool = False):
         self.time_only = time_only
@@ -156,22 +157,31 @@ class ServoStages:
             return out
         return self._servo(x, final=False)
 
-    def _servo(self, timed, final) -> list:
+    def _servo(self, timed, final):
         servo = self.timelaw.push(timed)
         guarded = [self.stage2.push(servo) if servo is not None else None]
         if servo is not None:
             self.stats.servo_increments += len(servo)
         if final:
             guarded.append(self.stage2.finish())
-        out = []
+        guarded = [g for g in guarded if g is not None]
         for g in guarded:
-            if g is None:
-                continue
             self.stats.guard_raised += int(np.sum(g.dt > g.dt_min * (1 + 1e-9)))
-            out.append(self.resampler.push(g))
+        return self._resampled(guarded, final)
+
+    def _resampled(self, guarded, final):
+        """The resampler's records of ``guarded`` (and its last, ``final``), made as they
+        are taken: a long dwell's ticks come in pieces (ServoResampler.more)."""
+        for g in guarded:
+            yield from self._pieces(self.resampler.push(g))
         if final:
-            out.append(self.resampler.finish())
-        return [t for t in out if t is not None]
+            yield from self._pieces(self.resampler.finish())
+
+    def _pieces(self, first):
+        if first is not None:
+            yield first
+        while (piece := self.resampler.more()) is not None:
+            yield piece
 
 
 class KnotClock:
@@ -280,6 +290,9 @@ class KnotClock:
         self._w_prev, self._dt_prev = w[-1].copy(), float(dt[-1])
         self._kind_prev = int(inc.kind[-1])
         self.end = inc.pos[-1].copy()
+
+    def more(self):
+        """Nothing (None): a push's spans come whole (ServoResampler.more's counterpart)."""
 
     def finish(self):
         """The rest after the end up to the last tick (s), as a zero increment."""

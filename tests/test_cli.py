@@ -320,17 +320,20 @@ def test_tool_table_feeds_g41_d_and_wins_with_a_note(tmp_path):
 
 @pytest.mark.parametrize("processes", ["1", "2"])
 @pytest.mark.parametrize("sig_code", [("SIGTERM", 143), ("SIGINT", 130)])
+@pytest.mark.parametrize("program", ["G1 X100 F1\nM2\n", "G1 X1 F600\nG4 P100000\nM2\n"],
+                         ids=["slow move", "long dwell"])
 def test_a_signal_inside_a_long_move_stops_the_plan_within_a_second(tmp_path, processes,
-                                                                    sig_code):
-    """One slow move of 6000 s (6 M servo ticks, planned in pieces): the signal, sent once
-    the rows are being written, ends the plan within 1 s in either process layout, with the
-    shell's exit code, no temporary file and the previous output as it was."""
+                                                                    sig_code, program):
+    """One slow move of 6000 s (6 M servo ticks, planned in pieces), or a dwell of 1e5 s
+    (1e8 ticks at rest, written in pieces): the signal, sent once the rows are being
+    written, ends the plan within 1 s in either process layout, with the shell's exit code,
+    no temporary file and the previous output as it was."""
     import signal
     import time
 
     sig, code = getattr(signal, sig_code[0]), sig_code[1]
     prog = tmp_path / "slow.nc"
-    prog.write_text("G1 X100 F1\nM2\n")
+    prog.write_text(program)
     out = tmp_path / "t.csv"
     out.write_bytes(b"previous output\n")
     proc = subprocess.Popen([sys.executable, "-m", "cncinterp.cli", "plan", str(prog), "-o",

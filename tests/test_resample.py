@@ -94,14 +94,21 @@ def resample(f, chunk):
     return np.concatenate([t.pos for t in out if t is not None])
 
 
-@pytest.mark.parametrize("chunk", [1, 5, 64])
-def test_resampler_chunks_exact_knots_and_limits(chunk):
-    rng = np.random.default_rng(3)
+def two_stops(seed, hold):
+    """300 random guarded servo increments with stops after the 150th (a dwell of ``hold``
+    s) and the last."""
+    rng = np.random.default_rng(seed)
     dx = rng.normal(0, 2e-3, size=(300, 2))
     rest = np.zeros(300, bool)
     rest[[149, 299]] = True
     f = guarded(dx, np.full(300, 4e-5), rest)
-    f.inc.hold[149] = 1e-3
+    f.inc.hold[149] = hold
+    return f
+
+
+@pytest.mark.parametrize("chunk", [1, 5, 64])
+def test_resampler_chunks_exact_knots_and_limits(chunk):
+    f = two_stops(3, 1e-3)
     pos = resample(f, chunk)
     assert np.allclose(pos, resample(f, len(f)), atol=1e-12, rtol=0)
     assert np.array_equal(pos[-1], f.inc.pos[-1])
@@ -110,6 +117,75 @@ def test_resampler_chunks_exact_knots_and_limits(chunk):
     # the stop in the middle is reached exactly and held for the dwell
     assert np.any(np.all(pos == f.inc.pos[149], axis=1))
     assert np.sum(np.all(pos == f.inc.pos[149], axis=1)) >= 1e-3 / 4e-5
+
+
+def _pieces(f, chunk):
+    """resample's ticks, each push's and the finish's followed by ServoResampler.more until
+    None: the list of records.Ticks."""
+    res = ServoResampler(4e-5, np.zeros(2))
+    out = []
+    for call in [lambda i=i: res.push(f[i:i + chunk]) for i in range(0, len(f), chunk)] + \
+            [res.finish]:
+        out.append(call())
+        while (piece := res.more()) is not None:
+            out.append(piece)
+    return [t for t in out if t is not None]
+
+
+@pytest.mark.parametrize("chunk", [1, 5, 300])
+def test_many_ticks_come_in_pieces_of_the_same_values(monkeypatch, chunk):
+    """Where a push knows more than interpolate.LONG_SEGMENT ticks (here a dwell of 2 ms, 50
+    ticks, in the middle and motion around it), they come out interpolate.CHUNK at a time:
+    the same positions and lines, bit for bit."""
+    import cncinterp.interpolate as interp
+    f = two_stops(5, 2e-3)
+    whole = _pieces(f, chunk)
+    monkeypatch.setattr(interp, "LONG_SEGMENT", 8)
+    monkeypatch.setattr(interp, "CHUNK", 5)
+    parts = _pieces(f, chunk)
+    assert max(len(t) for t in parts) <= 8 and len(parts) > len(whole)
+    for name in ("pos", "line"):
+        assert np.array_equal(np.concatenate([getattr(t, name) for t in parts]),
+                              np.concatenate([getattr(t, name) for t in whole])), name
+    res = ServoResampler(4e-5, np.zeros(2))
+    assert len(res.push(f[:200])) == 5
+    with pytest.raises(RuntimeError, match="more"):    # pieces left: a push would lose them
+        res.push(f[200:])
+
+
+DWELLS = {"between moves": "G1 X1 F600\nG4 P{p}\nG1 X2\nM2",
+          "before the first move": "G4 P{p}\nG1 X1 F600\nM2",
+          "at the end": "G1 X1 F600\nG4 P{p}\nM2",
+          "a [times] pause": "G1 X1 F600\nM0\nG1 X2\nM2"}
+
+
+@pytest.mark.parametrize("where", DWELLS)
+def test_a_long_dwell_is_written_in_pieces_that_do_not_grow_with_it(monkeypatch, where):
+    """A dwell's ticks at rest (a G4, the lead hold, a [times] rest) leave the resampler
+    interpolate.CHUNK at a time once there are over interpolate.LONG_SEGMENT: the written
+    chunks do not grow with the dwell, and the CSV bytes are those of one piece."""
+    import dataclasses
+    import io
+
+    import cncinterp.interpolate as interp
+    from cncinterp.config import preset
+    from cncinterp.planner import plan_program
+
+    from .conftest import lines_of
+
+    def plan(p):
+        machine = dataclasses.replace(preset("router1k"), times={"pause": float(p)})
+        buf, sizes = io.BytesIO(), []
+        plan_program(lines_of(DWELLS[where].format(p=p)), machine, buf, processes=1,
+                     text_thread=False, observer=lambda pos, line: sizes.append(len(pos)))
+        return buf.getvalue(), max(sizes)
+
+    whole = plan(3)                                   # 3000 ticks at rest, at 1 kHz
+    monkeypatch.setattr(interp, "LONG_SEGMENT", 1024)
+    monkeypatch.setattr(interp, "CHUNK", 256)
+    parts, longer = plan(3), plan(12)
+    assert parts[0] == whole[0]
+    assert whole[1] > 3000 and parts[1] <= 1024 and longer[1] <= 1024
 
 
 def test_tick_just_before_a_chunks_first_ramp_is_on_the_incoming_line(xy):
