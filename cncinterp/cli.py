@@ -76,10 +76,9 @@ def _end_now(signum):
     were), a forked front's child killed with it (PR_SET_PDEATHSIG)."""
     if not _end_armed:
         return
-    from .output.atomic import remove_temporary_files
+    from .output.atomic import exit_now
 
-    remove_temporary_files()
-    os._exit(143 if signum == signal.SIGTERM else 130)
+    exit_now(143 if signum == signal.SIGTERM else 130)
 
 
 class _Interruptible:

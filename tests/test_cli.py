@@ -382,3 +382,54 @@ def test_a_signal_where_no_check_comes_ends_the_process_after_the_grace(tmp_path
     assert time.monotonic() - sent < 1.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
     assert out.read_bytes() == b"previous output\n"
+
+
+#: The child of the next test: planted at one of atomic_output's steps (argv[1]: just after
+#: the temporary file's creation, before its replacing the target, before its removal after
+#: an error), the signal timer's exit (cli._end_now) starts in another thread, the step held
+#: 0.3 s.
+_AT_A_STEP = """import os, signal, sys, tempfile, threading, time
+from cncinterp import cli
+from cncinterp.output import atomic
+cli._end_armed.append(True)
+step, out = sys.argv[1:3]
+module, name = {"create": (tempfile, "mkstemp"), "replace": (os, "replace"),
+                "remove": (os, "unlink")}[step]
+real = getattr(module, name)
+def held(*args, **kwargs):
+    done = real(*args, **kwargs) if step == "create" else None     # the file exists now
+    if not held.fired:
+        held.fired = True
+        threading.Thread(target=cli._end_now, args=(signal.SIGTERM,)).start()
+        time.sleep(0.3)
+    return done if step == "create" else real(*args, **kwargs)
+held.fired = False
+setattr(module, name, held)
+try:
+    with atomic.atomic_output(out) as f:
+        f.write(b"new output\\n")
+        if step == "remove":
+            raise RuntimeError("the block fails")
+except RuntimeError:
+    pass
+time.sleep(10)
+"""
+
+
+_OLD, _NEW = b"previous output\n", b"new output\n"
+
+
+@pytest.mark.parametrize("step, left", [("create", (_OLD, _NEW)), ("replace", (_NEW,)),
+                                        ("remove", (_OLD,))])
+def test_the_signal_timers_exit_leaves_no_temporary_file_at_any_step(tmp_path, step, left):
+    """The timer's exit waits for atomic_output's step in hand: a temporary file created but
+    not yet noted, or dropped from the note but not yet put in place or removed, was left
+    behind. The exit code is the signal's; the target is as it was, or whole and new (after
+    the creation, the block may finish before the waiting exit takes the lock)."""
+    out = tmp_path / "t.csv"
+    out.write_bytes(_OLD)
+    proc = subprocess.run([sys.executable, "-c", _AT_A_STEP, step, str(out)], timeout=60,
+                          check=False)
+    assert proc.returncode == 143
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+    assert out.read_bytes() in left

@@ -9,23 +9,31 @@ from __future__ import annotations
 import os
 import signal
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
 #: The temporary files being written now, as (pid, path): what a process that must end at
-#: once removes (``remove_temporary_files``).
+#: once removes (``exit_now``).
 _WRITING: set = set()
+#: Held while a temporary file is created and noted in _WRITING, put in place or removed and
+#: dropped from it, and by ``exit_now`` until the process ends: an exit from another thread
+#: (the CLI's signal timer) never falls between a file and its note.
+_LOCK = threading.Lock()
 
 
-def remove_temporary_files():
-    """Remove the temporary files this process is writing (for an exit that skips the
-    ``atomic_output`` blocks, os._exit on a signal); the targets stay as they were."""
+def exit_now(code: int):
+    """End the process at once (os._exit, skipping the ``atomic_output`` blocks) with exit
+    ``code``, the temporary files it is writing removed first and the targets as they were;
+    no temporary file is created, put in place or removed meanwhile."""
+    _LOCK.acquire()
     for pid, tmp in list(_WRITING):
         if pid == os.getpid():
             try:
                 os.unlink(tmp)
             except OSError:
                 pass
+    os._exit(code)
 
 
 @contextmanager
@@ -46,14 +54,15 @@ def atomic_output(path: str | Path):
     held = {signal.SIGINT, signal.SIGTERM}
     masked = hasattr(signal, "pthread_sigmask")
     old = signal.pthread_sigmask(signal.SIG_BLOCK, held) if masked else None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except BaseException:
-        if masked:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
-        raise
-    entry = (os.getpid(), tmp)
-    _WRITING.add(entry)
+    with _LOCK:
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        except BaseException:
+            if masked:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            raise
+        entry = (os.getpid(), tmp)
+        _WRITING.add(entry)
     try:
         if masked:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
@@ -62,12 +71,14 @@ def atomic_output(path: str | Path):
         os.chmod(tmp, 0o666 & ~umask)  # the mode an ordinary new file gets, not mkstemp's 0600
         with os.fdopen(fd, "wb", buffering=1 << 20) as f:
             yield f
-        _WRITING.discard(entry)
-        os.replace(tmp, path)
+        with _LOCK:
+            os.replace(tmp, path)
+            _WRITING.discard(entry)
     except BaseException:
-        _WRITING.discard(entry)
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        with _LOCK:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+            _WRITING.discard(entry)
         raise
