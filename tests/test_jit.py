@@ -136,18 +136,34 @@ def test_a_call_that_runs_over_the_budget_is_redone_compiled(fresh_state, monkey
     assert np.array_equal(out, 1.0 + np.cumsum(x)) and total == np.cumsum(x)[-1]
 
 
+#: CPU s of numba's start-up (its import and tables, jit._load_numba) on the machine where
+#: jit.BUDGET_S was chosen, as jit.py's docstring gives it: the budget is that share of it.
+NUMBA_START_S = 0.25
+
+
 def test_a_short_program_plans_without_numba_or_scipy(tmp_path):
-    """The start-up the Python phase saves: numba and scipy.linalg are never imported."""
+    """The start-up the Python phase saves: numba and scipy.linalg are never imported, and a
+    one-line program's Python phase costs less than the share ``BUDGET_S / NUMBA_START_S``
+    of numba's start-up, both measured in one process here, so the machine's speed and load
+    (and CI's masked SIMD loops) cancel; in absolute CPU time that phase needs 0.09-0.20 s
+    on a loaded 2-CPU machine, about BUDGET_S, the ratio 0.15-0.29. In the plan the budget
+    is raised, so that only the plan's own imports count, not when its phase ends."""
     prog = tmp_path / "one.nc"
     prog.write_text("G21 G90\nG1 X1 F600\nM2\n")
-    child = ("import sys\nfrom cncinterp.cli import main\n"
+    child = ("import json, sys, time\nfrom cncinterp import jit\nfrom cncinterp.cli import main\n"
+             "jit.BUDGET_S = 60.0\n"
              f"try:\n    main(['plan', {str(prog)!r}, '-o', {str(tmp_path / 'o.csv')!r}, '-q'])\n"
              "except SystemExit as exc:\n    assert exc.code == 0, exc.code\n"
-             "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy'}))\n")
+             "seen = sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy'})\n"
+             "python, compiled = jit._State.spent, jit.compiled()\n"
+             "t0 = time.process_time()\njit._State.compiled = True\njit.load_numba()\n"
+             "print(json.dumps([seen, compiled, python, time.process_time() - t0]))\n")
     r = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True,
                        check=True, env={**os.environ, "CNCINTERP_KERNELS": ""})
-    assert r.stdout.strip() == "[]"
+    seen, compiled, python, start_up = json.loads(r.stdout)
+    assert seen == [] and not compiled and python > 0.0
     assert (tmp_path / "o.csv").read_text().count("\n") > 2000
+    assert python < jit.BUDGET_S / NUMBA_START_S * start_up, (python, start_up)
 
 
 def test_preload_loads_the_kernels_python_calls_and_not_those_kernels_call():
