@@ -18,8 +18,9 @@ folder (the big arc's to /dev/null: 188 M rows, some 20 GB of CSV).
 
 ``--dwell`` plans a dwell of P s between two short moves (``DWELL``, P ticks per ms on
 router1k), before the first move and at the end, for P in ``DWELL_P``: peak RSS and wall time
-of the CSV written to /dev/null (P100000 is 1e8 rows) and of ``--time-only``, one process.
-Memory must stay flat and the time grow linearly with P: wall s per million rows at rest.
+of the CSV written to /dev/null (P100000 is 1e8 rows) and of ``--time-only``, one process,
+after hsm_pocket's in the same modes (the bound's reference). Memory must stay flat and the
+time grow linearly with P: wall s per million rows at rest.
 """
 
 from __future__ import annotations
@@ -156,6 +157,10 @@ def dwell_table():
               "with a dwell of P s (P/1000 M rows at rest); in brackets, wall s per M rows "
               f"more than P{DWELL_P[0]}'s")
         print(f"{'dwell':18s}{'P':>8s}{'CSV to /dev/null':>30s}{'--time-only':>22s}")
+        ref = [peak_rss(str(ROOT / "samples" / "hsm_pocket.nc"), mode, os.devnull)
+               for mode in ("1 process", "time-only")]
+        print(f"{'hsm_pocket (ref.)':18s}{'':8s}" + "".join(
+            f"{f'{rss:.0f} MB {wall:.1f} s':>{w}s}" for (rss, wall, _), w in zip(ref, (30, 22))))
         for where, text in DWELL.items():
             first = {}
             for p in DWELL_P:
