@@ -121,7 +121,8 @@ def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
     key = None
     for item in items:
         q = None if isinstance(item, Stop) else _member(item, tolerance_mm)
-        this = None if q is None else (q, _tolerance(item, tolerance_mm), item.feed)
+        this = None if q is None else (q, _tolerance(item, tolerance_mm), item.feed,
+                                       item.jerk)
         if run and (this != key or len(run) >= MAX_RUN or
                     run[-1].end.tolist() != item.start.tolist()):   # np.array_equal's test
             yield from _smoothed(run, key, report, amax)
@@ -141,7 +142,7 @@ def _smoothed(run, key, report, amax):
     is smoothed from ``MIN_RUN`` moves on."""
     if len(run) < MIN_RUN:
         return run
-    q, tol, feed = key
+    q, tol, feed, jerk = key
     vertices = np.vstack([run[0].start] + [seg.end for seg in run])
     legs = row_norms(np.diff(vertices, axis=0))
     kept, eps = _without_slivers(legs, vertices, min(MICRO_SHARE * q, MICRO_MAX))
@@ -167,6 +168,7 @@ def _smoothed(run, key, report, amax):
         seg = run[last - 1]                       # the last programmed move of the new one
         line = Line(new[k], new[k + 1], feed, seg.line)
         line.blend = tol - dev[k]                 # a corner takes the smaller of its legs'
+        line.jerk = jerk                          # a run keeps one jerk mode (its key)
         line.band_moved = at_end[k]               # the band's deviation at its end (mm)
         line.band_tol = tol                       # the tolerance before the band's share
         if line.length > 1e-12:

@@ -429,8 +429,9 @@ class CutterComp:
 
 
 def _copy_attrs(seg, src):
-    """The programmed segment's corner tolerance and merge band on its offset segment."""
-    seg.blend = src.blend
+    """The programmed segment's corner tolerance, merge band and jerk mode on its offset
+    segment."""
+    seg.blend, seg.jerk = src.blend, src.jerk
     if hasattr(src, "merge"):
         seg.merge = src.merge
     return seg

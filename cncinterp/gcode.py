@@ -47,6 +47,8 @@ FEED_LIMIT = 1.0e6
 #: Longest dwell accepted (s, 11.6 days): a sanity bound like COORDINATE_LIMIT (a G4 P of
 #: 1e300 once planned the motion away).
 DWELL_LIMIT = 1.0e6
+#: G64 R's peak scale is clamped to [PEAK_SCALE_MIN, 1] when R > 0 (LinuxCNC 2.10).
+PEAK_SCALE_MIN = 0.1
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
 # of a centre-format arc (absolute, in program units, and relative).
 RADIUS_TOLERANCE = {"mm": 0.00127, "inch": 0.00005}
@@ -89,12 +91,14 @@ _MODAL_SETTINGS = {
     "G93": ("feed_mode", "G93"), "G94": ("feed_mode", "G94"), "G95": ("feed_mode", "G95"),
     "G98": ("retract_mode", "G98"), "G99": ("retract_mode", "G99"),
 }
+# Motion codes that read R (an arc's radius, a cycle's retract level).
+_R_MOTIONS = {"G2", "G3"} | _CYCLES
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
 # Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
 _LENGTH_WORDS = set("XYZIJKR@")
 # Words that codes other than motion take from their block (event M codes keep theirs).
 _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
-             "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
+             "G64": "PQR", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
              "M62": "P", "M63": "P", "M64": "P", "M65": "P", "M66": "PELQ", "M67": "EQ",
              "M68": "EQ", "M50": "P", "M51": "P", "M52": "P", "M53": "P",
              **{f"M{n}": "PQ" for n in range(100, 200)}}
@@ -159,7 +163,9 @@ class Interpreter(OffsetCodes):
 
     Positions are kept in machine coordinates (mm) for X, Y, Z; the machine's own axes are
     the first ``machine.n_axes`` of them. ``events`` collects non-motion words,
-    ``path_tolerance`` the last G64 P value (mm; None when not given).
+    ``path_tolerance`` the last G64 P value (mm; None when not given); ``jerk`` whether the
+    moves are planned within the axes' jerk limits (False after G64 R0 or less) and
+    ``peak_scale`` G64 R's clamped value (None before an R and after R <= 0).
 
     The program first passes through the macro layer (:func:`macro.expand`: parameters,
     expressions, O-words) with ``params`` (a :class:`macro.Parameters`, new when None), in
@@ -193,6 +199,8 @@ class Interpreter(OffsetCodes):
         self.path_mode = "G64"
         self.path_tolerance = None
         self.merge_tolerance = None     # G64 Q (mm): how far the band stage may move the path
+        self.jerk = True                # G64 R > 0 or no R: within the axes' jmax
+        self.peak_scale = None          # G64 R, clamped to [0.1, 1] (unitless)
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
         self.nurbs = None               # the open G5.2 block (nurbs.NurbsBlock)
         self.cutter = CutterComp()      # G41/G42 (cutter.py): offsets the segments
@@ -326,7 +334,8 @@ class Interpreter(OffsetCodes):
                                          f"planner)")
             if letter == "E" and not takes_e:
                 raise GCodeError(number, "word E is not supported")
-            if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT:
+            if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT and not (
+                    letter == "R" and steps.path):     # G64 R is a scale, not a length
                 raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound "
                                          f"of {COORDINATE_LIMIT:g} mm")
 
@@ -360,6 +369,7 @@ class Interpreter(OffsetCodes):
             if not isinstance(item, Stop):
                 item.blend = blend
                 item.merge = self.merge_tolerance if blend != 0.0 else 0.0
+                item.jerk = self.jerk
         if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
             items.append(Stop(number, reason="exact stop"))
         for name in steps.stops:
@@ -391,6 +401,23 @@ class Interpreter(OffsetCodes):
         elif "G64" in names:
             self.path_tolerance = None
             self.merge_tolerance = None
+        if "G64" in names and "R" in words:
+            self._planner_mode(number, names, words)
+
+    def _planner_mode(self, number, names, words):
+        """G64 R as LinuxCNC 2.10 reads it (unitless): R <= 0 plans the following moves
+        without the axes' jerk limits, R > 0 within them, its peak scale clamped to
+        [PEAK_SCALE_MIN, 1]. Refused on a line where another code reads R too."""
+        axes = any(a in words for a in AXES)
+        motion = next((n for n in names if n in MOTION_CODES and n != "G80"),
+                      self.motion if axes else None)
+        other = "G10" if "G10" in names else motion if motion in _R_MOTIONS else None
+        if other is not None:
+            raise GCodeError(number, f"word R is ambiguous on a line with both G64 and {other}: "
+                                     f"put them on separate lines")
+        r = words["R"]
+        self.jerk = r > 0
+        self.peak_scale = min(max(r, PEAK_SCALE_MIN), 1.0) if r > 0 else None
 
     def _settings(self, block):
         """F, S, T and the event codes, in LinuxCNC's order of execution."""

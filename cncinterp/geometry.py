@@ -650,7 +650,7 @@ class Trimmed(Segment):
         self.start, self.end = ends[0], ends[1]
         self.feed, self.line, self.rapid = seg.feed, seg.line, seg.rapid
         self.curvature = seg.curvature
-        self.blend, self.merge = seg.blend, seg.merge
+        self.blend, self.merge, self.jerk = seg.blend, seg.merge, seg.jerk
 
     def points(self, s):
         s = np.asarray(s, float)

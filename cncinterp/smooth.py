@@ -173,6 +173,7 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
         if before is not None:
             yield before
         blend.blend = item.blend
+        blend.jerk = pending.jerk and item.jerk      # jerk-limited only if both legs are
         yield blend
         report.rounded += 1
         report.max_deviation = max(report.max_deviation, deviation)
@@ -231,7 +232,7 @@ def _trim(seg, s0, s1):
         out = Line(seg.point(s0), seg.point(s1), seg.feed, seg.line)
     else:
         out = Trimmed(seg, s0, s1)
-    out.blend = seg.blend
+    out.blend, out.jerk = seg.blend, seg.jerk
     out.band_moved = getattr(seg, "band_moved", 0.0)
     out.band_tol = getattr(seg, "band_tol", None)
     return out

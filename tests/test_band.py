@@ -181,6 +181,21 @@ def test_no_band_without_a_tolerance_or_with_g64_q0():
         assert report.moved == 0
 
 
+def test_a_run_does_not_span_a_change_of_the_jerk_mode():
+    """G64 R0 halfway along a zigzag: each half is a run of its own, whose smoothed lines
+    keep the mode of the moves they replace (the lines before R0 jerk-limited)."""
+    lines = zigzag(60).splitlines()
+    lines.insert(33, "G64 R0")                  # line 34, after the zigzag's 31st move
+    text = "\n".join(lines)
+    report = BandReport()
+    items = list(fit_band(Interpreter(ROUTER).run(lines_of(text)), 0.1, report))
+    segs = [i for i in items if isinstance(i, Segment)]
+    assert report.moved > 0 and {s.jerk for s in segs} == {True, False}
+    assert all(s.jerk == (s.line < 34) for s in segs)
+    last = [s for s in segments(text, ROUTER) if isinstance(s, Segment) and s.line == 33]
+    assert segs[[s.line for s in segs].index(35) - 1].end.tolist() == last[0].end.tolist()
+
+
 @st.composite
 def noisy_polyline(draw):
     """Short segments along a wavy line with CAM-like noise, rounded to 3 decimals."""

@@ -1,8 +1,8 @@
 """LinuxCNC's own interpreter tests (../shared/linuxcnc-interp, see its MANIFEST.md) as a
 conformance suite: for every case in scope the interpreter's segments end where LinuxCNC's
 canonical calls (``expected``) say, in order, to their 4 printed decimals, in the program's
-length units, and its (DEBUG,...) and (MSG,...) comments print what LinuxCNC's MESSAGE calls
-printed; every ``bad/`` program in scope is refused with a line of the program.
+length units, its (DEBUG,...) and (MSG,...) comments print what LinuxCNC's MESSAGE calls
+printed, and its G64 R sets the planner mode LinuxCNC 2.10's SET_PLANNER_MODE calls print; every ``bad/`` program in scope is refused with a line of the program.
 
 Canonical positions are program coordinates: LinuxCNC's canon adds the G92 offset, the
 coordinate system's rotation and origin and the tool length offset below the interpreter, as
@@ -25,6 +25,7 @@ from cncinterp.config import machine_from_dict
 from cncinterp.gcode import GCodeError, Interpreter, read_lines
 from cncinterp.interpolate import Stop
 from cncinterp.macro import Parameters, expand
+from cncinterp.words import read_block
 
 from .conftest import SHARED
 
@@ -62,7 +63,6 @@ OUT_OF_SCOPE = {
     "rotation/g53": "axis A (G0 A1; refused: an XYZ planner); the rest is "
                     "test_offsets.test_linuxcnc_rotation_cases",
     "unit-conversion": "axis A (refused: an XYZ planner)",
-    "g64-r-planner": "G64 R is not a word of LinuxCNC 2.9's G64 (P and Q)",
     "m98m99/11-main-program-oword": "one case runs several programs in a shell loop",
 }
 for _plane in ("g17", "g18", "g19"):
@@ -250,6 +250,29 @@ def interpreted(program: Path, machine, units_of):
     return ends, messages
 
 
+_PLANNER_MODE = re.compile(r"SET_PLANNER_MODE\(type=(\d+), peak_scale=(-?[\d.]+)\)")
+
+
+def expected_planner_modes(path: Path):
+    """LinuxCNC's SET_PLANNER_MODE calls, in order, as (type, peak scale)."""
+    return [(int(m.group(1)), float(m.group(2))) for m in map(_PLANNER_MODE.search, path
+            .read_text(errors="replace").splitlines()) if m]
+
+
+def planner_modes(program: Path, machine):
+    """The interpreter's planner mode after each line with G64 R, as SET_PLANNER_MODE prints
+    it: type 1 and the peak scale within the jerk limits, type 0 and -1 without them."""
+    it = Interpreter(machine, params=Parameters(), program_dir=program.parent)
+    modes = []
+    with program.open("rb") as f:
+        for number, text in expand(read_lines(f, program.name), it.params, program.parent):
+            block = read_block(number, text)
+            list(it.line(number, text))
+            if block is not None and "G64" in block.g and "R" in block.words:
+                modes.append((1, round(it.peak_scale, 6)) if it.jerk else (0, -1.0))
+    return modes
+
+
 @pytest.mark.parametrize("case", _cases())
 def test_case_ends_where_linuxcnc_says(case):
     if case in OUT_OF_SCOPE:
@@ -285,6 +308,9 @@ def test_case_ends_where_linuxcnc_says(case):
     if "-0\\.0000/0.0000" in script:        # the case's own sed, applied to ours too
         messages = [m.replace("-0.0000", "0.0000") for m in messages]
     assert messages == expected_messages(case_dir / "expected")
+    modes = expected_planner_modes(case_dir / "expected")
+    if modes:
+        assert planner_modes(program, conformance_machine(tool_file)) == modes
 
 
 def _bad_cases():

@@ -64,6 +64,15 @@ def test_square_outside_corners_get_arcs_of_the_tool_radius(mill):
     assert segs[-1].rapid and not segs[2].rapid
 
 
+def test_offset_moves_keep_the_jerk_mode_of_their_programmed_move(mill):
+    """G64 R0 (no jerk limit) set inside the square reaches the offset lines and the corner
+    arcs, which take the mode of the move they lead into, as they take its line."""
+    text = SQUARE.replace("X10\nY0\nX0", "G64 R0\nX10\nY0\nG64 R1\nX0")
+    segs = moves(text, mill)
+    assert path(segs) == path(moves(SQUARE, mill))
+    assert [s.jerk for s in segs] == [True] * 3 + [False] * 4 + [True] * 3
+
+
 def test_inside_corner_is_cut_at_the_intersection(mill):
     # +X then +Y with the tool on the left: the inside of the turn; offsets y = 1 and x = 9.
     segs = moves("G0 X-5 Y0\nG41 D1\nG1 X0 F600\nX10\nY10\nG40 X12", mill)

@@ -174,6 +174,35 @@ def test_g64_p_kept_in_mm():
     assert it.path_tolerance == pytest.approx(0.0254)
 
 
+@pytest.mark.parametrize("r, jerk, scale", [("0.5", True, 0.5), ("1", True, 1.0),
+                                            ("2.5", True, 1.0), ("0.05", True, 0.1),
+                                            ("0", False, None), ("-3", False, None),
+                                            ("5000000", True, 1.0)])
+def test_g64_r_sets_the_planner_mode_until_the_next_r(xy, r, jerk, scale):
+    """LinuxCNC 2.10: R > 1 counts as 1, 0 < R < 0.1 as 0.1, R <= 0 plans without the jerk
+    limits; G64 without R, G61 and inch units (R is no length) keep the mode in force."""
+    it = Interpreter(xy)
+    assert it.jerk and it.peak_scale is None
+    text = f"G1 X1 F600\nG20 G64 P0.01 R{r}\nX2\nG64 P0.02\nX3\nG64\nX4\nG61\nX5\nG21"
+    segs = [i for i in it.run(lines_of(text)) if isinstance(i, Line)]
+    assert [s.jerk for s in segs] == [True] + [jerk] * 4
+    assert it.jerk is jerk and it.peak_scale == scale
+    list(it.run(lines_of("G64 R0.3\nG1 X0")))
+    assert it.jerk and it.peak_scale == 0.3
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("G61 R0.5", "word R has no meaning"),
+    ("G1 X1 F60 R0", "word R has no meaning"),
+    ("G2 X1 Y1 R1 F60\nG64 R0.5 X2 Y0", "ambiguous on a line with both G64 and G2"),
+    ("G81 X1 Y1 Z-1 R1 F60\nG64 R0 X2", "ambiguous on a line with both G64 and G81"),
+    ("G10 L2 P1 R30 G64", "ambiguous on a line with both G64 and G10"),
+])
+def test_r_without_g64_or_claimed_twice_is_refused(xyz, text, needle):
+    exc = error(text, xyz)
+    assert needle in exc.message and exc.line == len(text.splitlines())
+
+
 def test_events_are_carried_and_do_not_stop(xy):
     it = Interpreter(xy)
     items = list(it.run(lines_of("T1 M6\nS8000 M3\nG1 X1 F60\nM8\nG1 X2\nM9 M5")))

@@ -26,6 +26,20 @@ def smoothed(text, machine, tol, smoother="arc"):
     return [i for i in items if isinstance(i, Segment)], report
 
 
+@pytest.mark.parametrize("smoother", list(SMOOTHERS))
+def test_a_blend_is_jerk_limited_only_if_both_its_legs_are(xy, smoother):
+    """G64 R0 clears a segment's ``jerk``; the trimmed legs keep their own, a blend between
+    a leg with it and one without has none (its line: the outgoing move's)."""
+    text = ("G1 X2.5 F600\nG64 R0\nY2.5\nG3 X0 Y5 I-2.5 J0\nG64 R0.5\nG1 X-2.5 Y2.5\n"
+            "X-5 Y2.5\nM2")
+    segs, report = smoothed(text, xy, 0.1, smoother)
+    assert report.rounded == 3
+    assert [(s.line, s.jerk) for s in segs] == [
+        (1, True), (3, False), (3, False), (4, False), (6, False), (6, True), (7, True),
+        (7, True)]
+    assert type(segs[3]).__name__ == "Trimmed"
+
+
 def test_right_angle_corner_radius_by_hand(xy):
     segs, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, 0.1)
     assert [type(s) for s in segs] == [Line, Arc, Line]
