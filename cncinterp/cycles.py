@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .motion_types import Event, Stop
+from .motion_types import Event
 from .words import GCodeError
 
 AXES = "XYZ"
 #: LinuxCNC's G83_RAPID_DELTA: how far above the last peck the rapid re-entry stops (inch).
 RAPID_DELTA_INCH = 0.010
+#: Most moves one cycle block may make (L repeats of a hole's moves, pecks included): a
+#: sanity bound (G83 Q0.0000001 once built 2e7 pecks; Q1e-300 never ended).
+MAX_CYCLE_MOVES = 100_000
 
 
 def run_cycle(interp, number, code, args):
@@ -70,6 +73,7 @@ def _expand(interp, number, code, args, repeats):
         cc = r + sticky[AXES[i2]]
     if r < cc:
         raise GCodeError(number, f"R value less than {AXES[i2]} value in canned cycle {code}")
+    _check_size(number, code, repeats, r - cc, sticky)
     mover = _Mover(interp, number)
     if old_cc < r:
         mover.go(prog[i0], prog[i1], r, rapid=True)
@@ -83,6 +87,21 @@ def _expand(interp, number, code, args, repeats):
         _BODIES[code](mover, a, b, r, clear, cc, sticky)
         old_cc = clear
     return mover.items
+
+
+def _check_size(number, code, repeats, depth, sticky):
+    """Refuse a block whose ``repeats`` holes of ``depth`` (program units; pecks of Q in
+    G73/G83) would make more than MAX_CYCLE_MOVES moves."""
+    pecks, why = 0.0, ""
+    if code in ("G73", "G83"):
+        if sticky["Q"] <= 0:
+            raise GCodeError(number, "negative or zero Q value used")
+        pecks = depth / sticky["Q"]
+        why = f" of {pecks:.3g} pecks of Q{sticky['Q']:g}"
+    moves = repeats * (4.0 + 3.0 * pecks)
+    if moves > MAX_CYCLE_MOVES:
+        raise GCodeError(number, f"{code} would make {moves:.3g} moves (L{repeats:g} holes{why}), "
+                                 f"beyond the bound of {MAX_CYCLE_MOVES} moves per block")
 
 
 class _Mover:
@@ -102,9 +121,7 @@ class _Mover:
         self.items.extend(it.straight_to(self.number, target, rapid=rapid))
 
     def dwell(self, seconds):
-        if seconds < 0:
-            raise GCodeError(self.number, "negative dwell time")
-        self.items.append(Stop(self.number, hold=float(seconds), reason="dwell"))
+        self.items.append(self.interp.dwell(self.number, seconds))
 
 
 def _g81(m, a, b, r, clear, cc, sticky):
@@ -120,8 +137,6 @@ def _g82(m, a, b, r, clear, cc, sticky):
 
 def _peck(m, a, b, r, clear, cc, sticky, full_retract):
     delta = sticky["Q"]
-    if delta <= 0:
-        raise GCodeError(m.number, "negative or zero Q value used")
     rapid_delta = RAPID_DELTA_INCH * (1.0 if m.interp.units == "inch" else 25.4)
     depth = r - delta
     while depth > cc:

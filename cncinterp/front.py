@@ -8,19 +8,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from .gcode import GCodeError, feed_refusal
 from .geometry import Segment
 from .stages import nominal_records, stage1_outputs
 
 
 def _overridden(items, exact, feed_scale):
     """The segments with G64 P/Q ignored (``exact``) and feeds scaled by ``feed_scale`` (a
-    feed override; rapids keep their speed)."""
+    feed override; rapids keep their speed), refused where the override leaves a feed the
+    planner cannot take (gcode.feed_refusal)."""
     for item in items:
         if isinstance(item, Segment):
             if exact:
                 item.blend, item.merge = 0.0, 0.0
             if feed_scale != 1.0 and not item.rapid:
                 item.feed *= feed_scale
+                reason = feed_refusal(item) if item.feed else None
+                if reason is not None:
+                    raise GCodeError(item.line, f"at a feed override of {feed_scale * 100:g} %, "
+                                                f"{reason}")
         yield item
 
 

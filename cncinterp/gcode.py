@@ -47,6 +47,17 @@ FEED_LIMIT = 1.0e6
 #: Longest dwell accepted (s, 11.6 days): a sanity bound like COORDINATE_LIMIT (a G4 P of
 #: 1e300 once planned the motion away).
 DWELL_LIMIT = 1.0e6
+#: Longest feed move accepted (s, at its feed): the same bound for motion (a G1 X1 F1e-300
+#: or an arc of 1e12 turns once planned for ever).
+MOVE_TIME_LIMIT = DWELL_LIMIT
+#: Slowest feed accepted (mm/min, 1 um/min): below it the planner's increments grow past
+#: any memory (G1 X0.00001 F0.0001 wrote 31.5 M rows).
+FEED_MIN = 1.0e-3
+#: Most turns of one arc (G2/G3 P).
+TURNS_LIMIT = 1.0e6
+#: Largest ratio of two weights of one NURBS block: within it the arc-length table is
+#: exact to a few ppm (random curves of order 3-5); at 1000 its length was off by 1.5 %.
+NURBS_WEIGHT_RATIO = 100.0
 #: G64 R's peak scale is clamped to [PEAK_SCALE_MIN, 1] when R > 0 (LinuxCNC 2.10).
 PEAK_SCALE_MIN = 0.1
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
@@ -233,6 +244,15 @@ class Interpreter(OffsetCodes):
         compensation and the offset codes scale their words by it."""
         return INCH if self.units == "inch" else 1.0
 
+    def _length(self, number, letter, value) -> float:
+        """Word ``letter``'s ``value`` (program units) as a length in mm, refused beyond the
+        sanity bound (for the words that are lengths only for some codes: G5 and G64 P Q)."""
+        mm = value * self.mm_per_unit()
+        if abs(mm) > COORDINATE_LIMIT:
+            raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound of "
+                                     f"{COORDINATE_LIMIT:g} mm")
+        return mm
+
     def _target(self, axes: dict, line: int, machine_coords=False) -> np.ndarray:
         """Machine-coordinate end point (mm) for the axis words given."""
         if self.rotation and not machine_coords and ("X" in axes or "Y" in axes):
@@ -381,10 +401,16 @@ class Interpreter(OffsetCodes):
         p = words.get("P")
         if p is None:
             raise GCodeError(number, "G4 dwell needs P (seconds)")
+        return self.dwell(number, p)
+
+    def dwell(self, number, p):
+        """The Stop of a dwell of ``p`` s on line ``number`` (G4 and the cycles' P), refused
+        when negative or beyond DWELL_LIMIT."""
         if p < 0:
             raise GCodeError(number, "negative dwell time")
         if not p <= DWELL_LIMIT:
-            raise GCodeError(number, f"dwell P{p:g} is beyond the sanity bound of {DWELL_LIMIT:g} s")
+            raise GCodeError(number, f"dwell P{p:g} is beyond the sanity bound of "
+                                     f"{DWELL_LIMIT:g} s")
         return Stop(number, hold=float(p), reason="dwell")
 
     def _path_control(self, number, names, words):
@@ -392,12 +418,12 @@ class Interpreter(OffsetCodes):
             if words["P"] < 0:
                 raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
                                          f"P{words['P']:g}")
-            self.path_tolerance = words["P"] * self.mm_per_unit()
+            self.path_tolerance = self._length(number, "P", words["P"])
             q = words.get("Q")
             if q is not None and q < 0:
                 raise GCodeError(number, f"G64 Q (naive CAM tolerance) must not be negative, "
                                          f"got Q{q:g}")
-            self.merge_tolerance = None if q is None else q * self.mm_per_unit()
+            self.merge_tolerance = None if q is None else self._length(number, "Q", q)
         elif "G64" in names:
             self.path_tolerance = None
             self.merge_tolerance = None
@@ -503,6 +529,7 @@ class Interpreter(OffsetCodes):
             items.extend(self._motion(number, self.motion, args, g53))
         if self.feed_mode == "G93":
             self._inverse_time(number, words, items)
+        self._check_durations(number, items)
 
     def _inverse_time(self, number, words, items):
         """G93: each feed move of the block takes 1/F minutes (F needed on its line)."""
@@ -513,6 +540,16 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "inverse time feed (G93) with F0")
         for seg in feeds:
             seg.feed = min(seg.length * words["F"] / 60.0, self.feed_ceiling)
+
+    def _check_durations(self, number, items):
+        """Refuse a feed move too slow for the planner (``feed_refusal``)."""
+        for seg in items:
+            if isinstance(seg, Stop) or seg.rapid or not seg.feed:
+                continue
+            reason = feed_refusal(seg)
+            if reason is not None:
+                mode = " (inverse time)" if self.feed_mode == "G93" else ""
+                raise GCodeError(number, f"F{self.feed_word:g}{mode}: {reason}")
 
     def _blend_tolerance(self):
         """Corner tolerance in force (mm): 0 in G61/G61.1, G64 P's value, or None for G64
@@ -544,6 +581,10 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "feed move with no feed rate set (F)")
         if self.feed == 0 and self.feed_mode != "G93":
             raise GCodeError(number, "feed move with a zero feed rate")
+        if self.feed_mode != "G93" and self.feed * 60.0 < FEED_MIN:
+            per_rev = f" at S{self.spindle_word:g}" if self.feed_mode == "G95" else ""
+            raise GCodeError(number, f"feed F{self.feed_word:g}{per_rev} ({self.feed * 60.0:.3g} "
+                                     f"mm/min) is below the least feed of {FEED_MIN:g} mm/min")
 
     def straight_to(self, number, target, rapid):
         """The straight move (G0 when ``rapid``, else G1 at the feed in force) of program line
@@ -604,6 +645,9 @@ class Interpreter(OffsetCodes):
         turns = args.get("P", 1)
         if turns != int(turns) or turns < 1:
             raise GCodeError(number, f"P (turns) must be a positive integer, got {turns:g}")
+        if turns > TURNS_LIMIT:
+            raise GCodeError(number, f"P{turns:g} (turns) is beyond the sanity bound of "
+                                     f"{TURNS_LIMIT:g} turns")
         scale = self.mm_per_unit()
         a0, b0, a1, b1 = start[i0], start[i1], end[i0], end[i1]
         ccw = code == "G3"
@@ -729,8 +773,18 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "NURBS order L belongs on the G5.2 line")
         if first not in args:
             raise GCodeError(number, point)
+        self._check_weight(number, weight)
         self.nurbs.add(np.array([args[first], args[second]]), weight)
         return []
+
+    def _check_weight(self, number, weight):
+        """Refuse a NURBS weight more than NURBS_WEIGHT_RATIO times another of its block."""
+        lo, hi = min(self.nurbs.weights), max(self.nurbs.weights)
+        other = lo if weight >= hi else hi if weight <= lo else weight
+        if max(weight / other, other / weight) > NURBS_WEIGHT_RATIO:
+            raise GCodeError(number, f"NURBS weights P{weight:g} and P{other:g} differ by more "
+                                     f"than the factor of {NURBS_WEIGHT_RATIO:g} within which "
+                                     f"the curve's length is planned exactly")
 
     def _close_nurbs(self, number):
         block, self.nurbs, self.motion = self.nurbs, None, None
@@ -776,7 +830,8 @@ class Interpreter(OffsetCodes):
                 c1 = p0 - self.last_spline_pq
             else:
                 raise GCodeError(number, "G5 needs I and J (no previous G5 to continue)")
-            pq = self._rotated((args["P"] * scale, args["Q"] * scale))
+            pq = self._rotated((self._length(number, "P", args["P"]),
+                                self._length(number, "Q", args["Q"])))
             c2 = p3 + pq
             ctrl = np.array([p0, c1, c2, p3])
             self.last_spline_pq = pq
@@ -789,6 +844,19 @@ class Interpreter(OffsetCodes):
         if np.allclose(ctrl, ctrl[0], atol=1e-12, rtol=0):
             return []
         return [Bezier(start[: self.n], end[: self.n], (0, 1), ctrl, self.feed, number)]
+
+
+def feed_refusal(seg) -> str | None:
+    """Why the feed move ``seg`` (its feed in mm/s) cannot be planned: a feed below FEED_MIN
+    or a duration beyond MOVE_TIME_LIMIT at it; None when it can."""
+    v = seg.feed * 60.0
+    if v < FEED_MIN:
+        return f"a feed of {v:.3g} mm/min is below the least feed of {FEED_MIN:g} mm/min"
+    t = seg.length / seg.feed
+    if t > MOVE_TIME_LIMIT:
+        return (f"this {seg.length:.6g} mm move would take {t:.3g} s at {v:.6g} mm/min, beyond "
+                f"the sanity bound of {MOVE_TIME_LIMIT:g} s per move")
+    return None
 
 
 def _event_text(name, words):

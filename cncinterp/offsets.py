@@ -228,7 +228,7 @@ class OffsetCodes:
         """G10 L2 (origin X Y Z, rotation R in degrees) and L20 (origin such that the current
         point reads X Y Z there; R refused, as LinuxCNC) of system P (0: the active one)."""
         if not 0 <= p_word <= 9:
-            raise GCodeError(number, f"G10 L{l_word} P{p_word}: P must be 0 (current) to 9")
+            raise GCodeError(number, f"G10 L{l_word} P{p_word:g}: P must be 0 (current) to 9")
         code = self.work if p_word == 0 else WORK_OFFSET_CODES[p_word - 1]
         if code == self.work and self.cutter.active:
             raise GCodeError(number, "Cannot change the active coordinate system with cutter "
@@ -266,7 +266,7 @@ class OffsetCodes:
         """G10 L1 (tool offsets given), L10 (the current point would read X Y Z with it) and
         L11 (the same as if in G59.3 without G92); R is the tool radius."""
         if p_word < 0:
-            raise GCodeError(number, f"G10 L{l_word}: tool number P{p_word} is negative")
+            raise GCodeError(number, f"G10 L{l_word}: tool number P{p_word:g} is negative")
         tool = self.tools.setdefault(p_word, Tool())
         given = {self.axis_index(number, k): v * self.mm_per_unit() for k, v in axes.items()}
         if l_word == 1:

@@ -379,3 +379,51 @@ def test_a_signal_where_no_check_comes_ends_the_process_after_the_grace(tmp_path
     assert time.monotonic() - sent < 1.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
     assert out.read_bytes() == b"previous output\n"
+
+
+_HUGE, _TINY = "1" + "0" * 300, "0." + "0" * 299 + "1"      # G-code has no exponents
+
+
+@pytest.mark.parametrize("program, line, needle, extra", [
+    (f"G1 X1 F{_TINY}", 1, "feed F1e-300 (1e-300 mm/min) is below the least feed of 0.001 "
+                           "mm/min", []),
+    (f"G20 G1 X1 F{_TINY}", 1, "(2.54e-299 mm/min) is below the least feed", []),
+    (f"G95 S{_TINY} F1 G1 X1", 1, "feed F1 at S1e-300 (1e-300 mm/min) is below", []),
+    (f"G93 G1 X1 F{_TINY}", 1, "F1e-300 (inverse time): a feed of 1e-300 mm/min is below", []),
+    ("G1 X1000 F0.001", 1, "this 1000 mm move would take 6e+07 s at 0.001 mm/min, beyond the "
+                           "sanity bound of 1e+06 s per move", []),
+    ("G1 X1 F100", 1, "at a feed override of 1e-13 %, a feed of 1e-13 mm/min is below",
+     ["--feed-override", "0.0000000000001"]),
+    ("G1 F100\nG2 X1 Y0 I0.5 P1000000000000", 2, "P1e+12 (turns) is beyond the sanity bound "
+                                                 "of 1e+06 turns", []),
+    (f"G1 F100\nG2 X1 Y0 I0.5 P{_HUGE}", 2, "P1e+300 (turns) is beyond", []),
+    (f"G0 X1 Y0\nG5.2 L3 X1 Y1 P{_HUGE} F60\nX0 Y1 P1\nG5.3", 2,
+     "NURBS weights P1e+300 and P1 differ by more than the factor of 100", []),
+    (f"G0 X1 Y0\nG5.2 L3 X1 Y1 P1 F60\nX0 Y1 P{_TINY}\nX0 Y2\nG5.3", 3,
+     "NURBS weights P1e-300 and P1 differ", []),
+    (f"G1 F100 X1\nG5 I1 J0 P{_HUGE} Q0 X2 Y0", 2, "word P1e+300 is beyond the sanity bound "
+                                                  "of 1e+06 mm", []),
+    (f"G64 P{_HUGE}\nG1 X1 F100", 1, "word P1e+300 is beyond the sanity bound", []),
+    (f"G64 P1 Q{_HUGE}\nG1 X1 F100", 1, "word Q1e+300 is beyond the sanity bound", []),
+    (f"G1 X0 Y0 F100\nG82 X1 Y1 Z-1 R1 P{_HUGE}", 2, "dwell P1e+300 is beyond the sanity "
+                                                     "bound of 1e+06 s", []),
+    (f"G1 X0 Y0 F100\nG83 X1 Y1 Z-1 R1 Q{_TINY}", 2, "G83 would make 6e+300 moves (L1 holes "
+                                                     "of 2e+300 pecks of Q1e-300), beyond the "
+                                                     "bound of 100000 moves per block", []),
+    ("G91 G1 X0 Y0 F100\nG81 X1 Y1 Z-1 R1 L1000000000000", 2,
+     "G81 would make 4e+12 moves (L1e+12 holes)", []),
+    (f"G10 L20 P{_HUGE} X1", 1, "G10 L20 P1e+300: P must be 0 (current) to 9", []),
+])
+@pytest.mark.parametrize("tolerance", ["0", "0.01"])
+def test_words_of_unbounded_magnitude_are_one_line_exit_2(tmp_path, program, line, needle,
+                                                          extra, tolerance):
+    """Feeds near 1e-300, arcs of 1e12 turns, NURBS weights of 1e300, and their siblings are
+    refused with their line and bound (they gave tracebacks or planned for ever)."""
+    prog, out = tmp_path / "p.nc", tmp_path / "t.csv"
+    prog.write_text(program + "\nM2\n")
+    r = CliRunner().invoke(main, ["plan", str(prog), "-o", str(out), "--tolerance", tolerance,
+                                  *extra])
+    assert r.exit_code == 2, r.output
+    message = r.stderr.strip()
+    assert message.startswith(f"{prog}:{line}: ") and needle in message, message
+    assert "\n" not in message and not out.exists()

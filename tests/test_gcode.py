@@ -671,3 +671,25 @@ def test_an_absurd_dwell_is_refused(xy):
     exc = error("G1 X1 F100\nG4 P" + "1" + "0" * 300 + "\nG1 X2", xy)
     assert exc.line == 2 and "sanity bound" in exc.message
     assert moves("G4 P1000000\nG1 X1 F100", xy)
+
+
+def test_the_bounds_of_slow_feeds_turns_weights_and_cycles_are_inclusive(xyz, monkeypatch):
+    """At each bound (gcode.FEED_MIN, TURNS_LIMIT, MOVE_TIME_LIMIT, NURBS_WEIGHT_RATIO,
+    cycles.MAX_CYCLE_MOVES) the program runs; just past it, it is refused."""
+    assert len(moves("G1 X0.001 F0.001", xyz)) == 1
+    assert "least feed" in error("G1 X0.001 F0.00099", xyz).message
+    arc = moves("G1 F6000\nG2 X1 Y0 I0.5 P1000000", xyz)[0]
+    assert arc.length == pytest.approx(math.pi * 1e6)
+    assert "turns" in error("G1 F6000\nG2 X1 Y0 I0.5 P1000001", xyz).message
+    assert len(moves("G1 X16.6 F0.001", xyz)) == 1                  # 996 000 s
+    assert "1e+06 s per move" in error("G1 X16.7 F0.001", xyz).message
+    nurbs = "G0 X1 Y0\nG5.2 L3 X1 Y1 P{} F60\nX0 Y1 P0.5\nG5.3"
+    assert moves(nurbs.format(50), xyz)[-1].weights.tolist() == [1, 50, 0.5]
+    assert "factor of 100" in error(nurbs.format(51), xyz).message
+    monkeypatch.setattr("cncinterp.cycles.MAX_CYCLE_MOVES", 400)    # 100 000: 3 s to build
+    holes = moves("G91 G0 Z1\nG81 X1 Z-2 R-0.5 L100 F600", xyz)    # 4 moves a hole
+    assert len(holes) == 1 + 4 * 100
+    assert "404 moves (L101 holes), beyond the bound of 400" in error(
+        "G91 G0 Z1\nG81 X1 Z-2 R-0.5 L101 F600", xyz).message
+    assert "pecks of Q0.1" in error("G0 Z1\nG83 Z-13.3 R0 Q0.1 F600", xyz).message
+    assert len(moves("G0 Z1\nG83 Z-13.1 R0 Q0.1 F600", xyz)) < 400
