@@ -8,15 +8,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gcode import GCodeError, feed_refusal
+from .bounds import feed_refusal
 from .geometry import Segment
 from .stages import nominal_records, stage1_outputs
+from .words import GCodeError
 
 
 def _overridden(items, exact, feed_scale):
     """The segments with G64 P/Q ignored (``exact``) and feeds scaled by ``feed_scale`` (a
     feed override; rapids keep their speed), refused where the override leaves a feed the
-    planner cannot take (gcode.feed_refusal)."""
+    planner cannot take (bounds.feed_refusal)."""
     for item in items:
         if isinstance(item, Segment):
             if exact:

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from . import portable_math as pm
+from .bounds import DWELL_LIMIT, FEED_MIN, TURNS_LIMIT, feed_refusal, weight_refusal
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .macro import Parameters, expand
@@ -44,20 +45,6 @@ AXES = "XYZ"
 COORDINATE_LIMIT = 1.0e6
 #: Feeds above this (mm/min, 16.7 m/s) are read as ``Interpreter.feed_ceiling``.
 FEED_LIMIT = 1.0e6
-#: Longest dwell accepted (s, 11.6 days): a sanity bound like COORDINATE_LIMIT (a G4 P of
-#: 1e300 once planned the motion away).
-DWELL_LIMIT = 1.0e6
-#: Longest feed move accepted (s, at its feed): the same bound for motion (a G1 X1 F1e-300
-#: or an arc of 1e12 turns once planned for ever).
-MOVE_TIME_LIMIT = DWELL_LIMIT
-#: Slowest feed accepted (mm/min, 1 um/min): below it the planner's increments grow past
-#: any memory (G1 X0.00001 F0.0001 wrote 31.5 M rows).
-FEED_MIN = 1.0e-3
-#: Most turns of one arc (G2/G3 P).
-TURNS_LIMIT = 1.0e6
-#: Largest ratio of two weights of one NURBS block: within it the arc-length table is
-#: exact to a few ppm (random curves of order 3-5); at 1000 its length was off by 1.5 %.
-NURBS_WEIGHT_RATIO = 100.0
 #: G64 R's peak scale is clamped to [PEAK_SCALE_MIN, 1] when R > 0 (LinuxCNC 2.10).
 PEAK_SCALE_MIN = 0.1
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
@@ -773,18 +760,11 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "NURBS order L belongs on the G5.2 line")
         if first not in args:
             raise GCodeError(number, point)
-        self._check_weight(number, weight)
+        reason = weight_refusal(weight, self.nurbs.weights)
+        if reason is not None:
+            raise GCodeError(number, reason)
         self.nurbs.add(np.array([args[first], args[second]]), weight)
         return []
-
-    def _check_weight(self, number, weight):
-        """Refuse a NURBS weight more than NURBS_WEIGHT_RATIO times another of its block."""
-        lo, hi = min(self.nurbs.weights), max(self.nurbs.weights)
-        other = lo if weight >= hi else hi if weight <= lo else weight
-        if max(weight / other, other / weight) > NURBS_WEIGHT_RATIO:
-            raise GCodeError(number, f"NURBS weights P{weight:g} and P{other:g} differ by more "
-                                     f"than the factor of {NURBS_WEIGHT_RATIO:g} within which "
-                                     f"the curve's length is planned exactly")
 
     def _close_nurbs(self, number):
         block, self.nurbs, self.motion = self.nurbs, None, None
@@ -844,19 +824,6 @@ class Interpreter(OffsetCodes):
         if np.allclose(ctrl, ctrl[0], atol=1e-12, rtol=0):
             return []
         return [Bezier(start[: self.n], end[: self.n], (0, 1), ctrl, self.feed, number)]
-
-
-def feed_refusal(seg) -> str | None:
-    """Why the feed move ``seg`` (its feed in mm/s) cannot be planned: a feed below FEED_MIN
-    or a duration beyond MOVE_TIME_LIMIT at it; None when it can."""
-    v = seg.feed * 60.0
-    if v < FEED_MIN:
-        return f"a feed of {v:.3g} mm/min is below the least feed of {FEED_MIN:g} mm/min"
-    t = seg.length / seg.feed
-    if t > MOVE_TIME_LIMIT:
-        return (f"this {seg.length:.6g} mm move would take {t:.3g} s at {v:.6g} mm/min, beyond "
-                f"the sanity bound of {MOVE_TIME_LIMIT:g} s per move")
-    return None
 
 
 def _event_text(name, words):

@@ -674,7 +674,7 @@ def test_an_absurd_dwell_is_refused(xy):
 
 
 def test_the_bounds_of_slow_feeds_turns_weights_and_cycles_are_inclusive(xyz, monkeypatch):
-    """At each bound (gcode.FEED_MIN, TURNS_LIMIT, MOVE_TIME_LIMIT, NURBS_WEIGHT_RATIO,
+    """At each bound (bounds.FEED_MIN, TURNS_LIMIT, MOVE_TIME_LIMIT, NURBS_WEIGHT_RATIO,
     cycles.MAX_CYCLE_MOVES) the program runs; just past it, it is refused."""
     assert len(moves("G1 X0.001 F0.001", xyz)) == 1
     assert "least feed" in error("G1 X0.001 F0.00099", xyz).message
