@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from . import portable_math as pm
+from .bounds import DWELL_LIMIT, FEED_MIN, TURNS_LIMIT, feed_refusal, weight_refusal
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .macro import Parameters, expand
@@ -44,9 +45,8 @@ AXES = "XYZ"
 COORDINATE_LIMIT = 1.0e6
 #: Feeds above this (mm/min, 16.7 m/s) are read as ``Interpreter.feed_ceiling``.
 FEED_LIMIT = 1.0e6
-#: Longest dwell accepted (s, 11.6 days): a sanity bound like COORDINATE_LIMIT (a G4 P of
-#: 1e300 once planned the motion away).
-DWELL_LIMIT = 1.0e6
+#: G64 R's peak scale is clamped to [PEAK_SCALE_MIN, 1] when R > 0 (LinuxCNC 2.10).
+PEAK_SCALE_MIN = 0.1
 # LinuxCNC's arc tolerances (interp_arc.cc): the radius-format slack and the allowed "spiral"
 # of a centre-format arc (absolute, in program units, and relative).
 RADIUS_TOLERANCE = {"mm": 0.00127, "inch": 0.00005}
@@ -89,12 +89,14 @@ _MODAL_SETTINGS = {
     "G93": ("feed_mode", "G93"), "G94": ("feed_mode", "G94"), "G95": ("feed_mode", "G95"),
     "G98": ("retract_mode", "G98"), "G99": ("retract_mode", "G99"),
 }
+# Motion codes that read R (an arc's radius, a cycle's retract level).
+_R_MOTIONS = {"G2", "G3"} | _CYCLES
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
 # Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
 _LENGTH_WORDS = set("XYZIJKR@")
 # Words that codes other than motion take from their block (event M codes keep theirs).
 _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
-             "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
+             "G64": "PQR", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
              "M62": "P", "M63": "P", "M64": "P", "M65": "P", "M66": "PELQ", "M67": "EQ",
              "M68": "EQ", "M50": "P", "M51": "P", "M52": "P", "M53": "P",
              **{f"M{n}": "PQ" for n in range(100, 200)}}
@@ -159,7 +161,9 @@ class Interpreter(OffsetCodes):
 
     Positions are kept in machine coordinates (mm) for X, Y, Z; the machine's own axes are
     the first ``machine.n_axes`` of them. ``events`` collects non-motion words,
-    ``path_tolerance`` the last G64 P value (mm; None when not given).
+    ``path_tolerance`` the last G64 P value (mm; None when not given); ``jerk`` whether the
+    moves are planned within the axes' jerk limits (False after G64 R0 or less) and
+    ``peak_scale`` G64 R's clamped value (None before an R and after R <= 0).
 
     The program first passes through the macro layer (:func:`macro.expand`: parameters,
     expressions, O-words) with ``params`` (a :class:`macro.Parameters`, new when None), in
@@ -193,6 +197,8 @@ class Interpreter(OffsetCodes):
         self.path_mode = "G64"
         self.path_tolerance = None
         self.merge_tolerance = None     # G64 Q (mm): how far the band stage may move the path
+        self.jerk = True                # G64 R > 0 or no R: within the axes' jmax
+        self.peak_scale = None          # G64 R, clamped to [0.1, 1] (unitless)
         self.last_spline_pq = None      # (P, Q) of the previous G5 (mm), for omitted I J
         self.nurbs = None               # the open G5.2 block (nurbs.NurbsBlock)
         self.cutter = CutterComp()      # G41/G42 (cutter.py): offsets the segments
@@ -224,6 +230,15 @@ class Interpreter(OffsetCodes):
         """Millimetres per program unit: 25.4 in G20 (inch), 1 in G21. Cycles, cutter
         compensation and the offset codes scale their words by it."""
         return INCH if self.units == "inch" else 1.0
+
+    def _length(self, number, letter, value) -> float:
+        """Word ``letter``'s ``value`` (program units) as a length in mm, refused beyond the
+        sanity bound (for the words that are lengths only for some codes: G5 and G64 P Q)."""
+        mm = value * self.mm_per_unit()
+        if abs(mm) > COORDINATE_LIMIT:
+            raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound of "
+                                     f"{COORDINATE_LIMIT:g} mm")
+        return mm
 
     def _target(self, axes: dict, line: int, machine_coords=False) -> np.ndarray:
         """Machine-coordinate end point (mm) for the axis words given."""
@@ -326,7 +341,8 @@ class Interpreter(OffsetCodes):
                                          f"planner)")
             if letter == "E" and not takes_e:
                 raise GCodeError(number, "word E is not supported")
-            if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT:
+            if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT and not (
+                    letter == "R" and steps.path):     # G64 R is a scale, not a length
                 raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound "
                                          f"of {COORDINATE_LIMIT:g} mm")
 
@@ -360,6 +376,7 @@ class Interpreter(OffsetCodes):
             if not isinstance(item, Stop):
                 item.blend = blend
                 item.merge = self.merge_tolerance if blend != 0.0 else 0.0
+                item.jerk = self.jerk
         if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
             items.append(Stop(number, reason="exact stop"))
         for name in steps.stops:
@@ -371,10 +388,16 @@ class Interpreter(OffsetCodes):
         p = words.get("P")
         if p is None:
             raise GCodeError(number, "G4 dwell needs P (seconds)")
+        return self.dwell(number, p)
+
+    def dwell(self, number, p):
+        """The Stop of a dwell of ``p`` s on line ``number`` (G4 and the cycles' P), refused
+        when negative or beyond DWELL_LIMIT."""
         if p < 0:
             raise GCodeError(number, "negative dwell time")
         if not p <= DWELL_LIMIT:
-            raise GCodeError(number, f"dwell P{p:g} is beyond the sanity bound of {DWELL_LIMIT:g} s")
+            raise GCodeError(number, f"dwell P{p:g} is beyond the sanity bound of "
+                                     f"{DWELL_LIMIT:g} s")
         return Stop(number, hold=float(p), reason="dwell")
 
     def _path_control(self, number, names, words):
@@ -382,15 +405,32 @@ class Interpreter(OffsetCodes):
             if words["P"] < 0:
                 raise GCodeError(number, f"G64 P (path tolerance) must not be negative, got "
                                          f"P{words['P']:g}")
-            self.path_tolerance = words["P"] * self.mm_per_unit()
+            self.path_tolerance = self._length(number, "P", words["P"])
             q = words.get("Q")
             if q is not None and q < 0:
                 raise GCodeError(number, f"G64 Q (naive CAM tolerance) must not be negative, "
                                          f"got Q{q:g}")
-            self.merge_tolerance = None if q is None else q * self.mm_per_unit()
+            self.merge_tolerance = None if q is None else self._length(number, "Q", q)
         elif "G64" in names:
             self.path_tolerance = None
             self.merge_tolerance = None
+        if "G64" in names and "R" in words:
+            self._planner_mode(number, names, words)
+
+    def _planner_mode(self, number, names, words):
+        """G64 R as LinuxCNC 2.10 reads it (unitless): R <= 0 plans the following moves
+        without the axes' jerk limits, R > 0 within them, its peak scale clamped to
+        [PEAK_SCALE_MIN, 1]. Refused on a line where another code reads R too."""
+        axes = any(a in words for a in AXES)
+        motion = next((n for n in names if n in MOTION_CODES and n != "G80"),
+                      self.motion if axes else None)
+        other = "G10" if "G10" in names else motion if motion in _R_MOTIONS else None
+        if other is not None:
+            raise GCodeError(number, f"word R is ambiguous on a line with both G64 and {other}: "
+                                     f"put them on separate lines")
+        r = words["R"]
+        self.jerk = r > 0
+        self.peak_scale = min(max(r, PEAK_SCALE_MIN), 1.0) if r > 0 else None
 
     def _settings(self, block):
         """F, S, T and the event codes, in LinuxCNC's order of execution."""
@@ -476,6 +516,7 @@ class Interpreter(OffsetCodes):
             items.extend(self._motion(number, self.motion, args, g53))
         if self.feed_mode == "G93":
             self._inverse_time(number, words, items)
+        self._check_durations(number, items)
 
     def _inverse_time(self, number, words, items):
         """G93: each feed move of the block takes 1/F minutes (F needed on its line)."""
@@ -486,6 +527,16 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "inverse time feed (G93) with F0")
         for seg in feeds:
             seg.feed = min(seg.length * words["F"] / 60.0, self.feed_ceiling)
+
+    def _check_durations(self, number, items):
+        """Refuse a feed move too slow for the planner (``feed_refusal``)."""
+        for seg in items:
+            if isinstance(seg, Stop) or seg.rapid or not seg.feed:
+                continue
+            reason = feed_refusal(seg)
+            if reason is not None:
+                mode = " (inverse time)" if self.feed_mode == "G93" else ""
+                raise GCodeError(number, f"F{self.feed_word:g}{mode}: {reason}")
 
     def _blend_tolerance(self):
         """Corner tolerance in force (mm): 0 in G61/G61.1, G64 P's value, or None for G64
@@ -517,6 +568,10 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "feed move with no feed rate set (F)")
         if self.feed == 0 and self.feed_mode != "G93":
             raise GCodeError(number, "feed move with a zero feed rate")
+        if self.feed_mode != "G93" and self.feed * 60.0 < FEED_MIN:
+            per_rev = f" at S{self.spindle_word:g}" if self.feed_mode == "G95" else ""
+            raise GCodeError(number, f"feed F{self.feed_word:g}{per_rev} ({self.feed * 60.0:.3g} "
+                                     f"mm/min) is below the least feed of {FEED_MIN:g} mm/min")
 
     def straight_to(self, number, target, rapid):
         """The straight move (G0 when ``rapid``, else G1 at the feed in force) of program line
@@ -577,6 +632,9 @@ class Interpreter(OffsetCodes):
         turns = args.get("P", 1)
         if turns != int(turns) or turns < 1:
             raise GCodeError(number, f"P (turns) must be a positive integer, got {turns:g}")
+        if turns > TURNS_LIMIT:
+            raise GCodeError(number, f"P{turns:g} (turns) is beyond the sanity bound of "
+                                     f"{TURNS_LIMIT:g} turns")
         scale = self.mm_per_unit()
         a0, b0, a1, b1 = start[i0], start[i1], end[i0], end[i1]
         ccw = code == "G3"
@@ -702,6 +760,9 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "NURBS order L belongs on the G5.2 line")
         if first not in args:
             raise GCodeError(number, point)
+        reason = weight_refusal(weight, self.nurbs.weights)
+        if reason is not None:
+            raise GCodeError(number, reason)
         self.nurbs.add(np.array([args[first], args[second]]), weight)
         return []
 
@@ -749,7 +810,8 @@ class Interpreter(OffsetCodes):
                 c1 = p0 - self.last_spline_pq
             else:
                 raise GCodeError(number, "G5 needs I and J (no previous G5 to continue)")
-            pq = self._rotated((args["P"] * scale, args["Q"] * scale))
+            pq = self._rotated((self._length(number, "P", args["P"]),
+                                self._length(number, "Q", args["Q"])))
             c2 = p3 + pq
             ctrl = np.array([p0, c1, c2, p3])
             self.last_spline_pq = pq

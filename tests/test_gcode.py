@@ -174,6 +174,35 @@ def test_g64_p_kept_in_mm():
     assert it.path_tolerance == pytest.approx(0.0254)
 
 
+@pytest.mark.parametrize("r, jerk, scale", [("0.5", True, 0.5), ("1", True, 1.0),
+                                            ("2.5", True, 1.0), ("0.05", True, 0.1),
+                                            ("0", False, None), ("-3", False, None),
+                                            ("5000000", True, 1.0)])
+def test_g64_r_sets_the_planner_mode_until_the_next_r(xy, r, jerk, scale):
+    """LinuxCNC 2.10: R > 1 counts as 1, 0 < R < 0.1 as 0.1, R <= 0 plans without the jerk
+    limits; G64 without R, G61 and inch units (R is no length) keep the mode in force."""
+    it = Interpreter(xy)
+    assert it.jerk and it.peak_scale is None
+    text = f"G1 X1 F600\nG20 G64 P0.01 R{r}\nX2\nG64 P0.02\nX3\nG64\nX4\nG61\nX5\nG21"
+    segs = [i for i in it.run(lines_of(text)) if isinstance(i, Line)]
+    assert [s.jerk for s in segs] == [True] + [jerk] * 4
+    assert it.jerk is jerk and it.peak_scale == scale
+    list(it.run(lines_of("G64 R0.3\nG1 X0")))
+    assert it.jerk and it.peak_scale == 0.3
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("G61 R0.5", "word R has no meaning"),
+    ("G1 X1 F60 R0", "word R has no meaning"),
+    ("G2 X1 Y1 R1 F60\nG64 R0.5 X2 Y0", "ambiguous on a line with both G64 and G2"),
+    ("G81 X1 Y1 Z-1 R1 F60\nG64 R0 X2", "ambiguous on a line with both G64 and G81"),
+    ("G10 L2 P1 R30 G64", "ambiguous on a line with both G64 and G10"),
+])
+def test_r_without_g64_or_claimed_twice_is_refused(xyz, text, needle):
+    exc = error(text, xyz)
+    assert needle in exc.message and exc.line == len(text.splitlines())
+
+
 def test_events_are_carried_and_do_not_stop(xy):
     it = Interpreter(xy)
     items = list(it.run(lines_of("T1 M6\nS8000 M3\nG1 X1 F60\nM8\nG1 X2\nM9 M5")))
@@ -642,3 +671,25 @@ def test_an_absurd_dwell_is_refused(xy):
     exc = error("G1 X1 F100\nG4 P" + "1" + "0" * 300 + "\nG1 X2", xy)
     assert exc.line == 2 and "sanity bound" in exc.message
     assert moves("G4 P1000000\nG1 X1 F100", xy)
+
+
+def test_the_bounds_of_slow_feeds_turns_weights_and_cycles_are_inclusive(xyz, monkeypatch):
+    """At each bound (bounds.FEED_MIN, TURNS_LIMIT, MOVE_TIME_LIMIT, NURBS_WEIGHT_RATIO,
+    cycles.MAX_CYCLE_MOVES) the program runs; just past it, it is refused."""
+    assert len(moves("G1 X0.001 F0.001", xyz)) == 1
+    assert "least feed" in error("G1 X0.001 F0.00099", xyz).message
+    arc = moves("G1 F6000\nG2 X1 Y0 I0.5 P1000000", xyz)[0]
+    assert arc.length == pytest.approx(math.pi * 1e6)
+    assert "turns" in error("G1 F6000\nG2 X1 Y0 I0.5 P1000001", xyz).message
+    assert len(moves("G1 X16.6 F0.001", xyz)) == 1                  # 996 000 s
+    assert "1e+06 s per move" in error("G1 X16.7 F0.001", xyz).message
+    nurbs = "G0 X1 Y0\nG5.2 L3 X1 Y1 P{} F60\nX0 Y1 P0.5\nG5.3"
+    assert moves(nurbs.format(50), xyz)[-1].weights.tolist() == [1, 50, 0.5]
+    assert "factor of 100" in error(nurbs.format(51), xyz).message
+    monkeypatch.setattr("cncinterp.cycles.MAX_CYCLE_MOVES", 400)    # 100 000: 3 s to build
+    holes = moves("G91 G0 Z1\nG81 X1 Z-2 R-0.5 L100 F600", xyz)    # 4 moves a hole
+    assert len(holes) == 1 + 4 * 100
+    assert "404 moves (L101 holes), beyond the bound of 400" in error(
+        "G91 G0 Z1\nG81 X1 Z-2 R-0.5 L101 F600", xyz).message
+    assert "pecks of Q0.1" in error("G0 Z1\nG83 Z-13.3 R0 Q0.1 F600", xyz).message
+    assert len(moves("G0 Z1\nG83 Z-13.1 R0 Q0.1 F600", xyz)) < 400
