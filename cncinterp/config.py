@@ -1,6 +1,9 @@
 """Machine description: servo period and per-axis limits, read from TOML.
 
-Units: mm and s everywhere (``vmax`` in mm/s, ``amax`` in mm/s^2, ``servo_period`` in s).
+Units: mm and s everywhere (``vmax`` in mm/s, ``amax`` in mm/s^2, ``servo_period`` in s); the
+rotary axes ``[axes.a]``, ``[axes.b]``, ``[axes.c]`` are in degrees instead (deg/s, deg/s^2,
+deg/s^3, travel in deg). Axes are kept in the order x y z a b c u v w (``AXIS_NAMES``), those
+the file declares; x and y are required.
 
     machine = load_machine("mill.toml")        # or preset("table5.1")
     machine.vmax                                # np.ndarray, shape (n_axes,), mm/s
@@ -31,7 +34,9 @@ import numpy as np
 from .machine_checks import MachineError, check_keys, key_of, number
 from .plant_table import plant_from_dict
 
-AXIS_NAMES = ("x", "y", "z")
+AXIS_NAMES = ("x", "y", "z", "a", "b", "c", "u", "v", "w")
+#: The rotary axes (degrees: vmax deg/s, amax deg/s^2, jmax deg/s^3; positions in deg).
+ROTARY_AXES = ("a", "b", "c")
 
 #: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2[, jmax mm/s^3])},
 #: description). The ``-jerk`` presets add jerk limits of the size real drives have
@@ -124,6 +129,8 @@ class Machine:
     times: dict | None = None
     controller: dict = field(default_factory=dict)
     jmax: np.ndarray = None
+    #: Where the machine came from, for messages: its file or preset name ("" if unknown).
+    name: str = ""
 
     def __post_init__(self):
         n = len(self.axes)
@@ -207,7 +214,7 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
                    parameters(data.get("parameters") or {}, source),
                    times=_times(data["times"], source) if "times" in data else None,
                    controller=_controllers(data.get("controller", {}), source),
-                   jmax=np.array(jmax))
+                   jmax=np.array(jmax), name=source)
 
 
 _PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")

@@ -97,7 +97,7 @@ class _Mover:
         i0, i1, i2 = it.plane
         prog = np.array(it.program_position())
         prog[i0], prog[i1], prog[i2] = a, b, c
-        target = it.to_machine(prog * it.mm_per_unit())
+        target = it.to_machine(prog * it.axis_scales())
         it.check_travel(self.number, target[None, :])
         self.items.extend(it.straight_to(self.number, target, rapid=rapid))
 

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from . import portable_math as pm
+from .axes import LETTERS, ROTARY, AxisLayout
 from .config import WORK_OFFSET_CODES
 from .geometry import Arc, Bezier, Line
 from .macro import Parameters, expand
@@ -90,8 +91,8 @@ _MODAL_SETTINGS = {
     "G98": ("retract_mode", "G98"), "G99": ("retract_mode", "G99"),
 }
 _CANNED = {"G73", "G76", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G88", "G89"}
-# Words that are lengths (scaled by the units, bounded by COORDINATE_LIMIT).
-_LENGTH_WORDS = set("XYZIJKR@")
+# Words that are lengths or angles (lengths scaled by the units; bounded by COORDINATE_LIMIT).
+_LENGTH_WORDS = set("XYZIJKR@ABCUVW")
 # Words that codes other than motion take from their block (event M codes keep theirs).
 _CONSUMES = {"G4": "P", "G41": "D", "G42": "D", "G41.1": "D", "G42.1": "D",
              "G64": "PQ", "G43": "H", "G10": "LPRXYZ", "G96": "D", "M61": "Q",
@@ -172,10 +173,15 @@ class Interpreter(OffsetCodes):
                  block_delete=False):
         self.machine = machine
         self.n = machine.n_axes
+        self.layout = AxisLayout(machine)
+        self.width, self.cols = self.layout.width, self.layout.cols
+        #: The axis words this interpreter reads: X Y Z (an axis the machine lacks is
+        #: refused where it is used) and the machine's other axes.
+        self.axis_letters = frozenset("XYZ" + self.layout.letters)
         self.params = params
         self.program_dir, self.search_path = program_dir, tuple(search_path)
         self.block_delete = block_delete
-        self.pos = np.zeros(3)          # programs start at the machine origin
+        self.pos = np.zeros(self.width)  # programs start at the machine origin
         self.units = "mm"
         self.absolute = True
         self.arc_absolute = False
@@ -219,6 +225,15 @@ class Interpreter(OffsetCodes):
             f *= self.spindle_word
         return min(f, self.feed_ceiling)
 
+    def feed_of(self, seg):
+        """``seg``'s feed (per s along its length) by LinuxCNC's rule (axes.py): the feed in
+        force on the XYZ or UVW length, or F in deg/min on a move of A B C alone."""
+        feed = self.feed
+        if not self.layout.extra or feed is None:
+            return feed
+        return min(self.layout.feed_along(seg, feed, feed / self.mm_per_unit()),
+                   self.feed_ceiling)
+
     # -- coordinates -------------------------------------------------------------------
     def mm_per_unit(self) -> float:
         """Millimetres per program unit: 25.4 in G20 (inch), 1 in G21. Cycles, cutter
@@ -231,45 +246,50 @@ class Interpreter(OffsetCodes):
             prog = self.to_program(self.pos)          # X Y are in the rotated frame
             for letter, value in axes.items():
                 i = self.axis_index(line, letter)
-                v = value * self.mm_per_unit()
+                v = value if letter in ROTARY else value * self.mm_per_unit()
                 prog[i] = v if self.absolute else prog[i] + v
             target = self.to_machine(prog)
             self.check_travel(line, target[None, :])
             return target
         target = self.pos.tolist()          # floats: numpy's values, without its scalars
-        off = (0.0, 0.0, 0.0) if machine_coords else self._offset().tolist()
+        off = [0.0] * self.width if machine_coords else self._offset().tolist()
         scale, absolute = self.mm_per_unit(), self.absolute or machine_coords
         for letter, value in axes.items():
             i = self.axis_index(line, letter)
-            v = value * scale
+            v = value if letter in ROTARY else value * scale
             target[i] = v + off[i] if absolute else target[i] + v
         target = np.array(target)
         self.check_travel(line, target[None, :])
         return target
 
     def check_travel(self, line: int, points: np.ndarray):
-        """Refuse points (mm, machine coordinates, shape (m, 3)) outside the machine's travel
-        or the sanity bound: a GCodeError naming program line ``line``."""
+        """Refuse points (mm or deg, machine coordinates, shape (m, width)) outside the
+        machine's travel or the sanity bound: a GCodeError naming program line ``line``."""
         if len(points) == 1 and self._inside(points[0]):
             return
         lo, hi = self.machine.travel_min, self.machine.travel_max
         if self._unbounded and float(np.abs(points).max()) <= COORDINATE_LIMIT:
             return
-        for i in range(self.n):
-            a, b = float(points[:, i].min()), float(points[:, i].max())
+        for i, c in enumerate(self.layout.index):
+            a, b = float(points[:, c].min()), float(points[:, c].max())
+            unit = "deg" if LETTERS[c] in ROTARY else "mm"
             if a < lo[i] - 1e-9 or b > hi[i] + 1e-9:
                 v = a if a < lo[i] - 1e-9 else b
-                raise GCodeError(line, f"axis {AXES[i]} would move to {v:.10g} mm, outside its "
-                                       f"travel [{lo[i]:g}, {hi[i]:g}] mm")
+                raise GCodeError(line, f"axis {LETTERS[c]} would move to {v:.10g} {unit}, "
+                                       f"outside its travel [{lo[i]:g}, {hi[i]:g}] {unit}")
             if max(-a, b) > COORDINATE_LIMIT:
-                raise GCodeError(line, f"axis {AXES[i]} would move to {max(-a, b):.10g} mm, "
-                                       f"beyond the sanity bound of {COORDINATE_LIMIT:g} mm")
+                raise GCodeError(line, f"axis {LETTERS[c]} would move to {max(-a, b):.10g} "
+                                       f"{unit}, beyond the sanity bound of "
+                                       f"{COORDINATE_LIMIT:g} {unit}")
 
     def _inside(self, point) -> bool:
-        """Whether one point (mm, shape (3,)) is inside the travel and the sanity bound, the
-        tests of ``check_travel`` on floats (its numpy reductions cost more than a line's
+        """Whether one point (mm, shape (width,)) is inside the travel and the sanity bound,
+        the tests of ``check_travel`` on floats (its numpy reductions cost more than a line's
         other work)."""
-        for v, lo, hi in zip(point.tolist()[: self.n], self.machine.travel_min.tolist(),
+        values = point.tolist()
+        values = values[: self.n] if not self.layout.extra else [values[i] for i in
+                                                                 self.layout.index]
+        for v, lo, hi in zip(values, self.machine.travel_min.tolist(),
                              self.machine.travel_max.tolist()):
             if not (lo - 1e-9 <= v <= hi + 1e-9 and abs(v) <= COORDINATE_LIMIT):
                 return False
@@ -321,14 +341,15 @@ class Interpreter(OffsetCodes):
         for letter, value in block.words.items():
             if not math.isfinite(value):
                 raise GCodeError(number, f"word {letter} has a non-finite value")
-            if letter in "ABCUVW":
-                raise GCodeError(number, f"axis {letter} is not supported (this is an XYZ "
-                                         f"planner)")
+            if letter in "ABCUVW" and letter not in self.axis_letters:
+                raise GCodeError(number, self.missing_axis(letter))
             if letter == "E" and not takes_e:
                 raise GCodeError(number, "word E is not supported")
-            if letter in _LENGTH_WORDS and abs(value) * scale > COORDINATE_LIMIT:
+            if letter in _LENGTH_WORDS and abs(value) * (1.0 if letter in ROTARY else scale) \
+                    > COORDINATE_LIMIT:
                 raise GCodeError(number, f"word {letter}{value:g} is beyond the sanity bound "
-                                         f"of {COORDINATE_LIMIT:g} mm")
+                                         f"of {COORDINATE_LIMIT:g} "
+                                         f"{'deg' if letter in ROTARY else 'mm'}")
 
     def _execute(self, block, steps):
         """One block in LinuxCNC's order of execution (``steps``: its ``_Steps``); returns
@@ -346,7 +367,7 @@ class Interpreter(OffsetCodes):
         if self.cutter.active and self.plane[:2] != (0, 1) and self.rotation:
             raise GCodeError(number, "cutter radius compensation in G18 in a rotated coordinate "
                                      "system (G10 L2 R) is not supported")
-        axes = {k: v for k, v in words.items() if k in AXES}
+        axes = {k: v for k, v in words.items() if k in self.axis_letters}
         if steps.tool_length:
             self._tool_length(number, block.g, words, axes if "G43.1" in block.g else {})
         for code in steps.work:            # one at most (one modal group)
@@ -450,7 +471,7 @@ class Interpreter(OffsetCodes):
         g53, motion_code = steps.g53, steps.motion
         args = {k: v for k, v in words.items() if k not in steps.taken}
         if consumed:
-            args = {k: v for k, v in args.items() if k not in AXES}
+            args = {k: v for k, v in args.items() if k not in self.axis_letters}
         if motion_code == "G80":
             self.motion = None            # cancels the modal motion (and a canned cycle)
             self.cycle_initial = None
@@ -484,7 +505,7 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, "inverse time feed (G93) needs F on every feed move")
         if feeds and words["F"] == 0:
             raise GCodeError(number, "inverse time feed (G93) with F0")
-        for seg in feeds:
+        for seg in feeds:       # all axes: the move takes 1/F min (seg.length: mm and deg)
             seg.feed = min(seg.length * words["F"] / 60.0, self.feed_ceiling)
 
     def _blend_tolerance(self):
@@ -504,7 +525,7 @@ class Interpreter(OffsetCodes):
             items.extend(self.straight_to(number, mid, rapid=True))
             end = self.pos.copy()
             for letter in axes:
-                end[AXES.index(letter)] = home[AXES.index(letter)]
+                end[LETTERS.index(letter)] = home[LETTERS.index(letter)]
         else:
             end = home
         items.extend(self.straight_to(number, end, rapid=True))
@@ -521,12 +542,18 @@ class Interpreter(OffsetCodes):
     def straight_to(self, number, target, rapid):
         """The straight move (G0 when ``rapid``, else G1 at the feed in force) of program line
         ``number`` from the current position to ``target`` (mm, machine coordinates, shape
-        (3,), already checked against the travel): ``[Line]``, or ``[]`` when it does not
-        move. The position becomes ``target``."""
+        (width,), already checked against the travel): ``[Line]``, or ``[]`` when it does
+        not move. The position becomes ``target``."""
         if not rapid:
             self._check_feed(number)
         start = self.pos.copy()
         self.pos = target
+        if self.layout.extra:
+            if float(np.max(np.abs(target - start))) <= 1e-12:
+                return []
+            seg = Line(start[self.cols], target[self.cols], 0.0, number, rapid=rapid)
+            seg.feed = 0.0 if rapid else self.feed_of(seg)
+            return [seg]
         (x0, y0, z0), (x1, y1, z1) = start.tolist(), target.tolist()
         if max(abs(x0 - x1), abs(y0 - y1), abs(z0 - z1)) <= 1e-12:
             return []
@@ -538,12 +565,16 @@ class Interpreter(OffsetCodes):
                 raise GCodeError(number, "G53 needs G0 or G1")
             return run_cycle(self, number, code, args)
         self.cycle_initial = None         # a motion that is not a cycle ends the series
-        axes = {k: v for k, v in args.items() if k in AXES}
+        axes = {k: v for k, v in args.items() if k in self.axis_letters}
         if machine_coords and code not in ("G0", "G1"):
             raise GCodeError(number, "G53 needs G0 or G1")
         if machine_coords and not self.absolute:
             raise GCodeError(number, "G53 is not allowed with G91")
-        extra = set(args) - set(AXES)
+        other = sorted(set(axes) - set("XYZ"))
+        if other and self.cutter.active:
+            raise GCodeError(number, f"axis {other[0]} moving with cutter radius compensation "
+                                     f"on is not supported")
+        extra = set(args) - self.axis_letters
         if code in ("G0", "G1"):
             if extra:
                 raise GCodeError(number, f"word {sorted(extra)[0]} has no meaning with {code}")
@@ -560,13 +591,13 @@ class Interpreter(OffsetCodes):
         i0, i1, i2 = self.plane
         names = AXES[i0] + AXES[i1]
         offset_letters = {0: "I", 1: "J", 2: "K"}
-        allowed = set(AXES) | {"R", "P", offset_letters[i0], offset_letters[i1]}
+        allowed = self.axis_letters | {"R", "P", offset_letters[i0], offset_letters[i1]}
         extra = set(args) - allowed
         if extra:
             raise GCodeError(number, f"word {sorted(extra)[0]} is not valid for {code} "
                                      f"in this plane")
-        axes = {k: v for k, v in args.items() if k in AXES}
-        if i0 >= self.n or i1 >= self.n:
+        axes = {k: v for k, v in args.items() if k in self.axis_letters}
+        if not (self.has_axis(i0) and self.has_axis(i1)):
             raise GCodeError(number, f"arc plane {names} needs an axis this machine lacks")
         if self.rotation and self.plane != (0, 1, 2):
             raise GCodeError(number, f"{code} in the {names} plane in a rotated coordinate "
@@ -604,9 +635,11 @@ class Interpreter(OffsetCodes):
         self.check_travel(number, _arc_extremes(start, end, self.plane, (ca, cb), t0, sweep))
         self.pos = end
         plane2 = (i0, i1)
-        seg = Arc(start[: self.n], end[: self.n], plane2, (ca, cb), sweep, self.feed, number)
-        if i2 >= self.n and abs(end[i2] - start[i2]) > 0:
+        seg = Arc(start[self.cols], end[self.cols], plane2, (ca, cb), sweep, self.feed, number)
+        if not self.has_axis(i2) and abs(end[i2] - start[i2]) > 0:
             raise GCodeError(number, "helical arc needs an axis this machine lacks")
+        if self.layout.extra:
+            seg.feed = self.feed_of(seg)
         return [seg]
 
     def _r_centre(self, number, r, p0, p1, ccw):
@@ -667,7 +700,7 @@ class Interpreter(OffsetCodes):
         first, second = AXES[i0], AXES[i1]
         if self.nurbs is not None and self.nurbs.plane != self.plane:
             raise GCodeError(number, "plane changed inside a NURBS block (G5.2)")
-        if i0 >= self.n or i1 >= self.n:
+        if not (self.has_axis(i0) and self.has_axis(i1)):
             raise GCodeError(number, f"{code} in the {first}{second} plane needs an axis this "
                                      f"machine lacks")
         if self.rotation and self.plane != (0, 1, 2):
@@ -713,17 +746,17 @@ class Interpreter(OffsetCodes):
             raise GCodeError(number, f"NURBS of order {block.order} needs at least "
                                      f"{block.order} control points, got {len(block.points)}")
         i0, i1, i2 = self.plane
-        points = np.zeros((len(block.points), 3))
+        points = np.zeros((len(block.points), self.width))
         points[:, [i0, i1]] = np.array(block.points) * self.mm_per_unit()
         points = self.to_machine(points)[:, [i0, i1]]
         start = self.pos.copy()
         end = start.copy()
         end[[i0, i1]] = points[-1]
-        reach = np.zeros((len(points), 3))
+        reach = np.zeros((len(points), self.width))
         reach[:, [i0, i1]], reach[:, i2] = points, end[i2]
         self.check_travel(number, reach)
         self.pos = end
-        return [Nurbs(start[: self.n], end[: self.n], (i0, i1), points, block.weights,
+        return [Nurbs(start[self.cols], end[self.cols], (i0, i1), points, block.weights,
                       block.order, self.feed, number)]
 
     def _spline(self, number, code, args):
@@ -761,7 +794,7 @@ class Interpreter(OffsetCodes):
         self.pos = end
         if np.allclose(ctrl, ctrl[0], atol=1e-12, rtol=0):
             return []
-        return [Bezier(start[: self.n], end[: self.n], (0, 1), ctrl, self.feed, number)]
+        return [Bezier(start[self.cols], end[self.cols], (0, 1), ctrl, self.feed, number)]
 
 
 def _event_text(name, words):

@@ -53,7 +53,8 @@ class ParameterError(LookupError):
 # LinuxCNC's predefined named parameters that are numbered ones under another name
 ALIASES = {"_x": 5420, "_y": 5421, "_z": 5422, "_a": 5423, "_b": 5424, "_c": 5425,
            "_u": 5426, "_v": 5427, "_w": 5428, "_current_tool": 5400,
-           "_abs_x": 5021, "_abs_y": 5022, "_abs_z": 5023}
+           "_abs_x": 5021, "_abs_y": 5022, "_abs_z": 5023, "_abs_a": 5024, "_abs_b": 5025,
+           "_abs_c": 5026, "_abs_u": 5027, "_abs_v": 5028, "_abs_w": 5029}
 
 
 def is_read_only(name: str) -> bool:

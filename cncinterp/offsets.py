@@ -5,10 +5,12 @@ units + G92/G52 offset) + work offset + tool offset. The work offset and the rot
 (degrees, counter-clockwise, around the system's origin) belong to the coordinate system
 (G54..G59.3, set by the machine file or G10 L2/L20 with R); the tool offset (G43 H from the
 tool table, G43.1 given directly; G10 L1/L10/L11 write the table) is not rotated. Everything
-here is kept in mm, in machine axes X Y Z; the system parameters are written in program units
-(mm or inch; rotations in degrees) after each block:
+here is kept in mm (A B C in degrees), in machine axes X Y Z, or X Y Z A B C U V W on a machine
+with an axis beyond Z (axes.AxisLayout.width); the system parameters are written in program
+units (mm or inch; A B C and rotations in degrees) after each block, one per axis of that
+width (the last digit of each block counts the axes X = 1 .. W = 9):
 
-    5021-5023  machine position (the G53 coordinates; #<_abs_x> .. #<_abs_z>)
+    5021-5029  machine position (the G53 coordinates; #<_abs_x> .. #<_abs_w>)
     5161-5169  G28 home          5181-5189  G30 home          5210  G92 applied (1/0)
     5211-5219  G92/G52 offset    5220  coordinate system (1 = G54 .. 9 = G59.3)
     5221-5389  G54..G59.3 offsets, 20 apart (5230, 5250, .. their rotations)
@@ -26,10 +28,10 @@ import math
 import numpy as np
 
 from . import portable_math as pm
-from .config import WORK_OFFSET_CODES
+from .axes import LETTERS, AxisLayout
+from .config import PRESETS, WORK_OFFSET_CODES
 from .words import GCodeError
 
-AXES = "XYZ"
 #: Parameter of G54's X offset; system k (0 = G54) is 20 further on per k, its rotation at +9.
 G54_PARAMETER = 5221
 ROTATION_SLOT = 9
@@ -48,25 +50,33 @@ def rotate_xy(v: np.ndarray, degrees: float) -> np.ndarray:
 
 
 class Tool:
-    """A tool-table entry: ``offset`` (mm, X Y Z; Z is the length), ``diameter`` (mm) and
-    ``other``, the offsets of axes beyond Z ({"A": value, ...}, from --tool-table)."""
+    """A tool-table entry: ``offset`` (mm, X Y Z[ A B C U V W], ``width`` long; Z is the
+    length), ``diameter`` (mm) and ``other``, the offsets of axes beyond Z that the vector
+    lacks ({"A": value, ...}, from --tool-table)."""
 
-    def __init__(self, offset=None, diameter=0.0, other=None):
-        self.offset = np.zeros(3) if offset is None else np.asarray(offset, float)
+    def __init__(self, offset=None, diameter=0.0, other=None, width=3):
+        self.offset = np.zeros(width) if offset is None else np.asarray(offset, float)
         self.diameter = float(diameter)
         self.other = dict(other or {})
 
 
 def tool_table(machine) -> dict:
     """The machine's tools: number -> Tool (lengths along Z, X Y offsets and diameters in
-    mm; the X Y and other axes' offsets come from --tool-table, tooltable.py)."""
+    mm; the X Y and other axes' offsets come from --tool-table, tooltable.py: those of the
+    machine's axes in the offset vector, the rest in ``other``)."""
+    layout = AxisLayout(machine)
     table = {}
     for number, length in machine.tool_lengths.items():
-        table[number] = Tool(np.array([0.0, 0.0, length]))
+        offset = np.zeros(layout.width)
+        offset[2] = length
+        table[number] = Tool(offset)
     for number, entry in getattr(machine, "tools", {}).items():
-        table[number] = Tool(np.array([entry.get("x", 0.0), entry.get("y", 0.0),
-                                       entry.get("length", 0.0)]),
-                             entry.get("diameter", 0.0), entry.get("other"))
+        offset = np.zeros(layout.width)
+        offset[:3] = entry.get("x", 0.0), entry.get("y", 0.0), entry.get("length", 0.0)
+        other = dict(entry.get("other") or {})
+        for letter in [k for k in other if k in layout.letters]:
+            offset[LETTERS.index(letter)] = other.pop(letter)
+        table[number] = Tool(offset, entry.get("diameter", 0.0), other)
     return table
 
 
@@ -76,21 +86,46 @@ class OffsetCodes:
     ``params`` (a macro.Parameters or dict-like, or None)."""
 
     def _init_offsets(self, machine):
+        w, cols = self.width, self.cols
         self.work = "G54"
-        self.work_offsets = {code: np.zeros(3) for code in WORK_OFFSET_CODES}
+        self.work_offsets = {code: np.zeros(w) for code in WORK_OFFSET_CODES}
         self.rotations = {code: 0.0 for code in WORK_OFFSET_CODES}    # degrees about Z
         for code, value in machine.work_offsets.items():
-            self.work_offsets[code][: self.n] = value
-        self.g92 = np.zeros(3)            # applied G92/G52 offset (mm)
-        self.g92_saved = np.zeros(3)      # parameters 5211-5213 (G92.2 keeps them)
+            self.work_offsets[code][cols] = value
+        self.g92 = np.zeros(w)            # applied G92/G52 offset (mm)
+        self.g92_saved = np.zeros(w)      # parameters 5211-5219 (G92.2 keeps them)
         self.g92_on = False
-        self.tool_offset = np.zeros(3)
+        self.tool_offset = np.zeros(w)
         self.tools = tool_table(machine)
         self._params_tool = 0             # the tool whose entry #5401-#5410 show
-        self.home = np.zeros(3)
-        self.home[: self.n] = machine.home
-        self.home_g30 = np.zeros(3)
-        self.home_g30[: self.n] = machine.home_g30
+        self.home = np.zeros(w)
+        self.home[cols] = machine.home
+        self.home_g30 = np.zeros(w)
+        self.home_g30[cols] = machine.home_g30
+
+    def axis_scales(self):
+        """Machine units per program unit of each axis (axes.AxisLayout.scales): a float
+        on an XYZ machine, else an array with 1 for A B C."""
+        return self.layout.scales(self.mm_per_unit())
+
+    def word_scale(self, i) -> float:
+        """Machine units (mm, or deg for A B C) per program unit of the axis at index ``i``."""
+        return 1.0 if 3 <= i < 6 else self.mm_per_unit()
+
+    def has_axis(self, i) -> bool:
+        """Whether the machine has the axis at index ``i`` (of LETTERS)."""
+        return i in self.layout.index
+
+    def missing_axis(self, letter) -> str:
+        """The message for a word of axis ``letter`` that the machine lacks, naming the
+        machine (its preset or file)."""
+        name = self.machine.name
+        low = letter.lower()
+        if name in PRESETS:
+            return (f"axis {letter} is not on this machine (preset {name}): give a machine "
+                    f"file with [axes.{low}]")
+        where = f"machine file {name}" if name else "this machine"
+        return f"axis {letter} is not on {where} (add [axes.{low}] to it)"
 
     def _offset(self) -> np.ndarray:
         """Machine minus program position (mm), per axis X Y Z, of an unrotated system."""
@@ -124,8 +159,8 @@ class OffsetCodes:
         return rotate_xy(self.pos - base, -self.rotations[code])
 
     def program_position(self) -> np.ndarray:
-        """The current position in program coordinates and units (as #5420-5422)."""
-        return self.to_program(self.pos) / self.mm_per_unit()
+        """The current position in program coordinates and units (as #5420-5422[-5428])."""
+        return self.to_program(self.pos) / self.axis_scales()
 
     # -- system parameters ----------------------------------------------------------
     def _write_parameters(self, everything=False):
@@ -137,30 +172,46 @@ class OffsetCodes:
         if fast is None:
             fast = p
         pos = self.pos.tolist()
-        if self.rotations[self.work] == 0.0:     # program_position's values, on floats
-            off = self._offset().tolist()
-            x, y, z = [(q - o) / s for q, o in zip(pos, off)]
+        if self.layout.extra:
+            self._write_all_axes(fast)
         else:
-            x, y, z = self.program_position().tolist()
-        fast[5420], fast[5421], fast[5422] = x, y, z
-        fast[5021], fast[5022], fast[5023] = [q / s for q in pos]
+            if self.rotations[self.work] == 0.0:     # program_position's values, on floats
+                off = self._offset().tolist()
+                x, y, z = [(q - o) / s for q, o in zip(pos, off)]
+            else:
+                x, y, z = self.program_position().tolist()
+            fast[5420], fast[5421], fast[5422] = x, y, z
+            fast[5021], fast[5022], fast[5023] = [q / s for q in pos]
         fast[5400] = float(self.tool)
         if not (everything or self._offsets_changed or self.tool != self._params_tool):
             return
         self._offsets_changed, self._params_tool = False, self.tool
+        if self.layout.extra:
+            s = self.axis_scales()
         for k, code in enumerate(WORK_OFFSET_CODES):
-            for i in range(3):
-                p[G54_PARAMETER + 20 * k + i] = float(self.work_offsets[code][i] / s)
+            for i in range(self.width):
+                p[G54_PARAMETER + 20 * k + i] = float(self.work_offsets[code][i] / s[i]
+                                                      if self.layout.extra else
+                                                      self.work_offsets[code][i] / s)
             p[G54_PARAMETER + 20 * k + ROTATION_SLOT] = float(self.rotations[code])
-        loaded = self.tools.get(self.tool) or Tool()      # its table entry, as LinuxCNC
-        for i in range(3):
-            p[5161 + i] = float(self.home[i] / s)
-            p[5181 + i] = float(self.home_g30[i] / s)
-            p[5211 + i] = float(self.g92_saved[i] / s)
-            p[5401 + i] = float(loaded.offset[i] / s)
-        p[5410] = float(loaded.diameter / s)
+        loaded = self.tools.get(self.tool) or Tool(width=self.width)   # as LinuxCNC
+        for i in range(self.width):
+            si = s[i] if self.layout.extra else s
+            p[5161 + i] = float(self.home[i] / si)
+            p[5181 + i] = float(self.home_g30[i] / si)
+            p[5211 + i] = float(self.g92_saved[i] / si)
+            p[5401 + i] = float(loaded.offset[i] / si)
+        p[5410] = float(loaded.diameter / self.mm_per_unit())
         p[5210] = 1.0 if self.g92_on else 0.0
         p[5220] = float(WORK_OFFSET_CODES.index(self.work) + 1)
+
+    def _write_all_axes(self, fast):
+        """#5420-#5428 (program position) and #5021-#5029 (machine position) of every axis,
+        in program units (A B C in degrees)."""
+        s = self.axis_scales()
+        for i, (prog, here) in enumerate(zip(self.program_position().tolist(),
+                                             (self.pos / s).tolist())):
+            fast[5420 + i], fast[5021 + i] = prog, here
 
     def _select_work(self, number, code):
         """G54..G59.3: offsets and rotation read back from the parameters when a program
@@ -173,7 +224,7 @@ class OffsetCodes:
         if p is not None:
             first = G54_PARAMETER + 20 * WORK_OFFSET_CODES.index(code)
             self.work_offsets[code] = np.array(
-                [p[first + i] for i in range(3)]) * self.mm_per_unit()
+                [p[first + i] for i in range(self.width)]) * self.axis_scales()
             self.rotations[code] = float(p[first + ROTATION_SLOT])
         self._offsets_changed = True
 
@@ -187,9 +238,9 @@ class OffsetCodes:
             for letter, value in axes.items():
                 i = self.axis_index(number, letter)
                 if code == "G92":    # the current point then reads `value`
-                    self.g92[i] = here[i] - value * self.mm_per_unit()
+                    self.g92[i] = here[i] - value * self.word_scale(i)
                 else:
-                    self.g92[i] = value * self.mm_per_unit()
+                    self.g92[i] = value * self.word_scale(i)
             self.g92_saved, self.g92_on = self.g92.copy(), True
         if "G92.1" in names:
             self.g92[:] = self.g92_saved[:] = 0.0
@@ -203,12 +254,11 @@ class OffsetCodes:
             {"G92", "G52", "G92.1", "G92.2", "G92.3"} & set(names))
 
     def axis_index(self, number, letter) -> int:
-        """Index (0, 1, 2) of axis ``letter`` ("X", "Y" or "Z"); a GCodeError naming program
-        line ``number`` if this machine lacks the axis."""
-        i = AXES.index(letter)
-        if i >= self.n:
-            raise GCodeError(number, f"axis {letter} is not on this machine "
-                                     f"(add [axes.{letter.lower()}] to the machine file)")
+        """Index (0 .. 8, of LETTERS) of axis ``letter``; a GCodeError naming program line
+        ``number`` and the machine if this machine lacks the axis."""
+        i = LETTERS.index(letter)
+        if not self.has_axis(i):
+            raise GCodeError(number, self.missing_axis(letter))
         return i
 
     # -- G10 ------------------------------------------------------------------------
@@ -236,7 +286,8 @@ class OffsetCodes:
         if "R" in words and l_word == 20:
             raise GCodeError(number, "R not allowed in G10 L20")
         table = self.work_offsets[code].copy()
-        given = {self.axis_index(number, k): v * self.mm_per_unit() for k, v in axes.items()}
+        given = {i: v * self.word_scale(i) for i, v in
+                 ((self.axis_index(number, k), v) for k, v in axes.items())}
         if l_word == 2:
             for i, v in given.items():
                 table[i] = v
@@ -256,7 +307,7 @@ class OffsetCodes:
                 want[i] = v
             table[:2] = (self.pos - self.tool_offset
                          - rotate_xy(want + self.g92, rot))[:2]
-            given = {i: v for i, v in given.items() if i == 2}
+            given = {i: v for i, v in given.items() if i >= 2}
         for i, v in given.items():
             # the current point reads `v` in that system (G92 and tool kept)
             table[i] = self.pos[i] - self.g92[i] - self.tool_offset[i] - v
@@ -267,8 +318,9 @@ class OffsetCodes:
         L11 (the same as if in G59.3 without G92); R is the tool radius."""
         if p_word < 0:
             raise GCodeError(number, f"G10 L{l_word}: tool number P{p_word} is negative")
-        tool = self.tools.setdefault(p_word, Tool())
-        given = {self.axis_index(number, k): v * self.mm_per_unit() for k, v in axes.items()}
+        tool = self.tools.setdefault(p_word, Tool(width=self.width))
+        given = {i: v * self.word_scale(i) for i, v in
+                 ((self.axis_index(number, k), v) for k, v in axes.items())}
         if l_word == 1:
             offset = tool.offset.copy()
             for i, v in given.items():
@@ -292,7 +344,7 @@ class OffsetCodes:
         offset = old.copy()
         if 0 in given or 1 in given:
             kept = np.array(rotate_xy(old, -rot))     # a copy: it is changed below
-            delta = np.zeros(3)
+            delta = np.zeros(self.width)
             for i in (0, 1):
                 if i in given:
                     kept[i] = 0.0
@@ -300,9 +352,10 @@ class OffsetCodes:
             if 0 in given and 1 in given:
                 offset[:2] = rotate_xy(delta, rot)[:2]
             else:
-                offset[:2] = (rotate_xy(delta, rot) + rotate_xy(kept * [1, 1, 0], rot))[:2]
-        if 2 in given:
-            offset[2] = here[2] - given[2]
+                kept[2:] = 0.0
+                offset[:2] = (rotate_xy(delta, rot) + rotate_xy(kept, rot))[:2]
+        for i in [i for i in given if i >= 2]:
+            offset[i] = here[i] - given[i]
         return offset
 
     # -- G43, G43.1, G49 --------------------------------------------------------------
@@ -318,16 +371,18 @@ class OffsetCodes:
                 raise GCodeError(number, f"G43 H{h:g}: tool {int(h)}'s {axis} offset "
                                          f"({lacking[axis]:g}) is on an axis this machine "
                                          f"lacks")
-            self.tool_offset = entry.offset.copy() if entry is not None else np.zeros(3)
+            self.tool_offset = entry.offset.copy() if entry is not None else \
+                np.zeros(self.width)
         if "G43.1" in names:
             if not axes:
                 raise GCodeError(number, "G43.1 needs an axis word (the tool offset)")
-            offset = np.zeros(3)
+            offset = np.zeros(self.width)
             for letter, value in axes.items():
-                offset[self.axis_index(number, letter)] = value * self.mm_per_unit()
+                i = self.axis_index(number, letter)
+                offset[i] = value * self.word_scale(i)
             self.tool_offset = offset
         if "G49" in names:
-            self.tool_offset = np.zeros(3)
+            self.tool_offset = np.zeros(self.width)
         self._offsets_changed = self._offsets_changed or bool(
             {"G43", "G43.1", "G49"} & set(names))
 

@@ -60,7 +60,7 @@ def test_toml_file(tmp_path):
     ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1, "rapid": 2},
                                      "y": {"vmax": 1, "amax": 1}}}, "rapid"),
     ({"servo_period": 1e-3, "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1},
-                                     "a": {"vmax": 1, "amax": 1}}}, "axes.a"),
+                                     "q": {"vmax": 1, "amax": 1}}}, "axes.q"),
 ])
 def test_errors_name_the_key(data, needle):
     with pytest.raises(MachineError, match=needle.replace(".", r"\.")):
