@@ -21,6 +21,11 @@ feed: its path-speed limit (constraints.PathSpeed), the increments of feed * T
 other axes move in proportion to its arc) the ratio is the same at every point, so the XYZ
 (or UVW, or ABC) speed is F wherever the path speed is the segment's feed. G93 (inverse
 time) is the interpreter's: the whole move takes 1/F minutes, all axes.
+
+Corner tolerance: the band (band.py) and the corner smoothers (smooth.py) are built for the
+XY/XYZ path; a move of an axis beyond X Y Z is planned exactly (``exact_other_axes``
+refuses one with a tolerance in force, --tolerance or G64 P, with one line), its corners
+within the exact corner's CORNER_TOL (mm or deg) as every corner of an exact plan.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ import math
 import numpy as np
 
 from . import portable_math as pm
-from .geometry import Arc, Line
+from .geometry import Arc, Line, Segment
+from .words import GCodeError
 
 #: Axis letters in LinuxCNC's order (the interpreter's vectors, #5420-#5428).
 LETTERS = "XYZABCUVW"
@@ -100,3 +106,25 @@ def _group_length(seg, cols) -> float:
             return pm.hypot(planar, linear)
         return linear
     return math.inf     # splines stay in their XYZ plane (their words are refused otherwise)
+
+
+def exact_other_axes(items, machine, tolerance: float):
+    """``items`` (segments and stops), refusing with a GCodeError at its line a segment that
+    moves an axis beyond X Y Z while a corner tolerance is in force (its G64 P, or
+    ``tolerance`` mm where the program set none): the band and the smoothers do not re-time
+    those axes yet. ``items`` themselves where the machine has no such axis."""
+    layout = AxisLayout(machine)
+    if not layout.extra:
+        yield from items
+        return
+    other = [k for k, i in enumerate(layout.index) if i >= 3]
+    for item in items:
+        if isinstance(item, Segment):
+            tol = tolerance if item.blend is None else item.blend
+            moved = [k for k in other if item.start[k] != item.end[k]]
+            if tol > 0 and moved:
+                word = "--tolerance" if item.blend is None else "G64 P"
+                raise GCodeError(item.line, f"{word} with axis {layout.letters[moved[0]]} is "
+                                            f"not supported yet: plan its moves exactly "
+                                            f"(--tolerance 0, or G61)")
+        yield item

@@ -27,10 +27,12 @@ def _overridden(items, exact, feed_scale):
 def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact, feed_scale):
     """The interpreter's items with the overrides applied, then the band stage and the
     corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``."""
+    from .axes import exact_other_axes
     from .band import fit_band
 
-    items = fit_band(_overridden(items, exact, feed_scale), tolerance, band,
-                     amax=float(np.min(machine.amax)))
+    items = exact_other_axes(_overridden(items, exact, feed_scale), machine, tolerance)
+    xyz = [k for k, a in enumerate(machine.axes) if a in "xyz"]     # mm/s^2, not deg/s^2
+    items = fit_band(items, tolerance, band, amax=float(np.min(machine.amax[xyz])))
     return smoother(items, tolerance, corners, machine=machine)
 
 

@@ -1,0 +1,293 @@
+"""Rotary A B C (degrees) and linear U V W (mm) axes: the machine file's [axes.a] .. [axes.w],
+their words, G20, offsets, LinuxCNC's feed rule, the CSV columns, the missing-axis and
+tolerance refusals, and planned programs on 4-, 5- and 6-axis machines keeping every axis
+within its limits at the servo rate."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cncinterp.config import machine_from_dict, preset
+from cncinterp.gcode import GCodeError, Interpreter
+from cncinterp.geometry import Segment
+from cncinterp.macro import Parameters
+from cncinterp.output import position_decimals
+
+from .conftest import lines_of, refusal, run_plan, segments
+from .guarantees import check_trajectory
+
+LINEAR = {"vmax": 100.0, "amax": 1000.0}
+ROTARY = {"vmax": 360.0, "amax": 3600.0}
+
+
+def machine(letters="xyza", period=1e-3, name="mill4.toml", **extra):
+    """A machine of the axes ``letters`` (x y z u v w: 100 mm/s, 1000 mm/s^2; a b c: 360
+    deg/s, 3600 deg/s^2), known as ``name``."""
+    axes = {a: dict(ROTARY if a in "abc" else LINEAR) for a in letters}
+    return machine_from_dict({"servo_period": period, "axes": axes, **extra}, source=name)
+
+
+def moves(text, m):
+    return [s for s in segments(text, m) if isinstance(s, Segment)]
+
+
+# -- machine file, words, units ---------------------------------------------------------
+def test_axes_keep_linuxcncs_order_whatever_the_files_order():
+    m = machine_from_dict({"servo_period": 1e-3, "axes": {
+        "w": LINEAR, "a": ROTARY, "y": LINEAR, "x": LINEAR, "c": ROTARY}}, source="m.toml")
+    assert m.axes == ("x", "y", "a", "c", "w")
+    seg, = moves("G1 X1 Y2 A3 C4 W5 F600", m)
+    assert seg.end.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_rotary_axis_takes_jmax_and_travel():
+    m = machine_from_dict({"servo_period": 1e-3, "axes": {
+        "x": LINEAR, "y": LINEAR, "a": {**ROTARY, "jmax": 1e5, "min": -10, "max": 370}}})
+    assert m.jmax[2] == 1e5 and m.travel_max[2] == 370
+    err = refusal("G0 A400", m)
+    assert "axis A would move to 400 deg, outside its travel [-10, 370] deg" in err.message
+
+
+def test_missing_axis_names_the_machine_file_or_preset():
+    err = refusal("G21\nG1 X1 B3 F100", machine("xyza", name="mill4.toml"))
+    assert err.line == 2
+    assert err.message == "axis B is not on machine file mill4.toml (add [axes.b] to it)"
+    err = refusal("G0 A90", preset("table5.1-xyz"))
+    assert err.message == ("axis A is not on this machine (preset table5.1-xyz): give a "
+                           "machine file with [axes.a]")
+    err = refusal("G0 Z1", preset("table5.1"))
+    assert err.message.startswith("axis Z is not on this machine (preset table5.1)")
+
+
+def test_g20_scales_x_y_z_u_v_w_never_a_b_c():
+    m = machine("xyzabcuvw")
+    seg, = moves("G20 G1 X1 Y1 Z1 A1 B2 C3 U1 V1 W1 F10", m)
+    assert seg.end.tolist() == [25.4, 25.4, 25.4, 1.0, 2.0, 3.0, 25.4, 25.4, 25.4]
+
+
+def test_offsets_g92_g10_g28_g53_cover_the_new_axes():
+    m = machine("xyza", home=[0.0, 0.0, 0.0, 45.0])
+    text = """G10 L2 P1 A10
+G54 G0 X1 A5
+G92 A0
+G0 A20
+G28
+G53 G0 A7
+G92.1
+G10 L20 P1 A100
+G0 A101"""
+    ends = [s.end.tolist() for s in moves(text, m)]
+    assert ends == [[1.0, 0.0, 0.0, 15.0],     # A5 in G54 (A origin 10)
+                    [1.0, 0.0, 0.0, 35.0],     # A20 after G92 A0 (A read 0 at 15)
+                    [0.0, 0.0, 0.0, 45.0],     # G28: the machine file's home
+                    [0.0, 0.0, 0.0, 7.0],      # G53: machine coordinates
+                    [0.0, 0.0, 0.0, 8.0]]      # L20: A7 reads 100 -> A101 at 8
+
+
+def test_parameters_hold_every_axis_in_program_units():
+    m = machine("xyzabcuvw")
+    params = Parameters()
+    text = "G20 G10 L2 P1 A4 W1\nG0 X1 A2 W3\nG92 B5"
+    list(Interpreter(m, params).run(lines_of(text)))
+    assert [params[5420 + i] for i in range(9)] == pytest.approx([1, 0, 0, 2, 5, 0, 0, 0, 3])
+    assert params[5224] == pytest.approx(4.0) and params[5229] == pytest.approx(1.0)
+    assert params[5024] == pytest.approx(6.0) and params[5029] == pytest.approx(4.0)
+    assert params[5215] == pytest.approx(-5.0)       # G92 B5 at B0: offset -5 deg
+
+
+def test_g43_applies_a_tool_tables_offsets_on_the_machines_axes():
+    m = machine_from_dict({"servo_period": 1e-3, "axes": {"x": LINEAR, "y": LINEAR,
+                                                          "z": LINEAR, "a": ROTARY},
+                           "tools": {"1": {"length": 5.0}}})
+    seg, = moves("G43 H1 G0 Z1 A2", m)
+    assert seg.end.tolist() == [0.0, 0.0, 6.0, 2.0]
+    seg, = moves("G43.1 A3\nG0 A2", m)
+    assert seg.end.tolist() == [0.0, 0.0, 0.0, 5.0]
+
+
+def test_arc_keeps_its_plane_and_moves_the_other_axes_along():
+    seg, = moves("G17 G2 X10 Y0 I5 J0 A90 Z-1 F600", machine("xyza"))
+    mid = seg.points(np.array([0.5 * seg.length]))[0]
+    assert mid[:2] == pytest.approx([5.0, 5.0]) and mid[2:] == pytest.approx([-0.5, 45.0])
+
+
+# -- the feed rule ----------------------------------------------------------------------
+def test_feed_applies_to_the_xyz_length_of_a_mixed_move():
+    seg, = moves("G1 X3 Y4 A90 F600", machine("xyza"))
+    assert seg.length == pytest.approx(math.hypot(5.0, 90.0))
+    assert seg.feed * 5.0 / seg.length == pytest.approx(10.0)     # XYZ at 10 mm/s
+
+
+def test_feed_applies_to_the_uvw_length_without_xyz_then_to_the_angle():
+    m = machine("xyzaw")
+    w_move, a_move = moves("G1 W6 A8 F600\nG20 G1 A20 F600", m)
+    assert w_move.feed * 6.0 / w_move.length == pytest.approx(10.0)   # W at 10 mm/s
+    assert a_move.feed == pytest.approx(10.0)      # 600 deg/min, G20 does not scale it
+
+
+def test_helical_arc_feed_is_on_its_xyz_length():
+    seg, = moves("G3 X0 Y0 I5 J0 Z2 A180 F600", machine("xyza"))
+    xyz = math.hypot(2 * math.pi * 5.0, 2.0)
+    assert seg.feed * xyz / seg.length == pytest.approx(10.0)
+
+
+def test_inverse_time_covers_all_axes():
+    seg, = moves("G93 G1 X3 A90 F2", machine("xyza"))
+    assert seg.feed == pytest.approx(seg.length * 2 / 60.0)     # the move takes 30 s
+
+
+def test_xyz_machine_keeps_its_feed():
+    seg, = moves("G1 X3 Y4 F600", preset("table5.1-xyz"))
+    assert seg.feed == 10.0
+
+
+# -- refusals ---------------------------------------------------------------------------
+def test_a_tolerance_with_an_other_axis_move_is_refused_with_one_line():
+    m = machine("xyza")
+    with pytest.raises(GCodeError) as info:
+        run_plan("G1 X1 F600\nG1 X2 A30", m, tolerance=0.01)
+    assert info.value.line == 2
+    assert info.value.message.startswith("--tolerance with axis A is not supported yet")
+    with pytest.raises(GCodeError) as info:
+        run_plan("G64 P0.01\nG1 X1 F600\nG1 W3", machine("xyzw"))
+    assert info.value.message.startswith("G64 P with axis W is not supported yet")
+
+
+def test_a_tolerance_applies_to_moves_that_leave_the_other_axes_alone():
+    m = machine("xyza")
+    text = "G61 G1 A30 F600\nG64 P0.01\nG1 X5 F3000\nG1 Y5\nG1 X0\nM2"
+    summary, cols = run_plan(text, m)
+    assert summary["corners_rounded"] == 2
+    assert np.all(cols["a"][cols["line"] >= 4] == 30.0)    # line 3 begins on A's corner
+
+
+def test_cutter_compensation_with_an_other_axis_move_is_refused():
+    m = machine_from_dict({"servo_period": 1e-3, "axes": {"x": LINEAR, "y": LINEAR,
+                                                          "a": ROTARY},
+                           "tools": {"1": {"diameter": 2.0}}})
+    err = refusal("G41 D1 G1 X5 F600\nG1 X10 A20", m)
+    assert err.line == 2 and "axis A" in err.message
+
+
+# -- planned trajectories ---------------------------------------------------------------
+def chosen_speeds(cols, m, segs):
+    """Per servo step: the speed (mm/s or deg/s) of the axes whose length the feed of its
+    row's line is on (X Y Z, else U V W, else A B C), and that line's programmed feed."""
+    T = m.servo_period
+    step = np.diff(np.stack([cols[a] for a in m.axes], axis=1), axis=0)
+    groups = [[k for k, a in enumerate(m.axes) if a in g] for g in ("xyz", "uvw", "abc")]
+    rule = {}
+    for s in segs:
+        if s.rapid:
+            continue
+        delta = np.abs(s.end - s.start)
+        k = next(i for i, g in enumerate(groups) if g and delta[g].max() > 1e-7)
+        if not hasattr(s, "sweep"):
+            rule[s.line] = (groups[k], s.feed * np.linalg.norm(delta[groups[k]]) / s.length)
+        else:
+            planar = abs(s.sweep) * s.radius
+            xyz = math.hypot(planar, np.linalg.norm(s.linear[groups[0]]))
+            rule[s.line] = (groups[0], s.feed * xyz / s.length)
+    lines = cols["line"][1:].astype(int)
+    speed = np.zeros(len(lines))
+    feed = np.full(len(lines), np.inf)
+    for n, (g, f) in rule.items():
+        on = lines == n
+        speed[on] = np.linalg.norm(step[on][:, g], axis=1) / T
+        feed[on] = f
+    return speed, feed
+
+
+def check_feed_rule(cols, m, segs):
+    """Every step moves the axes its line's feed is on at most at that feed, to the rounding
+    of the written positions (2 q / T)."""
+    speed, feed = chosen_speeds(cols, m, segs)
+    slack = 2.0 * 10.0 ** -position_decimals(m) / m.servo_period
+    worst = np.max(speed / (feed + slack)) if len(speed) else 0.0
+    assert worst <= 1.0, worst
+
+
+FOUR_AXIS = """G21 G90 G17
+G0 X0 Y0 Z0 A0
+G1 X10 Y5 A90 F900
+G1 A180 F3600
+G2 X20 Y5 I5 J0 A120 F1200
+G1 Z-2 A0 F600
+G0 X0 Y0 Z0
+M2"""
+
+
+def test_four_axis_program_keeps_every_axis_and_the_feed():
+    m = machine("xyza")
+    segs = moves(FOUR_AXIS, m)
+    summary, cols = run_plan(FOUR_AXIS, m)
+    check_trajectory(cols, m, segs, {s.line: s.feed for s in segs})
+    check_feed_rule(cols, m, segs)
+    speed, feed = chosen_speeds(cols, m, segs)
+    on4 = cols["line"][1:] == 4              # the rotary-only move reaches its 60 deg/s
+    assert feed[on4][0] == pytest.approx(60.0) and speed[on4].max() > 0.999 * 60.0
+    on3 = cols["line"][1:] == 3              # the mixed move: XYZ at 15 mm/s
+    assert speed[on3].max() == pytest.approx(15.0, rel=1e-4)
+    assert np.abs(np.diff(cols["a"])).max() / m.servo_period <= 360.0 * (1 + 1e-6)
+
+
+def test_csv_names_every_declared_axis_in_order():
+    m = machine("xyzacw")
+    summary, cols = run_plan("G1 X1 A2 C3 W4 F600\nM2", m)
+    names = list(cols)
+    assert names[:7] == ["t", "x", "y", "z", "a", "c", "w"]
+    assert names[7:13] == ["dx", "dy", "dz", "da", "dc", "dw"]
+    assert [n for n in names if len(n) == 2 and n[0] in "va"] == ["vx", "vy", "vz", "va", "vc", "vw",
+                                                  "ax", "ay", "az", "aa", "ac", "aw"]
+    assert cols["c"][-1] == 3.0 and cols["w"][-1] == 4.0
+    assert list(summary["max_velocity_mm_s"]) == ["x", "y", "z", "a", "c", "w"]
+
+
+coord = st.integers(-40, 40).map(lambda v: v / 8)
+angle = st.integers(-720, 720).map(lambda v: v / 4)
+
+
+@st.composite
+def axes_program(draw, letters):
+    """A random program of lines, arcs and rapids, some moving the machine's axes beyond
+    X Y Z (``letters``), some those alone."""
+    others = [a.upper() for a in letters if a in "abcuvw"]
+    lines = ["G21 G90 G17 G61"]
+    x = y = 0.0
+    for _ in range(draw(st.integers(1, 4))):
+        kind = draw(st.sampled_from(["G1", "G1", "G0", "G2", "other"]))
+        words = {a: draw(angle if a in "ABC" else coord)
+                 for a in others if draw(st.booleans())}
+        f = draw(st.sampled_from([120, 900, 6000]))
+        if kind == "other":
+            words = words or {others[0]: draw(angle)}
+            lines.append("G1 " + " ".join(f"{a}{v:g}" for a, v in words.items()) + f" F{f}")
+            continue
+        text = " ".join(f"{a}{v:g}" for a, v in words.items())
+        if kind == "G2":
+            r = draw(st.sampled_from([0.5, 2.0]))
+            lines.append(f"G2 X{x + 2 * r:g} Y{y:g} I{r:g} J0 {text} F{f}")
+            x += 2 * r
+            continue
+        x, y = draw(coord), draw(coord)
+        lines.append(f"{kind} X{x:g} Y{y:g} {text}" + (f" F{f}" if kind == "G1" else ""))
+    lines.append("M2")
+    return "\n".join(lines)
+
+
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 4, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["xyza", "xyzaw", "xyzabw"]).flatmap(
+    lambda letters: st.tuples(st.just(letters), axes_program(letters))))
+def test_random_programs_with_other_axes_keep_every_guarantee(case):
+    letters, text = case
+    m = machine(letters, period=1e-3)
+    segs = moves(text, m)
+    summary, cols = run_plan(text, m)
+    check_trajectory(cols, m, segs, {s.line: s.feed for s in segs})
+    check_feed_rule(cols, m, segs)
+    assert summary["window_overflows"] == 0
