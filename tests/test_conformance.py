@@ -11,7 +11,8 @@ them. So the expected ends are taken to machine coordinates the same way and com
 machine positions, within what the printed 4 decimals of each term allow. A canonical move
 that does not move the machine is dropped, as the interpreter drops zero-length moves (a full
 circle, which ends where it starts, is dropped from both); so is one that moves no axis here
-but only an axis we refuse.
+but only an axis we refuse. The machine has all nine axes; the canonical calls print X Y Z A B C
+(A B C in degrees, which G20 does not scale), and those six are compared.
 """
 
 import math
@@ -56,12 +57,6 @@ OUT_OF_SCOPE = {
     "nested-sub-error": "INI-file SUBROUTINE_PATH test of LinuxCNC's own error text",
     "nested-sub-in-file-error": "INI-file SUBROUTINE_PATH test of LinuxCNC's own error text",
     "sub-call-from-sub": "INI-file SUBROUTINE_PATH",
-    "exists": "axis A (refused: an XYZ planner)",
-    "rotation/g28": "axis A (G0 A1; refused: an XYZ planner); the rest is "
-                    "test_offsets.test_linuxcnc_rotation_cases",
-    "rotation/g53": "axis A (G0 A1; refused: an XYZ planner); the rest is "
-                    "test_offsets.test_linuxcnc_rotation_cases",
-    "unit-conversion": "axis A (refused: an XYZ planner)",
     "g64-r-planner": "G64 R is not a word of LinuxCNC 2.9's G64 (P and Q)",
     "m98m99/11-main-program-oword": "one case runs several programs in a shell loop",
 }
@@ -95,6 +90,10 @@ def _cases():
 
 
 _NUMBERS = re.compile(r"-?\d+\.\d+")
+#: The axes compared (X Y Z A B C, as the canonical calls print them) and their units per
+#: program unit in inch: A B C are degrees whatever the units.
+COMPARED = 6
+INCH = np.array([25.4, 25.4, 25.4, 1.0, 1.0, 1.0])
 
 
 class _Canon:
@@ -104,14 +103,14 @@ class _Canon:
 
     def __init__(self):
         self.units, self.plane, self.rotation = "mm", (0, 1, 2), 0.0
-        self.g5x, self.g92, self.tool = np.zeros(3), np.zeros(3), np.zeros(3)
+        self.g5x, self.g92, self.tool = (np.zeros(COMPARED) for _ in range(3))
 
     def read(self, line):
         """Take in one printed call that changes the state."""
         if "USE_LENGTH_UNITS" in line:
             units = "inch" if "INCHES" in line else "mm"
             if units != self.units:           # offsets follow until they are printed again
-                f = 1 / 25.4 if units == "inch" else 25.4
+                f = 1 / INCH if units == "inch" else INCH
                 self.g5x, self.g92, self.tool = self.g5x * f, self.g92 * f, self.tool * f
             self.units = units
         for key, value in _PLANES.items():
@@ -119,30 +118,37 @@ class _Canon:
                 self.plane = value
         numbers = [float(x) for x in _NUMBERS.findall(line)]
         if "SET_G5X_OFFSET(" in line:
-            self.g5x = np.array(numbers[:3])
+            self.g5x = _padded(numbers)
         elif "SET_G92_OFFSET(" in line:
-            self.g92 = np.array(numbers[:3])
+            self.g92 = _padded(numbers)
         elif "SET_XY_ROTATION(" in line:
             self.rotation = numbers[0]
         elif "USE_TOOL_LENGTH_OFFSET(" in line:
-            self.tool = np.array(numbers[:3])
+            self.tool = _padded(numbers)
 
     def machine(self, p):
         """Machine point of program point ``p`` and the tolerance of its printed terms."""
         u = np.asarray(p, float) + self.g92
         t = math.radians(self.rotation)
         c, sn = math.cos(t), math.sin(t)
-        m = np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], u[2]]) + self.g5x + self.tool
+        m = np.array([c * u[0] - sn * u[1], sn * u[0] + c * u[1], *u[2:]]) + self.g5x + self.tool
         terms = sum(bool(np.any(v != 0)) for v in (self.g92, self.g5x, self.tool))
         terms += self.rotation != 0.0
         return m, 1.01e-4 + 7.1e-5 * terms + 1e-6 * float(np.hypot(u[0], u[1]))
 
 
+def _padded(numbers):
+    """The first COMPARED printed values (zeros for those a call does not print)."""
+    out = np.zeros(COMPARED)
+    out[: min(len(numbers), COMPARED)] = numbers[:COMPARED]
+    return out
+
+
 def expected_ends(path: Path):
-    """Machine end points (X, Y, Z in the printed units) of the canonical moves, with the
-    unit and the tolerance the printed 4 decimals allow. A move that ends where the last one
-    did (the machine starts at the origin) is dropped."""
-    canon, ends, last = _Canon(), [], np.zeros(3)
+    """Machine end points (X Y Z A B C in the printed units) of the canonical moves, with
+    the unit and the tolerance the printed 4 decimals allow. A move that ends where the last
+    one did (the machine starts at the origin) is dropped."""
+    canon, ends, last = _Canon(), [], np.zeros(COMPARED)
     for line in path.read_text(errors="replace").splitlines():
         m = _MOVE.search(line)
         if m is None:
@@ -150,10 +156,10 @@ def expected_ends(path: Path):
             continue
         v = [float(x) for x in m.group(2).replace(" ", "").split(",")]
         if m.group(1) == "ARC_FEED":
-            p, plane = [0.0] * 3, canon.plane
+            p, plane = [0.0] * 3 + v[6:9], canon.plane
             p[plane[0]], p[plane[1]], p[plane[2]] = v[0], v[1], v[5]
         else:
-            p = v[:3]
+            p = v[:COMPARED]
         point, tol = canon.machine(p)
         if np.max(np.abs(point - last)) > tol:
             ends.append((tuple(point), canon.units, tol))
@@ -197,7 +203,7 @@ def linuxcnc_error(case_dir: Path):
 
 
 def conformance_machine(tool_file=None, parameters=None):
-    """A large XYZ machine; tool lengths (Z) and diameters from a LinuxCNC tool table
+    """A large machine of all nine axes; tool lengths (Z) and diameters from a LinuxCNC tool table
     (rs274's standalone tool table holds its diameters in inches, as its canonical output of
     cam-nisley shows: D0.0625 offsets a metric path by 0.79375 mm); ``parameters`` its
     [parameters] table (the case's INI values)."""
@@ -210,7 +216,7 @@ def conformance_machine(tool_file=None, parameters=None):
                                      "diameter": 25.4 * float(words.get("D", 0.0))}
     return machine_from_dict({"servo_period": 1e-3, "tools": tools,
                               "parameters": parameters or {}, "axes": {
-                                  a: {"vmax": 100.0, "amax": 1000.0} for a in "xyz"}})
+                                  a: {"vmax": 100.0, "amax": 1000.0} for a in "xyzabcuvw"}})
 
 
 _MESSAGE = re.compile(r'MESSAGE\("(.*)"\)')
@@ -228,7 +234,7 @@ def interpreted(program: Path, machine, units_of):
     texts of the (DEBUG,...)/(MSG,...) comments as the macro layer expanded them."""
     params = Parameters()
     it = Interpreter(machine, params=params, program_dir=program.parent)
-    ends, messages, last = [], [], np.zeros(3)
+    ends, messages, last = [], [], np.zeros(COMPARED)
 
     def tap(lines):
         for number, text in lines:
@@ -241,8 +247,8 @@ def interpreted(program: Path, machine, units_of):
             if isinstance(item, Stop):
                 continue
             k = len(ends)
-            scale = 25.4 if k < len(units_of) and units_of[k] == "inch" else 1.0
-            end = np.asarray(item.end[: it.n], float) / scale
+            scale = INCH if k < len(units_of) and units_of[k] == "inch" else 1.0
+            end = np.asarray(item.end[:COMPARED], float) / scale
             # a full circle ends where it starts: dropped, as expected_ends drops it
             if np.max(np.abs(end - last)) > 1.01e-4:
                 ends.append(tuple(end))
