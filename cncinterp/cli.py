@@ -331,10 +331,12 @@ def _human_summary(s: dict) -> str:
             f"{1.0 / s['servo_period_s']:.0f} Hz)",
             f"path length   {s['path_length_mm']:.4f} mm",
             "max |v|       " + "  ".join(
-                f"{a} {v:.3f} mm/s ({100 * s['velocity_fraction_of_limit'][a]:.2f} %)"
+                f"{a} {v:.3f} {config.axis_unit(a)}/s "
+                f"({100 * s['velocity_fraction_of_limit'][a]:.2f} %)"
                 for a, v in s["max_velocity_mm_s"].items()),
             "max |a|       " + "  ".join(
-                f"{a} {v:.1f} mm/s^2 ({100 * s['acceleration_fraction_of_limit'][a]:.2f} %)"
+                f"{a} {v:.1f} {config.axis_unit(a)}/s^2 "
+                f"({100 * s['acceleration_fraction_of_limit'][a]:.2f} %)"
                 for a, v in s["max_acceleration_mm_s2"].items()),
             f"stops         {s['stops']}"]
     if s["corners_rounded"]:

@@ -38,6 +38,11 @@ AXIS_NAMES = ("x", "y", "z", "a", "b", "c", "u", "v", "w")
 #: The rotary axes (degrees: vmax deg/s, amax deg/s^2, jmax deg/s^3; positions in deg).
 ROTARY_AXES = ("a", "b", "c")
 
+
+def axis_unit(axis: str) -> str:
+    """The unit of axis ``axis`` (a name of AXIS_NAMES): "deg" for a b c, else "mm"."""
+    return "deg" if axis in ROTARY_AXES else "mm"
+
 #: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2[, jmax mm/s^3])},
 #: description). The ``-jerk`` presets add jerk limits of the size real drives have
 #: (LinuxCNC advises MAX_JERK of 10-100x MAX_ACCELERATION): 200x on the thesis table, whose

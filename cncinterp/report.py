@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import axis_unit
 from .timeloss import LABELS, PARTS, TimeLoss
 
 #: Samples a decimated curve keeps at least (and at most twice as many).
@@ -387,8 +388,9 @@ def _machine_rows(data):
     m = data.machine
     rows = [["servo period", f"{m.servo_period:g} s ({1 / m.servo_period:g} Hz)"]]
     for i, a in enumerate(m.axes):
-        rows.append([f"axis {a}", f"vmax {m.vmax[i]:g} mm/s, amax {m.amax[i]:g} mm/s^2, "
-                                  f"rapid {m.rapid[i]:g} mm/s"])
+        u = axis_unit(a)
+        rows.append([f"axis {a}", f"vmax {m.vmax[i]:g} {u}/s, amax {m.amax[i]:g} {u}/s^2, "
+                                  f"rapid {m.rapid[i]:g} {u}/s"])
     rows += [[k, v] for k, v in data.options.items()]
     return rows
 

@@ -245,6 +245,21 @@ def test_csv_names_every_declared_axis_in_order():
                                                   "ax", "ay", "az", "aa", "ac", "aw"]
     assert cols["c"][-1] == 3.0 and cols["w"][-1] == 4.0
     assert list(summary["max_velocity_mm_s"]) == ["x", "y", "z", "a", "c", "w"]
+    assert summary["path_length_mm"] == pytest.approx(math.hypot(1.0, 4.0))   # no degrees
+
+
+def test_the_hash_line_names_the_units_with_a_rotary_axis_only():
+    import io
+
+    from cncinterp.output.reader import parse_metadata
+    from cncinterp.planner import plan_program
+
+    for m, units in ((machine("xyza"), " units=mm,mm,mm,deg"), (machine("xyzw"), "")):
+        buf = io.BytesIO()
+        plan_program(lines_of("G1 X1 F600"), m, buf)
+        second = buf.getvalue().splitlines()[1]
+        assert second.decode().endswith(f"resolution=1e-08{units}")
+        assert parse_metadata(second).axes == m.axes
 
 
 coord = st.integers(-40, 40).map(lambda v: v / 8)

@@ -14,7 +14,9 @@ The second line records what the file was planned for, as ``# key=value`` pairs:
 ``# servo_period=4e-05 axes=x,y vmax=200.0,200.0 amax=5000.0,5000.0 resolution=1e-10`` (s,
 axis names, mm/s, mm/s^2 per axis, mm); readers that skip ``#`` comments read the rows as
 before. Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
-(mm/s^2), line. v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
+(mm/s^2), line; with more axes each declared axis has its four columns, in the order x y z a
+b c u v w, the rotary a b c in deg, deg/s, deg/s^2, and the ``#`` line then ends with
+``units=mm,mm,mm,deg`` (one per axis; the resolution is the same number in mm and deg). v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
 the written positions (T the servo period), with the machine at rest before the first row.
 """
 
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config import axis_unit
 from ..jit import kernel
 from .rows import RowStream, time_decimals, write_rows
 
@@ -41,9 +44,11 @@ def metadata_line(machine, resolution) -> str:
     ``resolution`` (mm)."""
     def floats(values):
         return ",".join(repr(float(v)) for v in values)
+    units = [axis_unit(a) for a in machine.axes]
+    named = f" units={','.join(units)}" if "deg" in units else ""    # only with A B C
     return (f"# servo_period={float(machine.servo_period)!r} axes={','.join(machine.axes)} "
             f"vmax={floats(machine.vmax)} amax={floats(machine.amax)} "
-            f"resolution={float(resolution)!r}\n")
+            f"resolution={float(resolution)!r}{named}\n")
 
 
 class TrajectoryWriter:
@@ -75,6 +80,10 @@ class TrajectoryWriter:
         self.max_a = np.zeros(self.n)
         self.max_speed = 0.0
         self.length = 0.0
+        #: With a rotary axis, the columns of the linear axes: the path length and speed
+        #: (mm, mm/s) are theirs (None: every axis, the kernel's own figures).
+        linear = [k for k, a in enumerate(names) if axis_unit(a) == "mm"]
+        self.linear = linear if len(linear) < self.n else None
         self.start = None
         self.end = None
         self.sink = hasattr(stream, "write_rows")     # an output.parquet.ParquetSink
@@ -103,6 +112,9 @@ class TrajectoryWriter:
             self.max_v, self.max_a, vals, self.j, self.t_unit, self.period,
             float(10**self.tdec), self.exact_t, np.asarray(line, np.int64),
             float(10**VEL_DECIMALS), float(10**ACC_DECIMALS), float(10**self.pdec))
+        if self.linear is not None:      # the path of the linear axes: no degrees in it
+            dx_linear = dx[:, self.linear].astype(float)
+            step = np.sqrt(np.sum(dx_linear * dx_linear, axis=1)) * self.q
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(step.max()) / self.period)
         if self.sink:
