@@ -97,7 +97,8 @@ _AXIS_KEYS = {"vmax", "amax", "jmax", "rapid", "min", "max"}
 
 @dataclass(frozen=True)
 class Machine:
-    """Servo period (s), axis names and per-axis limits (mm/s, mm/s^2).
+    """Servo period (s), axis names and per-axis limits (mm/s, mm/s^2; deg/s, deg/s^2 for
+    the rotary a b c, whose positions, travel and offsets are in degrees).
 
     ``rapid`` is the G0 speed of each axis (mm/s), at most ``vmax``. ``home`` and ``home_g30``
     are the G28/G30 positions in machine coordinates (mm); ``work_offsets`` maps "G54".."G59.3"
@@ -155,7 +156,9 @@ class Machine:
 
     @property
     def stopping_distance(self) -> float:
-        """Upper bound (mm) on the path length needed to stop from the fastest path speed."""
+        """Upper bound (mm) on the path length needed to stop from the fastest path speed.
+        With a rotary axis the planner's path is the curve of all axes' coordinates (mm and
+        deg added as numbers, geometry.Segment.length), and this bound is along it."""
         return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
 
 

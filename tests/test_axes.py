@@ -109,6 +109,18 @@ def test_g43_applies_a_tool_tables_offsets_on_the_machines_axes():
     assert seg.end.tolist() == [0.0, 0.0, 0.0, 5.0]
 
 
+def test_g43_applies_a_tool_table_files_offsets_on_the_other_axes(tmp_path):
+    from cncinterp.tooltable import with_tool_table
+
+    table = tmp_path / "mill.tbl"
+    table.write_text("T1 P1 Z10 A2 W3 ;\nT2 P2 Z1 B4\n")
+    m = with_tool_table(machine("xyzaw"), table)
+    seg, = moves("G43 H1 G0 X1 Z0 A0 W0", m)
+    assert seg.end.tolist() == [1.0, 0.0, 10.0, 2.0, 3.0]
+    err = refusal("G43 H2", m)
+    assert "tool 2's B offset (4) is on an axis this machine lacks" in err.message
+
+
 def test_arc_keeps_its_plane_and_moves_the_other_axes_along():
     seg, = moves("G17 G2 X10 Y0 I5 J0 A90 Z-1 F600", machine("xyza"))
     mid = seg.points(np.array([0.5 * seg.length]))[0]
