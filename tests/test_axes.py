@@ -308,7 +308,7 @@ def axes_program(draw, letters):
 
 @settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 4, deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
-@given(st.sampled_from(["xyza", "xyzaw", "xyzabw"]).flatmap(
+@given(st.sampled_from(["xyza", "xyzaw", "xyzabw", "xyzabcuvw"]).flatmap(
     lambda letters: st.tuples(st.just(letters), axes_program(letters))))
 def test_random_programs_with_other_axes_keep_every_guarantee(case):
     letters, text = case
