@@ -551,8 +551,9 @@ class Interpreter(OffsetCodes):
         if self.layout.extra:
             if float(np.max(np.abs(target - start))) <= 1e-12:
                 return []
-            seg = Line(start[self.cols], target[self.cols], 0.0, number, rapid=rapid)
-            seg.feed = 0.0 if rapid else self.feed_of(seg)
+            seg = Line(start[self.cols], target[self.cols], self.feed or 0.0, number, rapid=rapid)
+            if not rapid:               # a rapid carries the feed in force, as on XYZ
+                seg.feed = self.feed_of(seg)
             return [seg]
         (x0, y0, z0), (x1, y1, z1) = start.tolist(), target.tolist()
         if max(abs(x0 - x1), abs(y0 - y1), abs(z0 - z1)) <= 1e-12:
