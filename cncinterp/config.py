@@ -174,7 +174,9 @@ def _vector(value, where: str, n: int) -> np.ndarray:
 
 
 def machine_from_dict(data: dict, source: str = "machine") -> Machine:
-    """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors."""
+    """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors.
+    ``source`` (its file, or preset name) starts each message and becomes ``Machine.name``
+    (the default "machine" names no file: ``name`` is then "")."""
     check_keys(data, _TOP_KEYS, f"{source}: ")
     if "servo_period" not in data:
         raise MachineError(f"{source}: missing key 'servo_period'", "servo_period")
@@ -222,7 +224,7 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
                    parameters(data.get("parameters") or {}, source),
                    times=_times(data["times"], source) if "times" in data else None,
                    controller=_controllers(data.get("controller", {}), source),
-                   jmax=np.array(jmax), name=source)
+                   jmax=np.array(jmax), name="" if source == "machine" else source)
 
 
 _PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")

@@ -15,7 +15,8 @@ whole number >= 0: read, not used), Z the tool length and X, Y the tool's X and 
 (>= 0; G41/G42 D), A B C U V W the other axes' offsets, I J (lathe angles) and Q (lathe
 orientation): read and not used. Values are in mm, the machine's unit (A B C in degrees).
 G43 applies an A..W offset on a machine with that axis, and refuses a tool whose offset on
-an axis this machine lacks is not zero, since it could not be applied. A line that cannot be read is an error ``FILE:LINE: what is wrong``.
+an axis this machine lacks is not zero, since it could not be applied. A line that cannot
+be read is an error ``FILE:LINE: what is wrong``.
 
 Where a tool is in the machine file's ``[tools]`` (or ``[tool_lengths]``) table too, the file
 wins, and the machine's ``notes`` say which tools it replaced.

@@ -61,6 +61,9 @@ def test_missing_axis_names_the_machine_file_or_preset():
                            "machine file with [axes.a]")
     err = refusal("G0 Z1", preset("table5.1"))
     assert err.message.startswith("axis Z is not on this machine (preset table5.1)")
+    err = refusal("G0 U1", machine_from_dict({"servo_period": 1e-3, "axes": {
+        "x": LINEAR, "y": LINEAR}}))
+    assert err.message == "axis U is not on this machine (add [axes.u] to it)"
 
 
 def test_g20_scales_x_y_z_u_v_w_never_a_b_c():
@@ -253,8 +256,8 @@ def test_csv_names_every_declared_axis_in_order():
     names = list(cols)
     assert names[:7] == ["t", "x", "y", "z", "a", "c", "w"]
     assert names[7:13] == ["dx", "dy", "dz", "da", "dc", "dw"]
-    assert [n for n in names if len(n) == 2 and n[0] in "va"] == ["vx", "vy", "vz", "va", "vc", "vw",
-                                                  "ax", "ay", "az", "aa", "ac", "aw"]
+    assert [n for n in names if len(n) == 2 and n[0] in "va"] == [
+        "vx", "vy", "vz", "va", "vc", "vw", "ax", "ay", "az", "aa", "ac", "aw"]
     assert cols["c"][-1] == 3.0 and cols["w"][-1] == 4.0
     assert list(summary["max_velocity_mm_s"]) == ["x", "y", "z", "a", "c", "w"]
     assert summary["path_length_mm"] == pytest.approx(math.hypot(1.0, 4.0))   # no degrees

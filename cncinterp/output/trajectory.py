@@ -16,8 +16,9 @@ axis names, mm/s, mm/s^2 per axis, mm); readers that skip ``#`` comments read th
 before. Columns, in mm and s: t, x, y[, z], dx, dy[, dz], vx, vy[, vz] (mm/s), ax, ay[, az]
 (mm/s^2), line; with more axes each declared axis has its four columns, in the order x y z a
 b c u v w, the rotary a b c in deg, deg/s, deg/s^2, and the ``#`` line then ends with
-``units=mm,mm,mm,deg`` (one per axis; the resolution is the same number in mm and deg). v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of
-the written positions (T the servo period), with the machine at rest before the first row.
+``units=mm,mm,mm,deg`` (one per axis; the resolution is the same number in mm and deg).
+v_i = dx_i / T and a_i = (dx_i - dx_{i-1}) / T^2 are backward differences of the written
+positions (T the servo period), with the machine at rest before the first row.
 """
 
 from __future__ import annotations
