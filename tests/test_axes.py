@@ -44,6 +44,15 @@ def test_axes_keep_linuxcncs_order_whatever_the_files_order():
     assert seg.end.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
 
 
+def test_a_machine_without_z_takes_a_and_refuses_z():
+    m = machine("xya")
+    ends = [s.end.tolist() for s in moves("G1 X1 A5 F600\nG2 X3 Y0 I1 J0 A10\nG0 A0", m)]
+    assert ends == [[1.0, 0.0, 5.0], [3.0, 0.0, 10.0], [3.0, 0.0, 0.0]]
+    for text in ("G0 Z1", "G2 X3 Y0 I1 J0 Z1 F100", "G10 L2 P1 Z3"):
+        assert refusal(text, m).message.startswith("axis Z is not on machine file mill4.toml")
+    assert "needs an axis this machine lacks" in refusal("G18 G2 X1 Z1 I1 F60", m).message
+
+
 def test_rotary_axis_takes_jmax_and_travel():
     m = machine_from_dict({"servo_period": 1e-3, "axes": {
         "x": LINEAR, "y": LINEAR, "a": {**ROTARY, "jmax": 1e5, "min": -10, "max": 370}}})
