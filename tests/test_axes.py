@@ -197,6 +197,21 @@ def test_cutter_compensation_with_an_other_axis_move_is_refused():
     assert err.line == 2 and "axis A" in err.message
 
 
+@pytest.mark.parametrize("like, name", [("grbl", "grbl 1.1"), ("linuxcnc", "LinuxCNC"),
+                                        ("klipper", "Klipper")])
+def test_estimate_refuses_a_machine_with_other_axes_at_the_first_move(like, name):
+    from cncinterp.peers.blocks import Unsupported
+    from cncinterp.peers.estimate import controller_plan
+
+    with pytest.raises(Unsupported) as info:
+        controller_plan(like, lines_of("G21\nG1 X1 F600\nG1 X2 A5\nM2"), machine("xyza"), 0.0)
+    assert info.value.line == 2
+    assert info.value.message == (f"the {name} model plans X Y Z machines only (this one "
+                                  f"has axis A)")
+    split, _ = controller_plan(like, lines_of("G1 X1 Y2 F600\nM2"), machine("xyz"), 0.0)
+    assert split.cycle_time > 0
+
+
 # -- planned trajectories ---------------------------------------------------------------
 def chosen_speeds(cols, m, segs):
     """Per servo step: the speed (mm/s or deg/s) of the axes whose length the feed of its

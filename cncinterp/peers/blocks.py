@@ -144,11 +144,13 @@ def _changes(state: dict, word: str) -> bool:
     return changed
 
 
-def program_items(lines, machine):
+def program_items(lines, machine, xyz_model=None):
     """Segments and stops of a program of (number, text) ``lines`` (through the macro layer,
     as cncinterp reads it), with a Stop before the motion that follows a change of the
     spindle or coolant state, and with a [times] table the machine file's rests
-    (machine_times.py) as Stops with their hold."""
+    (machine_times.py) as Stops with their hold. With ``xyz_model`` (a controller's name), on
+    a machine with an axis beyond X Y Z the first segment raises Unsupported: that model plans
+    X Y Z machines only."""
     interp = Interpreter(machine)
     timer = OutsideMotion(machine.times) if machine.times is not None else None
     state, seen = {}, 0
@@ -157,6 +159,8 @@ def program_items(lines, machine):
         seen = len(interp.events)
         if new and any([_changes(state, ev.word) for ev in new]):    # a list: each updates
             yield Stop(new[-1].line, reason="sync")
+        if xyz_model is not None and not isinstance(item, Stop):
+            _refuse_other_axes(item, machine, xyz_model)
         if timer is not None:
             yield from timer.rests(new)
             if isinstance(item, Stop) and item.reason in PAUSE_REASONS:
@@ -164,11 +168,20 @@ def program_items(lines, machine):
         yield item
 
 
-def feed_program(collector, lines, machine):
+def _refuse_other_axes(seg, machine, model):
+    """Unsupported at the first segment ``seg`` (its line) on a machine with an axis beyond
+    X Y Z: ``model`` (the controller's name) plans X Y Z machines only."""
+    other = [a.upper() for a in machine.axes if a not in "xyz"]
+    if other:
+        raise Unsupported(seg.line, f"the {model} model plans X Y Z machines only (this one "
+                                    f"has axis {other[0]})")
+
+
+def feed_program(collector, lines, machine, xyz_model=None):
     """Hand the ``program_items`` of ``lines`` to a model's ``collector``: each segment to
     ``add(segment)``, each stop to ``sync(hold s)``, and a last ``sync()`` at the end; returns
-    the collector."""
-    for item in program_items(lines, machine):
+    the collector. ``xyz_model``: the name of a model of X Y Z only (``program_items``)."""
+    for item in program_items(lines, machine, xyz_model):
         if isinstance(item, Stop):
             collector.sync(item.hold)
         else:

@@ -98,7 +98,7 @@ class Runs:
 def grbl_runs(lines, machine, junction_deviation, arc_tolerance=ARC_TOLERANCE_D):
     """Parse (number, text) ``lines`` and cut them into grbl blocks: (runs, rest time s)."""
     runs = feed_program(Runs(np.zeros(machine.n_axes), junction_deviation, arc_tolerance),
-                        lines, machine)
+                        lines, machine, "grbl 1.1")
     return runs.runs, runs.holds_t
 
 

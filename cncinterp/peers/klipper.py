@@ -193,7 +193,7 @@ def move_times(d, accel, start_v2, cruise_v2, end_v2):
 
 def klipper_runs(lines, machine, settings: KlipperSettings):
     """The program cut into Klipper's moves: (runs, rest time s)."""
-    moves = feed_program(Moves(machine.n_axes, settings), lines, machine)
+    moves = feed_program(Moves(machine.n_axes, settings), lines, machine, "Klipper")
     return moves.runs, moves.rest_t
 
 

@@ -277,7 +277,7 @@ def run_split(run, machine, split):
 def linuxcnc_estimate(lines, machine, tolerance) -> Split:
     """The model's plan of a program: its time split (s) and the jumps at the joins it passes
     without a blend."""
-    items = list(program_items(lines, machine))
+    items = list(program_items(lines, machine, "LinuxCNC"))
     split = Split()
     split.rest(sum(i.hold for i in items if isinstance(i, Stop)))
     for run in merged_moves(items, tolerance):
