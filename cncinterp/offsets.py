@@ -186,22 +186,18 @@ class OffsetCodes:
         if not (everything or self._offsets_changed or self.tool != self._params_tool):
             return
         self._offsets_changed, self._params_tool = False, self.tool
-        if self.layout.extra:
-            s = self.axis_scales()
+        scales = self.axis_scales().tolist() if self.layout.extra else [s] * self.width
         for k, code in enumerate(WORK_OFFSET_CODES):
-            for i in range(self.width):
-                p[G54_PARAMETER + 20 * k + i] = float(self.work_offsets[code][i] / s[i]
-                                                      if self.layout.extra else
-                                                      self.work_offsets[code][i] / s)
+            for i, si in enumerate(scales):
+                p[G54_PARAMETER + 20 * k + i] = float(self.work_offsets[code][i] / si)
             p[G54_PARAMETER + 20 * k + ROTATION_SLOT] = float(self.rotations[code])
         loaded = self.tools.get(self.tool) or Tool(width=self.width)   # as LinuxCNC
-        for i in range(self.width):
-            si = s[i] if self.layout.extra else s
+        for i, si in enumerate(scales):
             p[5161 + i] = float(self.home[i] / si)
             p[5181 + i] = float(self.home_g30[i] / si)
             p[5211 + i] = float(self.g92_saved[i] / si)
             p[5401 + i] = float(loaded.offset[i] / si)
-        p[5410] = float(loaded.diameter / self.mm_per_unit())
+        p[5410] = float(loaded.diameter / s)
         p[5210] = 1.0 if self.g92_on else 0.0
         p[5220] = float(WORK_OFFSET_CODES.index(self.work) + 1)
 
