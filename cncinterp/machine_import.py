@@ -16,7 +16,9 @@ mm/s^2 (grbl's mm/min rates are divided by 60; a LinuxCNC inch configuration is 
 - LinuxCNC (INI): [EMCMOT] SERVO_PERIOD (ns); per axis [AXIS_X] (2.8 on), else [AXIS_0]
   (2.7), else [JOINT_0] (X, Y, Z the first three joints): MAX_VELOCITY, MAX_ACCELERATION,
   MIN_LIMIT, MAX_LIMIT, and MAX_JERK recorded in ``[controller.linuxcnc.max_jerk]`` (the
-  planner does not use jerk yet); [TRAJ] LINEAR_UNITS (inch configurations are converted).
+  planner does not use jerk yet); [TRAJ] LINEAR_UNITS (inch configurations are converted);
+  [AXIS_A] .. [AXIS_W] the same for the other axes (A B C in degrees, deg/s, deg/s^2, as
+  LinuxCNC's default ANGULAR_UNITS).
 - Klipper (printer.cfg): [printer] max_velocity, max_accel (toolhead limits, used for X and
   Y), max_z_velocity, max_z_accel, minimum_cruise_ratio, square_corner_velocity (to
   ``[controller.klipper]``), [gcode_arcs] resolution; [stepper_x] (y, z) position_min,
@@ -39,6 +41,8 @@ INCH = 25.4
 STEPPER_PERIOD = 1e-3
 FORMATS = ("grbl", "linuxcnc", "klipper")
 AXES = ("x", "y", "z")
+#: The LinuxCNC axes read from [AXIS_A] .. [AXIS_W] (2.8 on) only: A B C in degrees.
+OTHER_AXES = ("a", "b", "c", "u", "v", "w")
 #: grbl 1.1's defaults (defaults.h, DEFAULTS_GENERIC) for a setting a dump lacks.
 GRBL_DEFAULTS = {11: 0.010, 12: 0.002, 20: 0.0, **{110 + i: 500.0 for i in range(3)},
                  **{120 + i: 10.0 for i in range(3)}, **{130 + i: 200.0 for i in range(3)}}
@@ -176,16 +180,17 @@ def read_linuxcnc(text: str, path) -> Imported:
     period = number("EMCMOT", "SERVO_PERIOD", LINUXCNC_DEFAULTS["SERVO_PERIOD"], 1e-9)
     period = Value(period.number, period.source + " ns")
     axes, jerk = {}, {}
-    for i, axis in enumerate(AXES):
-        sections = [s for s in (f"AXIS_{axis.upper()}", f"AXIS_{i}", f"JOINT_{i}")
-                    if ini.has_section(s)]
+    for i, axis in enumerate(AXES + OTHER_AXES):
+        sections = [s for s in (f"AXIS_{axis.upper()}", f"AXIS_{i}", f"JOINT_{i}")[
+            : 1 if axis in OTHER_AXES else 3] if ini.has_section(s)]
         if not sections:
-            if axis == "z":
+            if axis not in "xy":
                 continue
             raise SettingsError(path, 1, f"no [AXIS_{axis.upper()}] (or [AXIS_{i}], [JOINT_{i}]) "
                                          f"section: the {axis.upper()} axis has no limits")
+        unit = 1.0 if axis in "abc" else scale       # A B C: degrees (ANGULAR_UNITS)
 
-        def first(key, default=None, factor=scale, sections=sections):
+        def first(key, default=None, factor=unit, sections=sections):
             for s in sections:
                 if ini.has_option(s, key):
                     return number(s, key, factor=factor)
@@ -326,7 +331,8 @@ def to_toml(imp: Imported, source) -> str:
             f"servo_period = {_toml_number(imp.servo_period.number)}  "
             f"# {imp.servo_period.source}"]
     for axis, entry in imp.axes.items():
-        rows += ["", f"[axes.{axis}]"]
+        rows += ["", f"[axes.{axis}]" + ("  # rotary: deg, deg/s, deg/s^2" if axis in "abc"
+                                         else "")]
         for key in ("vmax", "amax", "min", "max"):
             if key in entry:
                 rows.append(f"{key} = {_toml_number(entry[key].number)}  # {entry[key].source}")

@@ -107,3 +107,16 @@ def test_controller_tables_are_checked():
     with pytest.raises(MachineError, match="controller.linuxcnc.max_jerk.x: expected a "
                                            "positive number"):
         machine_from_dict({**base, "controller": {"linuxcnc": {"max_jerk": {"x": 0}}}}, "m.toml")
+
+
+def test_linuxcnc_other_axes_come_from_their_axis_sections(tmp_path):
+    ini = tmp_path / "mill4.ini"
+    ini.write_text("[TRAJ]\nLINEAR_UNITS = inch\n[AXIS_X]\nMAX_VELOCITY = 2\n"
+                   "MAX_ACCELERATION = 20\n[AXIS_Y]\nMAX_VELOCITY = 2\nMAX_ACCELERATION = 20\n"
+                   "[AXIS_A]\nMAX_VELOCITY = 90\nMAX_ACCELERATION = 900\nMAX_LIMIT = 360\n"
+                   "[AXIS_W]\nMAX_VELOCITY = 1\nMAX_ACCELERATION = 10\n")
+    m, text = imported(tmp_path, ini, "linuxcnc")      # an absolute path: SETTINGS / ini is ini
+    assert m.axes == ("x", "y", "a", "w")
+    assert m.vmax.tolist() == pytest.approx([50.8, 50.8, 90.0, 25.4])   # A unscaled: degrees
+    assert m.travel_max[2] == 360.0
+    assert "[axes.a]  # rotary: deg, deg/s, deg/s^2" in text
