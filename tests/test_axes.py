@@ -139,6 +139,35 @@ def test_arc_keeps_its_plane_and_moves_the_other_axes_along():
     assert mid[:2] == pytest.approx([5.0, 5.0]) and mid[2:] == pytest.approx([-0.5, 45.0])
 
 
+XYZ_CODES = ["G0", "G1 F300", "G2 F300", "G3 F300", "G92", "G92.1", "G92.2", "G92.3", "G52",
+             "G10 L2 P1", "G10 L20 P2", "G10 L1 P1", "G10 L10 P1", "G10 L11 P1", "G28", "G30",
+             "G28.1", "G30.1", "G53 G0", "G43.1", "G49", "G20", "G21", "G90", "G91", "G55",
+             "G54", "G17", "G18", "G19", "G93 G1 F2", "G94", "G95 S100 G1 F1",
+             "G81 R1 Z-1 F100", "G41.1 D1", "G40", "G10 L2 P1 R30", "G10 L2 P2 R45",
+             "G5 I1 J1 P1 Q1 F100", "G5.1 I1 J0 F100"]
+
+
+def test_a_nine_axis_machine_reads_an_xyz_program_as_an_xyz_machine():
+    """The interpreter's 9-long vectors (offsets, rotation, G10 L10/L20, cycles, homes)
+    give an XYZ program the X Y Z ends, feeds and refusals of its 3-long ones."""
+    import random
+
+    rng = random.Random(2)
+    m3, m9 = machine("xyz"), machine("xyzabcuvw")
+
+    def run(text, m):
+        try:
+            return [(s.end[:3].round(9).tolist(), round(s.feed, 9), s.rapid)
+                    for s in moves(text, m)]
+        except GCodeError as exc:
+            return exc.line, exc.message
+    for _ in range(300):
+        text = "\n".join(f"{rng.choice(XYZ_CODES)} " + " ".join(
+            f"{k}{rng.choice([-3, -1, 0, 0.5, 1, 2, 5])}" for k in
+            rng.sample("XYZIJKR", rng.randint(0, 4))) for _ in range(rng.randint(1, 7)))
+        assert run(text, m3) == run(text, m9), text
+
+
 # -- the feed rule ----------------------------------------------------------------------
 def test_feed_applies_to_the_xyz_length_of_a_mixed_move():
     seg, = moves("G1 X3 Y4 A90 F600", machine("xyza"))
