@@ -80,16 +80,42 @@ class AxisLayout:
         module's docstring. A segment of X Y Z only keeps ``feed``."""
         if not self.extra or seg.length <= 0.0:
             return feed
-        for k, group in enumerate(self.groups):
-            chosen = _group_length(seg, group)
-            if chosen > TINY:
-                break
-        else:
+        k, chosen = self._chosen(seg)
+        if k is None:
             return feed
         given = angular if k == 2 else feed
         if chosen >= seg.length:
             return given
         return given * (seg.length / chosen)
+
+    def _chosen(self, seg):
+        """(k, length): the feed group of ``seg`` (0 X Y Z, 1 U V W, 2 A B C; None if it
+        moves none) and the length (mm or deg, at most ``seg.length``) its axes travel."""
+        for k, group in enumerate(self.groups):
+            chosen = _group_length(seg, group)
+            if chosen > TINY:
+                return k, min(chosen, seg.length)
+        return None, 0.0
+
+    def run_in_feed(self, prev, nxt) -> float:
+        """The feed (per s along the path) that the end of ``prev`` keeps to before its join
+        with ``nxt`` (interpolate.py's run-in, RUN_IN servo periods): ``nxt.feed``, or less
+        where at that speed ``prev``'s end would move the axes of ``nxt``'s feed group
+        faster than ``nxt``'s programmed feed (``nxt.feed`` times its chosen length over its
+        length): that feed over the share of those axes in ``prev``'s end tangent. The servo
+        step across the join, and the exact corner's ramp (a blend of the velocities on both
+        sides), then move those axes at most at the programmed feed: the norm of a share of
+        the velocity is convex. ``nxt.feed`` itself on an XYZ machine."""
+        if not self.extra or nxt.length <= 0.0:
+            return nxt.feed
+        k, chosen = self._chosen(nxt)
+        if k is None:
+            return nxt.feed
+        programmed = nxt.feed * (chosen / nxt.length)
+        share = pm.norm(prev.tangent(prev.length)[self.groups[k]])
+        if share * nxt.feed <= programmed:
+            return nxt.feed
+        return programmed / share
 
 
 def _group_length(seg, cols) -> float:

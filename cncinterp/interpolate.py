@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from . import portable_math as pm
+from .axes import AxisLayout
 from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
 from .jit import kernel
@@ -385,6 +386,7 @@ class NominalInterpolator:
         self.machine = machine
         self.period = machine.servo_period
         self.corner_tol = corner_tol
+        self._layout = AxisLayout(machine)           # the feed rule's axes (axes.py)
         self._amin = float(np.min(machine.amax))     # mm/s^2: the smallest axis limit
         self._vpath = math.sqrt(sum(v * v for v in machine.vmax.tolist()))  # mm/s: fastest
         self._s_total = 0.0          # mm of path before the next segment
@@ -412,7 +414,8 @@ class NominalInterpolator:
                                self._amin)
             self._emit(self._prev, flank, False, 0.0, _end_caps(item, self.machine)[0],
                        corner_speed, join, item.curvature > 0,
-                       np.inf if item.rapid else item.feed)   # a rapid's line has no feed
+                       np.inf if item.rapid else     # a rapid's line has no feed
+                       self._layout.run_in_feed(self._prev, item))
             self._pending_flank = flank
             self._pending_join = join
         self._prev = item

@@ -303,6 +303,20 @@ def test_four_axis_program_keeps_every_axis_and_the_feed():
     assert np.abs(np.diff(cols["a"])).max() / m.servo_period <= 360.0 * (1 + 1e-6)
 
 
+@pytest.mark.parametrize("text", [
+    "G61\nG1 X0.125 F120\nG1 X0 F900\nG1 X-0.375 A0.25 F120\nM2",   # hypothesis found it
+    "G61\nG1 X1 F150\nG1 X3 A0.5 F120\nM2",    # the path feed drops less than the XYZ one
+    "G61\nG1 X1 F126\nG1 X3 A0.3 F120\nM2"])   # (each 1.005-1.02 times F without the cap)
+def test_the_step_into_a_move_with_an_other_axis_keeps_its_xyz_feed(text):
+    """Before a move whose XYZ share is smaller, the run-in keeps the XYZ speed at that
+    move's F (axes.AxisLayout.run_in_feed): the servo step across the join is within it."""
+    m = machine("xyza")
+    segs = moves(text, m)
+    summary, cols = run_plan(text, m)
+    check_trajectory(cols, m, segs, {s.line: s.feed for s in segs})
+    check_feed_rule(cols, m, segs)
+
+
 def test_csv_names_every_declared_axis_in_order():
     m = machine("xyzacw")
     summary, cols = run_plan("G1 X1 A2 C3 W4 F600\nM2", m)
