@@ -330,15 +330,18 @@ def _human_summary(s: dict) -> str:
             f"{1.0 / s['servo_period_s']:.0f} Hz)",
             f"path length   {s['path_length_mm']:.4f} mm",
             "max |v|       " + "  ".join(
-                f"{a} {v:.3f} mm/s ({100 * s['velocity_fraction_of_limit'][a]:.2f} %)"
+                f"{a} {v:.3f} {config.axis_unit(a)}/s "
+                f"({100 * s['velocity_fraction_of_limit'][a]:.2f} %)"
                 for a, v in s["max_velocity_mm_s"].items()),
             "max |a|       " + "  ".join(
-                f"{a} {v:.1f} mm/s^2 ({100 * s['acceleration_fraction_of_limit'][a]:.2f} %)"
+                f"{a} {v:.1f} {config.axis_unit(a)}/s^2 "
+                f"({100 * s['acceleration_fraction_of_limit'][a]:.2f} %)"
                 for a, v in s["max_acceleration_mm_s2"].items())]
     if "max_jerk_mm_s3" in s:
         rows.append("max |j|       " + "  ".join(
-            f"{a} {v:.4g} mm/s^3" + (f" ({100 * f:.2f} %)" if (f := s["jerk_fraction_of_limit"][a])
-                                     is not None else " (no limit)")
+            f"{a} {v:.4g} {config.axis_unit(a)}/s^3" + (
+                f" ({100 * f:.2f} %)" if (f := s["jerk_fraction_of_limit"][a]) is not None
+                else " (no limit)")
             for a, v in s["max_jerk_mm_s3"].items()) + ("" if s.get("jerk_limited", True)
                                                          else "  (planned with --no-jerk)"))
     rows.append(f"stops         {s['stops']}")

@@ -1,6 +1,9 @@
 """Machine description: servo period and per-axis limits, read from TOML.
 
-Units: mm and s everywhere (``vmax`` in mm/s, ``amax`` in mm/s^2, ``servo_period`` in s).
+Units: mm and s everywhere (``vmax`` in mm/s, ``amax`` in mm/s^2, ``servo_period`` in s); the
+rotary axes ``[axes.a]``, ``[axes.b]``, ``[axes.c]`` are in degrees instead (deg/s, deg/s^2,
+deg/s^3, travel in deg). Axes are kept in the order x y z a b c u v w (``AXIS_NAMES``), those
+the file declares; x and y are required.
 
     machine = load_machine("mill.toml")        # or preset("table5.1")
     machine.vmax                                # np.ndarray, shape (n_axes,), mm/s
@@ -31,7 +34,14 @@ import numpy as np
 from .machine_checks import MachineError, check_keys, key_of, number
 from .plant_table import plant_from_dict
 
-AXIS_NAMES = ("x", "y", "z")
+AXIS_NAMES = ("x", "y", "z", "a", "b", "c", "u", "v", "w")
+#: The rotary axes (degrees: vmax deg/s, amax deg/s^2, jmax deg/s^3; positions in deg).
+ROTARY_AXES = ("a", "b", "c")
+
+
+def axis_unit(axis: str) -> str:
+    """The unit of axis ``axis`` (a name of AXIS_NAMES): "deg" for a b c, else "mm"."""
+    return "deg" if axis in ROTARY_AXES else "mm"
 
 #: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2[, jmax mm/s^3])},
 #: description). The ``-jerk`` presets add jerk limits of the size real drives have
@@ -87,7 +97,8 @@ _AXIS_KEYS = {"vmax", "amax", "jmax", "rapid", "min", "max"}
 
 @dataclass(frozen=True)
 class Machine:
-    """Servo period (s), axis names and per-axis limits (mm/s, mm/s^2).
+    """Servo period (s), axis names and per-axis limits (mm/s, mm/s^2; deg/s, deg/s^2 for
+    the rotary a b c, whose positions, travel and offsets are in degrees).
 
     ``rapid`` is the G0 speed of each axis (mm/s), at most ``vmax``. ``home`` and ``home_g30``
     are the G28/G30 positions in machine coordinates (mm); ``work_offsets`` maps "G54".."G59.3"
@@ -124,6 +135,8 @@ class Machine:
     times: dict | None = None
     controller: dict = field(default_factory=dict)
     jmax: np.ndarray = None
+    #: Where the machine came from, for messages: its file or preset name ("" if unknown).
+    name: str = ""
 
     def __post_init__(self):
         n = len(self.axes)
@@ -143,7 +156,9 @@ class Machine:
 
     @property
     def stopping_distance(self) -> float:
-        """Upper bound (mm) on the path length needed to stop from the fastest path speed."""
+        """Upper bound (mm) on the path length needed to stop from the fastest path speed.
+        With a rotary axis the planner's path is the curve of all axes' coordinates (mm and
+        deg added as numbers, geometry.Segment.length), and this bound is along it."""
         return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
 
 
@@ -159,7 +174,9 @@ def _vector(value, where: str, n: int) -> np.ndarray:
 
 
 def machine_from_dict(data: dict, source: str = "machine") -> Machine:
-    """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors."""
+    """Validate a parsed TOML table and build a :class:`Machine`; unknown keys are errors.
+    ``source`` (its file, or preset name) starts each message and becomes ``Machine.name``
+    (the default "machine" names no file: ``name`` is then "")."""
     check_keys(data, _TOP_KEYS, f"{source}: ")
     if "servo_period" not in data:
         raise MachineError(f"{source}: missing key 'servo_period'", "servo_period")
@@ -207,7 +224,7 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
                    parameters(data.get("parameters") or {}, source),
                    times=_times(data["times"], source) if "times" in data else None,
                    controller=_controllers(data.get("controller", {}), source),
-                   jmax=np.array(jmax))
+                   jmax=np.array(jmax), name="" if source == "machine" else source)
 
 
 _PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")

@@ -36,12 +36,14 @@ def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact,
     """The interpreter's items with the overrides applied, then the band stage and the
     corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``. With a
     ``jerk.JerkShape`` the two get the tolerances' base share and its rests and caps follow."""
+    from .axes import exact_other_axes
     from .band import fit_band
 
-    items = _overridden(items, exact, feed_scale)
+    items = exact_other_axes(_overridden(items, exact, feed_scale), machine, tolerance)
     if jerk is not None:
         items, tolerance = jerk.shrink(items), jerk.base_tolerance(tolerance)
-    items = fit_band(items, tolerance, band, amax=float(np.min(machine.amax)))
+    xyz = [k for k, a in enumerate(machine.axes) if a in "xyz"]     # mm/s^2, not deg/s^2
+    items = fit_band(items, tolerance, band, amax=float(np.min(machine.amax[xyz])))
     items = smoother(items, tolerance, corners, machine=machine)
     return items if jerk is None else jerk.items(items, tolerance)
 

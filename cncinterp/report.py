@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import axis_unit
 from .timeloss import LABELS, PARTS, TimeLoss
 
 #: Samples a decimated curve keeps at least (and at most twice as many).
@@ -388,11 +389,12 @@ def _machine_rows(data):
     rows = [["servo period", f"{m.servo_period:g} s ({1 / m.servo_period:g} Hz)"]]
     peak = data.summary.get("max_jerk_mm_s3", {})
     for i, a in enumerate(m.axes):
-        jerk = "" if not np.isfinite(m.jmax[i]) else f", jmax {m.jmax[i]:g} mm/s^3"
+        u = axis_unit(a)
+        jerk = "" if not np.isfinite(m.jmax[i]) else f", jmax {m.jmax[i]:g} {u}/s^3"
         if a in peak:
-            jerk += f" (peak jerk {peak[a]:.4g} mm/s^3)"
-        rows.append([f"axis {a}", f"vmax {m.vmax[i]:g} mm/s, amax {m.amax[i]:g} mm/s^2, "
-                                  f"rapid {m.rapid[i]:g} mm/s{jerk}"])
+            jerk += f" (peak jerk {peak[a]:.4g} {u}/s^3)"
+        rows.append([f"axis {a}", f"vmax {m.vmax[i]:g} {u}/s, amax {m.amax[i]:g} {u}/s^2, "
+                                  f"rapid {m.rapid[i]:g} {u}/s{jerk}"])
     rows += [[k, v] for k, v in data.options.items()]
     return rows
 
