@@ -15,8 +15,8 @@ mm/s^2 (grbl's mm/min rates are divided by 60; a LinuxCNC inch configuration is 
   ``[controller.grbl]``. A missing setting takes grbl 1.1's default (DEFAULTS_GENERIC).
 - LinuxCNC (INI): [EMCMOT] SERVO_PERIOD (ns); per axis [AXIS_X] (2.8 on), else [AXIS_0]
   (2.7), else [JOINT_0] (X, Y, Z the first three joints): MAX_VELOCITY, MAX_ACCELERATION,
-  MIN_LIMIT, MAX_LIMIT, and MAX_JERK recorded in ``[controller.linuxcnc.max_jerk]`` (the
-  planner does not use jerk yet); [TRAJ] LINEAR_UNITS (inch configurations are converted);
+  MIN_LIMIT, MAX_LIMIT, and MAX_JERK as the axis's ``jmax`` (the planner's jerk limit) and in
+  ``[controller.linuxcnc.max_jerk]`` (the LinuxCNC model's); [TRAJ] LINEAR_UNITS (inch configurations are converted);
   [AXIS_A] .. [AXIS_W] the same for the other axes (A B C in degrees, deg/s, deg/s^2, as
   LinuxCNC's default ANGULAR_UNITS).
 - Klipper (printer.cfg): [printer] max_velocity, max_accel (toolhead limits, used for X and
@@ -202,10 +202,10 @@ def read_linuxcnc(text: str, path) -> Imported:
             v = first(key)
             if v is not None and abs(v.number) < 1e30:     # LinuxCNC's "none" is +-1e99
                 entry[name] = v
-        axes[axis] = entry
         j = first("MAX_JERK")
         if j is not None:
-            jerk[axis] = j
+            jerk[axis] = entry["jmax"] = j
+        axes[axis] = entry
     _positive(axes, path)
     controller = {"max_jerk": jerk} if jerk else {}
     return Imported("linuxcnc", period, axes, controller, [units_note])
@@ -326,14 +326,14 @@ def _toml_number(x: float) -> str:
 def to_toml(imp: Imported, source) -> str:
     """The machine file's text (config.load_machine reads it), each value commented."""
     rows = [f"# Machine file imported from {source} ({imp.fmt}) by cncinterp machine import.",
-            "# Units: mm, s, mm/s, mm/s^2. Each value names the setting it came from.",
+            "# Units: mm, s, mm/s, mm/s^2, mm/s^3. Each value names the setting it came from.",
             *(f"# Note: {n}" for n in imp.notes),
             f"servo_period = {_toml_number(imp.servo_period.number)}  "
             f"# {imp.servo_period.source}"]
     for axis, entry in imp.axes.items():
         rows += ["", f"[axes.{axis}]" + ("  # rotary: deg, deg/s, deg/s^2" if axis in "abc"
                                          else "")]
-        for key in ("vmax", "amax", "min", "max"):
+        for key in ("vmax", "amax", "jmax", "min", "max"):
             if key in entry:
                 rows.append(f"{key} = {_toml_number(entry[key].number)}  # {entry[key].source}")
     tables = {k: v for k, v in imp.controller.items() if isinstance(v, dict)}
@@ -344,7 +344,7 @@ def to_toml(imp: Imported, source) -> str:
                  for key, value in scalars.items()]
     if tables:
         for key, table in tables.items():
-            rows += ["", f"[controller.{imp.fmt}.{key}]  # recorded; not planned yet"]
+            rows += ["", f"[controller.{imp.fmt}.{key}]  # for estimate --like {imp.fmt}"]
             rows += [f"{a} = {_toml_number(v.number)}  # {v.source}" for a, v in table.items()]
     return "\n".join(rows) + "\n"
 

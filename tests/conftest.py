@@ -7,10 +7,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from cncinterp.config import machine_from_dict, preset
 from cncinterp.gcode import Interpreter
 from cncinterp.planner import plan_program
+
+#: Property tests draw the same examples on every run ("ci", so that a red run is the code's,
+#: not the draw's); HYPOTHESIS_PROFILE=explore draws new ones each run (with
+#: CNCINTERP_EXAMPLES=300 for a longer search).
+settings.register_profile("ci", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 #: No background warm-up of numba's cache (cncinterp/warm.py) from the commands tests run.
 os.environ["CNCINTERP_WARM"] = "0"

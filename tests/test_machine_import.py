@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -52,6 +53,9 @@ def test_linuxcnc_inch_config_is_converted_and_jerk_recorded(tmp_path):
     assert m.travel_max.tolist() == pytest.approx([254.0, 127.0, 12.7])
     assert m.controller["linuxcnc"]["max_jerk"] == pytest.approx({"x": 254000.0, "y": 203200.0})
     assert "[AXIS_X] MAX_VELOCITY (line 33)" in text and "x 25.4" in text
+    # MAX_JERK is the planner's jmax too (mm/s^3), none on Z
+    assert m.jmax[:2].tolist() == pytest.approx([254000.0, 203200.0]) and m.jerk_limited
+    assert not np.isfinite(m.jmax[2])
 
 
 def test_linuxcnc_joints_only_and_default_servo_period(tmp_path):
