@@ -124,11 +124,24 @@ class JerkShape:
         return None if tolerance is None else tolerance * (1.0 - DEVIATION_SHARE)
 
     def shrink(self, items):
-        """``items`` with each segment's G64 P tolerance (``blend``) cut to its base share."""
+        """``items`` with each segment's G64 P tolerance (``blend``) cut to its base share,
+        and none on a move followed by one of the other G64 R mode, so that no blend joins
+        the two modes (a corner takes the smaller tolerance of its legs): each segment is
+        held until the next arrives."""
+        queue = []                         # the last segment and the items after it
         for item in items:
-            if isinstance(item, Segment) and item.blend:
-                item.blend = self.base_tolerance(item.blend)
-            yield item
+            if isinstance(item, Segment):
+                if item.blend:
+                    item.blend = self.base_tolerance(item.blend)
+                if queue and queue[0].jerk != item.jerk:
+                    queue[0].blend = 0.0
+                yield from queue
+                queue = [item]
+            elif queue:
+                queue.append(item)
+            else:
+                yield item
+        yield from queue
 
     def deviation(self, seg, default_tol) -> float:
         """Deviation (mm) the average may add on ``seg`` (its base tolerance or the default,
@@ -256,12 +269,18 @@ class JerkFilter:
     - else the moving average over N = ``shape.window`` ticks, which needs no check.
     A longer stretch streams through the last. The N - 1 rest ticks the last would spend on
     finishing its average are left out after a stretch shaped otherwise, so a rest keeps the
-    length it has after the moving average. A shaped tick carries the line of the newest tick
+    length it has after the moving average. A stretch whose lines all come from moves planned
+    without jmax (G64 R0: ``free`` and not ``bound``, which servo_ticks fills from the
+    segments: note_lines) is left as the
+    plan made it. A shaped tick carries the line of the newest tick
     of the plan in its window, or on an S-curve the line of the plan's tick at its position.
     (The writer adds the ``PAD`` rest ticks at both ends: planner.plan_chunks.)"""
 
     def __init__(self, shape: JerkShape):
         self.shape, self.n = shape, shape.window
+        self.free = set()                  # source lines planned without jmax (G64 R0)
+        self.bound = set()                 # and with it
+        self.identity = False              # the stretch streaming is one of them
         self.origin = None                 # the first tick (mm): counts are relative to it
         self.prev = self.prev_pos = None   # the last tick's counts and position (mm)
         self.section = None                # [(counts, pos, line)] of the stretch held
@@ -301,7 +320,7 @@ class JerkFilter:
         d = len(self.prev)
         if self.section is not None and self.stream is None:
             return _joined(self._shaped(), d)
-        if self.stream is not None and self.n > 1:
+        if self.stream is not None and self.n > 1 and not self.identity:
             tail = np.repeat(self.prev[None, :], self.n - 1, axis=0)
             return self.stream.push(tail), np.full(self.n - 1, self.line, np.int64)
         return np.zeros((0, d)), np.zeros(0, np.int64)
@@ -311,20 +330,30 @@ class JerkFilter:
             self.section, self.size, self.stream, self.drop = [], 0, None, 0
             self.start, self.start_pos = self.prev.copy(), self.prev_pos.copy()
         if self.stream is not None:
-            return [(self.stream.push(counts), line)]
+            return [(pos, line) if self.identity else (self.stream.push(counts), line)]
         self.section.append((counts, pos, line))
         self.size += len(counts)
         if self.size <= SECTION:
             return []
-        self.stream = MovingAverage(self.n, self.origin, self.start)
         held, self.section = self.section, []
+        self.stream = MovingAverage(self.n, self.origin, self.start)
+        self.identity = all(self._free(ln) for _, _, ln in held)
+        if self.identity:
+            return [(p, ln) for _, p, ln in held]
         return [(self.stream.push(c), ln) for c, _, ln in held]
+
+    def _free(self, line) -> bool:
+        """Whether every tick of ``line`` (source lines) is on a line planned without jmax."""
+        return bool(self.free) and all(int(n) in self.free and int(n) not in self.bound
+                                       for n in np.unique(line))
 
     def _rest(self, counts, pos, line):
         out = []
         if self.section is not None:
             if self.stream is not None:    # a long stretch: its average ends in the rest
                 self.section = None
+                if self.identity:          # as after a shaped one
+                    self.stream, self.drop = None, self.n - 1
             else:
                 out = self._shaped()
                 self.drop = self.n - 1
@@ -343,6 +372,8 @@ class JerkFilter:
         pos = np.vstack([p for _, p, _ in self.section])
         line = np.concatenate([ln for _, _, ln in self.section])
         self.section = None
+        if self._free(line):               # G64 R0: the plan as it is
+            return [(pos, line)]
         curve = straight_motion(self.shape, self.start_pos, pos, line)
         if curve is not None:
             return [curve]
@@ -350,6 +381,20 @@ class JerkFilter:
         avg = MovingAverage(n, self.origin, self.start)
         shaped = avg.push(np.vstack([counts, np.repeat(counts[-1:], n - 1, axis=0)]))
         return [(shaped, np.concatenate([line, np.full(n - 1, line[-1])]))]
+
+
+def note_lines(rec, free: set, bound: set):
+    """Add to ``free`` the source lines of the segments a stage-1 output (records.Timed)
+    carries that are planned without jmax (``Segment.jerk`` False, G64 R0), and to ``bound``
+    those of the others: a line in both (a blend between the two modes carries the line of
+    the move after it) counts as bound."""
+    inc = getattr(rec, "inc", None)
+    segments = getattr(inc, "segment", None)
+    if segments is None or not len(segments):
+        return
+    for n, seg in zip(inc.line.tolist(), segments.tolist(), strict=True):
+        if seg is not None:
+            (bound if getattr(seg, "jerk", True) else free).add(int(n))
 
 
 def _joined(parts, d):

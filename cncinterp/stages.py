@@ -366,9 +366,11 @@ def servo_ticks(outputs, machine, stats, envelope=None, jerk=None):
     servo = ServoStages(machine, stats)
     average = None
     if jerk is not None:
-        from .jerk import JerkFilter
+        from .jerk import JerkFilter, note_lines
         average = JerkFilter(jerk)
     for x in outputs:
+        if average is not None:             # lines planned without jmax (G64 R0)
+            note_lines(x, average.free, average.bound)
         for ticks in servo.push(x):
             if envelope is not None:
                 envelope.check(ticks.pos, ticks.line)

@@ -200,3 +200,20 @@ def test_the_report_and_the_summary_give_the_peak_jerk(tmp_path):
     assert "jmax 100000 mm/s^3 (peak jerk" in out.read_text()
     res = CliRunner().invoke(main, ["plan", str(prog), "--preset", "router1k-jerk", "--time-only"])
     assert res.exit_code == 0 and "max |j|" in res.output
+
+
+def test_g64_r0_plans_its_moves_without_the_jerk_limit():
+    m = preset("router1k-jerk")
+    text = ("G21 G90 G17\nG64 P0.01 R0\nG1 X5 F3000\nG1 X5 Y5\nG64 P0.01 R1\nG1 X0 Y5\n"
+            "G1 X0 Y0\nM2")
+    summary, cols, pos = _written(text, m)
+    T = m.servo_period
+    jerk = np.abs(np.diff(pos, 3, axis=0)).max(axis=1) / T ** 3
+    last = cols["line"][3:]                   # each third difference's newest row
+    free = np.isin(last, [3, 4])
+    assert jerk[free].max() > 2 * m.jmax[0]               # steps of acceleration
+    # from the second tick of the first R1 move on (the R0 stop's own step comes first)
+    start = np.flatnonzero(last == 6)[3]
+    assert jerk[start:].max() <= m.jmax[0] + 4e-8 / T ** 3
+    free_plan = _written(text.replace("R1", "R0"), preset("router1k"))[0]
+    assert summary["cycle_time_s"] > free_plan["cycle_time_s"]
