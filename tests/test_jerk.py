@@ -217,3 +217,13 @@ def test_g64_r0_plans_its_moves_without_the_jerk_limit():
     assert jerk[start:].max() <= m.jmax[0] + 4e-8 / T ** 3
     free_plan = _written(text.replace("R1", "R0"), preset("router1k"))[0]
     assert summary["cycle_time_s"] > free_plan["cycle_time_s"]
+
+
+def test_two_processes_give_the_same_bytes_with_jmax():
+    m = preset("router1k-jerk")
+    text = ("G21 G90 G17\nG64 P0.01 R0\nG1 X5 F3000\nG1 X5 Y5\nG64 P0.01 R1\nG1 X0 Y5\n"
+            "G2 X-2 Y3 I0 J-2\nG1 X-2 Y0 F1200\nG4 P0.02\nG0 X0 Y0\nM2")
+    one, two = io.BytesIO(), io.BytesIO()
+    plan_program(lines_of(text), m, one, tolerance=0.02, processes=1)
+    plan_program(lines_of(text), m, two, tolerance=0.02, processes=2)
+    assert one.getvalue() == two.getvalue()
