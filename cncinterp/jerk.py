@@ -37,6 +37,7 @@ same input gives the same doubles on any CPU.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -231,6 +232,8 @@ class JerkShape:
         return 0.5 * speed * self.span * pm.sin(0.5 * theta) > e
 
 
+#: How many of the latest blends' corners JerkFilter keeps for ``corner_motion``.
+CORNERS = 4096
 #: Longest stretch between two rests (ticks) that ``JerkFilter`` holds to choose how to shape
 #: it; a longer one streams through the moving average of ``JerkShape.window``.
 SECTION = 1 << 17
@@ -266,7 +269,9 @@ class JerkFilter:
       (scurve.SCurve) within the stretch's own peak speed and the axes' amax and jmax;
     - where no axis's acceleration changes by more than jmax N' T over N' ticks (checked on
       the integer counts), the moving average over N' = amax / (jmax T) ticks;
-    - else the moving average over N = ``shape.window`` ticks, which needs no check.
+    - else the moving average over N = ``shape.window`` ticks, which needs no check;
+    and where the stretch runs straight, turns once and runs straight (a blended corner), the
+    two straight legs through their corner as S-curves instead when that is faster.
     A longer stretch streams through the last. The N - 1 rest ticks the last would spend on
     finishing its average are left out after a stretch shaped otherwise, so a rest keeps the
     length it has after the moving average. A stretch whose lines all come from moves planned
@@ -280,6 +285,7 @@ class JerkFilter:
         self.shape, self.n = shape, shape.window
         self.free = set()                  # source lines planned without jmax (G64 R0)
         self.bound = set()                 # and with it
+        self.corners = deque(maxlen=CORNERS)   # control points (mm) of the latest blends
         self.identity = False              # the stretch streaming is one of them
         self.origin = None                 # the first tick (mm): counts are relative to it
         self.prev = self.prev_pos = None   # the last tick's counts and position (mm)
@@ -380,21 +386,31 @@ class JerkFilter:
         n = self.shape.tight if self.shape.fits(self.start, counts) else self.n
         avg = MovingAverage(n, self.origin, self.start)
         shaped = avg.push(np.vstack([counts, np.repeat(counts[-1:], n - 1, axis=0)]))
+        corner = corner_motion(self.shape, self.start_pos, pos, line, self.corners)
+        if corner is not None and len(corner[0]) < len(shaped):     # the faster of the two
+            return [corner]
         return [(shaped, np.concatenate([line, np.full(n - 1, line[-1])]))]
 
 
-def note_lines(rec, free: set, bound: set):
+def note_lines(rec, free: set, bound: set, corners=None):
     """Add to ``free`` the source lines of the segments a stage-1 output (records.Timed)
     carries that are planned without jmax (``Segment.jerk`` False, G64 R0), and to ``bound``
     those of the others: a line in both (a blend between the two modes carries the line of
-    the move after it) counts as bound."""
+    the move after it) counts as bound. ``corners`` (a deque) gets the control point (mm) of
+    each blend (geometry.Parabola: the corner it rounds)."""
+    from .geometry import Parabola
+
     inc = getattr(rec, "inc", None)
     segments = getattr(inc, "segment", None)
     if segments is None or not len(segments):
         return
+    last = None
     for n, seg in zip(inc.line.tolist(), segments.tolist(), strict=True):
         if seg is not None:
             (bound if getattr(seg, "jerk", True) else free).add(int(n))
+            if corners is not None and seg is not last and isinstance(seg, Parabola):
+                corners.append(seg.ctrl)
+            last = seg
 
 
 def _joined(parts, d):
@@ -408,33 +424,110 @@ def straight_motion(shape, start, pos, line):
     """The least-time rest-to-rest motion from ``start`` through the ticks ``pos`` (m, d) mm,
     when they lie on the line from ``start`` to ``pos[-1]`` and go one way: (ticks, lines),
     checked against the limits; else None."""
+    if _straight_run(start, pos) < len(pos):
+        return None
+    along = _along(start, pos, pos[-1])
+    leg = _s_curve(shape, start, pos[-1], _peak_speed(start, pos, shape.period))
+    if leg is None or not shape.keeps_limits(start, leg[0]):
+        return None
+    return leg[0], line[np.minimum(np.searchsorted(along, leg[1]), len(line) - 1)]
+
+
+def corner_motion(shape, start, pos, line, corners):
+    """For a stretch that runs straight from ``start``, turns once on a blend and runs straight
+    to its end: the motion along the two straight lines through the point where they meet,
+    which must be the corner of one of the blends in ``corners`` (their control points, mm),
+    each leg the least-time rest-to-rest S-curve within the plan's own peak speed on it (the
+    path through the corner, inside any band around it); (ticks, lines) checked against the
+    limits, else None."""
+    end = pos[-1]
+    k1, k2 = _straight_run(start, pos), _straight_run(end, pos[::-1][1:])
+    if k1 < 2 or k2 < 2 or k1 + k2 >= len(pos):
+        return None
+    u1, u2 = _unit(pos[k1 - 1] - start), _unit(end - pos[-1 - k2])
+    w, c = end - start, float(np.sum(u1 * u2))
+    det = 1.0 - c * c
+    if det < 1e-9:
+        return None
+    a = (float(np.sum(u1 * w)) - c * float(np.sum(u2 * w))) / det
+    b = (float(np.sum(u2 * w)) - c * float(np.sum(u1 * w))) / det
+    corner = start + a * u1
+    gap = corner - (end - b * u2)
+    if float(np.sqrt(np.sum(gap * gap))) > 1e-8 or a <= 0.0 or b <= 0.0:
+        return None
+    if not any(float(np.max(np.abs(c - corner))) <= 1e-6 for c in corners):
+        return None                        # not a blend's corner (an arc's tangents...)
+    T = shape.period
+    legs = (_s_curve(shape, start, corner, _peak_speed(start, pos[:k1], T)),
+            _s_curve(shape, corner, end, _peak_speed(pos[-1 - k2], pos[-k2:], T)))
+    if legs[0] is None or legs[1] is None:
+        return None
+    out = np.vstack([legs[0][0], legs[1][0]])
+    if not shape.keeps_limits(start, out):
+        return None
+    lines = np.concatenate([np.full(len(legs[0][0]), line[0]),
+                            np.full(len(legs[1][0]), line[-1])])
+    return out, lines
+
+
+def _unit(v):
+    return v / float(np.sqrt(np.sum(v * v)))
+
+
+def _along(start, pos, end):
+    """Path positions (mm) of ``pos`` along the line from ``start`` towards ``end``."""
+    return np.sum((pos - start) * _unit(end - start), axis=1)
+
+
+def _straight_run(start, pos, tol=1e-8) -> int:
+    """How many leading ticks of ``pos`` lie on one line from ``start`` (within ``tol`` mm) and
+    go one way along it: the direction is that of the farthest of them, found again until it
+    holds."""
+    dist = np.sqrt(np.sum((pos - start) ** 2, axis=1))
+    far = int(np.argmax(dist > 1e-2)) if np.any(dist > 1e-2) else len(pos) - 1
+    if dist[far] <= 0.0:
+        return 0
+    n = 0
+    for _ in range(4):
+        u = _unit(pos[far] - start)
+        rel = pos - start
+        along = np.sum(rel * u, axis=1)
+        off = np.sqrt(np.sum((rel - along[:, None] * u) ** 2, axis=1))
+        ok = (off <= tol) & (np.concatenate([[True], np.diff(along) >= 0.0]))
+        n = len(pos) if ok.all() else int(np.argmin(ok))
+        if n == 0 or n - 1 == far:
+            break
+        far = n - 1
+    return n
+
+
+def _peak_speed(start, pos, T) -> float:
+    """The plan's peak path speed (mm/s) over the ticks ``pos`` after ``start``."""
+    steps = np.diff(np.vstack([start[None, :], pos]), axis=0)
+    return float(np.sqrt(np.max(np.sum(steps * steps, axis=1)))) / T
+
+
+def _s_curve(shape, start, end, speed):
+    """The ticks (n, d) mm of the least-time rest-to-rest motion from ``start`` to ``end``
+    along their line within ``speed`` (mm/s) and the axes' amax and jmax, and their path
+    positions (mm); None without a finite jerk limit along it."""
     from .scurve import SCurve
 
-    chord = pos[-1] - start
+    chord = end - start
     length = float(np.sqrt(np.sum(chord * chord)))
-    if length <= 0.0:
+    if length <= 0.0 or not speed > 0.0:
         return None
     u = chord / length
-    rel = pos - start
-    along = np.sum(rel * u, axis=1)
-    off = rel - along[:, None] * u
-    if np.max(np.abs(off)) > 1e-9 or np.any(np.diff(along) < 0.0):
-        return None
-    T = shape.period
-    steps = np.diff(np.concatenate([[0.0], along]))
     moving = np.abs(u) > 0.0
-    speed = float(np.max(steps)) / T                       # the plan's own peak speed
     accel = float(np.min(np.asarray(shape.amax)[moving] / np.abs(u[moving]))) * (1.0 - 1e-4)
     jerk = float(np.min(np.asarray(shape.jmax)[moving] / np.abs(u[moving]))) * (1.0 - 1e-6)
-    if not (math.isfinite(jerk) and speed > 0.0):
+    if not math.isfinite(jerk):
         return None
+    T = shape.period
     curve = SCurve.rest_to_rest(length, speed, accel, jerk)
     n = max(int(math.ceil(curve.duration / T - 1e-9)), 1)
     s = curve.positions(np.arange(1, n + 1) * (curve.duration / n))
     s[-1] = length
     out = start + s[:, None] * u
-    out[-1] = pos[-1]
-    if not shape.keeps_limits(start, out):
-        return None
-    at = np.minimum(np.searchsorted(along, s, side="left"), len(line) - 1)
-    return out, line[at]
+    out[-1] = end
+    return out, s

@@ -370,7 +370,7 @@ def servo_ticks(outputs, machine, stats, envelope=None, jerk=None):
         average = JerkFilter(jerk)
     for x in outputs:
         if average is not None:             # lines planned without jmax (G64 R0)
-            note_lines(x, average.free, average.bound)
+            note_lines(x, average.free, average.bound, average.corners)
         for ticks in servo.push(x):
             if envelope is not None:
                 envelope.check(ticks.pos, ticks.line)

@@ -227,3 +227,13 @@ def test_two_processes_give_the_same_bytes_with_jmax():
     plan_program(lines_of(text), m, one, tolerance=0.02, processes=1)
     plan_program(lines_of(text), m, two, tolerance=0.02, processes=2)
     assert one.getvalue() == two.getvalue()
+
+
+@pytest.mark.parametrize("tol", [0.02, 0.1, 0.3])
+def test_a_tolerance_does_not_make_a_corner_slower_than_exact(tol):
+    m = preset("table5.1-xyz-jerk")
+    text = "G21 G90 G17\nG1 X2.5 F7200\nG1 Y2.5\nM2"
+    exact = _written(text, m)[0]["cycle_time_s"]
+    summary, cols, pos = _written(text, m, tolerance=tol)
+    assert summary["cycle_time_s"] <= exact
+    _check(text, m, tol)
