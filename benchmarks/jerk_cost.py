@@ -1,6 +1,7 @@
 """The cost of jerk limits, and their guarantee on real programs (issue 21).
 
     python benchmarks/jerk_cost.py [--preset router1k-jerk] [--tolerance 0.02] [--check]
+                                   [--max-lines N]
 
 For the samples and the programs in ../shared/gcode (and, with --check, the LinuxCNC
 interpreter tests in ../shared/linuxcnc-interp), the cycle time planned with the preset's
@@ -38,23 +39,31 @@ def programs(with_interp: bool):
     return out
 
 
-def cycle_time(program, machine, tolerance, jerk):
+def program_text(program, max_lines):
+    """The program's text, its first ``max_lines`` lines and M2 where it is longer."""
+    text = Path(program).read_text(encoding="utf-8", errors="replace")
+    lines = text.splitlines()
+    return text if len(lines) <= max_lines else "\n".join(lines[:max_lines] + ["M2"]) + "\n"
+
+
+def cycle_time(program, machine, tolerance, jerk, max_lines):
     """The time-only plan's cycle time (s)."""
-    from cncinterp.gcode import read_lines
     from cncinterp.planner import plan_program
 
-    with open(program, "rb") as f:
-        return plan_program(read_lines(f, str(program)), machine, None, tolerance=tolerance,
-                            time_only=True, jerk=jerk,
-                            program_dir=str(Path(program).parent))["cycle_time_s"]
+    lines = list(enumerate(program_text(program, max_lines).splitlines(), start=1))
+    return plan_program(lines, machine, None, tolerance=tolerance, time_only=True, jerk=jerk,
+                        program_dir=str(Path(program).parent))["cycle_time_s"]
 
 
-def check_written(program, machine, tolerance):
+def check_written(program, machine, tolerance, max_lines):
     """Plan ``program`` whole; the largest jerk over jmax + 4 q / T^3 per axis (<= 1 holds)."""
     T = machine.servo_period
     allowance = 4.0 * 10.0 ** -position_decimals(machine) / T ** 3
     tail, worst, first = None, np.zeros(machine.n_axes), True
-    with api.plan_blocks(str(program), machine, tolerance=tolerance) as blocks:
+    text = program_text(program, max_lines)
+    whole = text == Path(program).read_text(encoding="utf-8", errors="replace")
+    source = {"program": str(program)} if whole else {"text": text}   # a file finds its subs
+    with api.plan_blocks(machine=machine, tolerance=tolerance, **source) as blocks:
         for block in blocks:
             pos = block.position
             if first and len(pos) > 1:
@@ -76,9 +85,13 @@ def main():
     parser.add_argument("--tolerance", type=float, default=0.02)
     parser.add_argument("--check", action="store_true",
                         help="also plan each program whole and check the written jerk")
+    parser.add_argument("--max-lines", type=int, default=10 ** 9,
+                        help="plan only the first N lines of a longer program (and M2)")
     args = parser.parse_args()
     machine = config.preset(args.preset)
-    print(f"preset {args.preset}, --tolerance {args.tolerance:g} mm, jmax "
+    print(f"preset {args.preset}, --tolerance {args.tolerance:g} mm"
+          + (f", the first {args.max_lines} lines" if args.max_lines < 10 ** 9 else "")
+          + ", jmax "
           f"{', '.join(f'{a} {j:g}' for a, j in zip(machine.axes, machine.jmax))} mm/s^3")
     print(f"{'program':44s} {'no jerk s':>10s} {'jerk s':>10s} {'ratio':>7s}"
           + (f" {'max jerk/limit':>15s}" if args.check else ""))
@@ -87,9 +100,10 @@ def main():
         name = str(prog.relative_to(SHARED) if SHARED in prog.parents else
                    prog.relative_to(ROOT))
         try:
-            free = cycle_time(prog, machine, args.tolerance, jerk=False)
-            shaped = cycle_time(prog, machine, args.tolerance, jerk=True)
-            worst = check_written(prog, machine, args.tolerance) if args.check else None
+            free = cycle_time(prog, machine, args.tolerance, False, args.max_lines)
+            shaped = cycle_time(prog, machine, args.tolerance, True, args.max_lines)
+            worst = (check_written(prog, machine, args.tolerance, args.max_lines)
+                     if args.check else None)
         except GCodeError as exc:
             refused.append(f"{name}: {exc}")
             continue

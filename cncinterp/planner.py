@@ -189,6 +189,7 @@ def _pad(writer, at, line):
     before the first tick and after the last (jerk.PAD; not in the cycle time)."""
     pos, lines = np.repeat(np.asarray(at, float)[None, :], writer.padding, axis=0), \
         np.full(writer.padding, int(line), np.int64)
+    writer.padded += writer.padding
     return writer.write(pos, lines), lines, True
 
 

@@ -237,3 +237,8 @@ def test_a_tolerance_does_not_make_a_corner_slower_than_exact(tol):
     summary, cols, pos = _written(text, m, tolerance=tol)
     assert summary["cycle_time_s"] <= exact
     _check(text, m, tol)
+
+
+def test_a_program_without_motion_takes_no_time_with_jmax():
+    summary = plan_program(lines_of("G21\nM2"), preset("router1k-jerk"), io.BytesIO())
+    assert summary["cycle_time_s"] == 0.0 and summary["samples"] == 1

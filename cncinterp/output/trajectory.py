@@ -78,6 +78,7 @@ class TrajectoryWriter:
                                  np.int64)
         self.j = 0
         self.padding = 0               # rest ticks before the first and after the last tick
+        self.padded = 0                # those written (not in the cycle time)
         self.last = None               # last position counts
         self.last_dx = np.zeros(self.n, np.int64)
         self.max_v = np.zeros(self.n)
@@ -158,7 +159,7 @@ class TrajectoryWriter:
         of the limits, start and end positions (mm), and anything in ``extra``."""
         names = self.machine.axes
         out = {
-            "cycle_time_s": (self.j - 1 - 2 * self.padding) * self.period if self.j else 0.0,
+            "cycle_time_s": (self.j - 1 - self.padded) * self.period if self.j else 0.0,
             "samples": self.j,
             "servo_period_s": self.period,
             "path_length_mm": self.length,
