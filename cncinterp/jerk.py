@@ -404,13 +404,17 @@ def note_lines(rec, free: set, bound: set, corners=None):
     segments = getattr(inc, "segment", None)
     if segments is None or not len(segments):
         return
-    last = None
-    for n, seg in zip(inc.line.tolist(), segments.tolist(), strict=True):
+    starts = np.flatnonzero(np.diff(inc.seg, prepend=inc.seg[0] - 1) != 0)   # one per segment
+    for k in starts.tolist():
+        seg = segments[k]
         if seg is not None:
-            (bound if getattr(seg, "jerk", True) else free).add(int(n))
-            if corners is not None and seg is not last and isinstance(seg, Parabola):
+            n = int(inc.line[k])
+            if not getattr(seg, "jerk", True):
+                free.add(n)
+            elif n in free:                # only lines in both matter: the sets stay small
+                bound.add(n)
+            if corners is not None and isinstance(seg, Parabola):
                 corners.append(seg.ctrl)
-            last = seg
 
 
 def _joined(parts, d):
