@@ -487,16 +487,17 @@ def _straight_run(start, pos, tol=1e-8) -> int:
     """How many leading ticks of ``pos`` lie on one line from ``start`` (within ``tol`` mm) and
     go one way along it: the direction is that of the farthest of them, found again until it
     holds."""
-    dist = np.sqrt(np.sum((pos - start) ** 2, axis=1))
+    rel = pos - start
+    dist = np.sqrt(np.sum(rel * rel, axis=1))
     far = int(np.argmax(dist > 1e-2)) if np.any(dist > 1e-2) else len(pos) - 1
     if dist[far] <= 0.0:
         return 0
     n = 0
     for _ in range(4):
         u = _unit(pos[far] - start)
-        rel = pos - start
         along = np.sum(rel * u, axis=1)
-        off = np.sqrt(np.sum((rel - along[:, None] * u) ** 2, axis=1))
+        across = rel - along[:, None] * u
+        off = np.sqrt(np.sum(across * across, axis=1))
         ok = (off <= tol) & (np.concatenate([[True], np.diff(along) >= 0.0]))
         n = len(pos) if ok.all() else int(np.argmin(ok))
         if n == 0 or n - 1 == far:

@@ -100,7 +100,8 @@ def test_compiled_log_and_exp_give_the_python_bits():
 #: planner and the writer (simulate/, report and plot only read what they write).
 PLANNING = ["band", "constraints", "cutter", "cycles", "envelope", "feedrate", "front",
             "front_process", "gcode", "geometry", "interpolate", "knots", "machine_times",
-            "jerk", "macro", "nurbs", "offsets", "planner", "polar", "records", "resample",
+            "axes", "bounds", "jerk", "macro", "nurbs", "offsets", "planner", "polar", "records",
+            "resample", "scurve",
             "smooth",
             "stages", "tooltable", "words", "output/trajectory", "output/rows"]
 #: Calls whose last bit depends on the CPU: BLAS (vector norms, dot products, matrix
