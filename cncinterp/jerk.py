@@ -43,8 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import portable_math as pm
-from .geometry import Segment, turn_angle
+from .geometry import Parabola, Segment, turn_angle
 from .motion_types import Stop
+from .scurve import SCurve
 
 #: Share of a tolerance given to the moving average's deviation on curves; the band and the
 #: blends get the rest.
@@ -93,9 +94,7 @@ class JerkShape:
         axis's second difference changes by more than jmax ``tight`` T^3 over ``tight``
         ticks (exactly, on the integers)."""
         n, T = self.tight, self.period
-        full = np.vstack([np.repeat(np.asarray(start)[None, :], n + 2, axis=0), counts,
-                          np.repeat(counts[-1:], n + 2, axis=0)])
-        second = np.diff(full, 2, axis=0)
+        second = np.diff(_from_rest(start, counts, n + 2), 2, axis=0)
         change = np.abs(second[n:] - second[:-n])
         limit = np.asarray(self.jmax) * (n * T * T * T / UNIT)
         return bool(np.all(change <= limit))
@@ -104,8 +103,7 @@ class JerkShape:
         """Whether ticks ``pos`` (m, d) mm from and to rest (at ``start`` and ``pos[-1]``)
         keep every axis within amax and jmax (their second and third differences)."""
         T = self.period
-        full = np.vstack([np.repeat(np.asarray(start)[None, :], 3, axis=0), pos,
-                          np.repeat(pos[-1:], 3, axis=0)])
+        full = _from_rest(start, pos, 3)
         acc = np.abs(np.diff(full, 2, axis=0)).max(axis=0) / (T * T)
         jerk = np.abs(np.diff(full, 3, axis=0)).max(axis=0) / (T * T * T)
         return bool(np.all(acc <= np.asarray(self.amax)) and np.all(jerk <= np.asarray(self.jmax)))
@@ -276,9 +274,9 @@ class JerkFilter:
     finishing its average are left out after a stretch shaped otherwise, so a rest keeps the
     length it has after the moving average. A stretch whose lines all come from moves planned
     without jmax (G64 R0: ``free`` and not ``bound``, which servo_ticks fills from the
-    segments: note_lines) is left as the
-    plan made it. A shaped tick carries the line of the newest tick
-    of the plan in its window, or on an S-curve the line of the plan's tick at its position.
+    segments: note_lines) is left as the plan made it. A shaped tick carries the line of the
+    newest tick of the plan in its window, or on an S-curve the line of the plan's tick at
+    its position.
     (The writer adds the ``PAD`` rest ticks at both ends: planner.plan_chunks.)"""
 
     def __init__(self, shape: JerkShape):
@@ -398,8 +396,6 @@ def note_lines(rec, free: set, bound: set, corners=None):
     those of the others: a line in both (a blend between the two modes carries the line of
     the move after it) counts as bound. ``corners`` (a deque) gets the control point (mm) of
     each blend (geometry.Parabola: the corner it rounds)."""
-    from .geometry import Parabola
-
     inc = getattr(rec, "inc", None)
     segments = getattr(inc, "segment", None)
     if segments is None or not len(segments):
@@ -415,6 +411,13 @@ def note_lines(rec, free: set, bound: set, corners=None):
                 bound.add(n)
             if corners is not None and isinstance(seg, Parabola):
                 corners.append(seg.ctrl)
+
+
+def _from_rest(start, rows, k):
+    """``rows`` (m, d) with ``k`` copies of ``start`` (d,) before them and of their last row
+    after: a stretch from rest and back to rest, for its finite differences."""
+    return np.vstack([np.repeat(np.asarray(start)[None, :], k, axis=0), rows,
+                      np.repeat(rows[-1:], k, axis=0)])
 
 
 def _joined(parts, d):
@@ -516,16 +519,17 @@ def _s_curve(shape, start, end, speed):
     """The ticks (n, d) mm of the least-time rest-to-rest motion from ``start`` to ``end``
     along their line within ``speed`` (mm/s) and the axes' amax and jmax, and their path
     positions (mm); None without a finite jerk limit along it."""
-    from .scurve import SCurve
-
     chord = end - start
     length = float(np.sqrt(np.sum(chord * chord)))
     if length <= 0.0 or not speed > 0.0:
         return None
     u = chord / length
     moving = np.abs(u) > 0.0
-    accel = float(np.min(np.asarray(shape.amax)[moving] / np.abs(u[moving]))) * (1.0 - 1e-4)
-    jerk = float(np.min(np.asarray(shape.jmax)[moving] / np.abs(u[moving]))) * (1.0 - 1e-6)
+
+    def along(limits):                     # the path's limit along u: min_j limit_j / |u_j|
+        return float(np.min(np.asarray(limits)[moving] / np.abs(u[moving])))
+
+    accel, jerk = along(shape.amax) * (1.0 - 1e-4), along(shape.jmax) * (1.0 - 1e-6)
     if not math.isfinite(jerk):
         return None
     T = shape.period
