@@ -28,13 +28,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cncinterp.config import load_machine  # noqa: E402
-from cncinterp.simulate.controllers import CONTROLLERS, get_controller  # noqa: E402
-from cncinterp.gcode import read_lines  # noqa: E402
+from cncinterp.machine.config import load_machine  # noqa: E402
+from cncinterp.servo.controllers import CONTROLLERS, get_controller  # noqa: E402
+from cncinterp.program.gcode import read_lines  # noqa: E402
 from cncinterp.output import ErrorsWriter  # noqa: E402
-from cncinterp.simulate.plant import load_plant  # noqa: E402
-from cncinterp.planner import plan_program  # noqa: E402
-from cncinterp.simulate import Simulator  # noqa: E402
+from cncinterp.servo.plant import load_plant  # noqa: E402
+from cncinterp.pipeline.planner import plan_program  # noqa: E402
+from cncinterp.servo import Simulator  # noqa: E402
 
 FEED = 0.1                      # m/s
 FIGURES = {
@@ -173,7 +173,7 @@ def main():
                     cells.append(run("circle", cases["circle"], machine, plant, [name])[0][1])
                 print(f"| {name} | {sensor} | " + " | ".join(f"{v:.1f}" for v in cells) + " |")
         if args.figures:
-            from cncinterp.plot import plot_files
+            from cncinterp.analysis.plot import plot_files
             args.figures.mkdir(parents=True, exist_ok=True)
             for case, figs in FIGURES.items():
                 for fname, group in figs:

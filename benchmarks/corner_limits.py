@@ -149,7 +149,7 @@ def corner_points(turn_deg, orient_deg, leg):
 
 def cncinterp_time(pts, machine, feed_mm_min, tol):
     """cncinterp's cycle time (s) of the two-line program through ``pts`` (mm)."""
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
     text = (f"G21 G90 G1 X{pts[1][0]:.6f} Y{pts[1][1]:.6f} F{feed_mm_min:g}\n"
             f"X{pts[2][0]:.6f} Y{pts[2][1]:.6f}\nM2")
     lines = list(enumerate(text.splitlines(), start=1))
@@ -157,7 +157,7 @@ def cncinterp_time(pts, machine, feed_mm_min, tol):
 
 
 def table(args):
-    from cncinterp.config import preset
+    from cncinterp.machine.config import preset
     turns = (30, 90, 150) if args.quick else (30, 60, 90, 120, 150)
     rigs = [("40 us", preset("table5.1"), THESIS, 2.5, 7200),
             ("1 ms", preset("router1k"), ROUTER, 10.0, 6000)]
@@ -192,7 +192,7 @@ def table(args):
 
 def program_time(pts, machine, feed_mm_min, tol):
     """cncinterp's cycle time (s) of the G1 polyline through ``pts`` (mm) from its first point."""
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
     moves = [f"X{x - pts[0][0]:.6f} Y{y - pts[0][1]:.6f}" for x, y in pts[1:]]
     text = "\n".join([f"G21 G90 G1 {moves[0]} F{feed_mm_min:g}", *moves[1:], "M2"])
     lines = list(enumerate(text.splitlines(), start=1))
@@ -201,7 +201,7 @@ def program_time(pts, machine, feed_mm_min, tol):
 
 def multi_corner(args):
     """A square and a star, one switch knot per corner, against cncinterp (thesis table)."""
-    from cncinterp.config import preset
+    from cncinterp.machine.config import preset
     machine = preset("table5.1")
     square = [[0, 0], [2.5, 0], [2.5, 2.5], [0, 2.5], [0, 0]]
     star = [[5 * math.cos(math.pi / 2 + k * 4 * math.pi / 5),

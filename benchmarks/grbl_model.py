@@ -1,4 +1,4 @@
-"""The grbl 1.1 planner model, now cncinterp.peers.grbl (kept here for the benchmarks).
+"""The grbl 1.1 planner model, now cncinterp.analysis.peers.grbl (kept here for the benchmarks).
 
     python benchmarks/grbl_model.py        # the router machine's closed-form checks
 """
@@ -10,13 +10,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cncinterp.peers.grbl import *  # noqa: E402,F401,F403
-from cncinterp.peers.grbl import ARC_TOLERANCE_D, Unsupported, grbl_cycle_time  # noqa: E402,F401
+from cncinterp.analysis.peers.grbl import *  # noqa: E402,F401,F403
+from cncinterp.analysis.peers.grbl import ARC_TOLERANCE_D, Unsupported, grbl_cycle_time  # noqa: E402,F401
 
 
 def router():
     """The 1 kHz router of issue 10: x/y 100 mm/s, 1000 mm/s^2; z 50 mm/s, 500 mm/s^2."""
-    from cncinterp.config import preset
+    from cncinterp.machine.config import preset
     return preset("router1k")
 
 

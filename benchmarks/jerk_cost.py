@@ -22,8 +22,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cncinterp import api, config  # noqa: E402
-from cncinterp.gcode import GCodeError  # noqa: E402
+from cncinterp import api  # noqa: E402
+from cncinterp.machine import config
+from cncinterp.program.gcode import GCodeError  # noqa: E402
 from cncinterp.output import position_decimals  # noqa: E402
 
 SHARED = ROOT.parent / "shared"
@@ -48,7 +49,7 @@ def program_text(program, max_lines):
 
 def cycle_time(program, machine, tolerance, jerk, max_lines):
     """The time-only plan's cycle time (s)."""
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
 
     lines = list(enumerate(program_text(program, max_lines).splitlines(), start=1))
     return plan_program(lines, machine, None, tolerance=tolerance, time_only=True, jerk=jerk,

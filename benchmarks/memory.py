@@ -58,9 +58,9 @@ DWELL_P = (10, 1000, 100000)
 
 THREAD = r"""
 import sys
-from cncinterp.config import preset
-from cncinterp.gcode import read_lines
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import preset
+from cncinterp.program.gcode import read_lines
+from cncinterp.pipeline.planner import plan_program
 program, name, out = sys.argv[1:4]
 with open(program, "rb") as f, open(out, "wb") as o:
     plan_program(read_lines(f, program), preset(name), o, processes=1, text_thread=True)

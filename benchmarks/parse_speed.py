@@ -1,5 +1,5 @@
-"""Parse speed: source lines per second through the block reader (cncinterp.words.read_block:
-pygcode's tokenizer and LinuxCNC's checks), the macro layer (cncinterp.macro.expand) and the
+"""Parse speed: source lines per second through the block reader (cncinterp.program.words.read_block:
+pygcode's tokenizer and LinuxCNC's checks), the macro layer (cncinterp.program.macro.expand) and the
 G-code interpreter, with and without the macro stage, for plain CAM programs and macro-heavy
 ones; and the macro layer's cost, and that of the macro layer and the interpreter together,
 as shares of `plan`'s wall time.
@@ -75,10 +75,10 @@ def _drain(items):
 
 def plain_table(machine, repeats):
     """Lines/s of reading, macro expansion and interpretation for plain CAM programs."""
-    from cncinterp.gcode import GCodeError, Interpreter
-    from cncinterp.macro import Parameters, expand
-    from cncinterp.planner import plan_program
-    from cncinterp.words import read_block
+    from cncinterp.program.gcode import GCodeError, Interpreter
+    from cncinterp.program.macro import Parameters, expand
+    from cncinterp.pipeline.planner import plan_program
+    from cncinterp.program.words import read_block
 
     print("plain programs (expand: the program 50 times over, best of 5; plan: best of 2, "
           "no CSV; share: of plan's wall time, and of its CPU time)")
@@ -113,8 +113,8 @@ def plain_table(machine, repeats):
 
 def macro_table(machine, repeats, loop_n):
     """Lines/s for macro-heavy programs; time and peak memory of a long while loop."""
-    from cncinterp.gcode import Interpreter
-    from cncinterp.macro import Parameters, expand
+    from cncinterp.program.gcode import Interpreter
+    from cncinterp.program.macro import Parameters, expand
 
     print("\nmacro-heavy programs")
     def rates(lines):
@@ -160,8 +160,8 @@ def macro_table(machine, repeats, loop_n):
 def pathological_table(machine):
     """Lines that a quadratic reader would take seconds over: each is refused or read in
     time linear in its length (the tests check what is refused, this prints how fast)."""
-    from cncinterp import words
-    from cncinterp.gcode import GCodeError, Interpreter
+    from cncinterp.program import words
+    from cncinterp.program.gcode import GCodeError, Interpreter
 
     def refuse_program(text):
         try:
@@ -192,7 +192,7 @@ def main():
     ap.add_argument("--pathological", action="store_true",
                     help="only the lines that must be refused or read in linear time")
     args = ap.parse_args()
-    from cncinterp.config import load_machine
+    from cncinterp.machine.config import load_machine
 
     machine = load_machine(str(ROOT / "samples" / "mill3.toml"))
     pathological_table(machine)

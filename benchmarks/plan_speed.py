@@ -48,9 +48,9 @@ TARGET_TIME_ONLY = 3.0      # time-only speed-up over writing the CSV
 CHILD = r"""
 import io, json, os, resource, sys, time
 t0 = time.perf_counter()
-from cncinterp.config import load_machine
-from cncinterp.gcode import read_lines
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import load_machine
+from cncinterp.program.gcode import read_lines
+from cncinterp.pipeline.planner import plan_program
 t_import = time.perf_counter() - t0
 machine = load_machine(sys.argv[2])
 mode = sys.argv[3]
@@ -262,9 +262,9 @@ def stage_table(machine: Path, tmp: Path):
     from collections import Counter
 
     from cases import cam_like
-    from cncinterp.config import load_machine
-    from cncinterp.gcode import read_lines
-    from cncinterp.planner import plan_program
+    from cncinterp.machine.config import load_machine
+    from cncinterp.program.gcode import read_lines
+    from cncinterp.pipeline.planner import plan_program
     totals = Counter()
     for label, mod, cls, name in STAGES:
         module = importlib.import_module(f"cncinterp.{mod}")

@@ -26,18 +26,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
 import json, os, resource, sys, time
-from cncinterp.config import load_machine
-from cncinterp.simulate.controllers import get_controller
-from cncinterp.gcode import read_lines
+from cncinterp.machine.config import load_machine
+from cncinterp.servo.controllers import get_controller
+from cncinterp.program.gcode import read_lines
 from cncinterp.output import ErrorsWriter, read_trajectory
-from cncinterp.simulate.plant import load_plant
-from cncinterp.planner import plan_program
-from cncinterp.simulate import Simulator
+from cncinterp.servo.plant import load_plant
+from cncinterp.pipeline.planner import plan_program
+from cncinterp.servo import Simulator
 program, machine_file, mode, name = sys.argv[1:5]
 spent = {"loop_s": 0.0, "contour_s": 0.0, "read_s": 0.0}
 if mode == "breakdown":                      # time the stages by wrapping them
-    import cncinterp.simulate.loop as loop_module
-    import cncinterp.simulate.simulator as simulate_module
+    import cncinterp.servo.loop as loop_module
+    import cncinterp.servo.simulator as simulate_module
     def timed(f, key):
         def g(*a):
             t = time.perf_counter()

@@ -20,11 +20,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from cncinterp.config import load_machine, preset  # noqa: E402
-from cncinterp.gcode import Interpreter, read_lines  # noqa: E402
-from cncinterp.geometry import Segment  # noqa: E402
-from cncinterp.planner import plan_program  # noqa: E402
-from cncinterp.smooth import SMOOTHERS  # noqa: E402
+from cncinterp.machine.config import load_machine, preset  # noqa: E402
+from cncinterp.program.gcode import Interpreter, read_lines  # noqa: E402
+from cncinterp.stream.segments import Segment  # noqa: E402
+from cncinterp.pipeline.planner import plan_program  # noqa: E402
+from cncinterp.path.smooth import SMOOTHERS  # noqa: E402
 
 CORNER = "G21 G90 G1 X2.5 F7200\nY2.5\nM2"
 REFERENCE_MS = {0.1: 83.95, 0.2: 80.38, 0.4: 73.81, 0.8: 61.49}

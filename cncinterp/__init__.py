@@ -10,27 +10,24 @@ what it did when this file was empty; api.py documents them.
 
 #: Public name -> the module (under cncinterp) that defines it.
 _HOMES = {
-    "plan": "api", "plan_blocks": "api", "simulate_blocks": "api",
-    "load_machine": "runner", "PlanOptions": "runner", "run_plan": "runner",
+    "plan": "api", "plan_blocks": "api", "simulate": "api", "simulate_blocks": "api",
+    "load_machine": "pipeline.runner", "PlanOptions": "pipeline.runner",
+    "run_plan": "pipeline.runner",
     "PlanBlocks": "api",
     "Trajectory": "api", "TrajectoryBlock": "api", "Simulation": "api",
     "SimulationBlock": "api",
-    "Machine": "config", "MachineError": "config", "PRESETS": "config",
-    "DEFAULT_PRESET": "config",
-    "GCodeError": "words",
+    "Machine": "machine.config", "MachineError": "machine.config",
+    "PRESETS": "machine.config", "DEFAULT_PRESET": "machine.config",
+    "GCodeError": "stream.errors",
     "TrajectoryFormatError": "output",
 }
 
-__all__ = [*sorted(_HOMES), "simulate"]
+__all__ = sorted(_HOMES)
 
 
 def __getattr__(name):
     from importlib import import_module
 
-    if name == "simulate":
-        # the package cncinterp.simulate, which, called, is api.simulate: importing the
-        # package binds this name to it, whatever was put here before
-        return import_module(".simulate", __name__)
     home = _HOMES.get(name)
     if home is None:
         raise AttributeError(f"module 'cncinterp' has no attribute {name!r}")

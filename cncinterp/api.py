@@ -27,8 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Machine
-from .runner import PlanOptions, controller_and_plant, load_machine, simulation_summary
+from .machine.config import Machine
+from .pipeline.runner import (PlanOptions, controller_and_plant, load_machine,
+                              simulation_summary)
 
 #: Reference rows a ``Trajectory`` is simulated in at a time (``simulate``).
 SIMULATE_CHUNK = 65536
@@ -165,7 +166,7 @@ class _Rows:
 def _program_lines(program, text):
     """((number, text) lines, the open file or None, the program's folder or None) of a
     ``program`` path or iterable of lines, or of the G-code string ``text``."""
-    from .gcode import read_lines
+    from .program.gcode import read_lines
 
     if (program is None) == (text is None):
         raise TypeError("give a program (a path or an iterable of lines) or text=, one of them")
@@ -227,7 +228,7 @@ def plan_blocks(program=None, machine=None, *, preset: str | None = None,
                 subroutine_path=(), processes: int = 1, jerk: bool = True) -> PlanBlocks:
     """Plan a program block by block: ``plan``'s arguments; returns a ``PlanBlocks``
     iterator of TrajectoryBlock, whose ``summary`` is set once the last block is out."""
-    from .planner import plan_chunks
+    from .pipeline.planner import plan_chunks
 
     m = load_machine(machine, preset)
     lines, file, folder = _program_lines(program, text)
@@ -287,7 +288,7 @@ def simulate_blocks(program=None, machine=None, *, controller: str, preset: str 
                     settle: float | None = None, **plan_options):
     """``simulate`` block by block: a generator of SimulationBlock (one per simulated block
     of simulate.BLOCK ticks) that returns the summary (``StopIteration.value``)."""
-    from .simulate import Simulator
+    from .servo import Simulator
 
     if isinstance(program, Trajectory):
         given = machine is not None or preset is not None

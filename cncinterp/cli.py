@@ -23,7 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import click  # noqa: E402  (after the BLAS setting: numpy is imported below)
 
-from . import config  # noqa: E402
+from .machine import config  # noqa: E402
 
 
 class _Failure(click.ClickException):
@@ -167,7 +167,7 @@ class _LazyHelpOption(click.Option):
 
 
 def _smoother_names():
-    from .smooth import SMOOTHERS
+    from .path.smooth import SMOOTHERS
     return list(SMOOTHERS)
 
 
@@ -215,8 +215,8 @@ def _check_outputs(*paths):
 
 def _machine(machine_file, preset_name):
     """The machine, with the command's --param values and --tool-table file (if any)."""
-    from .runner import load_machine
-    from .tooltable import ToolTableError, with_tool_table
+    from .pipeline.runner import load_machine
+    from .program.tooltable import ToolTableError, with_tool_table
 
     meta = click.get_current_context().meta
     try:
@@ -230,7 +230,7 @@ def _machine(machine_file, preset_name):
 
 
 def _lines(stream, name, progress):
-    from .gcode import read_lines
+    from .program.gcode import read_lines
 
     for number, text in read_lines(stream, name):
         _check_signals()
@@ -355,10 +355,10 @@ def _human_summary(s: dict) -> str:
                     f"{1000 * s['band_max_deviation_mm']:.1f} um); path within "
                     f"{1000 * dev['used']:.1f} um of {1000 * dev['allowed']:.1f} um")
     if "time_lost" in s:
-        from .timeloss import describe
+        from .timing.timeloss import describe
         rows += describe(s["time_lost"])
     if "outside_motion" in s:
-        from .machine_times import describe as describe_outside
+        from .machine.times import describe as describe_outside
         rows += describe_outside(s["outside_motion"])
     return "\n".join(rows)
 
@@ -447,7 +447,7 @@ _SUBROUTINE_PATH = click.option(
 def _plan_options(program, subroutine_path, tolerance=0.0, smoother="adaptive"):
     """The api.PlanOptions of the command's options: the program's folder (none for stdin),
     the --subroutine-path folders, the planner's options kept by ``_remember``."""
-    from .runner import PlanOptions
+    from .pipeline.runner import PlanOptions
 
     folder = None if program == "-" else os.path.dirname(os.path.abspath(program))
     dirs = [d for item in subroutine_path for d in item.split(os.pathsep) if d]
@@ -521,7 +521,7 @@ _TIME_ONLY_HELP = (
 def plan(program, output, machine_file, preset_name, summary_file, tolerance, smoother, quiet,
          subroutine_path, time_only):
     """Plan PROGRAM (a G-code file, or - for stdin) into servo-rate positions."""
-    from .runner import run_plan
+    from .pipeline.runner import run_plan
 
     if time_only:
         if click.get_current_context().get_parameter_source("output").name != "DEFAULT":
@@ -570,8 +570,8 @@ def _produce(output, work, name, summary_file=None):
     the summary it returns to ``summary_file`` (a file, - for stdout, or None) before the
     output file is put in place, so that either both land or neither. Bad input becomes one
     ``NAME:LINE: message`` line and exit code 2, an OS error one ``PATH: reason`` line."""
-    from .front_process import FrontProcessError
-    from .gcode import GCodeError
+    from .pipeline.front_process import FrontProcessError
+    from .program.gcode import GCodeError
     from .output import TrajectoryFormatError, atomic_output
 
     target = output
@@ -635,7 +635,7 @@ def _report(summary, name, text):
 
 
 def _controller_names():
-    from .simulate import CONTROLLERS
+    from .servo import CONTROLLERS
     return list(CONTROLLERS)
 
 
@@ -675,8 +675,8 @@ def simulate(input_file, controller_name, settle, output, machine_file, preset_n
     from itertools import chain
 
     from .output import ErrorsWriter, coarsest_resolution, is_trajectory_header, read_trajectory
-    from .runner import controller_and_plant, run_plan, simulation_summary
-    from .simulate import Simulator
+    from .pipeline.runner import controller_and_plant, run_plan, simulation_summary
+    from .servo import Simulator
 
     _check_outputs(output, summary_file)
     _check_summary_target(output, summary_file)
@@ -718,7 +718,7 @@ def _python_while_cold(trajectory):
     from .jit import python_first
 
     if not trajectory:
-        from . import planner  # noqa: F401  (its kernels count too)
+        from .pipeline import planner  # noqa: F401  (its kernels count too)
     python_first(cold_only=True)
 
 
@@ -780,7 +780,7 @@ def plot(files, output, labels, machine_file, preset_name):
     """Plot trajectory CSVs (path, v and a per axis with the limits) or errors CSVs
     (magnified errors on the path, contour error against time; several are overlaid)."""
     from .output import atomic_output
-    from .plot import PlotError, plot_files
+    from .analysis.plot import PlotError, plot_files
 
     _check_outputs(output)
     machine = _machine(machine_file, preset_name)
@@ -823,7 +823,7 @@ def report(program, controller_name, like, output, machine_file, preset_name, su
     """Report on PROGRAM: the cycle time and where it goes, the path coloured by speed over
     the programmed feed, the lines that lose the most time and, with --controller, the
     contour error."""
-    from .report import collect, write_html, write_png
+    from .analysis.report import collect, write_html, write_png
 
     _check_outputs(output, summary_file)
     _check_summary_target(output, summary_file)
@@ -831,7 +831,7 @@ def report(program, controller_name, like, output, machine_file, preset_name, su
     machine = _machine(machine_file, preset_name)
     controller = plant = None
     if controller_name:
-        from .runner import controller_and_plant
+        from .pipeline.runner import controller_and_plant
         try:
             plant, controller = controller_and_plant(machine, controller_name)
         except config.MachineError as exc:
@@ -851,7 +851,7 @@ def report(program, controller_name, like, output, machine_file, preset_name, su
         return {**data.summary, **extra,
                 **({} if data.estimate is None else {"estimate": data.estimate})}
 
-    from .peers.blocks import Unsupported
+    from .analysis.peers.blocks import Unsupported
     try:
         _run_and_report(output, work, name, summary_file, stream, quiet, _human_summary)
     except Unsupported as exc:
@@ -884,9 +884,9 @@ def estimate(program, like, settings_file, machine_file, preset_name, summary_fi
              planner_blocks, quiet, subroutine_path):
     """The time the LIKE controller's planner takes on PROGRAM, beside cncinterp's plan on
     the same limits, with the difference split as the summary splits time."""
-    from .peers.blocks import Unsupported
-    from .peers.estimate import describe
-    from .peers.estimate import estimate as run_estimate
+    from .analysis.peers.blocks import Unsupported
+    from .analysis.peers.estimate import describe
+    from .analysis.peers.estimate import estimate as run_estimate
 
     _check_outputs(summary_file)
     if settings_file and machine_file:
@@ -912,7 +912,7 @@ def _settings_machine(path, fmt):
     """The machine a controller's settings file describes (machine import's reading)."""
     import tomllib
 
-    from .machine_import import SettingsError, import_machine
+    from .machine.settings import SettingsError, import_machine
 
     try:
         return config.machine_from_dict(tomllib.loads(import_machine(path, fmt)), str(path))
@@ -934,7 +934,7 @@ def machine():
 def machine_import(settings_file, fmt, output):
     """Write a machine file from a controller's own settings FILE, each value commented with
     the setting it came from (or the default it took)."""
-    from .machine_import import SettingsError, import_machine
+    from .machine.settings import SettingsError, import_machine
 
     _check_outputs(output)
     try:

@@ -16,6 +16,7 @@ one ulp of the exact value. Arguments are radians; angles in mm-free units.
     log(x), exp(x)                         kernels: callable from numba kernels too
     sin_cos_array(theta) -> (sin, cos)     numpy arrays
     log_array(x, out=None)                 numpy arrays
+    row_norms(x)                           |x_i| of each row (m, d), columns added in order
 """
 
 from __future__ import annotations
@@ -359,3 +360,13 @@ def power(x: float, y: float) -> float:
         magnitude = exp.py_func(y * log.py_func(abs(x)))
     odd = integral and abs(y) < 2.0 ** 53 and int(y) % 2 == 1
     return -magnitude if x < 0.0 and odd else magnitude
+
+
+def row_norms(x):
+    """Euclidean length of each row of ``x`` (m, d): the squares added column by column, in
+    order (the same bits on every CPU; np.linalg.norm(x, axis=1)'s values, for fewer than 8
+    columns)."""
+    acc = x[:, 0] * x[:, 0]
+    for j in range(1, x.shape[1]):
+        acc += x[:, j] * x[:, j]
+    return np.sqrt(acc, out=acc)

@@ -3,7 +3,7 @@
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cncinterp.geometry import Segment
+from cncinterp.stream.segments import Segment
 from cncinterp.output import position_decimals
 
 

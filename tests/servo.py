@@ -3,9 +3,9 @@
 import numpy as np
 from scipy import signal
 
-from cncinterp.simulate.controllers import get_controller
-from cncinterp.simulate.plant import plant_from_dict
-from cncinterp.simulate import Simulator
+from cncinterp.servo.controllers import get_controller
+from cncinterp.servo.plant import plant_from_dict
+from cncinterp.servo import Simulator
 
 T = 4e-5
 WC = 126.0

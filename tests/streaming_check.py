@@ -6,7 +6,7 @@ programmed segments of its line."""
 
 import numpy as np
 
-from cncinterp.geometry import Arc, Line
+from cncinterp.stream.segments import Arc, Line
 
 from .guarantees import distance_to_path, feed_ratios
 

@@ -11,8 +11,8 @@ from click.testing import CliRunner
 
 import cncinterp
 from cncinterp.cli import main
-from cncinterp.config import DEFAULT_PRESET, preset
-from cncinterp.runner import PlanOptions, load_machine
+from cncinterp.machine.config import DEFAULT_PRESET, preset
+from cncinterp.pipeline.runner import PlanOptions, load_machine
 
 from .conftest import SAMPLES
 
@@ -158,14 +158,15 @@ def test_simulate_is_the_cli_errors_csv(tmp_path, corner):
 
 def test_import_is_lazy():
     """``import cncinterp`` loads none of the pipeline (nor numpy); names come on first use,
-    and cncinterp.simulate stays callable once the simulate package is imported."""
+    and cncinterp.simulate stays the API's function once the servo package is imported."""
     code = ("import sys, cncinterp; assert not [m for m in sys.modules if m.startswith("
             "('numpy', 'cncinterp.'))], sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True)
-    import cncinterp.simulate
+    import cncinterp.servo
 
-    assert callable(cncinterp.simulate) and cncinterp.simulate is cncinterp.__getattr__(
-        "simulate")
+    from cncinterp.api import simulate
+
+    assert cncinterp.simulate is simulate
     assert not hasattr(cncinterp, "no_such_name")
     assert set(cncinterp.__all__) <= set(dir(cncinterp))
     assert PlanOptions().keywords()["feed_override"] == 1.0

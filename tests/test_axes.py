@@ -11,10 +11,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.config import machine_from_dict, preset
-from cncinterp.gcode import GCodeError, Interpreter
-from cncinterp.geometry import Segment
-from cncinterp.macro import Parameters
+from cncinterp.machine.config import machine_from_dict, preset
+from cncinterp.program.gcode import GCodeError, Interpreter
+from cncinterp.stream.segments import Segment
+from cncinterp.program.macro import Parameters
 from cncinterp.output import position_decimals
 
 from .conftest import lines_of, refusal, run_plan, segments
@@ -122,7 +122,7 @@ def test_g43_applies_a_tool_tables_offsets_on_the_machines_axes():
 
 
 def test_g43_applies_a_tool_table_files_offsets_on_the_other_axes(tmp_path):
-    from cncinterp.tooltable import with_tool_table
+    from cncinterp.program.tooltable import with_tool_table
 
     table = tmp_path / "mill.tbl"
     table.write_text("T1 P1 Z10 A2 W3 ;\nT2 P2 Z1 B4\n")
@@ -229,8 +229,8 @@ def test_cutter_compensation_with_an_other_axis_move_is_refused():
 @pytest.mark.parametrize("like, name", [("grbl", "grbl 1.1"), ("linuxcnc", "LinuxCNC"),
                                         ("klipper", "Klipper")])
 def test_estimate_refuses_a_machine_with_other_axes_at_the_first_move(like, name):
-    from cncinterp.peers.blocks import Unsupported
-    from cncinterp.peers.estimate import controller_plan
+    from cncinterp.analysis.peers.blocks import Unsupported
+    from cncinterp.analysis.peers.estimate import controller_plan
 
     with pytest.raises(Unsupported) as info:
         controller_plan(like, lines_of("G21\nG1 X1 F600\nG1 X2 A5\nM2"), machine("xyza"), 0.0)
@@ -334,7 +334,7 @@ def test_the_hash_line_names_the_units_with_a_rotary_axis_only():
     import io
 
     from cncinterp.output.reader import parse_metadata
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
 
     for m, units in ((machine("xyza"), " units=mm,mm,mm,deg"), (machine("xyzw"), "")):
         buf = io.BytesIO()

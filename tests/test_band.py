@@ -8,10 +8,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.band import BandReport, _kept, _slope_limited, fit_band, smooth_vertices
-from cncinterp.config import machine_from_dict
-from cncinterp.gcode import Interpreter
-from cncinterp.geometry import Segment
+from cncinterp.path.band import BandReport, _kept, _slope_limited, fit_band, smooth_vertices
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.program.gcode import Interpreter
+from cncinterp.stream.segments import Segment
 
 from .conftest import DATA, SHARED, lines_of, segments
 from .guarantees import check_trajectory
@@ -76,7 +76,7 @@ def test_a_slow_cam_pocket_gets_shorter_in_the_band():
     than the program's 698 mm; the slope-limited windows make it shorter."""
     from itertools import islice
 
-    from cncinterp.gcode import read_lines
+    from cncinterp.program.gcode import read_lines
     with open(SHARED / "gcode" / "cncjs_tball-pocket.gcode", "rb") as f:
         lines = list(islice(read_lines(f, "tball"), 3000))
     items = list(Interpreter(ROUTER).run(lines))
@@ -228,7 +228,7 @@ def test_random_polylines_keep_the_band_the_limits_and_the_end(text, tol, q_shar
     check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=tol,
                      corner_tol=tol)
     # the summary's planned deviation: within the tolerance, and what the samples show
-    from cncinterp.smooth import tolerance_margin
+    from cncinterp.path.smooth import tolerance_margin
     from .guarantees import distance_to_path
     dev = summary["path_deviation_mm"]
     assert dev["used"] <= dev["allowed"] + 1e-12 <= tol + 1e-12

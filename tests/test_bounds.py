@@ -5,8 +5,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from cncinterp.bounds import (FEED_MIN, MOVE_TIME_LIMIT, NURBS_WEIGHT_RATIO, feed_refusal,
-                              weight_refusal)
+from cncinterp.program.bounds import (FEED_MIN, MOVE_TIME_LIMIT, NURBS_WEIGHT_RATIO,
+                                      feed_refusal, weight_refusal)
 
 
 def move(length_mm, feed_mm_min):

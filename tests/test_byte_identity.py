@@ -25,9 +25,9 @@ from itertools import islice
 
 import pytest
 
-from cncinterp.config import load_machine, machine_from_dict, preset
-from cncinterp.gcode import GCodeError, read_lines
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import load_machine, machine_from_dict, preset
+from cncinterp.program.gcode import GCodeError, read_lines
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import DATA, SAMPLES, SHARED
 

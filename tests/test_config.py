@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from cncinterp.config import (MachineError, PRESETS, load_machine, machine_from_dict, preset,
-                              preset_table)
+from cncinterp.machine.config import (MachineError, PRESETS, load_machine, machine_from_dict,
+                                      preset, preset_table)
 
 
 def test_default_preset_is_table_5_1_with_z_at_25_khz():
@@ -115,7 +115,7 @@ def test_sample_mill_uses_every_key():
 
 
 def test_parameters_table_and_param_values(tmp_path):
-    from cncinterp.config import with_parameters
+    from cncinterp.machine.config import with_parameters
 
     path = tmp_path / "m.toml"
     path.write_text('servo_period = 1e-3\n[axes.x]\nvmax = 1\namax = 1\n[axes.y]\nvmax = 1\n'
@@ -153,7 +153,7 @@ def test_parameters_table_refusals(tmp_path, table, message):
             "_ini[SECTION]NAME)"),
 ])
 def test_param_refusals(pair, message):
-    from cncinterp.config import with_parameters
+    from cncinterp.machine.config import with_parameters
 
     with pytest.raises(MachineError) as info:
         with_parameters(preset(), [pair])

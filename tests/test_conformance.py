@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.gcode import GCodeError, Interpreter, read_lines
-from cncinterp.interpolate import Stop
-from cncinterp.macro import Parameters, expand
-from cncinterp.words import read_block
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.program.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.timing.interpolate import Stop
+from cncinterp.program.macro import Parameters, expand
+from cncinterp.program.words import read_block
 
 from .conftest import SHARED
 

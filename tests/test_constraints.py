@@ -3,11 +3,11 @@ new limit is one more object in the stage's tuple."""
 
 import numpy as np
 
-from cncinterp.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed, \
-    least_times
-from cncinterp.feedrate import FeedrateStage
-from cncinterp.motion_types import RAMP
-from cncinterp.records import ServoIncrements
+from cncinterp.timing.constraints import (AxisAcceleration, AxisVelocity, GridTime, PathSpeed,
+                                          least_times)
+from cncinterp.timing.feedrate import FeedrateStage
+from cncinterp.timing.kinds import RAMP
+from cncinterp.timing.records import ServoIncrements
 
 
 def record(dx, feed, dt_grid):

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cncinterp.simulate.contour import contour_errors
+from cncinterp.servo.contour import contour_errors
 
 EXAMPLES = int(os.environ.get("CNCINTERP_EXAMPLES", "60"))
 

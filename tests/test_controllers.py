@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cncinterp.simulate.controllers import CONTROLLERS, get_controller
-from cncinterp.simulate.feedforwards import zpetc_design
-from cncinterp.simulate.regulators import PD, PID, SF, closed_loop
-from cncinterp.simulate.plant import AxisPlant
+from cncinterp.servo.controllers import CONTROLLERS, get_controller
+from cncinterp.servo.feedforwards import zpetc_design
+from cncinterp.servo.regulators import PD, PID, SF, closed_loop
+from cncinterp.servo.plant import AxisPlant
 
 from .servo import T, WC, continuous_response, linear_plant, run_frame, table_3_1
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.cutter import CutterComp, sweep_of
-from cncinterp.geometry import Arc, Line
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.program.cutter import CutterComp, sweep_of
+from cncinterp.stream.segments import Arc, Line
 
 from .conftest import segments
 from .test_gcode import error, moves

@@ -14,8 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted(p for p in (ROOT / "docs").glob("*.md")
                                      if not p.name.startswith("pending-"))]
 #: Packages of cncinterp whose modules the docs also name without the package
-#: (`frames.measure` for simulate/frames.py, `rows.RowStream` for output/rows.py).
-PACKAGES = ("cncinterp", "cncinterp.simulate", "cncinterp.output")
+#: (`frames.measure` for servo/frames.py, `interpolate.CORNER_TOL` for timing/interpolate.py).
+PACKAGES = ("cncinterp", *sorted(
+    "cncinterp." + ".".join(p.parent.relative_to(ROOT / "cncinterp").parts)
+    for p in (ROOT / "cncinterp").rglob("__init__.py") if p.parent != ROOT / "cncinterp"))
 #: Dotted names of other libraries and of objects, not modules of cncinterp.
 FOREIGN = {"np", "numpy", "numba", "scipy", "math", "click", "pygcode", "self", "sys", "os",
            "matplotlib", "toppra", "pandas", "pyarrow"}

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.envelope import Envelope
-from cncinterp.gcode import GCodeError
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.pipeline.envelope import Envelope
+from cncinterp.program.gcode import GCodeError
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import lines_of, run_plan
 

@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from cncinterp.constraints import AxisAcceleration, GridTime
-from cncinterp.feedrate import (CURVED_EDGE_SHARE, EDGE_SHARE, FeedrateStage, _final_rows,
-                                ramp_widths, solve_knot, window)
-from cncinterp.motion_types import (CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV, MEAN,
-                                    RAMP, WIDE)
-from cncinterp.records import ServoIncrements
+from cncinterp.timing.constraints import AxisAcceleration, GridTime
+from cncinterp.timing.feedrate import (CURVED_EDGE_SHARE, EDGE_SHARE, FeedrateStage,
+                                       _final_rows, ramp_widths, solve_knot, window)
+from cncinterp.timing.kinds import (CURVED, EDGE, EDGE_IN, EDGE_OUT, HALF_NEXT, HALF_PREV,
+                                    MEAN, RAMP, WIDE)
+from cncinterp.timing.records import ServoIncrements
 
 A = 5000.0
 INV = np.array([1 / A, 1 / A])

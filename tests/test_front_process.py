@@ -12,9 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.front_process import _CACHES, ForkedFront, _Channel
-from cncinterp.gcode import GCodeError
-from cncinterp.planner import plan_program
+from cncinterp.pipeline.front_process import _CACHES, ForkedFront, _Channel
+from cncinterp.program.gcode import GCodeError
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import lines_of
 
@@ -112,7 +112,7 @@ def test_the_sender_waits_once_a_window_of_messages_is_unread():
 
 def test_the_front_stops_when_the_caller_does(xyz):
     """Closing the ForkedFront before reading to the end kills and reaps the child."""
-    from cncinterp.timeloss import TimeLoss
+    from cncinterp.timing.timeloss import TimeLoss
 
     with open(HSM) as f:
         text = f.read()
@@ -231,7 +231,7 @@ LOOP = "G21 G90\n#1 = 0\nO100 while [#1 LT 20000000]\n#1 = [#1 + 1]\nO100 endwhi
 def test_a_child_that_dies_is_one_line_and_exit_code_1(tmp_path, monkeypatch):
     from click.testing import CliRunner
 
-    import cncinterp.front_process as fp
+    import cncinterp.pipeline.front_process as fp
     from cncinterp.cli import main
 
     monkeypatch.setattr(fp, "_serve", lambda *a: os._exit(9))
@@ -251,8 +251,8 @@ def test_a_child_killed_mid_stream_is_reported(xyz, monkeypatch):
     """SIGKILL to the child while the caller works: FrontProcessError, never a silent end."""
     import signal
 
-    import cncinterp.front_process as fp
-    from cncinterp.front_process import FrontProcessError
+    import cncinterp.pipeline.front_process as fp
+    from cncinterp.pipeline.front_process import FrontProcessError
 
     pids = []
     real = fp.ForkedFront.__init__
@@ -304,8 +304,9 @@ def test_a_message_of_many_buffers_arrives_whole():
 
 def _segments_with_caches(machine):
     """A Line, a blend and a trimmed arc, each with the caches the front's stages keep."""
-    from cncinterp.geometry import Arc, Line, Parabola, Trimmed
-    from cncinterp.interpolate import _end_caps
+    from cncinterp.stream.segments import Arc, Line
+    from cncinterp.path.parabola import Parabola, Trimmed
+    from cncinterp.timing.interpolate import _end_caps
 
     segs = [Line([0.0, 0.0, 0.0], [1.0, 2.0, 0.5], 20.0, 3),
             Parabola([1.0, 2.0, 0.5], [1.5, 2.0, 0.5], [1.5, 2.5, 0.25], 20.0, 4),
@@ -322,7 +323,7 @@ def _segments_with_caches(machine):
 def test_segments_arrive_without_their_caches_and_recompute_them(xyz):
     """The segments' float arrays travel in one buffer, as views of it, the same bits and
     shapes; their caches (front_process._CACHES) stay behind and come out the same."""
-    from cncinterp.interpolate import _end_caps
+    from cncinterp.timing.interpolate import _end_caps
 
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     sender, receiver = _Channel(a), _Channel(b)
@@ -350,7 +351,7 @@ def test_segments_of_one_class_with_other_arrays_arrive_as_they_were():
     """Segments with the same attribute names but, for one, an int array, a 0-d array or a
     list where the others have a float array, and one with an empty array: each arrives
     with its own values and types."""
-    from cncinterp.geometry import Line
+    from cncinterp.stream.segments import Line
 
     segs = [Line([0.0, 0.0], [float(i), 1.0], 10.0, i) for i in range(1, 6)]
     segs[1].delta = np.array([1, 1])
@@ -387,7 +388,7 @@ def test_the_sender_waits_on_bytes_as_well_as_messages():
 
 
 def test_program_events_hold_one_text_per_line_and_the_ends_of_a_run_of_stops(xyz):
-    from cncinterp.timeloss import ProgramEvents, TimeLoss
+    from cncinterp.timing.timeloss import ProgramEvents, TimeLoss
 
     side = ProgramEvents(xyz)
     for i in range(1000):
@@ -411,9 +412,9 @@ def test_the_child_dies_with_its_parent(tmp_path):
     script = tmp_path / "parent.py"
     script.write_text(f"""
 import sys
-import cncinterp.front_process as fp
-from cncinterp.config import preset
-from cncinterp.planner import plan_program
+import cncinterp.pipeline.front_process as fp
+from cncinterp.machine.config import preset
+from cncinterp.pipeline.planner import plan_program
 real = fp.ForkedFront.__init__
 def init(self, *a, **k):
     real(self, *a, **k)
@@ -466,7 +467,7 @@ def test_an_error_leaves_no_descriptor_open(xyz):
 def test_a_failed_fork_leaves_nothing_behind(xyz, monkeypatch):
     import gc
 
-    from cncinterp.timeloss import TimeLoss
+    from cncinterp.timing.timeloss import TimeLoss
 
     def no_fork():
         raise OSError(11, "Resource temporarily unavailable")

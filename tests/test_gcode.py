@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.gcode import GCodeError, Interpreter, read_lines
-from cncinterp.geometry import Arc, Bezier, Line
-from cncinterp.interpolate import Stop
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.program.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.stream.segments import Arc, Bezier, Line
+from cncinterp.timing.interpolate import Stop
 
 from .conftest import SHARED, lines_of, segments
 from .conftest import refusal as error
@@ -608,7 +608,7 @@ def test_g80_beside_g0_cancels_nothing_more_and_g0_moves(xyz):
 def test_a_large_feed_is_capped_by_the_axes_not_refused(f):
     """LinuxCNC's violation_checks feeds (F100000, F9.99e6) and beyond: the feed handed on
     is at most the interpreter's ceiling, and the plan keeps every axis limit."""
-    from cncinterp.config import preset
+    from cncinterp.machine.config import preset
 
     from .conftest import run_plan
     from .guarantees import check_trajectory
@@ -686,7 +686,7 @@ def test_the_bounds_of_slow_feeds_turns_weights_and_cycles_are_inclusive(xyz, mo
     nurbs = "G0 X1 Y0\nG5.2 L3 X1 Y1 P{} F60\nX0 Y1 P0.5\nG5.3"
     assert moves(nurbs.format(50), xyz)[-1].weights.tolist() == [1, 50, 0.5]
     assert "factor of 100" in error(nurbs.format(51), xyz).message
-    monkeypatch.setattr("cncinterp.cycles.MAX_CYCLE_MOVES", 400)    # 100 000: 3 s to build
+    monkeypatch.setattr("cncinterp.program.cycles.MAX_CYCLE_MOVES", 400)    # 100 000: 3 s to build
     holes = moves("G91 G0 Z1\nG81 X1 Z-2 R-0.5 L100 F600", xyz)    # 4 moves a hole
     assert len(holes) == 1 + 4 * 100
     assert "404 moves (L101 holes), beyond the bound of 400" in error(

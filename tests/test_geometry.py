@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cncinterp import jit
-from cncinterp.geometry import (Arc, Bezier, Line, Parabola, closed_parabola, parabola_points,
-                                turn_angle)
+from cncinterp.stream.segments import Arc, Bezier, Line, turn_angle
+from cncinterp.path.parabola import Parabola, closed_parabola, parabola_points
 
 
 def test_line_ends_exact_and_length():
@@ -48,7 +48,7 @@ def test_turn_angle():
 
 
 def test_parabola_curvature_between_bounds_the_curvature_of_each_span():
-    from cncinterp.geometry import Parabola
+    from cncinterp.path.parabola import Parabola
     p = Parabola([0.0, 0.0], [1.0, 0.0], [1.3, 1.0], 10.0, 1)     # asymmetric legs
     s = np.linspace(0.0, p.length, 4001)
     u = p._u_of_s(s)

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-import cncinterp.interpolate as interp
-from cncinterp.feedrate import EDGE_SHARE
-from cncinterp.interpolate import NominalInterpolator
-from cncinterp.motion_types import LeadHold
-from cncinterp.records import Increments
+import cncinterp.timing.interpolate as interp
+from cncinterp.timing.feedrate import EDGE_SHARE
+from cncinterp.timing.interpolate import NominalInterpolator
+from cncinterp.stream.items import LeadHold
+from cncinterp.timing.records import Increments
 
 from .conftest import segments
 
@@ -109,7 +109,7 @@ def test_knots_next_to_a_slow_corner_are_finer_than_the_feed_step(xy):
 def test_a_blend_is_capped_by_the_sag_of_its_own_curvature_not_its_apex(xy):
     """On a parabola blend the servo-sag cap follows the curvature along it: near its ends,
     which are far less curved than its apex, the increments may run faster."""
-    from cncinterp.geometry import Parabola
+    from cncinterp.path.parabola import Parabola
     blend = Parabola([0.0, 0.0], [10.0, 0.0], [10.0, 10.0], 1e4, 1)    # chords <= 0.4 mm
     caps = interp._local_caps(blend, xy, np.array([0.0, 0.5 * blend.length, blend.length]),
                               np.array([0.0, 0.5 * blend.length, blend.length]))
@@ -117,7 +117,7 @@ def test_a_blend_is_capped_by_the_sag_of_its_own_curvature_not_its_apex(xy):
     assert caps[1] == pytest.approx(apex)
     assert caps[0] > 1.4 * apex and caps[2] > 1.4 * apex
     # other curves keep the cap of their largest curvature
-    from cncinterp.geometry import Arc
+    from cncinterp.stream.segments import Arc
     arc = Arc([1.0, 0.0], [0.0, 1.0], (0, 1), [0.0, 0.0], math.pi / 2, 1e4, 1)
     assert np.all(interp._local_caps(arc, xy, np.array([0.0, 1.0]), np.array([0.5, 1.5]))
                   == interp._path_speed(arc, xy))
@@ -125,8 +125,8 @@ def test_a_blend_is_capped_by_the_sag_of_its_own_curvature_not_its_apex(xy):
 
 def test_end_caps_are_kept_per_machine(xy):
     """The same blend planned on two machines gets each machine's caps."""
-    from cncinterp.config import machine_from_dict
-    from cncinterp.geometry import Parabola
+    from cncinterp.machine.config import machine_from_dict
+    from cncinterp.path.parabola import Parabola
     slow = machine_from_dict({"servo_period": 1e-3, "axes": {
         "x": {"vmax": 100.0, "amax": 1000.0}, "y": {"vmax": 100.0, "amax": 1000.0}}})
     blend = Parabola([0.0, 0.0], [0.05, 0.0], [0.05, 0.05], 100.0, 1)

@@ -10,13 +10,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.config import machine_from_dict, preset
-from cncinterp.front import Front, jerk_shape
-from cncinterp.geometry import Segment
-from cncinterp.jerk import PAD, UNIT, JerkFilter, JerkShape, MovingAverage
-from cncinterp.planner import plan_program
-from cncinterp.stages import PlanStats, servo_ticks
-from cncinterp.timeloss import TimeLoss
+from cncinterp.machine.config import machine_from_dict, preset
+from cncinterp.pipeline.front import Front, jerk_shape
+from cncinterp.stream.segments import Segment
+from cncinterp.timing.jerk import PAD, UNIT, JerkFilter, JerkShape, MovingAverage
+from cncinterp.pipeline.planner import plan_program
+from cncinterp.pipeline.stages import PlanStats, servo_ticks
+from cncinterp.timing.timeloss import TimeLoss
 
 from .conftest import lines_of, run_plan, segments
 from .guarantees import check_jerk, check_trajectory

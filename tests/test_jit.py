@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from cncinterp import jit
-from cncinterp.config import load_machine, preset
-from cncinterp.gcode import read_lines
+from cncinterp.machine.config import load_machine, preset
+from cncinterp.program.gcode import read_lines
 
 from .conftest import DATA, SAMPLES
 from .test_byte_identity import csv_hash
@@ -211,7 +211,7 @@ def test_numbas_llvm_lock_events_are_off_once_numba_is_loaded():
     from llvmlite.binding import ffi
     from numba import njit
 
-    from cncinterp import feedrate
+    from cncinterp.timing import feedrate
 
     jit.load_numba()
     if not jit.compiled():

@@ -4,12 +4,12 @@ piece, and records whose size does not grow with the move's length at any stage.
 import numpy as np
 import pytest
 
-import cncinterp.interpolate as interp
-from cncinterp.config import preset
-from cncinterp.knots import LongSegment
-from cncinterp.motion_types import LeadHold
-from cncinterp.stages import ServoStages, nominal_records, stage1_outputs
-from cncinterp.records import Increments
+import cncinterp.timing.interpolate as interp
+from cncinterp.machine.config import preset
+from cncinterp.timing.knots import LongSegment
+from cncinterp.stream.items import LeadHold
+from cncinterp.pipeline.stages import ServoStages, nominal_records, stage1_outputs
+from cncinterp.timing.records import Increments
 
 from .conftest import segments
 
@@ -97,7 +97,7 @@ def test_progress_and_poll_are_called_inside_one_long_move(small_pieces, time_on
     single move: the CLI's display and its signal checks run inside it."""
     import io
 
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import lines_of
     shown, polls = [], []

@@ -26,10 +26,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cncinterp"
 #: Cycles left, each with its reason. Remove an entry when the cycle is gone:
 #: test_allowed_cycles_are_still_there then says so.
 ALLOWED_CYCLES = {
-    # the simulate package, called as cncinterp.simulate(...), runs api.simulate at call
-    # time (``import cncinterp.simulate`` binds that name to the package): no import-time
-    # cycle, but an edge the graph counts
-    frozenset({"cncinterp.api", "cncinterp.runner", "cncinterp.simulate"}),
     # cli.run starts the background warm-up (warm.spawn) as it exits, and that separate
     # process, warm.main, runs the CLI's commands: a call-time edge, no import-time cycle
     frozenset({"cncinterp.cli", "cncinterp.warm"}),

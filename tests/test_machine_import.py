@@ -7,8 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from cncinterp.cli import main
-from cncinterp.config import MachineError, load_machine, machine_from_dict
-from cncinterp.machine_import import SettingsError, import_machine
+from cncinterp.machine.config import MachineError, load_machine, machine_from_dict
+from cncinterp.machine.settings import SettingsError, import_machine
 
 from .conftest import DATA
 

@@ -7,9 +7,9 @@ import pytest
 from click.testing import CliRunner
 
 from cncinterp.cli import main
-from cncinterp.config import MachineError, machine_from_dict
-from cncinterp.machine_times import describe
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import MachineError, machine_from_dict
+from cncinterp.machine.times import describe
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import lines_of, run_plan
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from cncinterp import macro
-from cncinterp.gcode import GCodeError, Interpreter
-from cncinterp.interpolate import Stop
-from cncinterp.macro import Parameters, expand, format_number
+from cncinterp.program import macro
+from cncinterp.program.gcode import GCodeError, Interpreter
+from cncinterp.timing.interpolate import Stop
+from cncinterp.program.macro import Parameters, expand, format_number
 
 from .conftest import SHARED, lines_of
 
@@ -515,7 +515,7 @@ def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(x
     """Issue 11 item 6 through the planner: the rows of a 10^6-iteration while loop (minutes
     to expand whole) reach the sink at once, and traced memory after 120 000 rows is no more
     than after 30 000."""
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
 
     prog = "G21 G90 F600\n#1=0\no1 while [#1 LT 1000000]\nG1 X[[#1 MOD 2] * 0.5] Y0\n" \
            "#1=[#1+1]\no1 endwhile\nM2"
@@ -543,7 +543,7 @@ def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(x
 
 def test_plan_reads_system_parameters_the_interpreter_keeps_current(xy):
     """Through planner.plan_program: #5420 (current X) after a move, #<_y> alias."""
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
 
     prog = "G21 G90 G1 X5 Y2 F600\nG1 X[#5420 + 1] Y[#<_y> * 2]"
     summary = plan_program(lines_of(prog), xy, None)
@@ -662,7 +662,7 @@ def test_hal_and_ini_names_are_read_only(name):
 
 
 def test_machine_parameters_reach_the_interpreter():
-    from cncinterp.config import machine_from_dict
+    from cncinterp.machine.config import machine_from_dict
 
     machine = machine_from_dict({"servo_period": 1e-3, "parameters": {"_hal[x.pos]": 4.0},
                                  "axes": {a: {"vmax": 1.0, "amax": 1.0} for a in "xy"}})

@@ -1,4 +1,4 @@
-"""Coordinate systems (cncinterp.offsets): rotation G10 L2 R about Z as LinuxCNC 2.9 does it
+"""Coordinate systems (cncinterp.program.offsets): rotation G10 L2 R about Z as LinuxCNC 2.9 does it
 (machine = Rz(R) (program + G92) + G5x + tool), against hand-computed machine positions (mm)."""
 
 import math
@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from cncinterp.geometry import Arc, Bezier
-from cncinterp.interpolate import Stop
-from cncinterp.gcode import Interpreter
-from cncinterp.offsets import rotate_xy
+from cncinterp.stream.segments import Arc, Bezier
+from cncinterp.timing.interpolate import Stop
+from cncinterp.program.gcode import Interpreter
+from cncinterp.program.offsets import rotate_xy
 
 from .conftest import lines_of
 from .conftest import refusal as refused

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from cncinterp import jit
-from cncinterp.config import preset
+from cncinterp.machine.config import preset
 from cncinterp.output import DIGIT_PAIRS, TrajectoryFormatError, TrajectoryWriter, atomic_output, \
     coarsest_resolution, format_rows, parse_metadata, position_decimals, position_resolution, \
     read_metadata, read_trajectory, write_rows
 from cncinterp.output.rows import RowStream
-from cncinterp.planner import plan_program
+from cncinterp.pipeline.planner import plan_program
 
 
 def test_format_rows_matches_exact_decimal_text():

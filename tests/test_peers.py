@@ -6,12 +6,12 @@ import math
 
 import pytest
 
-from cncinterp.config import machine_from_dict, preset
-from cncinterp.gcode import Interpreter
-from cncinterp.geometry import Arc
-from cncinterp.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
-from cncinterp.peers.klipper import KlipperSettings, klipper_estimate
-from cncinterp.peers.linuxcnc import linuxcnc_cycle_time, merged_moves
+from cncinterp.machine.config import machine_from_dict, preset
+from cncinterp.program.gcode import Interpreter
+from cncinterp.stream.segments import Arc
+from cncinterp.analysis.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
+from cncinterp.analysis.peers.klipper import KlipperSettings, klipper_estimate
+from cncinterp.analysis.peers.linuxcnc import linuxcnc_cycle_time, merged_moves
 
 from .conftest import DATA, SHARED, lines_of
 

@@ -8,11 +8,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.config import machine_from_dict, preset
-from cncinterp.peers.grbl import grbl_estimate
-from cncinterp.peers.klipper import KlipperSettings, klipper_estimate
-from cncinterp.peers.linuxcnc import linuxcnc_estimate
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import machine_from_dict, preset
+from cncinterp.analysis.peers.grbl import grbl_estimate
+from cncinterp.analysis.peers.klipper import KlipperSettings, klipper_estimate
+from cncinterp.analysis.peers.linuxcnc import linuxcnc_estimate
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import lines_of
 
@@ -44,8 +44,8 @@ def program(draw, arcs=True, events=False):
 
 def path_bound(lines, machine):
     """No plan is faster than its path length at the largest speed the axes allow."""
-    from cncinterp.motion_types import Stop
-    from cncinterp.peers.blocks import program_items
+    from cncinterp.stream.items import Stop
+    from cncinterp.analysis.peers.blocks import program_items
     length = sum(i.length for i in program_items(lines, machine) if not isinstance(i, Stop))
     return length / float(math.hypot(*machine.vmax[:2]))
 

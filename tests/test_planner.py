@@ -5,10 +5,10 @@ issue 19: feed drops next to joins keep every line's feed, a dwell lasts its P."
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict, preset
-from cncinterp.geometry import Segment
-from cncinterp.interpolate import CORNER_SAG, CORNER_TOL
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import machine_from_dict, preset
+from cncinterp.stream.segments import Segment
+from cncinterp.timing.interpolate import CORNER_SAG, CORNER_TOL
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import lines_of, run_plan, segments
 from .guarantees import check_trajectory
@@ -180,8 +180,8 @@ def _compare_time_only(full, fast, machine):
 @pytest.mark.parametrize("machine_name", ["table5.1-xyz", "router1k"])
 @pytest.mark.parametrize("name", list(TIME_ONLY_PROGRAMS))
 def test_time_only_summary_equals_the_full_plan(name, machine_name):
-    from cncinterp.config import preset
-    from cncinterp.planner import plan_program
+    from cncinterp.machine.config import preset
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import lines_of
 
@@ -194,9 +194,9 @@ def test_time_only_summary_equals_the_full_plan(name, machine_name):
 
 
 def test_time_only_summary_on_hsm_pocket_with_a_tolerance():
-    from cncinterp.config import load_machine
-    from cncinterp.gcode import read_lines
-    from cncinterp.planner import plan_program
+    from cncinterp.machine.config import load_machine
+    from cncinterp.program.gcode import read_lines
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import SAMPLES
 
@@ -213,8 +213,8 @@ def test_time_only_summary_on_hsm_pocket_with_a_tolerance():
 def test_time_only_refuses_outputs():
     import io
 
-    from cncinterp.config import preset
-    from cncinterp.planner import plan_program
+    from cncinterp.machine.config import preset
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import lines_of
 

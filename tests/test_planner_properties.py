@@ -8,9 +8,9 @@ import os
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.geometry import Segment
+from cncinterp.stream.segments import Segment
 
-from cncinterp.config import preset
+from cncinterp.machine.config import preset
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -78,7 +78,7 @@ def test_random_line_arc_spline_chains_with_a_tolerance_stay_in_the_band(text, t
 
     import numpy as np
 
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import lines_of
     xy = preset("table5.1")
@@ -111,7 +111,7 @@ def test_three_axis_helix_and_plunge(xyz):
 
 @st.composite
 def real_machine(draw):
-    from cncinterp.config import machine_from_dict
+    from cncinterp.machine.config import machine_from_dict
 
     period = draw(st.sampled_from([2.5e-4, 5e-4, 1e-3, 2e-3]))
     vmax, amax = draw(st.sampled_from([(100.0, 1000.0), (3000.0, 30000.0), (250.0, 4000.0)]))
@@ -171,7 +171,7 @@ def cam_program(draw):
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(real_machine(), cam_program())
 def test_random_cam_programs_on_real_machines_keep_every_guarantee(machine, text):
-    from cncinterp.gcode import GCodeError
+    from cncinterp.program.gcode import GCodeError
 
     try:
         segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
@@ -194,8 +194,8 @@ def test_random_cam_programs_with_a_tolerance_keep_band_limits_and_end(machine, 
 
     import numpy as np
 
-    from cncinterp.gcode import GCodeError
-    from cncinterp.planner import plan_program
+    from cncinterp.program.gcode import GCodeError
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import lines_of
     try:
@@ -221,7 +221,7 @@ def test_random_cam_programs_with_a_tolerance_keep_band_limits_and_end(machine, 
 def _feed_machine(period):
     """The fuzz machines of issue 19: three axes, a 1 ms router-like servo with fast axes or
     the 40 us table."""
-    from cncinterp.config import machine_from_dict
+    from cncinterp.machine.config import machine_from_dict
 
     vmax, amax = (3000.0, 30000.0) if period >= 1e-3 else (120.0, 5000.0)
     axis = {"vmax": vmax, "amax": amax}
@@ -293,7 +293,7 @@ def test_per_line_feed_changes_keep_every_lines_feed(period, text, tol, smoother
     """Issue 19: each line its own feed, with and without a tolerance, at 1 ms and 40 us;
     every servo step keeps the feed of its line (guarantees.check_feed) and every other
     guarantee holds."""
-    from cncinterp.gcode import GCodeError
+    from cncinterp.program.gcode import GCodeError
 
     machine = _feed_machine(period)
     try:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import integrate, signal
 
-from cncinterp.simulate.plant import AxisPlant, step_axis, zoh_model
+from cncinterp.servo.plant import AxisPlant, step_axis, zoh_model
 
 T = 4e-5
 

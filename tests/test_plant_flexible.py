@@ -10,9 +10,9 @@ from click.testing import CliRunner
 from scipy import integrate
 
 from cncinterp.cli import main
-from cncinterp.machine_checks import MachineError
-from cncinterp.simulate.plant import (AxisPlant, flexible_model, plant_from_dict, step_axis,
-                                      step_flexible)
+from cncinterp.machine.checks import MachineError
+from cncinterp.servo.plant import (AxisPlant, flexible_model, plant_from_dict, step_axis,
+                                   step_flexible)
 
 from .conftest import SAMPLES
 from .servo import linear_plant, simulate
@@ -180,8 +180,8 @@ def test_flexible_axes_show_in_the_summary_and_only_there():
 
 def test_the_sample_machine_is_flexible_with_jerk_limits():
     """samples/table_flexible.toml (the benchmark's): X and Y flexible, jmax on every axis."""
-    from cncinterp.config import load_machine
-    from cncinterp.simulate.plant import load_plant
+    from cncinterp.machine.config import load_machine
+    from cncinterp.servo.plant import load_plant
 
     machine = load_machine(SAMPLES / "table_flexible.toml")
     assert [a.flexible for a in load_plant(machine).axes] == [True, True]

@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.machine_checks import MachineError
-from cncinterp.plant_table import AxisPlant, load_plant, plant_from_dict
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.machine.checks import MachineError
+from cncinterp.machine.plant_table import AxisPlant, load_plant, plant_from_dict
 
 T = 4e-5
 
@@ -79,11 +79,11 @@ def test_machine_file_plant_table_reaches_the_simulator():
 
 def test_a_plant_table_is_checked_without_loading_the_simulator():
     """config reads the [plant] table through plant_table alone: no numba, no scipy, no
-    cncinterp.simulate at start-up."""
-    code = ("import sys; from cncinterp.config import machine_from_dict; "
+    cncinterp.servo at start-up."""
+    code = ("import sys; from cncinterp.machine.config import machine_from_dict; "
             "machine_from_dict({'servo_period': 4e-5, 'axes': {'x': {'vmax': 1.0, 'amax': 1.0},"
             " 'y': {'vmax': 1.0, 'amax': 1.0}}, 'plant': {'bandwidth': 50.0}}); "
-            "print(sorted(m for m in ('numba', 'scipy', 'cncinterp.simulate')"
+            "print(sorted(m for m in ('numba', 'scipy', 'cncinterp.servo')"
             " if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

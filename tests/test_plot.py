@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cncinterp.cli import main
-from cncinterp.plot import Envelope, Stride, _scan
+from cncinterp.analysis.plot import Envelope, Stride, _scan
 
 from .conftest import SAMPLES
 

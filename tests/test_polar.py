@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cncinterp.gcode import Interpreter
-from cncinterp.interpolate import Stop
-from cncinterp.macro import Parameters, expand
-from cncinterp.polar import polar_words
+from cncinterp.program.gcode import Interpreter
+from cncinterp.timing.interpolate import Stop
+from cncinterp.program.macro import Parameters, expand
+from cncinterp.program.polar import polar_words
 
 from .conftest import lines_of, refusal, segments
 

@@ -96,14 +96,14 @@ def test_compiled_log_and_exp_give_the_python_bits():
         assert python.tobytes() == np.array([kernel.dispatcher(v) for v in args]).tobytes()
 
 
-#: Modules whose arithmetic reaches the trajectory's bytes: the interpreter, the path, the
-#: planner and the writer (simulate/, report and plot only read what they write).
-PLANNING = ["band", "constraints", "cutter", "cycles", "envelope", "feedrate", "front",
-            "front_process", "gcode", "geometry", "interpolate", "knots", "machine_times",
-            "axes", "bounds", "jerk", "macro", "nurbs", "offsets", "planner", "polar", "records",
-            "resample", "scurve",
-            "smooth",
-            "stages", "tooltable", "words", "output/trajectory", "output/rows"]
+#: Modules whose arithmetic reaches the trajectory's bytes: the stream, the interpreter, the
+#: path, the timing, the pipeline and the writer (servo/, analysis/ and the machine file
+#: only read what they write). Every module of those packages, so a new one is checked too.
+PLANNING = sorted(
+    str(path.relative_to(PACKAGE).with_suffix(""))
+    for package in ("stream", "program", "path", "timing", "pipeline")
+    for path in (PACKAGE / package).glob("*.py") if path.name != "__init__.py") + [
+    "machine/times", "output/trajectory", "output/rows"]
 #: Calls whose last bit depends on the CPU: BLAS (vector norms, dot products, matrix
 #: products, LAPACK behind leggauss), numpy's SIMD transcendental loops and libm's
 #: per-CPU variants.

@@ -10,10 +10,10 @@ from itertools import islice
 
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.gcode import GCodeError, Interpreter, read_lines
-from cncinterp.geometry import Segment
-from cncinterp.planner import plan_program
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.program.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.stream.segments import Segment
+from cncinterp.pipeline.planner import plan_program
 
 from .conftest import SHARED
 from .streaming_check import StreamingCheck

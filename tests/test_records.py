@@ -4,8 +4,9 @@ import math
 
 import numpy as np
 
-from cncinterp.motion_types import RAMP
-from cncinterp.records import ServoIncrements, Timed, row_norms
+from cncinterp.timing.kinds import RAMP
+from cncinterp.timing.records import ServoIncrements, Timed
+from cncinterp.portable_math import row_norms
 
 
 def record(n, first=0):

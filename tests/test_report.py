@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from cncinterp import report
-from cncinterp.report import BINS, Decimator, Histogram, collect, png_size, write_html, \
-    write_png
+from cncinterp.analysis import report
+from cncinterp.analysis.report import (BINS, Decimator, Histogram, collect, png_size,
+                                       write_html, write_png)
 
 from .conftest import SAMPLES, lines_of
 
@@ -198,7 +198,7 @@ def test_page_renders_in_a_real_browser(tmp_path, xyz):
 
 
 def test_controller_adds_the_contour_error(xy):
-    from cncinterp.simulate import get_controller, load_plant
+    from cncinterp.servo import get_controller, load_plant
 
     data = collect(lines_of("G1 X5 F3000\nG1 Y5\nG2 X0 Y5 I-2.5 J0\nM2"), xy, {},
                    controller=get_controller("tff-csc-pid"), plant=load_plant(xy))

@@ -4,18 +4,19 @@ pass, and the ramp construction keeps positions exact (no drift) and limits at t
 import numpy as np
 import pytest
 
-from cncinterp.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
-from cncinterp.feedrate import FeedrateStage
-from cncinterp.interpolate import NominalInterpolator
-from cncinterp.motion_types import RAMP
-from cncinterp.stages import plan_positions
-from cncinterp.records import ServoIncrements, Timed
+from cncinterp.timing.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
+from cncinterp.timing.feedrate import FeedrateStage
+from cncinterp.timing.interpolate import NominalInterpolator
+from cncinterp.timing.kinds import RAMP
+from cncinterp.pipeline.stages import plan_positions
+from cncinterp.timing.records import ServoIncrements, Timed
 from cncinterp import jit
-from cncinterp.geometry import Line
-from cncinterp.records import row_norms
-from cncinterp.resample import (ServoResampler, TimeLaw, _increasing, _increasing_numpy,
-                                _law_nodes, _law_nodes_numpy, _line_points, _ramp_rows,
-                                _ramp_rows_numpy, _rank, _sample_runs, _sample_runs_numpy)
+from cncinterp.stream.segments import Line
+from cncinterp.portable_math import row_norms
+from cncinterp.timing.resample import (ServoResampler, TimeLaw, _increasing, _increasing_numpy,
+                                       _law_nodes, _law_nodes_numpy, _line_points, _ramp_rows,
+                                       _ramp_rows_numpy, _rank, _sample_runs,
+                                       _sample_runs_numpy)
 
 from .conftest import run_plan, segments
 from .guarantees import check_trajectory
@@ -26,7 +27,7 @@ PROGRAM = "G1 X3 F7200\nG2 X5 Y2 I0 J2\nG1 Y4 F3000\nG4 P0.01\nG1 X0 Y0 F9000\nM
 def test_planner_in_small_chunks_equals_one_pass(monkeypatch, xy):
     items = segments(PROGRAM, xy)
     whole = np.concatenate([p for p, _ in plan_positions(iter(items), xy)])
-    import cncinterp.interpolate as interp
+    import cncinterp.timing.interpolate as interp
     monkeypatch.setattr(interp, "CHUNK", 97)
     parts = np.concatenate([p for p, _ in plan_positions(iter(segments(PROGRAM, xy)), xy)])
     assert parts.shape == whole.shape
@@ -137,7 +138,7 @@ def test_many_ticks_come_in_pieces_of_the_same_values(monkeypatch, chunk):
     """Where a push knows more than interpolate.LONG_SEGMENT ticks (here a dwell of 2 ms, 50
     ticks, in the middle and motion around it), they come out interpolate.CHUNK at a time:
     the same positions and lines, bit for bit."""
-    import cncinterp.interpolate as interp
+    import cncinterp.timing.interpolate as interp
     f = two_stops(5, 2e-3)
     whole = _pieces(f, chunk)
     monkeypatch.setattr(interp, "LONG_SEGMENT", 8)
@@ -167,9 +168,9 @@ def test_a_long_dwell_is_written_in_pieces_that_do_not_grow_with_it(monkeypatch,
     import dataclasses
     import io
 
-    import cncinterp.interpolate as interp
-    from cncinterp.config import preset
-    from cncinterp.planner import plan_program
+    import cncinterp.timing.interpolate as interp
+    from cncinterp.machine.config import preset
+    from cncinterp.pipeline.planner import plan_program
 
     from .conftest import lines_of
 

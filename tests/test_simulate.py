@@ -10,13 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
 
-from cncinterp.config import preset
-from cncinterp.simulate.contour import contour_errors
-from cncinterp.simulate.controllers import CONTROLLERS, get_controller
+from cncinterp.machine.config import preset
+from cncinterp.servo.contour import contour_errors
+from cncinterp.servo.controllers import CONTROLLERS, get_controller
 from cncinterp.output import ErrorsWriter
-from cncinterp.simulate.plant import plant_from_dict
-from cncinterp.planner import plan_program
-from cncinterp.simulate import Simulator, path_frame
+from cncinterp.servo.plant import plant_from_dict
+from cncinterp.pipeline.planner import plan_program
+from cncinterp.servo import Simulator, path_frame
 
 from .conftest import SAMPLES, lines_of
 from .servo import JX, KT, T, WC, linear_plant, simulate, table_3_1
@@ -194,7 +194,7 @@ def test_any_controller_on_any_table_keeps_the_physics(name, vertices, feed, cou
 
 
 def test_buffer_is_bounded_by_the_look_ahead_not_the_program():
-    from cncinterp.simulate import BLOCK
+    from cncinterp.servo import BLOCK
     sim = Simulator(linear_plant(), get_controller("zpetc-csc-pid"), ErrorsWriter(None, T))
     chunk = 5000
     peak = 0

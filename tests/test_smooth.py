@@ -10,17 +10,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cncinterp.config import preset
-from cncinterp.geometry import Arc, Line, Segment, turn_angle
-from cncinterp.planner import plan_program
-from cncinterp.smooth import SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation, corner_radius, parabola_deviation
+from cncinterp.machine.config import preset
+from cncinterp.stream.segments import Arc, Line, Segment, turn_angle
+from cncinterp.pipeline.planner import plan_program
+from cncinterp.path.smooth import (SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation,
+                                   corner_radius, parabola_deviation)
 
 from .conftest import DATA, lines_of, run_plan, segments
 from .guarantees import check_trajectory
 
 
 def smoothed(text, machine, tol, smoother="arc"):
-    from cncinterp.gcode import Interpreter
+    from cncinterp.program.gcode import Interpreter
     report = CornerReport()
     items = list(SMOOTHERS[smoother](Interpreter(machine).run(lines_of(text)), tol, report))
     return [i for i in items if isinstance(i, Segment)], report
@@ -95,7 +96,7 @@ def test_no_rounding_of_a_plunge(xyz, smoother):
 
 
 def test_average_filter_length_from_5_11_and_adaptive_uses_the_band(xy):
-    from cncinterp.geometry import Parabola
+    from cncinterp.path.parabola import Parabola
     tol = 0.1
     segs, report = smoothed("G1 X2.5 F7200\nY2.5\nM2", xy, tol, "average")
     blend = [s for s in segs if isinstance(s, Parabola)][0]
@@ -145,7 +146,7 @@ def test_faster_with_tolerance_and_inside_the_band(xy, smoother):
 
 def run_plan_tol(text, machine, tol, smoother="adaptive"):
     import io
-    from cncinterp.planner import plan_program
+    from cncinterp.pipeline.planner import plan_program
     buf = io.BytesIO()
     s = plan_program(lines_of(text), machine, buf, tolerance=tol, smoother=smoother)
     buf.seek(0)
@@ -226,8 +227,8 @@ def test_margin_covers_the_chords_of_the_written_positions():
     30 000 mm/s^2 machine at 0.5 ms that is 1.3 um, so a 2 um band leaves no room for a blend
     there (the corner stays exact), and a 10 um band keeps the written polyline within it
     (this corner's samples were 2.5 um from the corner at 2 um before)."""
-    from cncinterp.config import machine_from_dict
-    from cncinterp.smooth import tolerance_margin
+    from cncinterp.machine.config import machine_from_dict
+    from cncinterp.path.smooth import tolerance_margin
     m = machine_from_dict(FAST_COARSE)
     chord = math.sqrt(2 * 30000.0**2 + 15000.0**2) * 5e-4**2 / 8
     assert tolerance_margin(m) == pytest.approx(TOLERANCE_MARGIN + chord)
@@ -243,7 +244,7 @@ def test_margin_covers_the_chords_of_the_written_positions():
 
 def test_band_samples_are_numpys_linspace_bit_for_bit():
     # the band check's samples decide which blends are kept: the fast path must not move them
-    from cncinterp.smooth import BAND_SAMPLES, _samples
+    from cncinterp.path.smooth import BAND_SAMPLES, _samples
     rng = np.random.default_rng(7)
     for _ in range(300):
         a = rng.normal(0.0, 10.0, 3) * 10.0 ** rng.integers(-6, 3)
@@ -256,7 +257,7 @@ def test_band_samples_are_numpys_linspace_bit_for_bit():
 
 
 def test_band_check_matches_the_distance_to_the_sampled_polyline():
-    from cncinterp.smooth import _two_way_deviation
+    from cncinterp.path.smooth import _two_way_deviation
     rng = np.random.default_rng(8)
     for _ in range(50):
         drawn = np.cumsum(rng.normal(0.0, 1.0, (9, 3)), axis=0)

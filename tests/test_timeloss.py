@@ -4,11 +4,11 @@ vmax 120 mm/s, amax 5000 mm/s^2 per axis, 25 kHz)."""
 import numpy as np
 import pytest
 
-from cncinterp import timeloss
-from cncinterp.gcode import Interpreter
-from cncinterp.planner import plan_program
-from cncinterp.stages import plan_positions
-from cncinterp.timeloss import PARTS, TimeLoss
+from cncinterp.timing import timeloss
+from cncinterp.program.gcode import Interpreter
+from cncinterp.pipeline.planner import plan_program
+from cncinterp.pipeline.stages import plan_positions
+from cncinterp.timing.timeloss import PARTS, TimeLoss
 
 from .conftest import lines_of
 

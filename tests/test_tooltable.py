@@ -4,9 +4,9 @@ the file against the machine file's [tools], and every refusal's one line."""
 import numpy as np
 import pytest
 
-from cncinterp.config import machine_from_dict
-from cncinterp.interpolate import Stop
-from cncinterp.tooltable import ToolTableError, read_tool_table, with_tool_table
+from cncinterp.machine.config import machine_from_dict
+from cncinterp.timing.interpolate import Stop
+from cncinterp.program.tooltable import ToolTableError, read_tool_table, with_tool_table
 
 from .conftest import refusal, segments
 

@@ -63,8 +63,8 @@ def test_the_warm_up_programs_plan():
     """The built-in programs are valid G-code on the machines the warm-up plans them for:
     the short one (XY) under 4 KB, the CAM-like one (XYZ) over (planned in two processes
     where two CPUs are free)."""
-    from cncinterp.config import preset
-    from cncinterp.planner import plan_program
+    from cncinterp.machine.config import preset
+    from cncinterp.pipeline.planner import plan_program
 
     programs = warm.programs()
     assert len(programs["short.nc"]) < 4096 < len(programs["cam.nc"])

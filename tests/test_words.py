@@ -8,9 +8,10 @@ import pygcode.words
 import pytest
 from pygcode.exceptions import GCodeWordStrError
 
-from cncinterp import words
-from cncinterp.gcode import Interpreter
-from cncinterp.words import GROUP, MOTION_CODES, GCodeError, read_block
+from cncinterp.program import words
+from cncinterp.program.gcode import Interpreter
+from cncinterp.program.words import GROUP, MOTION_CODES, read_block
+from cncinterp.stream.errors import GCodeError
 
 from .conftest import lines_of
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import axis_unit
+from ..machine.config import axis_unit
 from ..jit import kernel
 from .rows import RowStream, time_decimals, write_rows
 

@@ -1,0 +1,482 @@
+"""Tolerance-bounded corners (thesis, chapter 5): the reference path may leave the programmed
+path by up to the tolerance, so corners are rounded and passed at speed.
+
+    items = blend_corners(items, tolerance_mm=0.05)   # segments and stops in, and out
+
+``arc`` smoother (section 5.3): each corner between two straight moves in the XY plane gets the
+arc tangent to both lines that passes at the tolerance from the corner (Fig. 5.1: the circle
+tangent to the tolerance circle), radius r = Tol cos(theta/2) / (1 - cos(theta/2)) for a turn
+of theta, shortened where the lines are too short to hold its tangent points (half of each
+line at most, so neighbouring corners never overlap). The arc lies inside the corner: its
+distance from the corner is r / cos(theta/2) - r <= Tol, and its distance from the two lines is
+smaller still. The speed on it is whatever the feedrate optimizer finds: the axis
+accelerations bound it, v = sqrt(a r) on a circle.
+
+Corners between any two feed moves (lines, arcs, helices, G5/G5.1 splines, NURBS, in any
+plane and with Z) are rounded; between two straight XY moves by the shapes above, otherwise by
+the ``adaptive`` or ``average`` parabola (all axes at once: a quadratic Bezier tangent to both
+curves where they are left, its control point where their tangents meet), each checked
+against the band by sampling both ways (the blend's distance to the curves it replaces, and
+theirs to it) and shortened until it fits.
+
+No corner is rounded where a controller must not: at a stop (program start and end, M0/M1/M2/
+M30, G4), in G61/G61.1 (tolerance 0), on a rapid (G0) or between a rapid and a feed move, and
+next to a pure Z plunge. A reversal (a turn of pi) is left exact: no blend inside the band can
+round it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import portable_math as pm
+from ..stream.segments import Arc, Line, turn_angle
+from .parabola import Parabola, Trimmed
+from ..timing.interpolate import CORNER_TOL, SERVO_SAG
+from ..jit import kernel
+from ..stream.items import Stop
+
+#: What the blends leave of the tolerance (mm) at least: the servo samples on a curve may sag
+#: from it by up to SERVO_SAG (the path speed is capped to that), plus 10 nm for the rounding
+#: of the output. ``tolerance_margin`` adds what the written positions' chords take.
+TOLERANCE_MARGIN = SERVO_SAG + 1e-5
+
+
+def tolerance_margin(machine=None) -> float:
+    """What the blends leave of the tolerance (mm) on ``machine``: ``TOLERANCE_MARGIN``, plus
+    |amax| T^2 / 8 (|amax| the norm of the axis limits, T the servo period): a motion whose
+    acceleration is at most A leaves the chord between two positions written T apart by at
+    most A T^2 / 8, so the polyline of the written positions stays in the band too."""
+    if machine is None:
+        return TOLERANCE_MARGIN
+    accel = pm.norm(machine.amax)
+    return TOLERANCE_MARGIN + accel * (machine.servo_period * machine.servo_period) / 8.0
+#: Turns (rad) below this are smooth joins, left alone: a blend there would deviate by less
+#: than 1e-6 of its half-length (a nanometre on a millimetre).
+MIN_TURN = 1e-6
+
+
+def _exact_is_faster(budget: float, theta: float) -> bool:
+    """Whether a corner is better passed exact (within CORNER_TOL, as without a tolerance)
+    than by a blend that may take ``budget`` (mm) of the tolerance: where the budget is at
+    most CORNER_TOL, the exact corner's own allowance (a tolerance of 1 um left a blend of
+    0.19 um: the thesis corner took 89.12 ms rounded against 88.92 ms exact, a router corner
+    414 ms against 404). ``theta`` (rad), the turn, does not enter yet: sharper turns gain
+    from the exact corner over wider budgets when alone, and lose in dense CAM paths."""
+    return budget <= CORNER_TOL
+
+
+def corner_radius(tolerance: float, theta: float) -> float:
+    """Radius (mm) of the arc tangent to both lines of a corner turning by ``theta`` (rad)
+    that passes at ``tolerance`` (mm) from the corner."""
+    c = pm.cos(0.5 * theta)
+    return tolerance * c / (1.0 - c)
+
+
+def corner_deviation(radius: float, theta: float) -> float:
+    """Distance (mm) from the corner to the arc of ``radius`` rounding a turn of ``theta``."""
+    return radius / pm.cos(0.5 * theta) - radius
+
+
+def _in_plane_line(seg) -> bool:
+    """A straight move in the XY plane (the shapes of the ``arc`` smoother apply to it)."""
+    return isinstance(seg, Line) and (len(seg.start) < 3 or seg.start[2] == seg.end[2])
+
+
+def _plunge(seg) -> bool:
+    """A straight move along Z alone (a plunge or a retract): its corners stay exact."""
+    if not isinstance(seg, Line) or len(seg.start) < 3:
+        return False
+    dx, dy, dz = seg.delta[:3].tolist()
+    return not (dx or dy) and dz != 0
+
+
+def _tolerance(seg, default: float) -> float:
+    return default if seg.blend is None else seg.blend
+
+
+def _roundable(seg, nxt, default: float):
+    """(tolerance mm, turn rad, t_in, t_out) of the corner between ``seg`` and ``nxt`` if it
+    may be rounded, else None: two feed moves, no plunge, a tolerance in force, neither
+    straight on nor a reversal."""
+    if nxt is None or isinstance(seg, Stop) or isinstance(nxt, Stop) or seg.rapid or \
+            nxt.rapid or _plunge(seg) or _plunge(nxt):
+        return None
+    tol = min(_tolerance(seg, default), _tolerance(nxt, default))
+    if tol <= 0:
+        return None
+    t_in, t_out = seg.tangent(seg.length), nxt.tangent(0.0)
+    theta = turn_angle(t_in, t_out)
+    if theta < MIN_TURN or theta > math.pi - 1e-6:
+        return None
+    return tol, theta, t_in, t_out
+
+
+class CornerReport:
+    """What the smoother did: corners rounded, and the largest distance from a corner to its
+    blend (mm), against the tolerance allowed."""
+
+    def __init__(self):
+        self.rounded = 0
+        self.max_deviation = 0.0
+        self.max_allowed = 0.0
+        self.max_total = 0.0          # mm: band move of the corner's vertex + its blend's
+        self.max_total_allowed = 0.0  # mm: the tolerance there before the band took its share
+
+
+def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLERANCE_MARGIN):
+    """Yield ``items`` (segments and Stops) with every roundable corner (see ``_roundable``)
+    replaced by leg, blend, leg. Between two straight XY moves ``shape(corner, t_in, t_out,
+    theta, budget, reach, feed, line)`` returns (distance of the tangent points from the
+    corner, blend segment or a parabola's arguments, distance of the corner from the blend;
+    see ``_line_blend``), with ``budget`` the usable tolerance and ``reach`` how far along
+    each leg the blend may go (mm); elsewhere a parabola of half-length
+    ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band.
+    ``margin`` (mm) is what the blends leave of each tolerance (``tolerance_margin``)."""
+    report = report if report is not None else CornerReport()
+    pending = None                     # the last move, possibly shortened at its start
+    items = iter(items)
+    ahead = next(items, None)
+    while ahead is not None:
+        item, ahead = ahead, next(items, None)
+        corner_at = None if pending is None else _roundable(pending, item, tolerance_mm)
+        if corner_at is not None and _exact_is_faster(corner_at[0] - margin, corner_at[1]):
+            corner_at = None     # a blend no wider than the exact corner's own: pass it exact
+        if corner_at is None:
+            if pending is not None:
+                yield pending
+                pending = None
+            if isinstance(item, Stop):
+                yield item
+            else:
+                pending = item
+            continue
+        tol, theta, t_in, t_out = corner_at
+        # The incoming move is ours up to its (possibly trimmed) start; the outgoing one
+        # only half, unless no corner at its end will be rounded.
+        rounds_next = _roundable(item, ahead, tolerance_mm) is not None
+        reach = (pending.length, 0.5 * item.length if rounds_next else item.length)
+        budget = tol - margin
+        feed = min(pending.feed, item.feed)
+        if isinstance(pending, Line) and isinstance(item, Line):
+            if shape is None or shape is _arc_shape and not (_in_plane_line(pending) and
+                                                             _in_plane_line(item)):
+                shape = _parabola_of(half_length)    # (a parabola shape stays one)
+            d_in, d_out, blend, deviation = _line_blend(shape, pending.end, corner_at, budget,
+                                                        reach, feed, item.line)
+        else:
+            d_in, d_out, blend, deviation = _curve_blend(
+                pending, item, half_length(budget, theta, len(t_in)), budget, reach, feed)
+        before, after = _trim(pending, 0.0, pending.length - d_in), \
+            _trim(item, d_out, item.length)
+        if before is not None:
+            yield before
+        blend.blend = item.blend
+        blend.jerk = pending.jerk and item.jerk      # jerk-limited only if both legs are
+        yield blend
+        report.rounded += 1
+        report.max_deviation = max(report.max_deviation, deviation)
+        report.max_allowed = max(report.max_allowed, tol)
+        moved = getattr(pending, "band_moved", 0.0)
+        if moved + deviation > report.max_total:
+            allowed = getattr(pending, "band_tol", None)
+            report.max_total = moved + deviation
+            report.max_total_allowed = tol if allowed is None else allowed
+        pending = after
+    if pending is not None:
+        yield pending
+
+
+def _line_blend(shape, corner, corner_at, budget, reach, feed, line):
+    """(d_in, d_out, blend, deviation) at the ``corner`` (d,) mm between two straight moves
+    (``_roundable``'s ``corner_at``): ``shape``'s blend, or for a parabola shape (which gives
+    its Parabola's arguments, built here once) ``_take_sliver``'s where the incoming leg's
+    rest would be a sliver."""
+    _, theta, t_in, t_out = corner_at
+    d, blend, deviation = shape(corner, t_in, t_out, theta, budget, min(reach), feed, line)
+    if shape is _arc_shape:
+        return d, d, blend, deviation
+    if 0.0 < reach[0] - d < SLIVER * d:
+        d_in, blend, deviation = _take_sliver(corner, t_in, t_out, reach[0], d, budget, blend,
+                                              deviation)
+        return d_in, d, blend, deviation
+    return d, d, Parabola(*blend), deviation
+
+
+#: A leg shorter than this share of the blend next to it is taken into the blend: such a
+#: sliver between two blends would leave a servo increment of next to no length and a jump
+#: in direction the guard could only pass by slowing to a crawl.
+SLIVER = 0.5
+
+
+def _take_sliver(corner, t_in, t_out, d_in, d_out, budget, symmetric, deviation):
+    """The parabola from ``d_in`` before the corner to ``d_out`` after it (mm), unequal legs,
+    if it stays within ``budget`` of them; else the blend ``symmetric`` builds (a
+    ``_parabola_shape``'s, whose end is corner + d_out t_out), and its ``deviation``."""
+    p_in, p_out = corner - d_in * t_in, symmetric[2]
+    longer = Parabola(p_in, corner, p_out, *symmetric[3:])   # its feed and line
+    legs = _polyline_samples(np.array([p_in, corner, p_out]))
+    drawn = longer.points(_samples(0.0, longer.length))
+    dev = _two_way_deviation(drawn, legs)
+    if dev > budget:
+        return d_out, Parabola(*symmetric), deviation
+    return d_in, longer, dev
+
+
+def _trim(seg, s0, s1):
+    """The part of ``seg`` from s0 to s1 (mm), a Line for a line; None if nothing is left."""
+    if s1 - s0 <= 1e-12:
+        return None
+    if isinstance(seg, Line):
+        out = Line(seg.point(s0), seg.point(s1), seg.feed, seg.line)
+    else:
+        out = Trimmed(seg, s0, s1)
+    out.blend, out.jerk = seg.blend, seg.jerk
+    out.band_moved = getattr(seg, "band_moved", 0.0)
+    out.band_tol = getattr(seg, "band_tol", None)
+    return out
+
+
+@kernel
+def _two_way_deviation(drawn, replaced):
+    """Largest distance (mm) of the sampled blend ``drawn`` from the sampled path it replaces,
+    and of that path from the blend (both (k, d) polylines): the band checked both ways."""
+    return max(_farthest_from_polyline(drawn, replaced),
+               _farthest_from_polyline(replaced, drawn))
+
+
+@kernel
+def _farthest_from_polyline(points, poly):
+    """Largest distance (mm) of any of ``points`` (m, d) from the polyline ``poly`` (k, d):
+    each point's distance is to the nearest point of the nearest piece (the parameter along
+    the piece clipped to [0, 1]), in the order numpy's sums take (a compiled loop; the band
+    check runs at every corner). Each point's distance to one piece (found by walking on
+    from the piece of the point before while the distance falls) bounds its distance from
+    above; the points are measured to every piece from the largest bound down, and one
+    whose bound is no more than the largest distance so far is not: it cannot change it.
+    The same value, exactly, as measuring every point."""
+    m, d = points.shape
+    k = poly.shape[0] - 1
+    den = np.empty(k)
+    for j in range(k):
+        acc = 0.0
+        for i in range(d):
+            e = poly[j + 1, i] - poly[j, i]
+            acc += e * e
+        den[j] = max(acc, 1e-300)
+
+    def gap2(p, j):
+        """Squared distance (mm^2) of ``points[p]`` from the piece j (an inner function:
+        numba inlines it, where a call to another kernel would not be)."""
+        dot = 0.0
+        for i in range(d):
+            dot += (points[p, i] - poly[j, i]) * (poly[j + 1, i] - poly[j, i])
+        u = min(max(dot / den[j], 0.0), 1.0)
+        out = 0.0
+        for i in range(d):
+            g = (points[p, i] - poly[j, i]) - u * (poly[j + 1, i] - poly[j, i])
+            out += g * g
+        return out
+    bound = np.empty(m)
+    best = 0
+    for p in range(m):
+        bound[p] = gap2(p, best)
+        while best + 1 < k:
+            ahead = gap2(p, best + 1)
+            if not ahead <= bound[p]:
+                break
+            best, bound[p] = best + 1, ahead
+    far = 0.0
+    for p in np.argsort(-bound):
+        if math.sqrt(bound[p]) <= far:
+            continue
+        near = np.inf
+        for j in range(k):
+            near = min(near, gap2(p, j))
+        far = max(far, math.sqrt(near))
+    return far
+
+
+#: Samples per blend (and per replaced piece) when a curved corner is checked against the band.
+BAND_SAMPLES = 33
+
+
+#: 0, 1, ..., BAND_SAMPLES - 1 (read-only): the steps of ``_samples``' arc lengths from 0.
+_STEPS = np.arange(float(BAND_SAMPLES))
+_STEPS.flags.writeable = False
+
+
+def _samples(start, stop):
+    """``np.linspace(start, stop, BAND_SAMPLES)`` for numbers or (d,) points (mm), the same
+    values by the same steps (including its zero-step case), without its overhead."""
+    if start.__class__ is float and start == 0.0 and stop.__class__ is float and \
+            0.0 < stop / (BAND_SAMPLES - 1) < math.inf:
+        out = _STEPS * (stop / (BAND_SAMPLES - 1))    # _polyline_samples' i * (delta / div)
+        out[-1] = stop
+        return out
+    if np.ndim(start) == 0:
+        return _polyline_samples(np.array([[start], [stop]], float))[:, 0]
+    return _polyline_samples(np.array([start, stop], float))
+
+
+@kernel
+def _polyline_samples(ends):
+    """``np.linspace(ends[k], ends[k + 1], BAND_SAMPLES)`` along each piece of the polyline
+    ``ends`` (n, d) mm, joined without repeating the shared ends: (n - 1) (BAND_SAMPLES - 1)
+    + 1 rows. Each piece by linspace's steps: i * (delta / div), or (i / div) * delta where
+    a step is zero in some axis, plus the start; its last row the end itself."""
+    div = BAND_SAMPLES - 1
+    n, d = ends.shape
+    out = np.empty(((n - 1) * div + 1, d))
+    for k in range(n - 1):
+        zero = False
+        for j in range(d):
+            zero = zero or (ends[k + 1, j] - ends[k, j]) / div == 0
+        for i in range(0 if k == 0 else 1, div):
+            for j in range(d):
+                delta = ends[k + 1, j] - ends[k, j]
+                y = (i / div) * delta if zero else i * (delta / div)
+                out[k * div + i, j] = y + ends[k, j]
+        out[(k + 1) * div] = ends[k + 1]
+    return out
+
+
+def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
+    """A parabola joining ``seg_in`` at ``d_in`` before its end to ``seg_out`` at ``d_out``
+    after its start with continuous tangents, within ``budget`` (mm) of the curves it replaces
+    (and they of it). Returns (d_in, d_out, blend, deviation)."""
+    length_in = seg_in.length
+    d = min(half, reach[0], reach[1])
+    for _ in range(40):
+        p_in = seg_in.points(np.array([length_in - d]))[0]
+        p_out = seg_out.points(np.array([d]))[0]
+        control = _tangent_meet(p_in, seg_in.tangent(length_in - d), p_out,
+                                seg_out.tangent(d))
+        if control is not None and _degenerate(p_in, control, p_out):
+            control = None           # a control point on an end: a cusp, no finite curvature
+        if control is not None:
+            blend = Parabola(p_in, control, p_out, feed, seg_out.line)
+            replaced = np.vstack([
+                seg_in.points(_samples(length_in - d, length_in)),
+                seg_out.points(_samples(0.0, d))[1:]])
+            drawn = blend.points(_samples(0.0, blend.length))
+            deviation = _two_way_deviation(drawn, replaced)
+            if deviation <= budget:
+                return d, d, blend, deviation
+            d *= max(0.5, min(0.95, 0.95 * budget / deviation))
+        else:
+            d *= 0.5
+    raise AssertionError("no blend fits the band")    # d -> 0 always fits: unreachable
+
+
+def _degenerate(p_in, control, p_out) -> bool:
+    """Whether the parabola p_in, ``control``, p_out (mm) has its control point on an end
+    (within 1e-9 of the chord): it would start or end in a cusp. A full circle consumed
+    whole by a blend puts its start on the corner (a 0.16 mm circle's blend once had a
+    curvature of 2.4e31 /mm and asked for 1e16 knots)."""
+    chord = pm.norm(p_out - p_in)
+    tiny = 1e-9 * chord
+    return chord == 0.0 or pm.norm(control - p_in) <= tiny or pm.norm(p_out - control) <= tiny
+
+
+def _tangent_meet(p_in, t_in, p_out, t_out):
+    """Where the tangent line forward from ``p_in`` and backward from ``p_out`` come closest
+    (the midpoint of their common normal); None unless both reach it going the right way."""
+    w = p_in - p_out
+    b = pm.dot(t_in, t_out)
+    den = 1.0 - b * b
+    if den <= 1e-12:
+        return None
+    d, e = pm.dot(t_in, w), pm.dot(t_out, w)
+    alpha = (b * e - d) / den                 # along t_in from p_in
+    beta = (e - b * d) / den                  # along t_out from p_out (negative: backward)
+    if alpha <= 0.0 or beta >= 0.0:
+        return None
+    return 0.5 * ((p_in + alpha * t_in) + (p_out + beta * t_out))
+
+
+def _arc_shape(corner, t_in, t_out, theta, budget, reach, feed, line):
+    """The arc tangent to both legs through the tolerance circle (5.3), shortened to reach."""
+    r = corner_radius(budget, theta)
+    d = r * pm.tan(0.5 * theta)            # tangent points' distance from the corner
+    if d > reach:
+        d = reach
+        r = d / pm.tan(0.5 * theta)
+    p_in, p_out = corner - d * t_in, corner + d * t_out
+    cross = t_in[0] * t_out[1] - t_in[1] * t_out[0]
+    normal = np.zeros_like(t_in)
+    normal[0], normal[1] = -t_in[1], t_in[0]
+    if cross < 0:
+        normal = -normal
+    centre = p_in + r * normal
+    sweep = theta if cross > 0 else -theta
+    arc = Arc(p_in, p_out, (0, 1), centre[:2], sweep, feed, line)
+    return d, arc, corner_deviation(r, theta)
+
+
+def parabola_deviation(half: float, theta: float) -> float:
+    """Distance (mm) from a corner turning by ``theta`` to the running-average blend of
+    half-length ``half`` (mm): |A + B - 2C| / 4 = half sin(theta/2) / 2."""
+    return 0.5 * half * pm.sin(0.5 * theta)
+
+
+def _parabola_of(half_length):
+    """The parabola shape whose half-length is ``half_length(budget, theta, n_axes)``."""
+    def shape(corner, t_in, t_out, theta, budget, reach, feed, line):
+        half = half_length(budget, theta, len(t_in))
+        return _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line)
+    return shape
+
+
+def _parabola_shape(half, corner, t_in, t_out, theta, budget, reach, feed, line):
+    """The running average's blend of half-length ``half``: a running average over a window
+    of length 2D, slid along two straight legs, leaves the legs where the window holds one of
+    them and, around the corner, the parabola tangent to both legs at D from it (the quadratic
+    Bezier with the corner as control point; the limit of the thesis's N-sample filter, 5.4,
+    as the samples get dense). Shortened to reach, and checked against the band. The blend
+    is returned as its ``Parabola`` arguments (start, corner, end, feed, line)."""
+    half = min(half, reach)
+    if parabola_deviation(half, theta) > budget:    # the band is checked, not assumed
+        half = budget / parabola_deviation(1.0, theta)
+    p_in, p_out = corner - half * t_in, corner + half * t_out
+    return half, (p_in, corner, p_out, feed, line), parabola_deviation(half, theta)
+
+
+def average_half(budget, theta, n_axes):
+    """The thesis's running average (5.4): window length N v dT = 2 sqrt(2) Tol for two axes
+    ((5.11) corrected; 4 Tol / sqrt(d) for d moving axes), half of it on each leg (mm)."""
+    return 2.0 * budget / math.sqrt(min(n_axes, 2))
+
+
+def adaptive_half(budget, theta, n_axes):
+    """The running average whose length each corner chooses (6.4): the half-length (mm) that
+    puts the corner exactly on the tolerance, 2 Tol / sin(theta/2)."""
+    return budget / parabola_deviation(1.0, theta)
+
+
+def blend_corners(items, tolerance_mm: float = 0.0, report: CornerReport | None = None,
+                  machine=None):
+    """Corners rounded by tangent arcs within the tolerance in force (a segment's ``blend``:
+    G64 P, 0 in G61; otherwise ``tolerance_mm``), thesis 5.3; corners that are not between
+    two straight XY moves get the adaptive parabola. With ``machine`` the blends leave
+    ``tolerance_margin(machine)`` of the tolerance, else ``TOLERANCE_MARGIN``."""
+    return _round_corners(items, tolerance_mm, report, _arc_shape, adaptive_half,
+                          tolerance_margin(machine))
+
+
+def average_corners(items, tolerance_mm=0.0, report=None, machine=None):
+    """Every corner blended by the thesis's running average (``average_half``)."""
+    return _round_corners(items, tolerance_mm, report, None, average_half,
+                          tolerance_margin(machine))
+
+
+def adaptive_corners(items, tolerance_mm=0.0, report=None, machine=None):
+    """Every corner blended by the running average of ``adaptive_half``."""
+    return _round_corners(items, tolerance_mm, report, None, adaptive_half,
+                          tolerance_margin(machine))
+
+
+#: Smoothers by name (``--smoother``); the first is the default.
+SMOOTHERS = {"adaptive": adaptive_corners, "average": average_corners, "arc": blend_corners}

@@ -1,0 +1,105 @@
+"""The pipeline's front: source lines -> the nominal interpolator's records, through the
+macro layer, the interpreter, the band stage and the corner smoother (docs/pipeline.md,
+steps 2-5). planner.plan_chunks runs it in the planning process, front_process.ForkedFront
+in a second one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..program.bounds import feed_refusal
+from ..stream.segments import Segment
+from .stages import nominal_records, stage1_outputs
+from ..stream.errors import GCodeError
+
+
+def _overridden(items, exact, feed_scale):
+    """The segments with G64 P/Q ignored (``exact``) and feeds scaled by ``feed_scale`` (a
+    feed override; rapids keep their speed), refused where the override leaves a feed the
+    planner cannot take (bounds.feed_refusal)."""
+    for item in items:
+        if isinstance(item, Segment):
+            if exact:
+                item.blend, item.merge = 0.0, 0.0
+            if feed_scale != 1.0 and not item.rapid:
+                item.feed *= feed_scale
+                reason = feed_refusal(item) if item.feed else None
+                if reason is not None:
+                    raise GCodeError(item.line, f"at a feed override of {feed_scale * 100:g} %, "
+                                                f"{reason}")
+        yield item
+
+
+def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact, feed_scale,
+                      jerk=None):
+    """The interpreter's items with the overrides applied, then the band stage and the
+    corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``. With a
+    ``jerk.JerkShape`` the two get the tolerances' base share and its rests and caps follow."""
+    from ..stream.axes import exact_other_axes
+    from ..path.band import fit_band
+
+    items = exact_other_axes(_overridden(items, exact, feed_scale), machine, tolerance)
+    if jerk is not None:
+        items, tolerance = jerk.shrink(items), jerk.base_tolerance(tolerance)
+    xyz = [k for k, a in enumerate(machine.axes) if a in "xyz"]     # mm/s^2, not deg/s^2
+    items = fit_band(items, tolerance, band, amax=float(np.min(machine.amax[xyz])))
+    items = smoother(items, tolerance, corners, machine=machine)
+    return items if jerk is None else jerk.items(items, tolerance)
+
+
+def jerk_shape(machine, options):
+    """The jerk.JerkShape of ``machine`` unless ``options["jerk"]`` is False (--no-jerk)."""
+    from ..timing.jerk import JerkShape
+
+    return JerkShape.of(machine) if options.get("jerk", True) else None
+
+
+class Front:
+    """The pipeline's front, from source lines to the nominal interpolator's records: the
+    macro layer, the interpreter, the band stage, the corner smoother and the interpolator.
+    ``records()`` yields the records, ``outputs()`` Stage1's outputs of them (for
+    ServoStages); ``reports()`` then gives what the summary takes from the front.
+    ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and the segments
+    on their way; ``options`` are plan_program's keywords of the front."""
+
+    def __init__(self, lines, machine, program_side, options: dict):
+        self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
+        self.outside = None                # machine_times.OutsideMotion with a [times] table
+
+    def records(self):
+        from ..path.band import BandReport
+        from ..program.gcode import Interpreter
+        from ..program.macro import Parameters, expand
+        from ..path.smooth import SMOOTHERS, CornerReport
+
+        o = self.opt
+        params = Parameters()              # the interpreter keeps #5420... current in it
+        self.interp = Interpreter(self.machine, params)
+        self.corners, self.band = CornerReport(), BandReport()
+        source = self.side.lines(expand(self.lines, params, o["program_dir"],
+                                        o["subroutine_path"], o["block_delete"]))
+        program = self.interp.run(source, expanded=True)
+        if self.machine.times is not None:
+            from ..machine.times import OutsideMotion
+            self.outside = OutsideMotion(self.machine.times)
+            program = self.outside.wrap(program, self.interp)
+        shaped = _band_and_corners(
+            program, self.machine,
+            0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
+            self.corners, o["exact"], o["feed_override"], jerk_shape(self.machine, o))
+        yield from nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
+
+    def outputs(self):
+        yield from stage1_outputs(self.records(), self.machine)
+
+    def close(self):
+        """Nothing to stop (ForkedFront's stops its process)."""
+
+    def reports(self) -> dict:
+        """The interpreter's events and path tolerance, the smoother's and band's reports,
+        and with a [times] table the time outside motion (machine_times.py)."""
+        return {"events": [{"line": e.line, "word": e.word} for e in self.interp.events],
+                "path_tolerance": self.interp.path_tolerance,
+                "corners": self.corners, "band": self.band,
+                "outside_motion": None if self.outside is None else self.outside.summary()}
