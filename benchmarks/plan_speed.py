@@ -228,13 +228,13 @@ def startup_table(tmp: Path, runs: int = 5):
 #: line is that thread's CPU time; where it runs in the planning thread instead (one CPU),
 #: it is taken out of the CSV rows' line.
 TEXT = "CSV text + I/O"
-STAGES = (("interpolate", "interpolate", "NominalInterpolator", "push"),
-          ("feedrate (both)", "feedrate", "FeedrateStage", "push"),
-          ("time law", "resample", "TimeLaw", "push"),
-          ("servo resampler", "resample", "ServoResampler", "push"),
+STAGES = (("interpolate", "timing.interpolate", "NominalInterpolator", "push"),
+          ("feedrate (both)", "timing.feedrate", "FeedrateStage", "push"),
+          ("time law", "timing.resample", "TimeLaw", "push"),
+          ("servo resampler", "timing.resample", "ServoResampler", "push"),
           ("CSV rows", "output.trajectory", "TrajectoryWriter", "write"),
           (TEXT, "output.rows", None, "write_rows"),
-          ("time lost", "timeloss", "TimeLoss", "add"))
+          ("time lost", "timing.timeloss", "TimeLoss", "add"))
 
 
 def _timed(owner, name, totals, label):

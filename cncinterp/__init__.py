@@ -11,7 +11,7 @@ what it did when this file was empty; api.py documents them.
 #: Public name -> the module (under cncinterp) that defines it.
 _HOMES = {
     "plan": "api", "plan_blocks": "api", "simulate": "api", "simulate_blocks": "api",
-    "load_machine": "pipeline.runner", "PlanOptions": "pipeline.runner",
+    "load_machine": "pipeline.runner", "PlanOptions": "pipeline.options",
     "run_plan": "pipeline.runner",
     "PlanBlocks": "api",
     "Trajectory": "api", "TrajectoryBlock": "api", "Simulation": "api",

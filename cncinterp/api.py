@@ -235,7 +235,7 @@ def plan_blocks(program=None, machine=None, *, preset: str | None = None,
     options = PlanOptions(tolerance, smoother, exact, feed_override, block_delete,
                           tuple(subroutine_path), folder, processes, jerk=jerk)
     rows = _Rows(m.axes)
-    return PlanBlocks(plan_chunks(lines, m, rows, **options.keywords()), rows, file, m)
+    return PlanBlocks(plan_chunks(lines, m, rows, options), rows, file, m)
 
 
 def plan(program=None, machine=None, *, preset: str | None = None, text: str | None = None,

@@ -228,13 +228,13 @@ def test_random_polylines_keep_the_band_the_limits_and_the_end(text, tol, q_shar
     check_trajectory(cols, ROUTER, segs, {s.line: s.feed for s in segs}, path_tol=tol,
                      corner_tol=tol)
     # the summary's planned deviation: within the tolerance, and what the samples show
-    from cncinterp.path.smooth import tolerance_margin
+    from cncinterp.path.budget import ToleranceBudget
     from .guarantees import distance_to_path
     dev = summary["path_deviation_mm"]
     assert dev["used"] <= dev["allowed"] + 1e-12 <= tol + 1e-12
     path = np.vstack([segs[0].start[:2]] + [s.end[:2] for s in segs])
     samples = np.column_stack([cols["x"], cols["y"]])
-    assert distance_to_path(samples, path).max() <= dev["used"] + tolerance_margin(ROUTER) + 1e-6
+    assert distance_to_path(samples, path).max() <= dev["used"] + ToleranceBudget.of(ROUTER).margin + 1e-6
 
 
 def test_g64_q_at_p_leaves_the_corners_their_reserve():

@@ -12,9 +12,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cncinterp.path.budget import ToleranceBudget
 from cncinterp.pipeline.front_process import _CACHES, ForkedFront, _Channel
 from cncinterp.program.gcode import GCodeError
 from cncinterp.pipeline.planner import plan_program
+from cncinterp.timing.caps import SpeedCaps
 
 from .conftest import lines_of
 
@@ -112,14 +114,12 @@ def test_the_sender_waits_once_a_window_of_messages_is_unread():
 
 def test_the_front_stops_when_the_caller_does(xyz):
     """Closing the ForkedFront before reading to the end kills and reaps the child."""
+    from cncinterp.pipeline.options import PlanOptions
     from cncinterp.timing.timeloss import TimeLoss
 
     with open(HSM) as f:
         text = f.read()
-    options = {"tolerance": 0.0, "smoother": "adaptive", "corner_tol": 5e-4, "program_dir": None,
-               "subroutine_path": (), "block_delete": False, "exact": False,
-               "feed_override": 1.0}
-    front = ForkedFront(lines_of(text), xyz, TimeLoss(xyz), options)
+    front = ForkedFront(lines_of(text), xyz, TimeLoss(xyz), PlanOptions())
     next(iter(front.outputs()))
     front.close()
     _no_children()
@@ -306,15 +306,13 @@ def _segments_with_caches(machine):
     """A Line, a blend and a trimmed arc, each with the caches the front's stages keep."""
     from cncinterp.stream.segments import Arc, Line
     from cncinterp.path.parabola import Parabola, Trimmed
-    from cncinterp.timing.interpolate import _end_caps
-
     segs = [Line([0.0, 0.0, 0.0], [1.0, 2.0, 0.5], 20.0, 3),
             Parabola([1.0, 2.0, 0.5], [1.5, 2.0, 0.5], [1.5, 2.5, 0.25], 20.0, 4),
             Trimmed(Arc([0.0, 0.0, 0.0], [2.0, 0.0, -1.0], (0, 1), [1.0, 0.0], -math.pi,
                         25.0, 5), 0.25, 2.0)]
     segs[1].blend = 0.02
     for seg in segs:
-        _end_caps(seg, machine)
+        SpeedCaps(machine, ToleranceBudget.of(machine)).ends(seg)
         seg.tangent(0.0), seg.tangent(seg.length)
         seg.curvature_between(np.array([0.0]), np.array([seg.length]))
     return segs
@@ -323,7 +321,6 @@ def _segments_with_caches(machine):
 def test_segments_arrive_without_their_caches_and_recompute_them(xyz):
     """The segments' float arrays travel in one buffer, as views of it, the same bits and
     shapes; their caches (front_process._CACHES) stay behind and come out the same."""
-    from cncinterp.timing.interpolate import _end_caps
 
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
     sender, receiver = _Channel(a), _Channel(b)
@@ -334,14 +331,16 @@ def test_segments_arrive_without_their_caches_and_recompute_them(xyz):
     s = np.linspace(0.0, 1.0, 7)
     for seg, back in zip(segs, got):
         assert type(back) is type(seg)
-        assert not set(back.__dict__) & _CACHES and set(seg.__dict__) & _CACHES
+        assert not set(back.__dict__) & _CACHES
+        assert set(seg.__dict__) & _CACHES or type(seg).__name__ == "Trimmed"   # none of its own
         for name, value in vars(seg).items():
             if name not in _CACHES and isinstance(value, np.ndarray):
                 sent = getattr(back, name)
                 assert sent.dtype == value.dtype and sent.shape == value.shape
                 assert sent.tobytes() == value.tobytes() and sent.flags.writeable
         assert back.points(s * seg.length).tobytes() == seg.points(s * seg.length).tobytes()
-        assert _end_caps(back, xyz) == _end_caps(seg, xyz)
+        budget = ToleranceBudget.of(xyz)
+        assert SpeedCaps(xyz, budget).ends(back) == SpeedCaps(xyz, budget).ends(seg)
         assert back.tangent(seg.length).tobytes() == seg.tangent(seg.length).tobytes()
     sender.close()
     receiver.close()

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 import cncinterp.timing.interpolate as interp
+from cncinterp.path.budget import SERVO_SAG, ToleranceBudget
+from cncinterp.timing.caps import SpeedCaps, sag_speed
 from cncinterp.timing.feedrate import EDGE_SHARE
 from cncinterp.timing.interpolate import NominalInterpolator
 from cncinterp.stream.items import LeadHold
@@ -111,28 +113,32 @@ def test_a_blend_is_capped_by_the_sag_of_its_own_curvature_not_its_apex(xy):
     which are far less curved than its apex, the increments may run faster."""
     from cncinterp.path.parabola import Parabola
     blend = Parabola([0.0, 0.0], [10.0, 0.0], [10.0, 10.0], 1e4, 1)    # chords <= 0.4 mm
-    caps = interp._local_caps(blend, xy, np.array([0.0, 0.5 * blend.length, blend.length]),
-                              np.array([0.0, 0.5 * blend.length, blend.length]))
-    apex = interp.sag_speed(blend.curvature, xy.servo_period)
+    speed = SpeedCaps(xy, ToleranceBudget.of(xy))
+    caps = speed.local(blend, np.array([0.0, 0.5 * blend.length, blend.length]),
+                       np.array([0.0, 0.5 * blend.length, blend.length]))
+    apex = sag_speed(blend.curvature, xy.servo_period, SERVO_SAG)
     assert caps[1] == pytest.approx(apex)
     assert caps[0] > 1.4 * apex and caps[2] > 1.4 * apex
     # other curves keep the cap of their largest curvature
     from cncinterp.stream.segments import Arc
     arc = Arc([1.0, 0.0], [0.0, 1.0], (0, 1), [0.0, 0.0], math.pi / 2, 1e4, 1)
-    assert np.all(interp._local_caps(arc, xy, np.array([0.0, 1.0]), np.array([0.5, 1.5]))
-                  == interp._path_speed(arc, xy))
+    assert np.all(speed.local(arc, np.array([0.0, 1.0]), np.array([0.5, 1.5]))
+                  == speed.path_speed(arc))
 
 
 def test_end_caps_are_kept_per_machine(xy):
-    """The same blend planned on two machines gets each machine's caps."""
+    """The same blend planned on two machines gets each machine's caps, and none is kept
+    on the segment."""
     from cncinterp.machine.config import machine_from_dict
     from cncinterp.path.parabola import Parabola
     slow = machine_from_dict({"servo_period": 1e-3, "axes": {
         "x": {"vmax": 100.0, "amax": 1000.0}, "y": {"vmax": 100.0, "amax": 1000.0}}})
     blend = Parabola([0.0, 0.0], [0.05, 0.0], [0.05, 0.05], 100.0, 1)
-    fast = interp._end_caps(blend, xy)
-    assert interp._end_caps(blend, slow) != fast and interp._end_caps(blend, xy) == fast
-    assert interp._end_caps(blend, slow)[0] < fast[0]       # the coarser servo period sags more
+    on_xy, on_slow = (SpeedCaps(m, ToleranceBudget.of(m)) for m in (xy, slow))
+    fast = on_xy.ends(blend)
+    assert on_slow.ends(blend) != fast and on_xy.ends(blend) == fast
+    assert on_slow.ends(blend)[0] < fast[0]       # the coarser servo period sags more
+    assert not any(k.startswith(("_path", "_end_caps")) for k in vars(blend))
 
 
 def test_plain_knots_kernel_gives_np_aranges_knots():

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.machine.config import machine_from_dict, preset
+from cncinterp.pipeline.options import PlanOptions
 from cncinterp.pipeline.front import Front, jerk_shape
 from cncinterp.stream.segments import Segment
 from cncinterp.timing.jerk import PAD, UNIT, JerkFilter, JerkShape, MovingAverage
@@ -76,24 +77,19 @@ def test_the_window_covers_twice_amax_over_jmax_on_the_tightest_axis():
     shape = JerkShape.of(m)
     assert shape.window == 51                 # 2 * 500 / 2e4 = 50 ms, and the rounding room
     assert JerkShape.of(preset("router1k")) is None
-    assert jerk_shape(m, {"jerk": False}) is None
+    assert jerk_shape(m, PlanOptions(jerk=False)) is None
 
 
 def _base_ticks(text, machine):
     """The jerk-free plan's ticks (pos mm, line) of ``text``, with the rests jerk.py adds."""
-    options = {"tolerance": 0.0, "smoother": "adaptive", "corner_tol": 5e-4,
-               "program_dir": None, "subroutine_path": (), "block_delete": False,
-               "exact": False, "feed_override": 1.0, "jerk": True}
-    front = Front(lines_of(text), machine, TimeLoss(machine), options)
+    front = Front(lines_of(text), machine, TimeLoss(machine), PlanOptions())
     blocks = list(servo_ticks(front.outputs(), machine, PlanStats(), None, None))
     return np.vstack([p for p, _ in blocks]), np.concatenate([ln for _, ln in blocks])
 
 
 def _unrounded(text, machine, tolerance=0.0):
     """The planner's positions before the writer rounds them (mm), and its summary stats."""
-    options = {"tolerance": tolerance, "smoother": "adaptive", "corner_tol": 5e-4,
-               "program_dir": None, "subroutine_path": (), "block_delete": False,
-               "exact": False, "feed_override": 1.0, "jerk": True}
+    options = PlanOptions(tolerance=tolerance)
     front = Front(lines_of(text), machine, TimeLoss(machine), options)
     shape = jerk_shape(machine, options)
     blocks = [pos for pos, _ in servo_ticks(front.outputs(), machine, PlanStats(), None, shape)]

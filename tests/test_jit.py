@@ -195,7 +195,7 @@ def test_preload_loads_the_kernels_python_calls_and_not_those_kernels_call():
     env = {**os.environ, "CNCINTERP_KERNELS": "compiled"}
     subprocess.run([sys.executable, "-m", "cncinterp.cli", "plan", str(SAMPLES / "corner.nc"),
                     "-o", os.devnull, "-q"], check=True, env=env)
-    probe = ("from cncinterp import jit, resample; "
+    probe = ("from cncinterp import jit; from cncinterp.timing import resample; "
              "jit.preload(resample, skip=('_law_nodes',)); "
              "print(resample._law_nodes._dispatcher is None); jit.preload(resample); "
              "print(bool(resample._law_nodes._dispatcher and "

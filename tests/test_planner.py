@@ -7,7 +7,7 @@ import pytest
 
 from cncinterp.machine.config import machine_from_dict, preset
 from cncinterp.stream.segments import Segment
-from cncinterp.timing.interpolate import CORNER_SAG, CORNER_TOL
+from cncinterp.path.budget import CORNER_SAG, CORNER_TOL
 from cncinterp.pipeline.planner import plan_program
 
 from .conftest import lines_of, run_plan, segments

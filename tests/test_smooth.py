@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from cncinterp.machine.config import preset
 from cncinterp.stream.segments import Arc, Line, Segment, turn_angle
 from cncinterp.pipeline.planner import plan_program
-from cncinterp.path.smooth import (SMOOTHERS, TOLERANCE_MARGIN, CornerReport, corner_deviation,
+from cncinterp.path.budget import TOLERANCE_MARGIN
+from cncinterp.path.smooth import (SMOOTHERS, CornerReport, corner_deviation,
                                    corner_radius, parabola_deviation)
 
 from .conftest import DATA, lines_of, run_plan, segments
@@ -228,11 +229,11 @@ def test_margin_covers_the_chords_of_the_written_positions():
     there (the corner stays exact), and a 10 um band keeps the written polyline within it
     (this corner's samples were 2.5 um from the corner at 2 um before)."""
     from cncinterp.machine.config import machine_from_dict
-    from cncinterp.path.smooth import tolerance_margin
+    from cncinterp.path.budget import ToleranceBudget
     m = machine_from_dict(FAST_COARSE)
     chord = math.sqrt(2 * 30000.0**2 + 15000.0**2) * 5e-4**2 / 8
-    assert tolerance_margin(m) == pytest.approx(TOLERANCE_MARGIN + chord)
-    assert tolerance_margin(None) == TOLERANCE_MARGIN
+    assert ToleranceBudget.of(m).margin == pytest.approx(TOLERANCE_MARGIN + chord)
+    assert ToleranceBudget.of(None).margin == TOLERANCE_MARGIN
     text = "G21 G90 G17\nG0 X0 Y0 Z0\nG1 X0.016 Y0.000 F1000\nG1 X0.024 Y0.013 F1000\nM2"
     programmed = [s for s in segments(text, m) if isinstance(s, Segment)]
     for tol, rounded in ((0.002, 0), (0.01, 1)):

@@ -2,21 +2,21 @@
 writes them for surfaces, engraving and pockets, are replaced by a smoother polyline inside
 the band, before the corners are rounded (smooth.py).
 
-    items = fit_band(items, tolerance_mm=0.1)      # segments and stops in, and out
+    items = fit_band(items, ToleranceBudget(tolerance=0.1))   # segments and stops in, out
 
 Each vertex V_i of a run is replaced by the running average of the programmed polyline over
 the arc length [S_i - h_i, S_i + h_i] (thesis 5.4's filter, applied to the path instead of the
 increments), with the largest h_i from a ladder (``H_MAX`` tolerances, times ``RUNG`` down to
 1/32 of it, then 0) for
 which the new vertex, the middle of each new leg and every programmed vertex stay within the
-vertex's share ``q`` of the tolerance (``MERGE_SHARE`` of it, or LinuxCNC's G64 Q when the
+vertex's share ``q`` of the tolerance (the budget's ``merge_share``, or LinuxCNC's G64 Q when the
 program gives one). A zig-zag inside the band becomes its centre line; a polyline that follows
 a curve keeps it (the average of a curve moves it by h^2 kappa / 6 only). Where a vertex is a
 real corner the average would cut, h falls to 0 and the corner smoother rounds it with the
 full tolerance. Each new leg carries the tolerance that is left for its corners: the tolerance
 less the band's largest deviation along it (``_leg_deviation``: its ends, its middle, the
 programmed vertices at its ends), so a corner rounded later stays in the band too; however
-large G64 Q is, ``BAND_RESERVE`` is left for the corners.
+large G64 Q is, the budget's ``band_reserve`` is left for the corners.
 A second ladder limits how fast h_i may change along the path (``SLOPE``): neighbours whose
 windows stand on different steps of the plain ladder shift by different amounts where a curve
 is averaged (h^2 kappa / 6), a ripple that can make the path longer than the program's; the
@@ -39,18 +39,10 @@ import numpy as np
 
 from .. import portable_math as pm
 from ..stream.segments import Line
-from ..timing.interpolate import CORNER_TOL
 from ..jit import kernel
-from ..stream.items import Stop
 from ..portable_math import row_norms
-from .smooth import TOLERANCE_MARGIN
-
-#: Share of the tolerance a vertex may move; the rest rounds its corners (0.6 -> 0.8 -> 0.85
-#: with other changes took hsm_pocket at 0.8 mm from 20.10 to 19.20 s, 1d9bbf7 and 00c9803).
-MERGE_SHARE = 0.85
-#: What the band leaves of the tolerance (mm) however large G64 Q is: a corner whose legs
-#: used the rest is passed exact, within CORNER_TOL, and a blend leaves TOLERANCE_MARGIN.
-BAND_RESERVE = CORNER_TOL + TOLERANCE_MARGIN
+from ..stream.items import Stop
+from .budget import TOLERANCE_MARGIN, ToleranceBudget, as_budget
 #: Largest half-window of the running average, in tolerances.
 H_MAX = 20.0
 #: Steps of the half-window's ladder (each ``RUNG`` times the last) tried before a vertex
@@ -94,7 +86,7 @@ def _tolerance(seg, default):
     return default if seg.blend is None else seg.blend
 
 
-def _member(seg, default):
+def _member(seg, budget: ToleranceBudget):
     """The band budget ``q`` (mm) of a straight feed move that may join a run, else None."""
     if not isinstance(seg, Line) or seg.rapid or seg.length <= 0:
         return None
@@ -102,30 +94,32 @@ def _member(seg, default):
         dx, dy = seg.delta[:2].tolist()
         if not (dx or dy):
             return None                          # a plunge
-    tol = _tolerance(seg, default)
+    tol = _tolerance(seg, budget.tolerance)
     if tol <= 0:
         return None
     merge = getattr(seg, "merge", None)
-    q = min(merge, tol - BAND_RESERVE) if merge is not None else MERGE_SHARE * tol
+    q = min(merge, tol - budget.band_reserve) if merge is not None else budget.merge_share * tol
     return q if q > 0 else None
 
 
-def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
+def fit_band(items, budget: ToleranceBudget | float = 0.0, report: BandReport | None = None,
              amax: float | None = None):
     """Yield ``items`` with each run of short straight moves smoothed inside the band (module
-    docstring). ``tolerance_mm`` applies where the program sets none (G64 without P). With
+    docstring). The ``budget``'s tolerance (or ``budget`` mm) applies where the program sets
+    none (G64 without P). With
     ``amax`` (mm/s^2, the smallest axis limit) a run is smoothed only where
     ``estimated_time`` says it is faster."""
     report = report if report is not None else BandReport()
+    budget = as_budget(budget)
     run = []
     key = None
     for item in items:
-        q = None if isinstance(item, Stop) else _member(item, tolerance_mm)
-        this = None if q is None else (q, _tolerance(item, tolerance_mm), item.feed,
+        q = None if isinstance(item, Stop) else _member(item, budget)
+        this = None if q is None else (q, _tolerance(item, budget.tolerance), item.feed,
                                        item.jerk)
         if run and (this != key or len(run) >= MAX_RUN or
                     run[-1].end.tolist() != item.start.tolist()):   # np.array_equal's test
-            yield from _smoothed(run, key, report, amax)
+            yield from _smoothed(run, key, report, amax, budget)
             run = []
         if this is None:
             yield item
@@ -133,10 +127,10 @@ def fit_band(items, tolerance_mm: float = 0.0, report: BandReport | None = None,
         key = this
         run.append(item)
     if run:
-        yield from _smoothed(run, key, report, amax)
+        yield from _smoothed(run, key, report, amax, budget)
 
 
-def _smoothed(run, key, report, amax):
+def _smoothed(run, key, report, amax, budget):
     """The run's lines through the smoothed vertices (the run's ends kept). Two moves make
     one corner, which the corner smoother rounds better, with the whole tolerance: a run
     is smoothed from ``MIN_RUN`` moves on."""
@@ -149,9 +143,9 @@ def _smoothed(run, key, report, amax):
     if amax is None:
         new, moved = smooth_vertices(vertices[kept], q - eps, H_MAX * tol)
     else:
-        best = _fastest(vertices[kept], q - eps, tol - eps, feed, amax,
-                        float(legs.sum()),
-                        estimated_time(vertices, np.full(len(vertices), tol), feed, amax))
+        best = _fastest(vertices[kept], q - eps, tol - eps, feed, amax, float(legs.sum()),
+                        estimated_time(vertices, np.full(len(vertices), tol), feed, amax,
+                                       budget), budget)
         if best is None:
             return run                               # the band would not pay here
         new, moved = best
@@ -245,17 +239,17 @@ def _kept(vertices, eps):
     return keep
 
 
-def _fastest(vertices, q, tol, feed, amax, length, as_programmed):
+def _fastest(vertices, q, tol, feed, amax, length, as_programmed, budget):
     """The smoothing of the run ``vertices`` (its ``length`` mm) that ``estimated_time``
     says is the fastest, (new vertices, how far each moved), or None where none is faster
     than ``as_programmed`` (s): the plain ladder, or (where its windows span ``SLOPE_LEGS``
     mean legs) the slope-limited one if it is ``SLOPE_GAIN`` faster. ``tol`` (mm) is the
     tolerance left for the corners before the vertices move."""
     new, moved = smooth_vertices(vertices, q, H_MAX * tol)
-    t_new = estimated_time(new, tol - moved, feed, amax)
+    t_new = estimated_time(new, tol - moved, feed, amax, budget)
     if H_MAX * tol * (len(vertices) - 1) >= SLOPE_LEGS * length:
         new2, moved2 = smooth_vertices(vertices, q, H_MAX * tol, SLOPE)
-        t2 = estimated_time(new2, tol - moved2, feed, amax)
+        t2 = estimated_time(new2, tol - moved2, feed, amax, budget)
         if t2 < SLOPE_GAIN * t_new:
             new, moved, t_new = new2, moved2, t2
     if t_new >= as_programmed:
@@ -449,19 +443,19 @@ def _spans_neighbours(h, vertices):
     return h >= need
 
 
-def estimated_time(vertices, corner_tol, feed, amax):
+def estimated_time(vertices, corner_tol, feed, amax, budget=ToleranceBudget()):
     """A quick estimate (s) of the time along a polyline whose corners are rounded by the
     adaptive parabola: at vertex i, half-length D = min(2 tol_i / sin(theta_i / 2), half of
     each leg) and speed sqrt(amax D / sin(theta_i / 2)) (the blend's centripetal need), at
     most ``feed``; each leg at the mean of its two end speeds. tol_i is what the smoother
-    can use of ``corner_tol`` (mm): less its ``TOLERANCE_MARGIN``, and at least the exact
-    corner's ``CORNER_TOL``."""
+    can use of ``corner_tol`` (mm): less ``TOLERANCE_MARGIN``, and at least the exact
+    corner's ``budget.corner``."""
     legs = np.diff(vertices, axis=0)
     length = row_norms(legs)
     unit = legs / np.maximum(length, 1e-300)[:, None]
     cos = np.clip(np.sum(unit[:-1] * unit[1:], axis=1), -1.0, 1.0)
     half_sin = np.maximum(np.sqrt(0.5 * (1.0 - cos)), 1e-12)
-    usable = np.maximum(corner_tol[1:-1] - TOLERANCE_MARGIN, CORNER_TOL)
+    usable = np.maximum(corner_tol[1:-1] - TOLERANCE_MARGIN, budget.corner)
     d = np.minimum(2.0 * usable / half_sin, 0.5 * np.minimum(length[:-1], length[1:]))
     speed = np.minimum(np.sqrt(amax * d / half_sin), feed)
     ends = np.concatenate([[feed], speed, [feed]])

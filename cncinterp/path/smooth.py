@@ -1,7 +1,7 @@
 """Tolerance-bounded corners (thesis, chapter 5): the reference path may leave the programmed
 path by up to the tolerance, so corners are rounded and passed at speed.
 
-    items = blend_corners(items, tolerance_mm=0.05)   # segments and stops in, and out
+    items = blend_corners(items, ToleranceBudget.of(machine, 0.05))   # segments, stops
 
 ``arc`` smoother (section 5.3): each corner between two straight moves in the XY plane gets the
 arc tangent to both lines that passes at the tolerance from the corner (Fig. 5.1: the circle
@@ -34,38 +34,22 @@ import numpy as np
 from .. import portable_math as pm
 from ..stream.segments import Arc, Line, turn_angle
 from .parabola import Parabola, Trimmed
-from ..timing.interpolate import CORNER_TOL, SERVO_SAG
 from ..jit import kernel
 from ..stream.items import Stop
-
-#: What the blends leave of the tolerance (mm) at least: the servo samples on a curve may sag
-#: from it by up to SERVO_SAG (the path speed is capped to that), plus 10 nm for the rounding
-#: of the output. ``tolerance_margin`` adds what the written positions' chords take.
-TOLERANCE_MARGIN = SERVO_SAG + 1e-5
-
-
-def tolerance_margin(machine=None) -> float:
-    """What the blends leave of the tolerance (mm) on ``machine``: ``TOLERANCE_MARGIN``, plus
-    |amax| T^2 / 8 (|amax| the norm of the axis limits, T the servo period): a motion whose
-    acceleration is at most A leaves the chord between two positions written T apart by at
-    most A T^2 / 8, so the polyline of the written positions stays in the band too."""
-    if machine is None:
-        return TOLERANCE_MARGIN
-    accel = pm.norm(machine.amax)
-    return TOLERANCE_MARGIN + accel * (machine.servo_period * machine.servo_period) / 8.0
+from .budget import ToleranceBudget, as_budget
 #: Turns (rad) below this are smooth joins, left alone: a blend there would deviate by less
 #: than 1e-6 of its half-length (a nanometre on a millimetre).
 MIN_TURN = 1e-6
 
 
-def _exact_is_faster(budget: float, theta: float) -> bool:
+def _exact_is_faster(budget: float, theta: float, corner_tol: float) -> bool:
     """Whether a corner is better passed exact (within CORNER_TOL, as without a tolerance)
     than by a blend that may take ``budget`` (mm) of the tolerance: where the budget is at
     most CORNER_TOL, the exact corner's own allowance (a tolerance of 1 um left a blend of
     0.19 um: the thesis corner took 89.12 ms rounded against 88.92 ms exact, a router corner
     414 ms against 404). ``theta`` (rad), the turn, does not enter yet: sharper turns gain
     from the exact corner over wider budgets when alone, and lose in dense CAM paths."""
-    return budget <= CORNER_TOL
+    return budget <= corner_tol
 
 
 def corner_radius(tolerance: float, theta: float) -> float:
@@ -125,8 +109,20 @@ class CornerReport:
         self.max_total = 0.0          # mm: band move of the corner's vertex + its blend's
         self.max_total_allowed = 0.0  # mm: the tolerance there before the band took its share
 
+    def note(self, pending, tol, deviation):
+        """Count a blend of ``deviation`` (mm) at a corner of tolerance ``tol`` (mm) after the
+        move ``pending`` (whose band move, if any, adds to it)."""
+        self.rounded += 1
+        self.max_deviation = max(self.max_deviation, deviation)
+        self.max_allowed = max(self.max_allowed, tol)
+        moved = getattr(pending, "band_moved", 0.0)
+        if moved + deviation > self.max_total:
+            allowed = getattr(pending, "band_tol", None)
+            self.max_total = moved + deviation
+            self.max_total_allowed = tol if allowed is None else allowed
 
-def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLERANCE_MARGIN):
+
+def _round_corners(items, plan: ToleranceBudget, report, shape, half_length):
     """Yield ``items`` (segments and Stops) with every roundable corner (see ``_roundable``)
     replaced by leg, blend, leg. Between two straight XY moves ``shape(corner, t_in, t_out,
     theta, budget, reach, feed, line)`` returns (distance of the tangent points from the
@@ -134,15 +130,17 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
     see ``_line_blend``), with ``budget`` the usable tolerance and ``reach`` how far along
     each leg the blend may go (mm); elsewhere a parabola of half-length
     ``half_length(budget, theta, n_axes)`` (mm), shortened to fit the band.
-    ``margin`` (mm) is what the blends leave of each tolerance (``tolerance_margin``)."""
+    ``plan`` is the tolerance budget: its tolerance applies where a segment has none, and
+    each blend leaves its ``margin`` (mm) of the tolerance."""
     report = report if report is not None else CornerReport()
     pending = None                     # the last move, possibly shortened at its start
     items = iter(items)
     ahead = next(items, None)
     while ahead is not None:
         item, ahead = ahead, next(items, None)
-        corner_at = None if pending is None else _roundable(pending, item, tolerance_mm)
-        if corner_at is not None and _exact_is_faster(corner_at[0] - margin, corner_at[1]):
+        corner_at = None if pending is None else _roundable(pending, item, plan.tolerance)
+        if corner_at is not None and _exact_is_faster(corner_at[0] - plan.margin,
+                                                      corner_at[1], plan.corner):
             corner_at = None     # a blend no wider than the exact corner's own: pass it exact
         if corner_at is None:
             if pending is not None:
@@ -153,22 +151,12 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
             else:
                 pending = item
             continue
-        tol, theta, t_in, t_out = corner_at
         # The incoming move is ours up to its (possibly trimmed) start; the outgoing one
         # only half, unless no corner at its end will be rounded.
-        rounds_next = _roundable(item, ahead, tolerance_mm) is not None
+        rounds_next = _roundable(item, ahead, plan.tolerance) is not None
         reach = (pending.length, 0.5 * item.length if rounds_next else item.length)
-        budget = tol - margin
-        feed = min(pending.feed, item.feed)
-        if isinstance(pending, Line) and isinstance(item, Line):
-            if shape is None or shape is _arc_shape and not (_in_plane_line(pending) and
-                                                             _in_plane_line(item)):
-                shape = _parabola_of(half_length)    # (a parabola shape stays one)
-            d_in, d_out, blend, deviation = _line_blend(shape, pending.end, corner_at, budget,
-                                                        reach, feed, item.line)
-        else:
-            d_in, d_out, blend, deviation = _curve_blend(
-                pending, item, half_length(budget, theta, len(t_in)), budget, reach, feed)
+        shape, (d_in, d_out, blend, deviation) = _blend(
+            pending, item, corner_at, corner_at[0] - plan.margin, reach, shape, half_length)
         before, after = _trim(pending, 0.0, pending.length - d_in), \
             _trim(item, d_out, item.length)
         if before is not None:
@@ -176,17 +164,28 @@ def _round_corners(items, tolerance_mm, report, shape, half_length, margin=TOLER
         blend.blend = item.blend
         blend.jerk = pending.jerk and item.jerk      # jerk-limited only if both legs are
         yield blend
-        report.rounded += 1
-        report.max_deviation = max(report.max_deviation, deviation)
-        report.max_allowed = max(report.max_allowed, tol)
-        moved = getattr(pending, "band_moved", 0.0)
-        if moved + deviation > report.max_total:
-            allowed = getattr(pending, "band_tol", None)
-            report.max_total = moved + deviation
-            report.max_total_allowed = tol if allowed is None else allowed
+        report.note(pending, corner_at[0], deviation)
         pending = after
     if pending is not None:
         yield pending
+
+
+def _blend(pending, item, corner_at, budget, reach, shape, half_length):
+    """(the shape, (d_in, d_out, blend, deviation)) of the corner ``corner_at`` between the
+    moves ``pending`` and ``item`` that may take ``budget`` (mm) of the tolerance and reach
+    ``reach`` (mm) along each leg: ``shape``'s blend between two straight moves (a parabola's
+    where the arc would leave the plane; the shape returned is the one used, and stays one),
+    else the parabola of ``half_length``."""
+    theta, t_in = corner_at[1], corner_at[2]
+    feed = min(pending.feed, item.feed)
+    if isinstance(pending, Line) and isinstance(item, Line):
+        if shape is None or shape is _arc_shape and not (_in_plane_line(pending) and
+                                                         _in_plane_line(item)):
+            shape = _parabola_of(half_length)    # (a parabola shape stays one)
+        return shape, _line_blend(shape, pending.end, corner_at, budget, reach, feed,
+                                  item.line)
+    return shape, _curve_blend(pending, item, half_length(budget, theta, len(t_in)), budget,
+                               reach, feed)
 
 
 def _line_blend(shape, corner, corner_at, budget, reach, feed, line):
@@ -456,26 +455,23 @@ def adaptive_half(budget, theta, n_axes):
     return budget / parabola_deviation(1.0, theta)
 
 
-def blend_corners(items, tolerance_mm: float = 0.0, report: CornerReport | None = None,
-                  machine=None):
+def blend_corners(items, budget: ToleranceBudget | float = 0.0,
+                  report: CornerReport | None = None):
     """Corners rounded by tangent arcs within the tolerance in force (a segment's ``blend``:
-    G64 P, 0 in G61; otherwise ``tolerance_mm``), thesis 5.3; corners that are not between
-    two straight XY moves get the adaptive parabola. With ``machine`` the blends leave
-    ``tolerance_margin(machine)`` of the tolerance, else ``TOLERANCE_MARGIN``."""
-    return _round_corners(items, tolerance_mm, report, _arc_shape, adaptive_half,
-                          tolerance_margin(machine))
+    G64 P, 0 in G61; otherwise the ``budget``'s tolerance, or ``budget`` mm), thesis 5.3;
+    corners that are not between two straight XY moves get the adaptive parabola. The blends
+    leave the budget's ``margin`` of the tolerance."""
+    return _round_corners(items, as_budget(budget), report, _arc_shape, adaptive_half)
 
 
-def average_corners(items, tolerance_mm=0.0, report=None, machine=None):
+def average_corners(items, budget=0.0, report=None):
     """Every corner blended by the thesis's running average (``average_half``)."""
-    return _round_corners(items, tolerance_mm, report, None, average_half,
-                          tolerance_margin(machine))
+    return _round_corners(items, as_budget(budget), report, None, average_half)
 
 
-def adaptive_corners(items, tolerance_mm=0.0, report=None, machine=None):
+def adaptive_corners(items, budget=0.0, report=None):
     """Every corner blended by the running average of ``adaptive_half``."""
-    return _round_corners(items, tolerance_mm, report, None, adaptive_half,
-                          tolerance_margin(machine))
+    return _round_corners(items, as_budget(budget), report, None, adaptive_half)
 
 
 #: Smoothers by name (``--smoother``); the first is the default.

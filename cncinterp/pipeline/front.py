@@ -6,12 +6,15 @@ in a second one.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from ..path.budget import ToleranceBudget
 from ..program.bounds import feed_refusal
+from ..stream.errors import GCodeError
 from ..stream.segments import Segment
 from .stages import nominal_records, stage1_outputs
-from ..stream.errors import GCodeError
 
 
 def _overridden(items, exact, feed_scale):
@@ -31,28 +34,30 @@ def _overridden(items, exact, feed_scale):
         yield item
 
 
-def _band_and_corners(items, machine, tolerance, smoother, band, corners, exact, feed_scale,
+def _band_and_corners(items, machine, budget, smoother, band, corners, exact, feed_scale,
                       jerk=None):
     """The interpreter's items with the overrides applied, then the band stage and the
-    corner smoother (band.py, smooth.py), reporting into ``band`` and ``corners``. With a
+    corner smoother (band.py, smooth.py) within the tolerance ``budget``
+    (path.budget.ToleranceBudget), reporting into ``band`` and ``corners``. With a
     ``jerk.JerkShape`` the two get the tolerances' base share and its rests and caps follow."""
-    from ..stream.axes import exact_other_axes
     from ..path.band import fit_band
+    from ..stream.axes import exact_other_axes
 
-    items = exact_other_axes(_overridden(items, exact, feed_scale), machine, tolerance)
+    items = exact_other_axes(_overridden(items, exact, feed_scale), machine, budget.tolerance)
     if jerk is not None:
-        items, tolerance = jerk.shrink(items), jerk.base_tolerance(tolerance)
+        items = jerk.shrink(items)
+        budget = replace(budget, tolerance=jerk.base_tolerance(budget.tolerance))
     xyz = [k for k, a in enumerate(machine.axes) if a in "xyz"]     # mm/s^2, not deg/s^2
-    items = fit_band(items, tolerance, band, amax=float(np.min(machine.amax[xyz])))
-    items = smoother(items, tolerance, corners, machine=machine)
-    return items if jerk is None else jerk.items(items, tolerance)
+    items = fit_band(items, budget, band, amax=float(np.min(machine.amax[xyz])))
+    items = smoother(items, budget, corners)
+    return items if jerk is None else jerk.items(items, budget.tolerance)
 
 
 def jerk_shape(machine, options):
-    """The jerk.JerkShape of ``machine`` unless ``options["jerk"]`` is False (--no-jerk)."""
+    """The jerk.JerkShape of ``machine`` unless ``options.jerk`` is False (--no-jerk)."""
     from ..timing.jerk import JerkShape
 
-    return JerkShape.of(machine) if options.get("jerk", True) else None
+    return JerkShape.of(machine) if options.jerk else None
 
 
 class Front:
@@ -61,9 +66,9 @@ class Front:
     ``records()`` yields the records, ``outputs()`` Stage1's outputs of them (for
     ServoStages); ``reports()`` then gives what the summary takes from the front.
     ``program_side`` (a timeloss.TimeLoss or ProgramEvents) sees the lines and the segments
-    on their way; ``options`` are plan_program's keywords of the front."""
+    on their way; ``options`` are the plan's options.PlanOptions."""
 
-    def __init__(self, lines, machine, program_side, options: dict):
+    def __init__(self, lines, machine, program_side, options):
         self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
         self.outside = None                # machine_times.OutsideMotion with a [times] table
 
@@ -77,18 +82,19 @@ class Front:
         params = Parameters()              # the interpreter keeps #5420... current in it
         self.interp = Interpreter(self.machine, params)
         self.corners, self.band = CornerReport(), BandReport()
-        source = self.side.lines(expand(self.lines, params, o["program_dir"],
-                                        o["subroutine_path"], o["block_delete"]))
+        source = self.side.lines(expand(self.lines, params, o.program_dir,
+                                        list(o.subroutine_path), o.block_delete))
         program = self.interp.run(source, expanded=True)
         if self.machine.times is not None:
             from ..machine.times import OutsideMotion
             self.outside = OutsideMotion(self.machine.times)
             program = self.outside.wrap(program, self.interp)
+        budget = ToleranceBudget.of(self.machine, 0.0 if o.exact else o.tolerance,
+                                    o.corner_tol)
         shaped = _band_and_corners(
-            program, self.machine,
-            0.0 if o["exact"] else o["tolerance"], SMOOTHERS[o["smoother"]], self.band,
-            self.corners, o["exact"], o["feed_override"], jerk_shape(self.machine, o))
-        yield from nominal_records(self.side.watch(shaped), self.machine, o["corner_tol"])
+            program, self.machine, budget, SMOOTHERS[o.smoother], self.band,
+            self.corners, o.exact, o.feed_override, jerk_shape(self.machine, o))
+        yield from nominal_records(self.side.watch(shaped), self.machine, budget)
 
     def outputs(self):
         yield from stage1_outputs(self.records(), self.machine)

@@ -63,7 +63,7 @@ class ForkedFront:
     """front.Front run in a child process (see the module docstring); ``timeloss`` gets
     the program side's events."""
 
-    def __init__(self, lines, machine, timeloss, options: dict, poll=None):
+    def __init__(self, lines, machine, timeloss, options, poll=None):
         from ..jit import load_numba
 
         load_numba()                       # once, here: the child inherits it
@@ -289,12 +289,11 @@ class _Sender:
         return dataclasses.replace(rec, segment=None), pairs
 
 
-#: What a segment keeps for the front's stages, recomputed where asked for: interpolate's
-#: _path_speed and _end_caps (each with the Machine they were made for), Line's unit
-#: direction, Parabola's end tangents and curvature table. The back asks for none of them
-#: (resample reads points and curvature), so they stay behind.
-_CACHES = frozenset({"_path_speed", "_end_caps", "_unit", "_end_tangents", "_k_s", "_k_apex",
-                     "_k_tab"})
+#: What a segment keeps of its own, recomputed where asked for: Line's unit direction,
+#: Parabola's end tangents and curvature table. The back asks for none of them (resample
+#: reads points and curvature), so they stay behind. (The interpolator's speed caps are not
+#: on the segments: timing/caps.SpeedCaps keeps them.)
+_CACHES = frozenset({"_unit", "_end_tangents", "_k_s", "_k_apex", "_k_tab"})
 _FLOAT = np.dtype(np.float64)
 
 

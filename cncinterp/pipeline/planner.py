@@ -18,38 +18,29 @@ import numpy as np
 
 from .envelope import Envelope
 from .front import Front, jerk_shape
-from ..timing.interpolate import CORNER_TOL
+from .options import PlanOptions
 from ..timing.jerk import PAD
 from .stages import PlanStats, ServoStages, servo_ticks
 
 
-def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
-                 tolerance: float = 0.0, smoother: str = "adaptive", sink=None, observer=None,
-                 timeloss=None, program_dir=None, subroutine_path=(),
-                 block_delete=False, exact=False, feed_override=1.0,
-                 time_only=False, processes: int = 1, poll=None,
-                 text_thread: bool = True, progress=None, jerk: bool = True) -> dict:
+def plan_program(lines, machine, stream, options: PlanOptions | None = None, *, sink=None,
+                 observer=None, timeloss=None, time_only=False, progress=None,
+                 **choices) -> dict:
     """Parse ``lines`` ((number, text) pairs), plan, write the trajectory CSV to the binary
-    ``stream`` (None: figures only) and return the summary dict. ``tolerance`` (mm) applies
-    where the program sets none (G64 P wins, G61 is 0); ``smoother`` names the chapter-5
-    method; ``sink(positions)`` and ``observer(positions, lines)`` see each written chunk (mm;
-    the sink also the one row of a program without motion);
-    ``timeloss`` (default a new ``timeloss.TimeLoss``) splits the cycle time ("time_lost").
-    The lines first go through ``macro.expand`` (``name.ngc`` subroutines in ``program_dir``
-    and ``subroutine_path``; ``block_delete`` skips '/' lines); ``exact`` ignores G64 P/Q,
-    ``feed_override`` scales the feeds. ``processes=2`` runs the Front in a second process
-    (front_process.py, Linux: the same output, on two cores). ``poll()`` is called
-    between chunks (each of at most some CHUNK increments, also inside a long move), in
-    the front's process too: the CLI raises a signal noted there; ``progress(seconds)``
-    then gets the motion time planned so far (s).  ``text_thread``: the CSV
-    text is formatted and written by a thread of its own where it can be (output.rows.
-    RowStream; the CLI turns it off on a busy machine). ``jerk`` False plans without the
-    axes' jmax (--no-jerk). Raises gcode.GCodeError."""
+    ``stream`` (None: figures only) and return the summary dict. ``options`` (a
+    options.PlanOptions; fields of it may also be given by name, ``tolerance=0.02``) say
+    how: the tolerance (mm) where the program sets none (G64 P wins, G61 is 0), the
+    smoother, the macro layer's folders, the overrides, one or two processes, the CSV
+    thread, ``poll()`` (called between chunks, in the front's process too: the CLI raises a
+    signal noted there) and the jerk limits. ``sink(positions)`` and ``observer(positions,
+    lines)`` see each written chunk (mm; the sink also the one row of a program without
+    motion); ``timeloss`` (default a new ``timeloss.TimeLoss``) splits the cycle time
+    ("time_lost"); ``progress(seconds)`` gets the motion time planned so far (s);
+    ``time_only`` plans the figures without writing a tick. Raises errors.GCodeError."""
     if time_only and (stream, sink, observer) != (None, None, None):
         raise ValueError("a time-only plan writes no samples: stream, sink and observer are None")
-    chunks = plan_chunks(lines, machine, stream, corner_tol, tolerance, smoother, timeloss,
-                         program_dir, subroutine_path, block_delete, exact, feed_override,
-                         time_only, processes, poll, text_thread, progress, jerk)
+    chunks = plan_chunks(lines, machine, stream, options, timeloss=timeloss,
+                         time_only=time_only, progress=progress, **choices)
     with closing(chunks):                  # an error of sink or observer stops the plan
         while True:
             try:
@@ -62,70 +53,87 @@ def plan_program(lines, machine, stream, corner_tol: float = CORNER_TOL,
                 observer(written, line)
 
 
-def plan_chunks(lines, machine, stream, corner_tol: float = CORNER_TOL,
-                tolerance: float = 0.0, smoother: str = "adaptive", timeloss=None,
-                program_dir=None, subroutine_path=(), block_delete=False, exact=False,
-                feed_override=1.0, time_only=False, processes: int = 1, poll=None,
-                text_thread: bool = True, progress=None, jerk: bool = True):
+def plan_chunks(lines, machine, stream, options: PlanOptions | None = None, *, timeloss=None,
+                time_only=False, progress=None, **choices):
     """``plan_program`` as a generator: yields ``(written, line, moving)`` after each chunk
     is written (``written`` (m, d) mm as the CSV has them, ``line`` (m,), ``moving`` False
     only for the one row of a program without motion) and returns the summary dict
     (``StopIteration.value``). Closing it early stops the plan: the front's process ends and
-    the rows not yet written are dropped. The keywords are plan_program's."""
+    the rows not yet written are dropped. The arguments are plan_program's."""
     from ..output import TrajectoryWriter
     from ..path.smooth import SMOOTHERS
     from ..timing.timeloss import TimeLoss
 
-    if smoother not in SMOOTHERS:
-        raise ValueError(f"unknown smoother {smoother!r}; choose one of {', '.join(SMOOTHERS)}")
-    writer = TrajectoryWriter(stream, machine, threaded=text_thread)
+    o = (options or PlanOptions()).with_choices(**choices)
+    if o.smoother not in SMOOTHERS:
+        raise ValueError(f"unknown smoother {o.smoother!r}; choose one of {', '.join(SMOOTHERS)}")
+    writer = TrajectoryWriter(stream, machine, threaded=o.text_thread)
     envelope, stats = Envelope.of(machine), PlanStats()
     tl = timeloss if timeloss is not None else TimeLoss(machine)
-    options = {"tolerance": tolerance, "smoother": smoother, "corner_tol": corner_tol,
-               "program_dir": program_dir, "subroutine_path": subroutine_path,
-               "block_delete": block_delete, "exact": exact, "feed_override": feed_override,
-               "jerk": jerk}
-    shape = jerk_shape(machine, options)
+    shape = jerk_shape(machine, o)
     writer.padding = 0 if shape is None else PAD
-    if processes > 1:
+    if o.processes > 1:
         from .front_process import ForkedFront
-        front = ForkedFront(lines, machine, tl, options, poll)
+        front = ForkedFront(lines, machine, tl, o, o.poll)
     else:
-        front = Front(lines, machine, tl, options)
+        front = Front(lines, machine, tl, o)
+    run = _Run(machine, writer, stats, tl, envelope, o.poll, progress)
     try:
         try:
-            knots_only = time_only and shape is None   # jerk.JerkFilter needs the ticks
-            if knots_only:
-                _time_only(front.outputs(), machine, stats, writer, tl, envelope, poll, progress)
-            for pos, line in () if knots_only else servo_ticks(front.outputs(), machine, stats,
-                                                            envelope, shape):
-                if poll is not None:
-                    poll()
-                if progress is not None:
-                    progress(writer.j * machine.servo_period)
-                if writer.j == 0 and writer.padding:      # rest ticks before the start
-                    yield _pad(writer, pos[0], line[0])
-                written = writer.write(pos, line)
-                tl.add(written, line)
-                yield written, line, True
-            if writer.padding and writer.j:                # and after the end
-                yield _pad(writer, written[-1], line[-1])
+            yield from run.ticks(front, shape, time_only and shape is None)
         finally:
             front.close()
+        warnings = list(machine.notes)
         if not writer.j:
             yield _no_motion(writer, machine), np.zeros(1, np.int64), False
-            warnings = list(machine.notes) + [NO_MOTION]
-        else:
-            warnings = list(machine.notes)
+            warnings.append(NO_MOTION)
     except BaseException:
         writer.close(abandon=True)          # the rows not written yet are dropped
         raise
     writer.close()
-    rep = front.reports()
+    return _summary(writer, machine, front.reports(), stats, tl, o, warnings, time_only, shape)
+
+
+class _Run:
+    """What one plan writes through: the writer, the figures, the polls."""
+
+    def __init__(self, machine, writer, stats, tl, envelope, poll, progress):
+        self.machine, self.writer, self.stats, self.tl = machine, writer, stats, tl
+        self.envelope, self.poll, self.progress = envelope, poll, progress
+
+    def ticks(self, front, shape, knots_only):
+        """Yield ``(written, line, True)`` per chunk of ``front``'s servo ticks (through
+        ``shape``, a jerk.JerkShape or None), the jerk limit's rest rows around them; with
+        ``knots_only`` plan the figures alone (``_time_only``; jerk.JerkFilter needs the
+        ticks, so a jerk-limited time-only plan computes them)."""
+        writer, tl = self.writer, self.tl
+        if knots_only:
+            _time_only(front.outputs(), self.machine, self.stats, writer, tl, self.envelope,
+                       self.poll, self.progress)
+            return
+        written = None
+        for pos, line in servo_ticks(front.outputs(), self.machine, self.stats,
+                                     self.envelope, shape):
+            if self.poll is not None:
+                self.poll()
+            if self.progress is not None:
+                self.progress(writer.j * self.machine.servo_period)
+            if writer.j == 0 and writer.padding:      # rest ticks before the start
+                yield _pad(writer, pos[0], line[0])
+            written = writer.write(pos, line)
+            tl.add(written, line)
+            yield written, line, True
+        if writer.padding and writer.j:                # and after the end
+            yield _pad(writer, written[-1], line[-1])
+
+
+def _summary(writer, machine, rep, stats, tl, o, warnings, time_only, shape) -> dict:
+    """The plan's summary dict (``cncinterp plan --summary``) from the writer's figures and
+    the front's reports ``rep``."""
     return writer.summary(
         warnings=warnings, stops=stats.stops, events=rep["events"],
-        exact_corner_tolerance_mm=corner_tol, program_path_tolerance_mm=rep["path_tolerance"],
-        smoother=smoother, tolerance_default_mm=tolerance,
+        exact_corner_tolerance_mm=o.corner_tol, program_path_tolerance_mm=rep["path_tolerance"],
+        smoother=o.smoother, tolerance_default_mm=o.tolerance,
         **_stage_figures(rep["corners"], rep["band"], stats), time_lost=tl.summary(),
         **({"time_only": True} if time_only else {}),
         **({"jerk_limited": shape is not None,

@@ -10,10 +10,9 @@ Kept apart from api.py, whose result dataclasses the commands do not need to bui
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from ..machine import config
 from ..machine.config import Machine
+from .options import PlanOptions
 
 
 def load_machine(machine=None, preset: str | None = None) -> Machine:
@@ -29,44 +28,6 @@ def load_machine(machine=None, preset: str | None = None) -> Machine:
     return config.preset(config.DEFAULT_PRESET if preset is None else preset)
 
 
-@dataclass(frozen=True)
-class PlanOptions:
-    """How a program is planned (``cncinterp plan``'s options).
-
-    tolerance        corner tolerance (mm) where the program sets none with G64 P
-    smoother         how corners use the tolerance (smooth.SMOOTHERS' names)
-    exact            ignore G64 P/Q: no corner is rounded
-    feed_override    scale of every feed move's F (1.0 = 100 %; rapids keep their speed)
-    block_delete     skip lines that start with '/'
-    subroutine_path  folders searched for NAME.ngc after ``program_dir``
-    program_dir      the program's own folder (None for stdin or lines)
-    processes        1, or 2 to plan in two processes (Linux; the same output)
-    text_thread      format the CSV text in a thread of its own where that helps
-    poll             called between chunks, in both processes (the CLI raises signals there)
-    jerk             plan within the axes' jmax (False: --no-jerk, for comparison)
-    """
-
-    tolerance: float = 0.0
-    smoother: str = "adaptive"
-    exact: bool = False
-    feed_override: float = 1.0
-    block_delete: bool = False
-    subroutine_path: tuple = ()
-    program_dir: str | None = None
-    processes: int = 1
-    text_thread: bool = True
-    poll: object = None
-    jerk: bool = True
-
-    def keywords(self) -> dict:
-        """The keywords of planner.plan_program and planner.plan_chunks."""
-        return {"tolerance": self.tolerance, "smoother": self.smoother, "exact": self.exact,
-                "feed_override": self.feed_override, "block_delete": self.block_delete,
-                "subroutine_path": list(self.subroutine_path),
-                "program_dir": self.program_dir, "processes": self.processes,
-                "text_thread": self.text_thread, "poll": self.poll, "jerk": self.jerk}
-
-
 def run_plan(lines, machine: Machine, stream, options: PlanOptions, *, sink=None,
              time_only: bool = False, progress=None) -> dict:
     """Plan ``lines`` ((number, text) pairs) on ``machine``: the trajectory CSV to the binary
@@ -76,8 +37,8 @@ def run_plan(lines, machine: Machine, stream, options: PlanOptions, *, sink=None
     GCodeError."""
     from .planner import plan_program
 
-    return plan_program(lines, machine, stream, sink=sink, time_only=time_only,
-                        progress=progress, **options.keywords())
+    return plan_program(lines, machine, stream, options, sink=sink, time_only=time_only,
+                        progress=progress)
 
 
 def controller_and_plant(machine: Machine, controller: str):

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..timing.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
 from ..timing.feedrate import FeedrateStage, ramp_widths
-from ..timing.interpolate import CORNER_TOL, NominalInterpolator
+from ..timing.interpolate import NominalInterpolator
 from ..timing.kinds import RAMP
 from ..stream.items import LeadHold
 from ..output import position_decimals
@@ -333,11 +333,12 @@ class KnotSpans(Record):
                    np.array([max(duration, 0.0)]))
 
 
-def nominal_records(items, machine, corner_tol: float = CORNER_TOL):
-    """The nominal interpolator over ``items`` (geometry ``Segment`` objects and
-    ``motion_types.Stop`` markers, in program order): its records (records.Increments,
-    motion_types.LeadHold) in order, for Stage1.push."""
-    interp = NominalInterpolator(machine, corner_tol)
+def nominal_records(items, machine, budget=None):
+    """The nominal interpolator over ``items`` (the stream's segments and ``items.Stop``
+    markers, in program order) within the tolerance ``budget`` (path.budget.ToleranceBudget;
+    None: the machine's exact one): its records (records.Increments, items.LeadHold) in
+    order, for Stage1.push."""
+    interp = NominalInterpolator(machine, budget)
     for item in items:
         rec = interp.push(item)
         if rec is not None:
@@ -349,14 +350,14 @@ def nominal_records(items, machine, corner_tol: float = CORNER_TOL):
         yield rec
 
 
-def plan_positions(items, machine, corner_tol: float = CORNER_TOL, stats: PlanStats | None = None):
+def plan_positions(items, machine, budget=None, stats: PlanStats | None = None):
     """Yield (pos (m, d) mm, line (m,)) for consecutive servo ticks, t = j * servo_period.
 
-    ``items`` yields geometry ``Segment`` objects and ``motion_types.Stop`` markers in program
+    ``items`` yields the stream's segments and ``items.Stop`` markers in program
     order. The first tick is the program's start position, the last its end position, both at
     rest.
     """
-    records = nominal_records(items, machine, corner_tol)
+    records = nominal_records(items, machine, budget)
     yield from servo_ticks(stage1_outputs(records, machine), machine, stats)
 
 

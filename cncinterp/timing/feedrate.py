@@ -567,7 +567,8 @@ class FeedrateStage:
 
     def __init__(self, velocity, knot, window_mm, kind=None, rest_before_first=True):
         self.velocity = tuple(velocity)
-        self.inv_amax = knot.inv_amax
+        self.knot = knot
+        self.inv_amax, self._reach_scale = knot.kernel_params()
         self.window_mm = float(window_mm)
         self.kind = kind
         self._buf = None
@@ -597,9 +598,8 @@ class FeedrateStage:
         starts[1:] = rest_after[:-1]
         self._rest_pending = bool(rest_after[-1])
         if starts.any():
-            q = np.max(np.abs(rec.dx[starts]) * self.inv_amax, axis=1)
             scale = np.where(np.isin(np.asarray(kind)[starts], THESIS_KINDS), 2.0, 1.0)  # q_scale
-            dt[starts] = np.maximum(dt[starts], np.sqrt(scale * q))
+            dt[starts] = np.maximum(dt[starts], self.knot.rest_start(rec.dx[starts], scale))
 
     def finish(self) -> Timed | None:
         if self._buf is None:
@@ -611,7 +611,7 @@ class FeedrateStage:
         dx = np.ascontiguousarray(b.inc.dx, float)
         self._processed, over, cut = _optimize_window(
             dx, b.dt, b.inc.rest_after, b.kind, self.inv_amax, self._guard, self._processed,
-            b.length, b.dt_start, self.window_mm, self.inv_amax.max(), final)
+            b.length, b.dt_start, self.window_mm, self._reach_scale, final)
         self.overflow += over
         n = len(b)
         lo = self._guard

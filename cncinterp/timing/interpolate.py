@@ -9,7 +9,7 @@ One increment per servo period at the programmed feed (length feed * servo_perio
 arc length carried across segment boundaries (the increments that meet at a boundary add up
 to one nominal increment) and every segment end a knot, so segment ends are hit exactly and
 the knots never drift. Increments are shortened where the chord of a curved segment would
-leave the path by more than ``CHORD_TOL``.
+leave the path by more than the tolerance budget's ``chord`` (path/budget.py).
 
 At a junction where the path turns (a G1 discontinuity), the knot at the corner is flanked by
 two knots at distance ``l_c`` on each leg. The output blends the corner with a parabola: the
@@ -18,7 +18,7 @@ of each left to the ramps at their outer ends (EDGE_IN, EDGE_OUT; s is feedrate.
 or CURVED_EDGE_SHARE next to a curve), so little of a flank is crossed at a constant speed.
 The blend's distance from the corner is at most (2 - s) sin(theta/2) l_c / 4 (theta the turn
 angle), so l_c = 4 CORNER_TOL / ((2 - s) sin(theta/2)) keeps every programmed corner within
-``CORNER_TOL``; l_c is shortened further to what the corner speed needs, and to half of each
+``CORNER_TOL`` (the budget's ``corner``; timing/caps.py computes l_c and the speed caps); l_c is shortened further to what the corner speed needs, and to half of each
 leg. Those flanking increments are marked ``exact``: later stages keep them as they are.
 
 The fields of the increments (units and shapes) are those of records.Increments; each
@@ -32,27 +32,17 @@ import math
 
 import numpy as np
 
-from .. import portable_math as pm
-from ..stream.axes import AxisLayout
-from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
-from ..stream.segments import Arc, Segment, turn_angle
-from ..path.parabola import Parabola, Trimmed
 from ..jit import kernel
-from .knots import LongSegment
-from .kinds import CURVED, EDGE, HALF_NEXT, HALF_PREV, MEAN, WIDE
+from ..path.budget import ToleranceBudget
+from ..path.parabola import Parabola
+from ..stream.axes import AxisLayout
 from ..stream.items import LeadHold, Stop
+from ..stream.segments import Segment
+from .caps import SpeedCaps, accel_along
+from .kinds import CURVED, EDGE, HALF_NEXT, HALF_PREV, MEAN, WIDE
+from .knots import LongSegment
 from .records import Increments
 
-#: Largest distance (mm) from the programmed path allowed for a chord between knots.
-CHORD_TOL = 5e-5
-#: Largest distance (mm) from a programmed corner that the exact-mode corner blend may take.
-CORNER_TOL = 5e-4
-#: Largest sag (mm) of the chord a servo period spans on a curve (path speed is capped to it).
-SERVO_SAG = 8e-4
-#: The same for the samples on an exact-mode corner's blend (which itself takes CORNER_TOL).
-CORNER_SAG = 4e-4
-#: Turns smaller than this (rad) are treated as smooth joins.
-SMOOTH_TURN = 1e-7
 CHUNK = 8192
 #: A segment with more regular knots than this is handed on in pieces of about CHUNK knots
 #: as they are asked for (knots.LongSegment), not all at once: memory stays bounded
@@ -70,165 +60,6 @@ SLOW_JOIN = 0.1
 #: the join, and the ramp into the capped stretch reaches half a step into it: 2.5 periods
 #: leave more than one at the lower feed (docs/pending-feed.md gives the bound).
 RUN_IN = 2.5
-
-
-def _base_speed(seg: Segment, machine) -> float:
-    """The feed (mm/s), or for G0 the fastest speed the rapid limits allow."""
-    if not seg.rapid:
-        return seg.feed
-    t = np.abs(seg.tangent(0.0))
-    with np.errstate(divide="ignore"):
-        limits = np.where(t > 1e-12, machine.rapid / np.maximum(t, 1e-300), np.inf)
-    return float(np.min(limits))
-
-
-def _path_speed(seg: Segment, machine) -> float:
-    """Nominal path speed (mm/s): ``_base_speed``, capped on a curved segment so that a servo
-    period's chord sags by at most ``SERVO_SAG`` where the segment is most curved; kept on
-    ``seg`` for ``machine``."""
-    cached = seg.__dict__.get("_path_speed")
-    if cached is not None and cached[0] is machine:
-        return cached[1]
-    speed = _base_speed(seg, machine)
-    if seg.curvature > 0:
-        circle = isinstance(seg.base if isinstance(seg, Trimmed) else seg, Arc)
-        speed = min(speed, sag_speed(seg.curvature, machine.servo_period, circle=circle))
-    seg._path_speed = (machine, speed)
-    return speed
-
-
-def _local_caps(seg: Segment, machine, s0, s1) -> np.ndarray:
-    """Path speed caps (mm/s) over the spans [s0, s1] of ``seg`` (mm; arrays): on a blend
-    (geometry.Parabola, whose curvature is known along it) the sag cap of the largest
-    curvature within one servo period's chord of the span, elsewhere ``_path_speed``. A
-    chord near a knot then runs at no more than the caps on both sides allow, each of which
-    covers it."""
-    speed = _path_speed(seg, machine)
-    if not isinstance(seg, Parabola):
-        return np.full(np.size(s0), speed)
-    base = _base_speed(seg, machine)
-    if speed >= base:
-        return np.full(np.size(s0), speed)     # the apex's cap already allows the feed
-    s0, s1 = np.atleast_1d(s0), np.atleast_1d(s1)
-    period = machine.servo_period
-
-    def cap(speed):
-        """The sag cap over each span widened by the chord ``speed`` T (mm/s)."""
-        reach = speed * period
-        kappa = seg.curvature_between(np.maximum(s0 - reach, 0.0),
-                                      np.minimum(s1 + reach, seg.length))
-        return np.minimum(sag_speed(np.maximum(kappa, 1e-300), period), base)
-    # A speed c is safe where c <= cap(c): the chords it makes stay on the spans it covers.
-    # cap() falls as the speed rises, so the safe speeds are those below its fixed point;
-    # cap(base) is one, and bisection towards cap(cap(base)) finds a higher one.
-    lo = cap(base)
-    hi = np.maximum(cap(lo), lo)
-    for _ in range(SAG_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        safe = mid <= cap(mid)
-        lo, hi = np.where(safe, mid, lo), np.where(safe, hi, mid)
-    return lo
-
-
-def _end_caps(seg: Segment, machine) -> tuple:
-    """Path speed caps (mm/s) at the start and the end of ``seg`` (``_local_caps``), and the
-    curvatures (1/mm) there (a curve's bound, a blend's own); kept on ``seg`` for ``machine``."""
-    cached = getattr(seg, "_end_caps", None)
-    if cached is not None and cached[0] is machine:
-        return cached[1]
-    speed = _path_speed(seg, machine)
-    if isinstance(seg, Parabola):
-        if speed < _base_speed(seg, machine):
-            ends = np.array([0.0, seg.length])
-            caps = _local_caps(seg, machine, ends, ends)
-        else:
-            caps = (speed, speed)      # _local_caps' where the apex's cap allows the feed
-        kappa = seg.end_curvatures()
-    else:
-        caps = (speed, speed)
-        kappa = (seg.curvature, seg.curvature)
-    figures = (float(caps[0]), float(caps[1]), float(kappa[0]), float(kappa[1]))
-    seg._end_caps = (machine, figures)
-    return figures
-
-
-def sag_speed(curvature, period: float, sag: float = None, circle=False):
-    """Path speed (mm/s) at which one servo period's chord l of a curve of (largest)
-    ``curvature`` (1/mm; a float or an array) sags by ``sag`` (mm; default ``SERVO_SAG``):
-    l^2 curvature / 8 on a circle; on another curve the chord may span its sharpest bend,
-    where l^2 curvature / 4 bounds the sag. The servo samples, and the ramps between them,
-    then stay within it."""
-    share = 8.0 if circle else 4.0
-    return np.sqrt(share * (SERVO_SAG if sag is None else sag) / curvature) / period
-
-
-def _flank_length(seg_in, seg_out, machine, corner_tol):
-    """Length (mm) of the increments that flank a corner between ``seg_in`` and ``seg_out``,
-    and the highest path speed (mm/s) at which the servo samples pass the corner's blend
-    within the tolerance (inf for a smooth join)."""
-    t_in, t_out = seg_in.tangent(seg_in.length), seg_out.tangent(0.0)
-    theta = turn_angle(t_in, t_out)
-    if theta < SMOOTH_TURN:
-        return 0.0, np.inf
-    period = machine.servo_period
-    span = _ramp_span(seg_in, seg_out)    # flank times in the corner's ramp
-    flank = 4.0 * corner_tol / (span * pm.sin(0.5 * theta))
-    # No longer than what the corner needs to be passed at the feed (per-axis Delta-w <= A W,
-    # W = span * flank / v), but at least a servo period at the feed, so that the blend spans
-    # a servo sample.
-    v = min(_path_speed(seg_in, machine), _path_speed(seg_out, machine))
-    need = float(np.max(v * v * np.abs(t_out - t_in) / machine.amax)) / span
-    flank = min(flank, max(need, v * period, 1e-9))
-    for seg in (seg_in, seg_out):
-        flank = min(flank, 0.5 * seg.length)
-        if seg.curvature > 0:
-            flank = min(flank, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
-    # Shorter than this, the corner is cut by less than 0.1 nm: a smooth join.
-    if flank <= 4e-7 / max(pm.sin(0.5 * theta), 1e-300) * 1e-3:
-        return 0.0, np.inf
-    # The chords between servo samples on the blend (curvature 2 sin(theta/2) / (span
-    # flank)) must sag by CORNER_SAG at most.
-    bend = 2.0 * pm.sin(0.5 * theta) / (span * flank)
-    # A servo period's chord that jumps the whole blend cuts the corner by (v T / 2)
-    # sin(theta/2) at most: that too stays within CORNER_SAG.
-    jump = 2.0 * CORNER_SAG / (period * pm.sin(0.5 * theta))
-    return flank, min(sag_speed(bend, period, CORNER_SAG), jump)
-
-
-def _ramp_span(seg_in, seg_out) -> float:
-    """How many flank times the ramp of an exact corner spans, 2 - s (motion_types' WIDE):
-    s = CURVED_EDGE_SHARE where either leg is curved (the corner is then WIDE + CURVED), else
-    EDGE_SHARE."""
-    curved = seg_in.curvature > 0 or seg_out.curvature > 0
-    return 2.0 - (CURVED_EDGE_SHARE if curved else EDGE_SHARE)
-
-
-def _join_speed(seg_in, seg_out, flank, corner_speed, machine, amin) -> float:
-    """Estimated path speed (mm/s) at which the path passes the join of ``seg_in`` and
-    ``seg_out``: the lower feed, the corner's speed cap, what the axes' accelerations allow
-    over the corner's flanks (``flank`` mm; the velocity change v * |t_out - t_in| over
-    about (2 - s) flank / v), and the centripetal limit of a curved neighbour (``amin``:
-    the smallest axis limit, mm/s^2). It sets how finely the knots next to the
-    join are spaced (``_end_grid``), not the speed itself."""
-    _, cap_in, _, kappa_in = _end_caps(seg_in, machine)
-    cap_out, _, kappa_out, _ = _end_caps(seg_out, machine)
-    v = min(cap_in, cap_out, corner_speed)
-    amax = machine.amax
-    if flank > 0:
-        turn = np.abs(seg_out.tangent(0.0) - seg_in.tangent(seg_in.length))
-        span = _ramp_span(seg_in, seg_out)
-        v = min(v, math.sqrt(span * float(np.min(amax / np.maximum(turn, 1e-300))) * flank))
-    for kappa in (kappa_in, kappa_out):
-        if kappa > 0:
-            v = min(v, math.sqrt(amin / kappa))
-    return v
-
-
-def _accel_along(t, amax) -> float:
-    """The path acceleration (mm/s^2) the axis limits ``amax`` allow along the unit tangent
-    ``t``."""
-    t = np.abs(t)
-    return float(np.min(np.where(t > 1e-12, amax / np.maximum(t, 1e-300), np.inf)))
 
 
 def _slow(lead, step) -> bool:
@@ -384,10 +215,11 @@ class NominalInterpolator:
     records of a long segment (over ``LONG_SEGMENT`` knots: knots.LongSegment), those that
     no corner or slow end after it can change, one at a time until None."""
 
-    def __init__(self, machine, corner_tol: float = CORNER_TOL):
+    def __init__(self, machine, budget: ToleranceBudget | None = None):
         self.machine = machine
         self.period = machine.servo_period
-        self.corner_tol = corner_tol
+        self.budget = ToleranceBudget.of(machine) if budget is None else budget
+        self.caps = SpeedCaps(machine, self.budget)
         self._layout = AxisLayout(machine)           # the feed rule's axes (axes.py)
         self._amin = float(np.min(machine.amax))     # mm/s^2: the smallest axis limit
         self._vpath = math.sqrt(sum(v * v for v in machine.vmax.tolist()))  # mm/s: fastest
@@ -411,10 +243,9 @@ class NominalInterpolator:
         if item.length <= 0.0:
             return None
         if self._prev is not None:
-            flank, corner_speed = _flank_length(self._prev, item, self.machine, self.corner_tol)
-            join = _join_speed(self._prev, item, flank, corner_speed, self.machine,
-                               self._amin)
-            self._emit(self._prev, flank, False, 0.0, _end_caps(item, self.machine)[0],
+            flank, corner_speed = self.caps.flank(self._prev, item)
+            join = self.caps.join_speed(self._prev, item, flank, corner_speed, self._amin)
+            self._emit(self._prev, flank, False, 0.0, self.caps.ends(item)[0],
                        corner_speed, join, item.curvature > 0,
                        np.inf if item.rapid else     # a rapid's line has no feed
                        self._layout.run_in_feed(self._prev, item))
@@ -457,13 +288,13 @@ class NominalInterpolator:
 
     def _end_reach(self, seg, step) -> float:
         """How far (mm) from the end of ``seg`` its knots may depend on what follows: twice
-        the longest flank of a corner there (``_flank_length``: the speed change over the
+        the longest flank of a corner there (``SpeedCaps.flank``: the speed change over the
         corner, v^2 |t_out - t_in| / (span amax) with |t_out - t_in| <= 2 per axis and span
         >= 1.5, or a servo period at the feed) and the widest grid of a slow end
         (``_end_grid``: lead < SLOW_JOIN step), and some steps more."""
-        v = _path_speed(seg, self.machine)
+        v = self.caps.path_speed(seg)
         flank = max(2.0 * v * v / (1.5 * self._amin), v * self.period, 1e-9)
-        scale = _accel_along(seg.tangent(seg.length), self.machine.amax) * \
+        scale = accel_along(seg.tangent(seg.length), self.machine.amax) * \
             (self.period * self.period)
         n = math.ceil(step / scale) + 1 if scale > 0 else 0
         grid = 0.1 * step * n + 0.5 * scale * n * n
@@ -542,17 +373,17 @@ class NominalInterpolator:
                             (rest_after, join_speed, seg.length)):
             lead = 0.0 if rest else (v * self.period if seg.curvature == 0 else np.inf)
             # only straight moves get a grid next to a slow join; none where it is not slow
-            scale = _accel_along(seg.tangent(at), self.machine.amax) * (self.period * self.period) \
+            scale = accel_along(seg.tangent(at), self.machine.amax) * (self.period * self.period) \
                 if _slow(lead, step) else 0.0
             ends.append((scale, lead))
         return step, tuple(ends)
 
     def _step(self, seg) -> float:
         """Step (mm) of the regular knots of ``seg``: a servo period at its path speed, or
-        shorter where a chord of the curve would leave it by more than CHORD_TOL."""
-        step = _path_speed(seg, self.machine) * self.period
+        shorter where a chord of the curve would leave it by more than the budget's chord."""
+        step = self.caps.path_speed(seg) * self.period
         if seg.curvature > 0:
-            step = min(step, math.sqrt(8.0 * CHORD_TOL / seg.curvature))
+            step = min(step, math.sqrt(8.0 * self.budget.chord / seg.curvature))
         return step
 
     def _emit(self, seg, flank_end, rest_after, hold, next_speed=np.inf, corner_speed=np.inf,
@@ -571,8 +402,8 @@ class NominalInterpolator:
             s, exact, self._carry = _knots(seg, step, self._carry, self._pending_flank,
                                            flank_end, ends)
         run_in = RUN_IN * next_feed * self.period if next_feed < self._vpath else 0.0
-        cap = _base_speed(seg, self.machine) if isinstance(seg, Parabola) else \
-            _path_speed(seg, self.machine)        # the most any increment of seg is allowed
+        cap = self.caps.base_speed(seg) if isinstance(seg, Parabola) else \
+            self.caps.path_speed(seg)             # the most any increment of seg is allowed
         if run_in > 0.0 and next_feed < cap:      # a knot where the run-in starts
             s, exact = _split_at(s, exact, seg.length - run_in, 1e-6 * step, self._head[0])
         caps = self._append(seg, s, exact, (flank_end, next_speed, corner_speed),
@@ -596,7 +427,7 @@ class NominalInterpolator:
         s_prev, start = self._head
         last = end is not None
         s, exact, pos, dx = _drop_twins(seg, s, exact, start, last)
-        caps = _knot_caps(seg, self.machine, s, s_prev)
+        caps = self.caps.at_knots(seg, s, s_prev)
         feed = self._feeds(caps, *caps_at_end)
         rest_after, hold, next_curved = end if last else (False, 0.0, False)
         flank_end, next_speed = caps_at_end[0], caps_at_end[1]
@@ -633,17 +464,6 @@ def _split_at(s, exact, x, tiny, s_prev=0.0):
             (i > 0 and x - s[i - 1] <= tiny):
         return s, exact
     return np.insert(s, i, x), np.insert(exact, i, False)
-
-
-def _knot_caps(seg, machine, s, s_prev=0.0):
-    """``_local_caps`` over the increments that end at the knots ``s`` (m,) mm of ``seg``
-    (the first from ``s_prev`` mm)."""
-    if isinstance(seg, Parabola) and _path_speed(seg, machine) < _base_speed(seg, machine):
-        starts = np.empty(len(s))
-        starts[0] = s_prev
-        starts[1:] = s[:-1]
-        return _local_caps(seg, machine, starts, s)
-    return np.full(len(s), _path_speed(seg, machine))
 
 
 class _Piece:
