@@ -234,18 +234,18 @@ def test_a_signal_is_raised_at_the_next_line_or_write():
     import io
     import signal
 
-    from cncinterp import cli
-    import pytest
+    from cncinterp.cli import exits, streams
 
-    for sig, exc in ((signal.SIGTERM, cli._Terminated), (signal.SIGINT, KeyboardInterrupt)):
-        cli._signalled.clear()
-        cli._on_signal(sig, None)                  # notes it, raises nothing
+    for sig, exc in ((signal.SIGTERM, exits.Terminated), (signal.SIGINT, KeyboardInterrupt)):
+        exits.signalled.clear()
+        exits.on_signal(sig, None)                 # notes it, raises nothing
         with pytest.raises(exc):
-            list(cli._lines(io.BytesIO(b"G1 X1 F60\nM2\n"), "p.nc", None))
+            list(streams.program_lines(io.BytesIO(b"G1 X1 F60\nM2\n"), "p.nc", None))
         with pytest.raises(exc):
-            cli._Interruptible(io.BytesIO()).write(b"row\n")
-    cli._signalled.clear()
-    assert list(cli._lines(io.BytesIO(b"G1 X1 F60\n"), "p.nc", None)) == [(1, "G1 X1 F60")]
+            exits.Interruptible(io.BytesIO()).write(b"row\n")
+    exits.signalled.clear()
+    assert list(streams.program_lines(io.BytesIO(b"G1 X1 F60\n"), "p.nc", None)) == \
+        [(1, "G1 X1 F60")]
 
 
 def test_the_printed_summary_gives_the_band_and_the_path_deviation(tmp_path):
@@ -365,10 +365,10 @@ def test_a_signal_where_no_check_comes_ends_the_process_after_the_grace(tmp_path
     out = tmp_path / "t.csv"
     out.write_bytes(b"previous output\n")
     script = ("import signal, sys, time\n"
-              "from cncinterp import cli\n"
+              "from cncinterp.cli import exits\n"
               "from cncinterp.output.atomic import atomic_output\n"
-              "cli._end_armed.append(True)\n"
-              "signal.signal(signal.SIGTERM, cli._on_signal)\n"
+              "exits.end_armed.append(True)\n"
+              "signal.signal(signal.SIGTERM, exits.on_signal)\n"
               f"with atomic_output({str(out)!r}) as f:\n"
               "    f.write(b'partial')\n"
               "    print('writing', flush=True)\n"
@@ -386,12 +386,12 @@ def test_a_signal_where_no_check_comes_ends_the_process_after_the_grace(tmp_path
 
 #: The child of the next test: planted at one of atomic_output's steps (argv[1]: just after
 #: the temporary file's creation, before its replacing the target, before its removal after
-#: an error), the signal timer's exit (cli._end_now) starts in another thread, the step held
-#: 0.3 s.
+#: an error), the signal timer's exit (exits.end_now) starts in another thread, the step
+#: held 0.3 s.
 _AT_A_STEP = """import os, signal, sys, tempfile, threading, time
-from cncinterp import cli
+from cncinterp.cli import exits
 from cncinterp.output import atomic
-cli._end_armed.append(True)
+exits.end_armed.append(True)
 step, out = sys.argv[1:3]
 module, name = {"create": (tempfile, "mkstemp"), "replace": (os, "replace"),
                 "remove": (os, "unlink")}[step]
@@ -400,7 +400,7 @@ def held(*args, **kwargs):
     done = real(*args, **kwargs) if step == "create" else None     # the file exists now
     if not held.fired:
         held.fired = True
-        threading.Thread(target=cli._end_now, args=(signal.SIGTERM,)).start()
+        threading.Thread(target=exits.end_now, args=(signal.SIGTERM,)).start()
         time.sleep(0.3)
     return done if step == "create" else real(*args, **kwargs)
 held.fired = False

@@ -186,20 +186,21 @@ def test_a_long_program_on_stdin_plans_in_two_processes(monkeypatch):
     are there at once, a short one is all there is (and runs its kernels as Python first)."""
     import click
 
-    from cncinterp import cli, jit
+    from cncinterp import jit
+    from cncinterp.cli import planning, policy
 
     called = []
     monkeypatch.setattr(jit, "python_first", lambda: called.append(True))
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    monkeypatch.setattr(cli, "_others_running", lambda: 0)
+    monkeypatch.setattr(policy, "others_running", lambda: 0)
     with open(HSM, "rb") as f:
         long_text = f.read()
     for data, processes, python_first in ((long_text, 2, []), (long_text[:3000], 1, [True])):
         called.clear()
-        with click.Context(cli.plan):
+        with click.Context(planning.plan):
             stream = io.BufferedReader(io.BytesIO(data))
-            cli._short_program(stream, None)
-            assert cli._processes("-", "auto") == processes
+            policy.short_program(stream, None)
+            assert policy.processes("-", "auto") == processes
             assert stream.read() == data                  # peeking consumed nothing
         assert called == python_first
 
@@ -207,20 +208,20 @@ def test_a_long_program_on_stdin_plans_in_two_processes(monkeypatch):
 def test_auto_keeps_one_process_while_the_other_cpus_are_busy(tmp_path, monkeypatch):
     import click
 
-    from cncinterp import cli
+    from cncinterp.cli import options, planning, policy
 
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     program = tmp_path / "p.nc"
     program.write_text(open(HSM).read())
-    with click.Context(cli.plan):
+    with click.Context(planning.plan):
         for others, processes in ((0, 2), (1, 1), (3, 1)):
-            monkeypatch.setattr(cli, "_others_running", lambda n=others: n)
-            assert cli._processes(str(program), "auto") == processes
-        assert cli._processes(str(program), "2") == 2
+            monkeypatch.setattr(policy, "others_running", lambda n=others: n)
+            assert policy.processes(str(program), "auto") == processes
+        assert policy.processes(str(program), "2") == 2
         for others, thread in ((0, True), (1, False)):   # the CSV thread follows the load
-            monkeypatch.setattr(cli, "_others_running", lambda n=others: n)
-            assert cli._plan_options(str(program), ()).text_thread is thread
-    assert cli._others_running() >= 0
+            monkeypatch.setattr(policy, "others_running", lambda n=others: n)
+            assert options.plan_options(str(program), ()).text_thread is thread
+    assert policy.others_running() >= 0
 
 
 # -- failures of the second process and of its caller ------------------------------------------
