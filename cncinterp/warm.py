@@ -1,50 +1,23 @@
 """Fill numba's cache in the background after a command found it cold.
 
-    python -m cncinterp.warm        # what spawn() starts: compile every kernel, then exit
+    python -m cncinterp.warm        # what cli.warmup.spawn() starts: compile every kernel
 
 A command that ran its kernels as Python because numba's cache lacked them (jit.py's cold
-budget) calls ``spawn()`` as it ends: a detached process at the lowest priority (nice 19),
-with no terminal and none of the command's pipes, plans and simulates small built-in
-programs with the kernels compiled, as plan, simulate and report call them (short and long
-programs, a corner tolerance, a CSV, the summary alone, one controller of each frame), so that
-numba compiles each kernel into its cache once. Later commands then start warm. It takes
-15-45 s of CPU, once; a second one started meanwhile exits at once (a lock file), and
-``CNCINTERP_WARM=0`` turns it off. The output of any command is the same either way: only
-where the kernels run changes.
+budget) starts this module by name as it ends (``cli.warmup.spawn``): a detached process at
+the lowest priority (nice 19), with no terminal and none of the command's pipes, plans and
+simulates small built-in programs with the kernels compiled, as plan, simulate and report
+call them (short and long programs, a corner tolerance, a CSV, the summary alone, one
+controller of each frame), so that numba compiles each kernel into its cache once. Later
+commands then start warm. It takes 15-45 s of CPU, once; a second one started meanwhile
+exits at once (a lock file), and ``CNCINTERP_WARM=0`` turns it off. The output of any
+command is the same either way: only where the kernels run changes.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import subprocess
-import sys
 import tempfile
-
-#: The environment variable that turns the background warm-up off ("0").
-SWITCH = "CNCINTERP_WARM"
-
-
-def enabled() -> bool:
-    """Whether spawn() may start a warm-up (``CNCINTERP_WARM`` is not "0", kernels not
-    pinned to Python)."""
-    return os.environ.get(SWITCH, "1") != "0" and \
-        os.environ.get("CNCINTERP_KERNELS", "") != "python"
-
-
-def spawn():
-    """Start ``python -m cncinterp.warm`` detached (its own session, no stdin, stdout or
-    stderr of ours), unless turned off; returns at once."""
-    if not enabled():
-        return
-    env = {**os.environ, "CNCINTERP_KERNELS": "compiled", SWITCH: "0"}
-    try:
-        subprocess.Popen([sys.executable, "-m", "cncinterp.warm"], env=env,
-                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL, start_new_session=True)
-    except OSError:
-        pass                                 # no warm-up: the next command compiles
-
 
 def lock_path() -> str:
     """One lock per numba cache (NUMBA_CACHE_DIR, else this package's folder) and user."""

@@ -30,9 +30,6 @@ ALLOWED_CYCLES = {
     # time (``import cncinterp.simulate`` binds that name to the package): no import-time
     # cycle, but an edge the graph counts
     frozenset({"cncinterp.api", "cncinterp.runner", "cncinterp.simulate"}),
-    # cli.run starts the background warm-up (warm.spawn) as it exits, and that separate
-    # process, warm.main, runs the CLI's commands: a call-time edge, no import-time cycle
-    frozenset({"cncinterp.cli", "cncinterp.warm"}),
 }
 
 #: (module, private name) uses across modules that are allowed, each with its reason. Empty.

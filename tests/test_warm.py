@@ -1,46 +1,14 @@
-"""The background warm-up of numba's cache (cncinterp/warm.py): who starts it, and only once."""
+"""The background warm-up of numba's cache (cncinterp/warm.py): only once at a time, on
+programs that plan; who starts it is in test_cli_warmup.py."""
 
 from __future__ import annotations
 
 import fcntl
 import os
-import subprocess
-import sys
 
 import pytest
 
 from cncinterp import warm
-
-#: A child that runs the console script (cli.run) with warm.spawn replaced by a print.
-CHILD = ("import sys\nfrom cncinterp import cli, warm\n"
-         "warm.spawn = lambda: print('spawned', flush=True)\n"
-         "sys.argv = ['cncinterp'] + sys.argv[1:]\ncli.run()\n")
-
-
-def _run(tmp_path, extra_env):
-    prog = tmp_path / "one.nc"
-    prog.write_text("G21 G90\nG1 X1 F600\nM2\n")
-    env = {k: v for k, v in os.environ.items() if k not in ("CNCINTERP_KERNELS",
-                                                            "NUMBA_CACHE_DIR")}
-    return subprocess.run([sys.executable, "-c", CHILD, "plan", str(prog), "-o",
-                           str(tmp_path / "o.csv"), "-q"], capture_output=True, text=True,
-                          check=True, env={**env, **extra_env}).stdout
-
-
-def test_a_command_that_ran_cold_starts_the_warm_up_and_a_warm_one_does_not(tmp_path):
-    assert _run(tmp_path, {"NUMBA_CACHE_DIR": str(tmp_path / "empty")}) == "spawned\n"
-    assert _run(tmp_path, {"CNCINTERP_KERNELS": "compiled"}) == ""
-
-
-def test_the_switch_turns_it_off(monkeypatch):
-    started = []
-    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(a))
-    for value, expected in (("0", []), ("1", [1])):
-        monkeypatch.setenv(warm.SWITCH, value)
-        monkeypatch.delenv("CNCINTERP_KERNELS", raising=False)
-        started.clear()
-        warm.spawn()
-        assert len(started) == len(expected)
 
 
 def test_a_second_warm_up_exits_while_one_holds_the_lock(tmp_path, monkeypatch):

@@ -8,7 +8,8 @@ the output file, every human message to stderr, and a bad program ends with one 
 
 Its modules: exits (exit codes, signals, the command group ``main``), params (click
 parameter types), policy (one process or two, the CSV thread), options (the shared options),
-streams (input, output, summary files), summaries (the text on stderr), and the commands: planning (plan, estimate), simulating (simulate),
+streams (input, output, summary files), summaries (the text on stderr), warmup (the
+background warm-up), and the commands: planning (plan, estimate), simulating (simulate),
 reporting (report, plot), machines (machine import, presets). Each command imports what it
 needs when it runs, so that ``cncinterp --help`` starts without numba.
 """
@@ -32,7 +33,7 @@ __all__ = ["main", "run"]
 def run():
     """The console script: ``main``, then ``os._exit`` with its exit code once stdout and
     stderr are flushed (and, after a command that ran its kernels as Python because numba's
-    cache was cold, the background warm-up of warm.py started). Python's own shutdown
+    cache was cold, the background warm-up started: warmup.spawn). Python's own shutdown
     frees numba's and LLVM's tables object by object, some 0.1 s of every command; every file
     cncinterp writes is closed (and put in place) before ``main`` returns, so nothing is lost
     by skipping it."""
@@ -50,6 +51,6 @@ def run():
             pass
     jit = sys.modules.get("cncinterp.jit")
     if code == 0 and jit is not None and jit.ran_cold():
-        from ..warm import spawn
+        from .warmup import spawn
         spawn()                            # numba's cache filled in the background
     os._exit(code)
