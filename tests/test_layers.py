@@ -26,9 +26,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "cncinterp"
 #: Cycles left, each with its reason. Remove an entry when the cycle is gone:
 #: test_allowed_cycles_are_still_there then says so.
 ALLOWED_CYCLES = {
-    # cli.run starts the background warm-up (warm.spawn) as it exits, and that separate
-    # process, warm.main, runs the CLI's commands: a call-time edge, no import-time cycle
-    frozenset({"cncinterp.cli", "cncinterp.warm"}),
 }
 
 #: (module, private name) uses across modules that are allowed, each with its reason. Empty.
@@ -204,3 +201,15 @@ def test_the_checks_find_a_late_import_cycle_and_a_private_call(tmp_path):
     })
     assert cycles(import_graph(modules)) == [frozenset({"pkg.low", "pkg.sub.high"})]
     assert private_uses(modules) == [("pkg.sub.high", 3, "_helper"), ("pkg.sub.high", 4, "_scale")]
+
+
+def test_pyproject_lists_every_package():
+    """``[tool.setuptools] packages`` names every package of cncinterp/, so that a fresh,
+    non-editable install (CI's) holds them all."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"][
+        "setuptools"]["packages"])
+    found = {".".join(("cncinterp", *p.parent.relative_to(PACKAGE).parts))
+             for p in PACKAGE.rglob("__init__.py")}
+    assert listed == found
