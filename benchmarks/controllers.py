@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from cncinterp.config import load_machine  # noqa: E402
 from cncinterp.simulate.controllers import CONTROLLERS, get_controller  # noqa: E402
-from cncinterp.gcode import read_lines  # noqa: E402
+from cncinterp.interpreter import read_lines  # noqa: E402
 from cncinterp.output import ErrorsWriter  # noqa: E402
 from cncinterp.simulate.plant import load_plant  # noqa: E402
 from cncinterp.planner import plan_program  # noqa: E402

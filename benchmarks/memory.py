@@ -59,7 +59,7 @@ DWELL_P = (10, 1000, 100000)
 THREAD = r"""
 import sys
 from cncinterp.config import preset
-from cncinterp.gcode import read_lines
+from cncinterp.interpreter import read_lines
 from cncinterp.planner import plan_program
 program, name, out = sys.argv[1:4]
 with open(program, "rb") as f, open(out, "wb") as o:

@@ -75,8 +75,10 @@ def _drain(items):
 
 def plain_table(machine, repeats):
     """Lines/s of reading, macro expansion and interpretation for plain CAM programs."""
-    from cncinterp.gcode import GCodeError, Interpreter
-    from cncinterp.macro import Parameters, expand
+    from cncinterp.interpreter import Interpreter
+    from cncinterp.words import GCodeError
+    from cncinterp.oword import expand
+    from cncinterp.parameters import Parameters
     from cncinterp.planner import plan_program
     from cncinterp.words import read_block
 
@@ -113,8 +115,9 @@ def plain_table(machine, repeats):
 
 def macro_table(machine, repeats, loop_n):
     """Lines/s for macro-heavy programs; time and peak memory of a long while loop."""
-    from cncinterp.gcode import Interpreter
-    from cncinterp.macro import Parameters, expand
+    from cncinterp.interpreter import Interpreter
+    from cncinterp.oword import expand
+    from cncinterp.parameters import Parameters
 
     print("\nmacro-heavy programs")
     def rates(lines):
@@ -161,7 +164,8 @@ def pathological_table(machine):
     """Lines that a quadratic reader would take seconds over: each is refused or read in
     time linear in its length (the tests check what is refused, this prints how fast)."""
     from cncinterp import words
-    from cncinterp.gcode import GCodeError, Interpreter
+    from cncinterp.interpreter import Interpreter
+    from cncinterp.words import GCodeError
 
     def refuse_program(text):
         try:

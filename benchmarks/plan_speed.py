@@ -49,7 +49,7 @@ CHILD = r"""
 import io, json, os, resource, sys, time
 t0 = time.perf_counter()
 from cncinterp.config import load_machine
-from cncinterp.gcode import read_lines
+from cncinterp.interpreter import read_lines
 from cncinterp.planner import plan_program
 t_import = time.perf_counter() - t0
 machine = load_machine(sys.argv[2])
@@ -263,7 +263,7 @@ def stage_table(machine: Path, tmp: Path):
 
     from cases import cam_like
     from cncinterp.config import load_machine
-    from cncinterp.gcode import read_lines
+    from cncinterp.interpreter import read_lines
     from cncinterp.planner import plan_program
     totals = Counter()
     for label, mod, cls, name in STAGES:

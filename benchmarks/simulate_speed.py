@@ -28,7 +28,7 @@ CHILD = r"""
 import json, os, resource, sys, time
 from cncinterp.config import load_machine
 from cncinterp.simulate.controllers import get_controller
-from cncinterp.gcode import read_lines
+from cncinterp.interpreter import read_lines
 from cncinterp.output import ErrorsWriter, read_trajectory
 from cncinterp.simulate.plant import load_plant
 from cncinterp.planner import plan_program

@@ -165,7 +165,7 @@ class _Rows:
 def _program_lines(program, text):
     """((number, text) lines, the open file or None, the program's folder or None) of a
     ``program`` path or iterable of lines, or of the G-code string ``text``."""
-    from .gcode import read_lines
+    from .interpreter import read_lines
 
     if (program is None) == (text is None):
         raise TypeError("give a program (a path or an iterable of lines) or text=, one of them")

@@ -230,7 +230,7 @@ def _machine(machine_file, preset_name):
 
 
 def _lines(stream, name, progress):
-    from .gcode import read_lines
+    from .interpreter import read_lines
 
     for number, text in read_lines(stream, name):
         _check_signals()
@@ -571,7 +571,7 @@ def _produce(output, work, name, summary_file=None):
     output file is put in place, so that either both land or neither. Bad input becomes one
     ``NAME:LINE: message`` line and exit code 2, an OS error one ``PATH: reason`` line."""
     from .front_process import FrontProcessError
-    from .gcode import GCodeError
+    from .words import GCodeError
     from .output import TrajectoryFormatError, atomic_output
 
     target = output

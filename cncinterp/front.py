@@ -69,8 +69,9 @@ class Front:
 
     def records(self):
         from .band import BandReport
-        from .gcode import Interpreter
-        from .macro import Parameters, expand
+        from .interpreter import Interpreter
+        from .oword import expand
+        from .parameters import Parameters
         from .smooth import SMOOTHERS, CornerReport
 
         o = self.opt

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import settings
 
 from cncinterp.config import machine_from_dict, preset
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.planner import plan_program
 
 #: Property tests draw the same examples on every run ("ci", so that a red run is the code's,
@@ -51,7 +51,7 @@ def segments(text, machine):
 
 def refusal(text, machine):
     """The GCodeError the interpreter raises on ``text`` (the test fails if it raises none)."""
-    from cncinterp.gcode import GCodeError
+    from cncinterp.words import GCodeError
     with pytest.raises(GCodeError) as info:
         segments(text, machine)
     return info.value

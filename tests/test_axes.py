@@ -12,9 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.config import machine_from_dict, preset
-from cncinterp.gcode import GCodeError, Interpreter
+from cncinterp.interpreter import Interpreter
+from cncinterp.words import GCodeError
 from cncinterp.geometry import Segment
-from cncinterp.macro import Parameters
+from cncinterp.parameters import Parameters
 from cncinterp.output import position_decimals
 
 from .conftest import lines_of, refusal, run_plan, segments

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from cncinterp.band import BandReport, _kept, _slope_limited, fit_band, smooth_vertices
 from cncinterp.config import machine_from_dict
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.geometry import Segment
 
 from .conftest import DATA, SHARED, lines_of, segments
@@ -76,7 +76,7 @@ def test_a_slow_cam_pocket_gets_shorter_in_the_band():
     than the program's 698 mm; the slope-limited windows make it shorter."""
     from itertools import islice
 
-    from cncinterp.gcode import read_lines
+    from cncinterp.interpreter import read_lines
     with open(SHARED / "gcode" / "cncjs_tball-pocket.gcode", "rb") as f:
         lines = list(islice(read_lines(f, "tball"), 3000))
     items = list(Interpreter(ROUTER).run(lines))

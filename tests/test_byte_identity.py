@@ -26,7 +26,8 @@ from itertools import islice
 import pytest
 
 from cncinterp.config import load_machine, machine_from_dict, preset
-from cncinterp.gcode import GCodeError, read_lines
+from cncinterp.interpreter import read_lines
+from cncinterp.words import GCodeError
 from cncinterp.planner import plan_program
 
 from .conftest import DATA, SAMPLES, SHARED

@@ -23,9 +23,11 @@ import numpy as np
 import pytest
 
 from cncinterp.config import machine_from_dict
-from cncinterp.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.interpreter import Interpreter, read_lines
+from cncinterp.words import GCodeError
 from cncinterp.interpolate import Stop
-from cncinterp.macro import Parameters, expand
+from cncinterp.oword import expand
+from cncinterp.parameters import Parameters
 from cncinterp.words import read_block
 
 from .conftest import SHARED

@@ -5,7 +5,7 @@ import pytest
 
 from cncinterp.config import machine_from_dict
 from cncinterp.envelope import Envelope
-from cncinterp.gcode import GCodeError
+from cncinterp.words import GCodeError
 from cncinterp.planner import plan_program
 
 from .conftest import lines_of, run_plan

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from cncinterp.config import machine_from_dict
-from cncinterp.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.interpreter import Interpreter, read_lines
+from cncinterp.words import GCodeError
 from cncinterp.geometry import Arc, Bezier, Line
 from cncinterp.interpolate import Stop
 

@@ -14,7 +14,7 @@ import pytest
 
 from cncinterp import jit
 from cncinterp.config import load_machine, preset
-from cncinterp.gcode import read_lines
+from cncinterp.interpreter import read_lines
 
 from .conftest import DATA, SAMPLES
 from .test_byte_identity import csv_hash

@@ -8,10 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from cncinterp import macro
-from cncinterp.gcode import GCodeError, Interpreter
+from cncinterp import line_compiler, oword
+from cncinterp.interpreter import Interpreter
+from cncinterp.words import GCodeError
 from cncinterp.interpolate import Stop
-from cncinterp.macro import Parameters, expand, format_number
+from cncinterp.line_compiler import format_number
+from cncinterp.oword import expand
+from cncinterp.parameters import ParameterError, Parameters
 
 from .conftest import SHARED, lines_of
 
@@ -125,7 +128,7 @@ def test_parameters_api_for_the_interpreter():
     assert p[5420] == 12.5 and p.number(5420.0) == 12.5
     p["_Global Name"] = 1
     assert p["_globalname"] == 1.0 and "_GLOBALNAME" in p and "other" not in p
-    with pytest.raises(macro.ParameterError):
+    with pytest.raises(ParameterError):
         p[0] = 1
 
 
@@ -299,7 +302,7 @@ def test_errors_name_their_line(prog, line, message):
 
 
 def test_endless_loop_without_motion_is_stopped(monkeypatch):
-    monkeypatch.setattr(macro, "MAX_IDLE_BLOCKS", 1000)
+    monkeypatch.setattr(oword, "MAX_IDLE_BLOCKS", 1000)
     err = error("#1=0\no1 while [1]\n#1=[#1+1]\no1 endwhile")
     assert err.line in (2, 3, 4) and "endless loop" in err.message
     moving = "#1=0\no1 while [#1 LT 3000]\n#1=[#1+1]\nG1 X#1\no1 endwhile"
@@ -504,11 +507,11 @@ def test_lines_differing_in_numbers_share_a_shape_and_keep_their_numbers():
     prog = "#1=2\nG1 X[1+2] Y-1.5 Z#1 F100 (a)\nG1 X[4+5] Y+.25 Z#1 F200 (b)\nN30 G1 X-[#1] Y1."
     assert texts(prog) == ["g1 x3.0 y-1.5 z2.0 f100 (a)", "g1 x9.0 y+.25 z2.0 f200 (b)",
                            "g1 x-2.0 y1."]
-    macro.compile_line("G1 X[7*3] Y#1")
-    before = macro._shape.cache_info().hits
-    assert macro.compile_line("G1 X[8*3] Y#1").fn(Parameters(), [0.0] * 5603)[0] == \
+    line_compiler.compile_line("G1 X[7*3] Y#1")
+    before = line_compiler._shape.cache_info().hits
+    assert line_compiler.compile_line("G1 X[8*3] Y#1").fn(Parameters(), [0.0] * 5603)[0] == \
         "g1 x24.0 y0.0"
-    assert macro._shape.cache_info().hits == before + 1
+    assert line_compiler._shape.cache_info().hits == before + 1
 
 
 def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(xy):
@@ -556,7 +559,8 @@ def test_plain_cam_lines_take_the_fast_path(monkeypatch):
     output is one substring test per line)."""
     def refuse(text):
         raise AssertionError(f"compiled {text!r}")
-    monkeypatch.setattr(macro, "compile_line", refuse)
+    monkeypatch.setattr(oword, "compile_line", refuse)
+    monkeypatch.setattr(line_compiler, "compile_line", refuse)
     prog = "G21 G90 G17\nG0 X0 Y0 Z5\nG1 Z-1 F300\nG2 X10 Y0 I5 J0\nM9\nM3 S1000\nG1 X1.5 Y-2\nM2"
     assert run(prog) == lines_of(prog)
 

@@ -8,7 +8,7 @@ import pytest
 
 from cncinterp.geometry import Arc, Bezier
 from cncinterp.interpolate import Stop
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.offsets import rotate_xy
 
 from .conftest import lines_of

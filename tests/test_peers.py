@@ -7,7 +7,7 @@ import math
 import pytest
 
 from cncinterp.config import machine_from_dict, preset
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.geometry import Arc
 from cncinterp.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
 from cncinterp.peers.klipper import KlipperSettings, klipper_estimate

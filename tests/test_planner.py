@@ -195,7 +195,7 @@ def test_time_only_summary_equals_the_full_plan(name, machine_name):
 
 def test_time_only_summary_on_hsm_pocket_with_a_tolerance():
     from cncinterp.config import load_machine
-    from cncinterp.gcode import read_lines
+    from cncinterp.interpreter import read_lines
     from cncinterp.planner import plan_program
 
     from .conftest import SAMPLES

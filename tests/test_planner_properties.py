@@ -171,7 +171,7 @@ def cam_program(draw):
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(real_machine(), cam_program())
 def test_random_cam_programs_on_real_machines_keep_every_guarantee(machine, text):
-    from cncinterp.gcode import GCodeError
+    from cncinterp.words import GCodeError
 
     try:
         segs = [s for s in segments(text, machine) if isinstance(s, Segment)]
@@ -194,7 +194,7 @@ def test_random_cam_programs_with_a_tolerance_keep_band_limits_and_end(machine, 
 
     import numpy as np
 
-    from cncinterp.gcode import GCodeError
+    from cncinterp.words import GCodeError
     from cncinterp.planner import plan_program
 
     from .conftest import lines_of
@@ -293,7 +293,7 @@ def test_per_line_feed_changes_keep_every_lines_feed(period, text, tol, smoother
     """Issue 19: each line its own feed, with and without a tolerance, at 1 ms and 40 us;
     every servo step keeps the feed of its line (guarantees.check_feed) and every other
     guarantee holds."""
-    from cncinterp.gcode import GCodeError
+    from cncinterp.words import GCodeError
 
     machine = _feed_machine(period)
     try:

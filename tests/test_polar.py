@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.interpolate import Stop
-from cncinterp.macro import Parameters, expand
+from cncinterp.oword import expand
+from cncinterp.parameters import Parameters
 from cncinterp.polar import polar_words
 
 from .conftest import lines_of, refusal, segments

@@ -99,8 +99,9 @@ def test_compiled_log_and_exp_give_the_python_bits():
 #: Modules whose arithmetic reaches the trajectory's bytes: the interpreter, the path, the
 #: planner and the writer (simulate/, report and plot only read what they write).
 PLANNING = ["band", "constraints", "cutter", "cycles", "envelope", "feedrate", "front",
-            "front_process", "gcode", "geometry", "interpolate", "knots", "machine_times",
-            "axes", "bounds", "jerk", "macro", "nurbs", "offsets", "planner", "polar", "records",
+            "front_process", "codes", "interpreter", "motion", "geometry", "interpolate",
+            "knots", "machine_times", "axes", "bounds", "jerk", "parameters", "expressions",
+            "line_compiler", "oword", "nurbs", "offsets", "planner", "polar", "records",
             "resample", "scurve",
             "smooth",
             "stages", "tooltable", "words", "output/trajectory", "output/rows"]

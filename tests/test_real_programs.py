@@ -11,7 +11,8 @@ from itertools import islice
 import pytest
 
 from cncinterp.config import machine_from_dict
-from cncinterp.gcode import GCodeError, Interpreter, read_lines
+from cncinterp.interpreter import Interpreter, read_lines
+from cncinterp.words import GCodeError
 from cncinterp.geometry import Segment
 from cncinterp.planner import plan_program
 

@@ -20,7 +20,7 @@ from .guarantees import check_trajectory
 
 
 def smoothed(text, machine, tol, smoother="arc"):
-    from cncinterp.gcode import Interpreter
+    from cncinterp.interpreter import Interpreter
     report = CornerReport()
     items = list(SMOOTHERS[smoother](Interpreter(machine).run(lines_of(text)), tol, report))
     return [i for i in items if isinstance(i, Segment)], report

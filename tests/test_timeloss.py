@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cncinterp import timeloss
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.planner import plan_program
 from cncinterp.stages import plan_positions
 from cncinterp.timeloss import PARTS, TimeLoss

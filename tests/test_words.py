@@ -9,7 +9,7 @@ import pytest
 from pygcode.exceptions import GCodeWordStrError
 
 from cncinterp import words
-from cncinterp.gcode import Interpreter
+from cncinterp.interpreter import Interpreter
 from cncinterp.words import GROUP, MOTION_CODES, GCodeError, read_block
 
 from .conftest import lines_of

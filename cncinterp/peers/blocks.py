@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..gcode import Interpreter
+from ..interpreter import Interpreter
 from ..machine_times import PAUSE_REASONS, OutsideMotion
 from ..motion_types import Stop
 from ..timeloss import AT_FEED, PARTS
