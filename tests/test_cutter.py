@@ -11,8 +11,9 @@ from cncinterp.config import machine_from_dict
 from cncinterp.cutter import CutterComp, sweep_of
 from cncinterp.geometry import Arc, Line
 
+from .conftest import refusal as error
 from .conftest import segments
-from .test_gcode import error, moves
+from .interpreting import moves
 
 
 @pytest.fixture

@@ -12,7 +12,7 @@ from cncinterp.interpreter import Interpreter
 from cncinterp.offsets import rotate_xy
 
 from .conftest import lines_of
-from .conftest import refusal as refused
+from .interpreting import refusal_table
 
 R2 = math.sqrt(2.0)
 R3 = math.sqrt(3.0)
@@ -135,18 +135,14 @@ def test_splines_and_cycles_under_rotation(xyz):
                                           [0, 1, 5]]))
 
 
-@pytest.mark.parametrize("text,needle", [
+test_rotation_refusals = refusal_table("xyz", [
     ("G10 L20 P1 X1 R30", "R not allowed in G10 L20"),
     ("G10 L2 P1 R30\nG18 G2 X1 Z0 I0.5 K0 F60", "rotated coordinate system"),
     ("G10 L2 P1 R30\nG19 G3 Y1 Z0 R0.5 F60", "rotated coordinate system"),
-    ("G10 L2 P1 R30\nG18 G41.1 D2\nG1 X5 F60", "cutter radius compensation in G18"),
+    ("G10 L2 P1 R30\nG18 G41.1 D2\nG1 X5 F60", "cutter radius compensation in G18", 2),
     ("G41.1 D2\nG1 X5 F60\nG10 L2 P0 R30", "Cannot change the active coordinate system"),
     ("G41.1 D2\nG1 X5 F60\nG55", "Cannot change coordinate systems"),
 ])
-def test_rotation_refusals(xyz, text, needle):
-    exc = refused(text, xyz)
-    assert needle in exc.message and exc.line == len(text.splitlines()) - (
-        1 if "G18 G41" in text else 0)
 
 
 def test_rotation_with_g17_cutter_compensation_is_the_rotated_offset_path(xyz):

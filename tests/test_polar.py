@@ -13,7 +13,8 @@ from cncinterp.oword import expand
 from cncinterp.parameters import Parameters
 from cncinterp.polar import polar_words
 
-from .conftest import lines_of, refusal, segments
+from .conftest import lines_of, segments
+from .interpreting import refusal_table
 
 
 def ends(text, machine):
@@ -57,7 +58,7 @@ def test_polar_words_through_the_macro_layer(xy):
     assert np.allclose(segs[-1].end, [4 / math.sqrt(2), 4 / math.sqrt(2)], atol=1e-12)
 
 
-@pytest.mark.parametrize("text,message", [
+test_refusals_are_one_line = refusal_table("xyz", [
     ("G1 F100 @5", "Must specify angle in polar coordinate if at the origin"),
     ("G1 F100 @5 ^1 X1", "Cannot specify X or Y words with polar coordinate"),
     ("G53 G0 @5 ^1", "Cannot use polar coordinates with G53"),
@@ -68,10 +69,7 @@ def test_polar_words_through_the_macro_layer(xy):
     ("G80 @1 ^1", "polar coordinates (@ ^) need G0, G1, G2 or G3"),
     ("G1 F100 @ ^1", "word @ has no number"),
     ("G1 F100 @2000000 ^1", "word @2e+06 is beyond the sanity bound of 1e+06 mm"),
-])
-def test_refusals_are_one_line(xyz, text, message):
-    exc = refusal(text, xyz)
-    assert exc.message == message and exc.line == len(text.splitlines())
+], whole=True)
 
 
 @settings(max_examples=200, deadline=None)

@@ -1,4 +1,5 @@
-"""The G-code front end: modal state, geometry of each motion code, and every refusal."""
+"""The interpreter (interpreter.py, codes.py): modal state, the order of a block's codes,
+events, offsets and tools, feed modes, canned cycles, and every refusal with its line."""
 
 import math
 
@@ -8,15 +9,12 @@ import pytest
 from cncinterp.config import machine_from_dict
 from cncinterp.interpreter import Interpreter, read_lines
 from cncinterp.words import GCodeError
-from cncinterp.geometry import Arc, Bezier, Line
+from cncinterp.geometry import Line
 from cncinterp.interpolate import Stop
 
 from .conftest import SHARED, lines_of, segments
 from .conftest import refusal as error
-
-
-def moves(text, machine):
-    return [s for s in segments(text, machine) if not isinstance(s, Stop)]
+from .interpreting import ends, moves, refusal_table
 
 
 def test_absolute_incremental_and_modal_motion(xy):
@@ -42,98 +40,6 @@ def test_words_without_spaces_lower_case_plus_sign_crlf_percent(xy):
     segs = moves(text, xy)
     assert segs[0].end.tolist() == [1.5, 2.0] and segs[0].rapid
     assert segs[1].end.tolist() == [0.5, 2.0] and not segs[1].rapid
-
-
-def test_arc_ijk_incremental_cw_and_ccw(xy):
-    cw = moves("G1 X1 Y0 F60\nG2 X0 Y-1 I-1 J0", xy)[1]
-    assert isinstance(cw, Arc) and cw.sweep == pytest.approx(-math.pi / 2)
-    ccw = moves("G1 X1 Y0 F60\nG3 X0 Y-1 I-1 J0", xy)[1]
-    assert ccw.sweep == pytest.approx(3 * math.pi / 2)
-    assert ccw.length == pytest.approx(1.5 * math.pi)
-
-
-def test_arc_absolute_centre_g90_1(xy):
-    a = moves("G90.1 G1 X1 Y0 F60\nG3 X-1 Y0 I0 J0", xy)[1]
-    assert a.center == pytest.approx([0, 0]) and a.sweep == pytest.approx(math.pi)
-
-
-def test_full_circle_and_turns(xy):
-    a = moves("G1 X1 Y0 F60\nG3 X1 Y0 I-1 J0", xy)[1]
-    assert a.sweep == pytest.approx(2 * math.pi)
-    b = moves("G1 X1 Y0 F60\nG2 X1 Y0 I-1 J0 P3", xy)[1]
-    assert b.sweep == pytest.approx(-6 * math.pi)
-
-
-@pytest.mark.parametrize("r,sweep", [(1.0, math.pi / 2), (-1.0, 3 * math.pi / 2)])
-def test_arc_r_form_short_and_long(xy, r, sweep):
-    a = moves(f"G1 X1 Y0 F60\nG3 X0 Y1 R{r}", xy)[1]
-    assert a.sweep == pytest.approx(sweep)
-    assert a.radius == pytest.approx(1.0)
-
-
-def test_r_arcs_on_address_only_lines(xy):
-    segs = moves("G1 X1 Y0 F60\nG3 X0 Y1 R1\nX-1 Y0 R1", xy)
-    assert isinstance(segs[2], Arc) and segs[2].end.tolist() == [-1, 0]
-
-
-@pytest.mark.parametrize("plane,code,words,normal", [
-    ("G18", "G3", "X0 Z1 I-1 K0", 1),      # ZX plane
-    ("G19", "G3", "Y0 Z1 J-1 K0", 0),      # YZ plane
-])
-def test_arcs_in_other_planes(xyz, plane, code, words, normal):
-    start = "X1" if plane == "G18" else "Y1"
-    a = moves(f"{plane} G1 {start} F60\n{code} {words}", xyz)[1]
-    p = a.points(np.array([0.0, a.length / 2, a.length]))
-    assert np.allclose(p[:, normal], 0.0)
-    assert np.linalg.norm(p[1]) == pytest.approx(1.0)
-
-
-def test_arc_direction_in_g18_follows_the_right_hand_rule(xyz):
-    # In G18 the plane is (Z, X): counter-clockwise seen from +Y goes from +Z to +X.
-    a = moves("G18 G1 Z1 F60\nG3 X1 Z0 K-1 I0", xyz)[1]
-    assert a.sweep == pytest.approx(math.pi / 2)
-
-
-def test_helical_arc(xyz):
-    a = moves("G1 X1 F60\nG3 X1 Y0 Z-2 I-1 J0", xyz)[1]
-    assert a.length == pytest.approx(math.hypot(2 * math.pi, 2))
-    assert a.points(np.array([a.length / 2]))[0][2] == pytest.approx(-1.0)
-
-
-def test_g5_cubic_with_continuation(xy):
-    segs = moves("G5 X1 Y1 I0 J1 P0 Q1 F60\nG5 X2 Y0 P0 Q1", xy)
-    b1, b2 = segs
-    assert isinstance(b1, Bezier)
-    assert b1.ctrl.tolist() == [[0, 0], [0, 1], [1, 2], [1, 1]]
-    # I J omitted: first control point mirrors the previous P Q (tangent continuity)
-    assert b2.ctrl[1].tolist() == [1, 0]
-    assert b1.tangent(b1.length) == pytest.approx(b2.tangent(0.0))
-
-
-def test_g5_1_quadratic(xy):
-    b = moves("G5.1 X2 Y0 I1 J1 F60", xy)[0]
-    assert b.ctrl.tolist() == [[0, 0], [1, 1], [2, 0]]
-
-
-def test_g0_moves_are_rapid_and_feed_not_needed(xy):
-    segs = moves("G0 X5", xy)
-    assert segs[0].rapid
-
-
-def test_g28_through_intermediate_point_to_home():
-    m = machine_from_dict({"servo_period": 1e-3, "home": [10.0, 20.0],
-                           "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}})
-    segs = moves("G0 X1 Y1\nG28 X5", m)
-    assert [s.end.tolist() for s in segs] == [[1, 1], [5, 1], [10, 1]]
-    segs = moves("G0 X1 Y1\nG28", m)
-    assert segs[-1].end.tolist() == [10, 20]
-
-
-def test_g28_g91_z0_as_fusion_writes_it(xyz):
-    m = machine_from_dict({"servo_period": 1e-3, "home": [0.0, 0.0, 50.0], "axes": {
-        "x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}, "z": {"vmax": 1, "amax": 1}}})
-    segs = moves("G0 Z5\nG28 G91 Z0\nG90", m)
-    assert segs[-1].end.tolist() == [0, 0, 50]
 
 
 def test_work_offsets_g92_and_g53():
@@ -192,16 +98,13 @@ def test_g64_r_sets_the_planner_mode_until_the_next_r(xy, r, jerk, scale):
     assert it.jerk and it.peak_scale == 0.3
 
 
-@pytest.mark.parametrize("text, needle", [
+test_r_without_g64_or_claimed_twice_is_refused = refusal_table("xyz", [
     ("G61 R0.5", "word R has no meaning"),
     ("G1 X1 F60 R0", "word R has no meaning"),
     ("G2 X1 Y1 R1 F60\nG64 R0.5 X2 Y0", "ambiguous on a line with both G64 and G2"),
     ("G81 X1 Y1 Z-1 R1 F60\nG64 R0 X2", "ambiguous on a line with both G64 and G81"),
     ("G10 L2 P1 R30 G64", "ambiguous on a line with both G64 and G10"),
 ])
-def test_r_without_g64_or_claimed_twice_is_refused(xyz, text, needle):
-    exc = error(text, xyz)
-    assert needle in exc.message and exc.line == len(text.splitlines())
 
 
 def test_events_are_carried_and_do_not_stop(xy):
@@ -216,7 +119,7 @@ def test_no_op_codes(xy):
     assert len(segs) == 1
 
 
-@pytest.mark.parametrize("text,needle", [
+test_errors = refusal_table("xy", [
     ("G1 G2 X1 F60", "two motion codes on one line (G1 and G2)"),
     ("G1 X1 Y0 F60\nG2 X0 Y-1.2 I-1 J0", "radius to end of arc"),
     ("G1 X3 F60\nG2 X0 Y0 R1", "too small for a chord"),
@@ -247,10 +150,6 @@ def test_no_op_codes(xy):
     ("G5 X1 Y1 P0 Q1 F60", "G5 needs I and J"),
     ("G18 G5 X1 Y1 I0 J1 P0 Q1 F60", "XY plane"),
 ])
-def test_errors(xy, text, needle):
-    exc = error(text, xy)
-    assert needle in exc.message
-    assert exc.line == len(text.splitlines())
 
 
 def test_bytes_that_are_not_gcode(xy):
@@ -285,24 +184,11 @@ def test_real_programs(xyz, name, ok):
             assert ok in info.value.message
 
 
-def test_g30_uses_its_own_home():
-    m = machine_from_dict({"servo_period": 1e-3, "home": [10.0, 20.0], "home_g30": [-5.0, 7.0],
-                           "axes": {"x": {"vmax": 1, "amax": 1}, "y": {"vmax": 1, "amax": 1}}})
-    segs = moves("G0 X1 Y1\nG30", m)
-    assert segs[-1].end.tolist() == [-5, 7]
-
-
 @pytest.mark.parametrize("code,ends", [("M1", False), ("M30", True), ("M2", True)])
 def test_program_stops(xy, code, ends):
     items = segments(f"G1 X1 F60\n{code}\nG1 X2", xy)
     assert any(isinstance(i, Stop) and i.reason == code for i in items)
     assert (max(s.end[0] for s in items if not isinstance(s, Stop)) == 1) == ends
-
-
-def test_r_arc_in_g19(xyz):
-    a = moves("G19 G1 Y1 F60\nG2 Y0 Z-1 R1", xyz)[1]
-    assert isinstance(a, Arc) and a.radius == pytest.approx(1.0)
-    assert a.points(np.array([a.length / 2]))[0][0] == 0.0
 
 
 # -- issue 8: tracebacks, malformed input, valid input refused -----------------------------
@@ -315,16 +201,13 @@ def test_m6_before_t_selects_the_tool(xyz, text):
     assert {e.word for e in it.events} >= {"M6", f"T{it.tool}"}
 
 
-@pytest.mark.parametrize("text,needle", [
+test_huge_coordinates_refused = refusal_table("xy", [
     ("G1 X1000000000 F100", "sanity bound"),
     ("G1 X1e12 F100", "word E"),
     ("G1 X" + "9" * 300 + " F100", "sanity bound"),
     ("G20 G1 X50000 F60", "sanity bound"),
     ("G92 X-999999\nG1 X999999 F100", "axis X would move to 1999998 mm"),
 ])
-def test_huge_coordinates_refused(xy, text, needle):
-    exc = error(text, xy)
-    assert needle in exc.message and exc.line == len(text.splitlines())
 
 
 def limited():
@@ -333,16 +216,12 @@ def limited():
         "y": {"vmax": 1, "amax": 1, "max": 50.0}}})
 
 
-@pytest.mark.parametrize("text,needle", [
+test_travel_limits = refusal_table(limited(), [
     ("G1 X100.5 F60", "axis X would move to 100.5 mm, outside its travel [-10, 100] mm"),
     ("G0 Y51", "axis Y would move to 51 mm, outside its travel [-inf, 50] mm"),
     ("G0 X-11", "axis X would move to -11 mm"),
     ("G0 X95\nG2 X95 Y0 I3 J0 F60", "axis X would move to 101 mm"),     # the arc's bulge
 ])
-def test_travel_limits(text, needle):
-    exc = error(text, limited())
-    assert needle in exc.message
-    assert exc.line == len(text.splitlines())
 
 
 def test_inside_the_travel_limits_runs():
@@ -362,7 +241,7 @@ def test_repeated_words_refused_in_linear_time(xy):
     assert exc.message == "word X appears twice"
 
 
-@pytest.mark.parametrize("text,needle", [
+test_malformed_words_refused = refusal_table("xy", [
     ("G1 X1..2 F60", "malformed number 'X1..2'"),
     ("G1 X1.2.3 F60", "malformed number 'X1.2.3'"),
     ("G1 X+-1 F60", "malformed number 'X+-1'"),
@@ -370,9 +249,6 @@ def test_repeated_words_refused_in_linear_time(xy):
     ("G1 X1 F60 M3 M8 M48 M0 M6", "more than four M codes"),
     ("G1 X1 F60 (a (nested) comment)", "Nested comment"),
 ])
-def test_malformed_words_refused(xy, text, needle):
-    exc = error(text, xy)
-    assert needle in exc.message and exc.line == 1
 
 
 @pytest.mark.parametrize("comment", ["( Piece #1, position [0;0] )",
@@ -403,11 +279,6 @@ def test_non_gcode_bytes_outside_comments_stay_errors(xy, raw, needle):
 
 
 # -- issue 11: events, block delete, offsets and tools, feed modes, canned cycles ---------
-
-def ends(text, machine, **kw):
-    it = Interpreter(machine, **kw)
-    return [s.end.tolist() for s in it.run(lines_of(text)) if not isinstance(s, Stop)], it
-
 
 def test_non_motion_words_are_events(xyz):
     _, it = ends("M62 P1\nM66 P0 L3 Q5\nM68 E0 Q2.5\nM100 P1 Q2\nM52 P1\nG96 S200 D3000\n"
@@ -508,7 +379,7 @@ def test_a_motion_that_is_not_a_cycle_ends_the_initial_level(xyz):
     assert got[-1] == [2, 0, 2]
 
 
-@pytest.mark.parametrize("text,needle", [
+test_cycle_and_offset_errors = refusal_table("xyz", [
     ("G0 Z0\nG81 X1 Z1 R0.5 F60", "R value less than Z value"),
     ("G0 Z5\nG81 X1 Z-1 F60", "G81 needs R"),
     ("G0 Z5\nG83 X1 Z-1 R1 Q0 F60", "negative or zero Q"),
@@ -517,47 +388,6 @@ def test_a_motion_that_is_not_a_cycle_ends_the_initial_level(xyz):
     ("G0 G92 X0", "G92 and G0 both use the axis words"),
     ("G10 L20 P1 X1 R30", "R not allowed in G10 L20"),
 ])
-def test_cycle_and_offset_errors(xyz, text, needle):
-    exc = error(text, xyz)
-    assert needle in exc.message and exc.line == len(text.splitlines())
-
-
-# -- NURBS (G5.2/G5.3) ----------------------------------------------------------------------
-
-def test_nurbs_quarter_circle_is_exact(xy):
-    """A quadratic rational B-spline with weights 1, sqrt(2)/2, 1 is an exact circular arc."""
-    w = math.sqrt(2) / 2
-    segs = moves(f"G0 X1 Y0\nG5.2 L3 X1 Y1 P{w!r} F60\nX0 Y1 P1\nG5.3", xy)
-    n = segs[1]
-    assert type(n).__name__ == "Nurbs" and n.end.tolist() == [0, 1]
-    s = np.linspace(0.0, n.length, 401)
-    p = n.points(s)
-    assert np.abs(np.hypot(p[:, 0], p[:, 1]) - 1.0).max() < 1e-12      # on the curve
-    assert n.length == pytest.approx(math.pi / 2, abs=1e-9)
-    assert np.diff(np.hypot(*np.diff(p, axis=0).T)).std() < 1e-6     # arc-length spacing
-    assert n.tangent(0.0) == pytest.approx([0, 1]) and n.curvature == pytest.approx(1.0)
-
-
-def test_nurbs_of_order_2_is_the_control_polygon_and_first_weight(xy):
-    segs = moves("G0 X0 Y0\nG5.2 P2 L2 F60\nX1 Y0\nX1 Y1\nG5.3", xy)
-    n = segs[-1]
-    assert n.length == pytest.approx(2.0)
-    assert n.points(np.array([0.5, 1.5])) == pytest.approx(np.array([[0.5, 0], [1, 0.5]]))
-    assert n.weights.tolist() == [2, 1, 1]
-
-
-@pytest.mark.parametrize("text,needle", [
-    ("G5.2 X1 Y1 F60\nX2 Y0", "not closed with G5.3"),
-    ("G5.2 X1 Y1 F60\nG5.3", "needs at least 3 control points"),
-    ("G91 G5.2 X1 Y1 F60", "incremental"),
-    ("G5.2 X1 Y1 P0 F60", "weight P must be positive"),
-    ("G5.2 X1 Y1 F60\nG1 X2", "G1 inside a NURBS block"),
-    ("G5.2 X1 F60", "needs both X and Y"),
-    ("G5.3 F60", "without an open NURBS block"),
-])
-def test_nurbs_errors(xy, text, needle):
-    exc = error(text, xy)
-    assert needle in exc.message
 
 
 # -- no input gives anything but a GCodeError -----------------------------------------------
@@ -632,39 +462,6 @@ def test_an_inch_or_per_revolution_feed_past_the_float_range_is_capped(xyz):
     for text in (f"G20 G1 X1 F{huge}", f"G95 S{huge} G1 X1 F{huge}",
                  f"G93 G1 X1 F{huge}"):
         assert moves(text, xyz)[-1].feed == pytest.approx(1e6 / 60)
-
-
-@pytest.mark.parametrize("plane,words,axes", [
-    ("G18", ("Z", "X"), (2, 0)), ("G19", ("Y", "Z"), (1, 2))])
-def test_nurbs_in_g18_and_g19_planes(xyz, plane, words, axes):
-    """The quarter circle of test_nurbs_quarter_circle_is_exact in the XZ and YZ planes: the
-    plane's two axis words, the third axis held."""
-    a, b = words
-    w = math.sqrt(2) / 2
-    text = (f"G0 X0 Y0 Z0\nG0 {a}1 {b}0\n{plane} G5.2 L3 {a}1 {b}1 P{w!r} F60\n"
-            f"{a}0 {b}1 P1\nG5.3")
-    n = moves(text, xyz)[-1]
-    assert type(n).__name__ == "Nurbs" and n.plane == axes
-    p = n.points(np.linspace(0.0, n.length, 201))
-    assert np.abs(np.hypot(p[:, axes[0]], p[:, axes[1]]) - 1.0).max() < 1e-12
-    third = 3 - sum(axes)
-    assert np.all(p[:, third] == 0.0) and n.length == pytest.approx(math.pi / 2, abs=1e-9)
-
-
-@pytest.mark.parametrize("text,needle", [
-    ("G18 G5.2 X1 Y1 F60", "word Y is not valid for G5.2 in this plane"),
-    ("G18 G5.2 X1 F60", "a NURBS control point needs both Z and X"),
-    ("G5.2 X1 Y1 F60\nG18 X2 Y1", "plane changed inside a NURBS block (G5.2)"),
-    ("G10 L2 P1 R30\nG19 G5.2 Y1 Z1 F60", "in a rotated coordinate system"),
-])
-def test_nurbs_plane_errors(xyz, text, needle):
-    exc = error(text, xyz)
-    assert needle in exc.message and exc.line == len(text.splitlines())
-
-
-def test_nurbs_outside_xy_needs_the_axis(xy):
-    exc = error("G18 G5.2 X1 Z1 F60", xy)
-    assert exc.message == "G5.2 in the ZX plane needs an axis this machine lacks"
 
 
 def test_an_absurd_dwell_is_refused(xy):
