@@ -1,10 +1,10 @@
-"""The macro layer: parameters, expressions and O-word control flow against hand-computed values
-and LinuxCNC's behaviour (its interp tests where they are present)."""
+"""The O-word executor and macro layer (oword.py): control flow, subroutines (O-word, M98/M99,
+name.ngc files), errors with their line, streaming in bounded memory, and programs through the
+interpreter, the planner and the CLI against LinuxCNC's behaviour (its interp tests where they
+are present)."""
 
-import math
 import re
 import tracemalloc
-from pathlib import Path
 
 import pytest
 
@@ -12,134 +12,13 @@ from cncinterp import line_compiler, oword
 from cncinterp.interpreter import Interpreter
 from cncinterp.words import GCodeError
 from cncinterp.interpolate import Stop
-from cncinterp.line_compiler import format_number
 from cncinterp.oword import expand
-from cncinterp.parameters import ParameterError, Parameters
+from cncinterp.parameters import Parameters
 
 from .conftest import SHARED, lines_of
+from .expanding import error, run, texts
 
 INTERP = SHARED / "linuxcnc-interp"
-
-
-_END = re.compile(r"^\s*m0*(2|30)\b", re.IGNORECASE)
-
-
-def run(text, params=None, **kw):
-    """Expanded (line, text) pairs of a program up to M2/M30 (where the interpreter stops
-    reading), blank lines dropped."""
-    out = []
-    for n, t in expand(lines_of(text), params or Parameters(), **kw):
-        if t.strip():
-            out.append((n, t))
-        if _END.match(t):
-            break
-    return out
-
-
-def texts(text, **kw):
-    return [t for _, t in run(text, **kw)]
-
-
-def value(expression, params=None):
-    """The number an expression expands to."""
-    (_, t), = run(f"G1 X{expression}", params)
-    return float(t.split("x")[1])
-
-
-def error(text, **kw):
-    with pytest.raises(GCodeError) as info:
-        run(text, **kw)
-    return info.value
-
-
-# -- expressions -----------------------------------------------------------------------------------
-
-@pytest.mark.parametrize("expr, expected", [
-    ("[1+2]", 3.0), ("[5-7]", -2.0), ("[3*4]", 12.0), ("[7/2]", 3.5), ("[2**10]", 1024.0),
-    ("[7 MOD 3]", 1.0), ("[-7 MOD 3]", 2.0), ("[7 MOD -3]", 1.0), ("[7.5 MOD 2]", 1.5),
-    ("[1 EQ 1]", 1.0), ("[1 EQ 1.00001]", 1.0), ("[1 EQ 1.001]", 0.0), ("[1 NE 2]", 1.0),
-    ("[2 GT 1]", 1.0), ("[1 GT 1]", 0.0), ("[1 GE 1]", 1.0), ("[1 LT 2]", 1.0),
-    ("[2 LE 1]", 0.0), ("[1 AND 0]", 0.0), ("[2 AND 3]", 1.0), ("[0 OR 0]", 0.0),
-    ("[0 OR 5]", 1.0), ("[1 XOR 1]", 0.0), ("[1 XOR 0]", 1.0),
-    ("ABS[-2.5]", 2.5), ("ACOS[0.5]", 60.0), ("ASIN[0.5]", 30.0), ("ATAN[1]/[-1]", 135.0),
-    ("COS[60]", 0.5), ("SIN[30]", 0.5), ("TAN[45]", 1.0), ("EXP[1]", math.e),
-    ("LN[1]", 0.0), ("SQRT[16]", 4.0), ("FIX[-2.5]", -3.0), ("FIX[2.7]", 2.0),
-    ("FUP[2.1]", 3.0), ("FUP[-2.7]", -2.0), ("ROUND[2.5]", 3.0), ("ROUND[-2.5]", -3.0),
-    ("ROUND[2.4]", 2.0), ("-[1+1]", -2.0), ("+[2]", 2.0), ("[-SQRT[4]]", -2.0),
-    ("[1.]", 1.0), ("[.5]", 0.5), ("[ 1 + 2 ]", 3.0), ("[sin[90]]", 1.0),
-])
-def test_operator_and_function_values(expr, expected):
-    assert value(expr) == pytest.approx(expected, abs=1e-12)
-
-
-@pytest.mark.parametrize("expr, expected", [
-    ("[2+3*4]", 14.0), ("[2*3**2]", 18.0), ("[2**3**2]", 64.0), ("[10-2-3]", 5.0),
-    ("[8/2/2]", 2.0), ("[1+1 EQ 2]", 1.0), ("[1 LT 2 AND 3 LT 2]", 0.0),
-    ("[1 OR 0 AND 0]", 0.0), ("[-2**2]", 4.0), ("[2*[3+4]]", 14.0), ("[12/3 MOD 3]", 1.0),
-    ("[1+2 GT 2 OR 0]", 1.0),
-])
-def test_precedence_is_linuxcnc_s(expr, expected):
-    """** > * / MOD > + - > comparisons > AND OR XOR, each level left to right."""
-    assert value(expr) == expected
-
-
-def test_numbers_are_written_without_exponent():
-    assert format_number(1e-7) == "0.0000001"
-    assert format_number(1.5e17) == "150000000000000000"
-    assert float(format_number(0.1 + 0.2)) == 0.1 + 0.2
-    assert value("[1/3]") == 1 / 3
-
-
-# -- parameters ------------------------------------------------------------------------------------
-
-def test_numbered_named_and_indirect_parameters():
-    out = texts("#1=2\n#2=99\n#<Tool Dia> = 6\nG1 X#1 Y##1 Z#<tooldia> F#<_f>", params=_with(f=300))
-    assert out == ["g1 x2.0 y99.0 z6.0 f300.0"]
-
-
-def _with(**named):
-    p = Parameters()
-    for name, v in named.items():
-        p["_" + name] = v
-    return p
-
-
-def test_assignments_take_effect_after_the_line():
-    p = Parameters()
-    assert texts("#1=5 G1 X#1\n#2=#1 #1=7 #3=#1\nG1 X#2 Y#3 Z#1", params=p) == \
-        ["g1 x0.0", "g1 x5.0 y5.0 z7.0"]
-
-
-def test_unset_numbered_reads_zero_and_unset_named_is_an_error():
-    assert value("#5220") == 0.0
-    err = error("G0 X1\nG1 X#<nope>")
-    assert err.line == 2 and "#<nope>" in err.message
-
-
-def test_parameter_out_of_range_and_exists():
-    assert error("#5603=1").message == "Parameter number out of range"
-    assert texts("#<a>=1\nG0 X EXISTS[#<a>] Y EXISTS[#<b>] Z EXISTS[#5602] A EXISTS[#5603]") \
-        == ["g0 x1.0 y0.0 z1.0 a0.0"]
-
-
-def test_parameters_api_for_the_interpreter():
-    p = Parameters()
-    p[5420] = 12.5
-    assert p[5420] == 12.5 and p.number(5420.0) == 12.5
-    p["_Global Name"] = 1
-    assert p["_globalname"] == 1.0 and "_GLOBALNAME" in p and "other" not in p
-    with pytest.raises(ParameterError):
-        p[0] = 1
-
-
-def test_system_parameters_written_between_lines_are_current():
-    """Lazy: the consumer updates #5420 after each line and a later line reads it."""
-    p = Parameters()
-    got = []
-    for n, t in expand(lines_of("G1 X4\nG1 X[#5420 + 1]"), p):
-        got.append(t)
-        p[5420] = 4.0
-    assert got == ["G1 X4", "g1 x5.0"]
 
 
 # -- control flow ----------------------------------------------------------------------------------
@@ -447,15 +326,6 @@ def test_cli_plans_a_macro_program_with_a_subroutine_folder(tmp_path):
         pytest.approx(20.0, abs=0.01)      # 4 strokes of 5 mm
 
 
-def test_predefined_named_parameters():
-    p = Parameters()
-    p[5420], p[5422], p[5400] = 1.5, -2.0, 3.0
-    prog = "o1 sub\nG1 X#<_call_level>\no1 endsub\nG1 X#<_x> Z#<_Z> F#<_current_tool>\n" \
-           "o1 call\nG1 X#<_call_level> Y#<_line>"
-    assert texts(prog, params=p) == ["g1 x1.5 z-2.0 f3.0", "g1 x1.0", "g1 x0.0 y6.0"]
-    assert "_x" in p and "_nothing" not in p
-
-
 def test_nine_nested_calls_allowed_the_tenth_refused():
     def prog(depth):
         return f"o1 sub\no2 if [#1 LT {depth}]\no1 call [#1 + 1]\no2 endif\nG1 X#1\n" \
@@ -503,17 +373,6 @@ def test_linuxcnc_messages(case):
     assert _said(case) == _expected_said(case)
 
 
-def test_lines_differing_in_numbers_share_a_shape_and_keep_their_numbers():
-    prog = "#1=2\nG1 X[1+2] Y-1.5 Z#1 F100 (a)\nG1 X[4+5] Y+.25 Z#1 F200 (b)\nN30 G1 X-[#1] Y1."
-    assert texts(prog) == ["g1 x3.0 y-1.5 z2.0 f100 (a)", "g1 x9.0 y+.25 z2.0 f200 (b)",
-                           "g1 x-2.0 y1."]
-    line_compiler.compile_line("G1 X[7*3] Y#1")
-    before = line_compiler._shape.cache_info().hits
-    assert line_compiler.compile_line("G1 X[8*3] Y#1").fn(Parameters(), [0.0] * 5603)[0] == \
-        "g1 x24.0 y0.0"
-    assert line_compiler._shape.cache_info().hits == before + 1
-
-
 def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(xy):
     """Issue 11 item 6 through the planner: the rows of a 10^6-iteration while loop (minutes
     to expand whole) reach the sink at once, and traced memory after 120 000 rows is no more
@@ -544,16 +403,6 @@ def test_million_iteration_loop_plans_its_first_rows_at_once_in_bounded_memory(x
     assert large < 1.2 * small + 1_000_000, (small, large)
 
 
-def test_plan_reads_system_parameters_the_interpreter_keeps_current(xy):
-    """Through planner.plan_program: #5420 (current X) after a move, #<_y> alias."""
-    from cncinterp.planner import plan_program
-
-    prog = "G21 G90 G1 X5 Y2 F600\nG1 X[#5420 + 1] Y[#<_y> * 2]"
-    summary = plan_program(lines_of(prog), xy, None)
-    assert summary["path_length_mm"] == pytest.approx(math.hypot(5, 2) + math.hypot(1, 2),
-                                                      abs=0.01)   # corner
-
-
 def test_plain_cam_lines_take_the_fast_path(monkeypatch):
     """No compilation for a plain program's lines (the macro layer's cost on plain CAM
     output is one substring test per line)."""
@@ -563,121 +412,3 @@ def test_plain_cam_lines_take_the_fast_path(monkeypatch):
     monkeypatch.setattr(line_compiler, "compile_line", refuse)
     prog = "G21 G90 G17\nG0 X0 Y0 Z5\nG1 Z-1 F300\nG2 X10 Y0 I5 J0\nM9\nM3 S1000\nG1 X1.5 Y-2\nM2"
     assert run(prog) == lines_of(prog)
-
-
-# -- active comments: parameters and format words ---------------------------------------------
-
-def shown(body, setup="#1=1.123456789"):
-    """The text of ``(DEBUG,body)`` after expansion, ``setup`` run before it."""
-    (t,) = [t for t in texts(f"{setup}\n(DEBUG,{body})") if "(DEBUG," in t]
-    return t[t.index("(DEBUG,") + 7:-1]
-
-
-@pytest.mark.parametrize("body, setup, said", [
-    # no format word: 6 decimals (printf's %lf)
-    (" v=#1", "#1=1.123456789", " v=1.123457"),
-    (" v=#1", "#1=-2", " v=-2.000000"),
-    # %d: 0 decimals, rounded to nearest (ties to even on the binary value), not truncated
-    (" %d#1", "#1=2.7", " 3"), (" %d#1", "#1=2.5", " 2"), (" %d#1", "#1=3.5", " 4"),
-    (" %d#1", "#1=-0.6", " -1"), (" %d#1", "#1=1.4999", " 1"),
-    # %f: 4 decimals
-    (" %f#1", "#1=1.123456789", " 1.1235"), (" %f#1", "#1=2", " 2.0000"),
-    # %.Nf: N (one digit) decimals
-    (" %.7f#1", "#1=1.123456789", " 1.1234568"), (" %.2f#1", "#1=3.14159", " 3.14"),
-    (" %.0f#1", "#1=3.6", " 4"), (" %.9f#1", "#1=[1/3]", " 0.333333333"),
-    # a format word sets every value after it, until the next one; it need not touch them
-    (" %f a=#1 b=#2 %d c=#1 d=#2", "#1=1.23456\n#2=2.5", "  a=1.2346 b=2.5000  c=1 d=2"),
-    (" a=#1 %.1fb=#1", "#1=0.25", " a=0.250000 b=0.2"),
-    # not format words: printed as LinuxCNC prints them
-    (" %.12f#1", "#1=0.5", " .12f0.500000"),        # two digits: the '%' is dropped
-    (" %.x", "", " .x"), (" %.f", "", " .f"), (" 50% %s %", "", " 50% %s %"),
-    (" %%d#1", "#1=7", " %7"),
-    # unset or unknown parameters
-    (" #<nothing>", "", " ######"), (" #6000", "", " ######"), (" #0", "", " 0.000000"),
-    (" %d#<_unset_global>", "", " ######"),
-    # '#' before anything but a digit or '<' prints itself; no indirection
-    (" # of holes: #1", "#1=3", " # of holes: 3.000000"), (" ##1", "#1=2", " #2.000000"),
-    # names: blanks dropped, case ignored; globals and predefined names
-    (" #< My Val >", "#<myval>=4", " 4.000000"), (" #<_g>", "#<_g>=-1.5", " -1.500000"),
-    (" %d#<_call_level>", "", " 0"),
-    # near zero prints 0 (no "-0.000000"); 30 characters or more print "######"
-    (" #1", "#1=-0.0000001", " 0.000000"), (" %f#1", "#1=-0.0000001", " 0.0000"),
-    (" #1", "#1=[10**22]", " ######"), (" %d#1", "#1=[10**22]", " 10000000000000000000000"),
-    (" %.3f#1", "#1=[10**21]", " 1000000000000000000000.000"),
-    # text without parameters or format words is unchanged
-    (" plain text, 100 (mm)", "", " plain text, 100 (mm)"),
-])
-def test_debug_comment_formats(body, setup, said):
-    if "(mm)" in body:          # a nested comment is refused: check the text on its own
-        body, said = body.replace("(mm)", "mm"), said.replace("(mm)", "mm")
-    assert shown(body, setup) == said
-
-
-def test_which_comments_are_expanded():
-    """(DEBUG,...), (PRINT,...) and (LOG,...) expand; (MSG,...) and plain comments, a
-    keyword with a blank before its comma, and any comment but a line's last ( ) one stay
-    as written (LinuxCNC acts on the last comment of a line only)."""
-    got = texts("#1=2\n(PRINT, %d#1)\n(log,x=#1)\n(MSG, %d#1)\n(note #1 %d)\n"
-                "(DEBUG , #1)\nG0 X1 (DEBUG, a=#1) (last)\nG0 X2 (first) (  debug,b=#1)\n"
-                "G0 X3 (debug,c=#1) ; a semicolon comment is not active")
-    assert got == ["(PRINT, 2)", "(log,x=2.000000)", "(MSG, %d#1)", "(note #1 %d)",
-                   "(DEBUG , #1)", "G0 X1 (DEBUG, a=#1) (last)",
-                   "g0 x2 (first) (  debug,b=2.000000)",
-                   "g0 x3 (debug,c=2.000000) ; a semicolon comment is not active"]
-
-
-@pytest.mark.parametrize("prog", ["G0 X0\n(DEBUG, count #)", "G0 X0\n(DEBUG, #<abc x=1)",
-                                  "G0 X0\n(print,#<)"])
-def test_debug_comment_with_an_unterminated_parameter_is_refused(prog):
-    err = error(prog)
-    assert (err.line, err.message) == (2, "Named parameter not terminated")
-
-
-# -- #<_hal[...]> and #<_ini[...]>: given values, read-only (issue 23) ---------------------------
-
-def test_hal_and_ini_names_read_the_provided_values_folded():
-    params = Parameters()
-    params.provide({"_hal[plasmac.cut-feed-rate]": 3000.0, "_INI[VARS] Toolchange_X": 10})
-    assert texts("G1 X#<_ini[vars]toolchange_x> F#<_HAL[plasmac.cut-feed-rate]>",
-                 params=params) == ["g1 x10.0 f3000.0"]
-    assert texts("(debug, #<_hal[plasmac.cut-feed-rate]> #<_hal[nope]>)",
-                 params=params) == ["(debug, 3000.000000 ######)"]
-    assert texts("#1=EXISTS[#<_hal[nope]>] #2=EXISTS[#<_hal[plasmac.cut-feed-rate]>]\n"
-                 "G1 X#1 Y#2", params=params) == ["g1 x0.0 y1.0"]
-
-
-def test_a_hal_name_not_given_names_both_ways_to_give_it():
-    with pytest.raises(GCodeError) as info:
-        run("G1 X1\nF#<_hal[plasmac.cut-feed-rate]>")
-    assert info.value.line == 2
-    assert info.value.message == (
-        "Named parameter #<_hal[plasmac.cut-feed-rate]> not defined: give it in the machine "
-        "file's [parameters] table (\"_hal[plasmac.cut-feed-rate]\" = VALUE) or with --param "
-        "'_hal[plasmac.cut-feed-rate]=VALUE'")
-
-
-@pytest.mark.parametrize("name", ["_ini[vars]x", "_hal[a.b]"])
-def test_hal_and_ini_names_are_read_only(name):
-    params = Parameters()
-    params.provide({name: 1.0})
-    with pytest.raises(GCodeError) as info:
-        run(f"#<{name}> = 3.1415", params=params)
-    assert info.value.message == f"Cannot assign to read-only parameter #<{name}>"
-
-
-def test_machine_parameters_reach_the_interpreter():
-    from cncinterp.config import machine_from_dict
-
-    machine = machine_from_dict({"servo_period": 1e-3, "parameters": {"_hal[x.pos]": 4.0},
-                                 "axes": {a: {"vmax": 1.0, "amax": 1.0} for a in "xy"}})
-    segs = [s for s in Interpreter(machine).run(lines_of("G0 X#<_hal[x.pos]>"))
-            if not isinstance(s, Stop)]
-    assert segs[0].end.tolist() == [4.0, 0.0]
-
-
-def test_powers_of_negative_bases_and_non_finite_exponents():
-    """[-1 ** 100] is 1 (beyond 64, the exponent's parity gives the sign); a NaN exponent of
-    a negative base is refused like a non-integral one, not a traceback."""
-    assert value("[-1 ** 100]") == 1.0
-    assert error("G1 X[-2 ** [exp[1000]-exp[1000]]]").message == \
-        "Attempt to raise negative to non integer power"
