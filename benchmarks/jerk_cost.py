@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cncinterp import api, config  # noqa: E402
-from cncinterp.words import GCodeError  # noqa: E402
 from cncinterp.output import position_decimals  # noqa: E402
+from cncinterp.words import GCodeError  # noqa: E402
 
 SHARED = ROOT.parent / "shared"
 

@@ -25,8 +25,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cncinterp.config import preset  # noqa: E402
-from cncinterp.interpreter import Interpreter  # noqa: E402
 from cncinterp.geometry import Segment, turn_angle  # noqa: E402
+from cncinterp.interpreter import Interpreter  # noqa: E402
 from cncinterp.planner import plan_program  # noqa: E402
 
 

@@ -76,11 +76,10 @@ def _drain(items):
 def plain_table(machine, repeats):
     """Lines/s of reading, macro expansion and interpretation for plain CAM programs."""
     from cncinterp.interpreter import Interpreter
-    from cncinterp.words import GCodeError
     from cncinterp.oword import expand
     from cncinterp.parameters import Parameters
     from cncinterp.planner import plan_program
-    from cncinterp.words import read_block
+    from cncinterp.words import GCodeError, read_block
 
     print("plain programs (expand: the program 50 times over, best of 5; plan: best of 2, "
           "no CSV; share: of plan's wall time, and of its CPU time)")

@@ -33,8 +33,8 @@ import cases  # noqa: E402
 from grbl_model import Unsupported, grbl_cycle_time, router  # noqa: E402
 from linuxcnc_model import linuxcnc_cycle_time  # noqa: E402
 
-from cncinterp.words import GCodeError  # noqa: E402
 from cncinterp.planner import plan_program  # noqa: E402
+from cncinterp.words import GCodeError  # noqa: E402
 
 TOLERANCES = (0.01, 0.1, 0.8)
 SHARED = ROOT.parent / "shared" / "gcode"

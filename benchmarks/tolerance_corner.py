@@ -21,8 +21,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from cncinterp.config import load_machine, preset  # noqa: E402
-from cncinterp.interpreter import Interpreter, read_lines  # noqa: E402
 from cncinterp.geometry import Segment  # noqa: E402
+from cncinterp.interpreter import Interpreter, read_lines  # noqa: E402
 from cncinterp.planner import plan_program  # noqa: E402
 from cncinterp.smooth import SMOOTHERS  # noqa: E402
 

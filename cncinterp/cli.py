@@ -571,8 +571,8 @@ def _produce(output, work, name, summary_file=None):
     output file is put in place, so that either both land or neither. Bad input becomes one
     ``NAME:LINE: message`` line and exit code 2, an OS error one ``PATH: reason`` line."""
     from .front_process import FrontProcessError
-    from .words import GCodeError
     from .output import TrajectoryFormatError, atomic_output
+    from .words import GCodeError
 
     target = output
     try:

@@ -12,11 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.config import machine_from_dict, preset
-from cncinterp.interpreter import Interpreter
-from cncinterp.words import GCodeError
 from cncinterp.geometry import Segment
-from cncinterp.parameters import Parameters
+from cncinterp.interpreter import Interpreter
 from cncinterp.output import position_decimals
+from cncinterp.parameters import Parameters
+from cncinterp.words import GCodeError
 
 from .conftest import lines_of, refusal, run_plan, segments
 from .guarantees import check_trajectory

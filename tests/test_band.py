@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from cncinterp.band import BandReport, _kept, _slope_limited, fit_band, smooth_vertices
 from cncinterp.config import machine_from_dict
-from cncinterp.interpreter import Interpreter
 from cncinterp.geometry import Segment
+from cncinterp.interpreter import Interpreter
 
 from .conftest import DATA, SHARED, lines_of, segments
 from .guarantees import check_trajectory

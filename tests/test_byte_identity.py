@@ -27,8 +27,8 @@ import pytest
 
 from cncinterp.config import load_machine, machine_from_dict, preset
 from cncinterp.interpreter import read_lines
-from cncinterp.words import GCodeError
 from cncinterp.planner import plan_program
+from cncinterp.words import GCodeError
 
 from .conftest import DATA, SAMPLES, SHARED
 

@@ -23,12 +23,11 @@ import numpy as np
 import pytest
 
 from cncinterp.config import machine_from_dict
-from cncinterp.interpreter import Interpreter, read_lines
-from cncinterp.words import GCodeError
 from cncinterp.interpolate import Stop
+from cncinterp.interpreter import Interpreter, read_lines
 from cncinterp.oword import expand
 from cncinterp.parameters import Parameters
-from cncinterp.words import read_block
+from cncinterp.words import GCodeError, read_block
 
 from .conftest import SHARED
 

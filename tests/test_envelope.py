@@ -5,8 +5,8 @@ import pytest
 
 from cncinterp.config import machine_from_dict
 from cncinterp.envelope import Envelope
-from cncinterp.words import GCodeError
 from cncinterp.planner import plan_program
+from cncinterp.words import GCodeError
 
 from .conftest import lines_of, run_plan
 

@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.front_process import _CACHES, ForkedFront, _Channel
-from cncinterp.words import GCodeError
 from cncinterp.planner import plan_program
+from cncinterp.words import GCodeError
 
 from .conftest import lines_of
 

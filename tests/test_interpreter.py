@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from cncinterp.config import machine_from_dict
-from cncinterp.interpreter import Interpreter, read_lines
-from cncinterp.words import GCodeError
 from cncinterp.geometry import Line
 from cncinterp.interpolate import Stop
+from cncinterp.interpreter import Interpreter, read_lines
+from cncinterp.words import GCodeError
 
 from .conftest import SHARED, lines_of, segments
 from .conftest import refusal as error

@@ -9,11 +9,11 @@ import tracemalloc
 import pytest
 
 from cncinterp import line_compiler, oword
-from cncinterp.interpreter import Interpreter
-from cncinterp.words import GCodeError
 from cncinterp.interpolate import Stop
+from cncinterp.interpreter import Interpreter
 from cncinterp.oword import expand
 from cncinterp.parameters import Parameters
+from cncinterp.words import GCodeError
 
 from .conftest import SHARED, lines_of
 from .expanding import error, run, texts

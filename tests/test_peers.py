@@ -7,8 +7,8 @@ import math
 import pytest
 
 from cncinterp.config import machine_from_dict, preset
-from cncinterp.interpreter import Interpreter
 from cncinterp.geometry import Arc
+from cncinterp.interpreter import Interpreter
 from cncinterp.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
 from cncinterp.peers.klipper import KlipperSettings, klipper_estimate
 from cncinterp.peers.linuxcnc import linuxcnc_cycle_time, merged_moves

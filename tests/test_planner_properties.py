@@ -194,8 +194,8 @@ def test_random_cam_programs_with_a_tolerance_keep_band_limits_and_end(machine, 
 
     import numpy as np
 
-    from cncinterp.words import GCodeError
     from cncinterp.planner import plan_program
+    from cncinterp.words import GCodeError
 
     from .conftest import lines_of
     try:

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cncinterp.interpreter import Interpreter
 from cncinterp.interpolate import Stop
+from cncinterp.interpreter import Interpreter
 from cncinterp.oword import expand
 from cncinterp.parameters import Parameters
 from cncinterp.polar import polar_words

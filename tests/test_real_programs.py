@@ -11,10 +11,10 @@ from itertools import islice
 import pytest
 
 from cncinterp.config import machine_from_dict
-from cncinterp.interpreter import Interpreter, read_lines
-from cncinterp.words import GCodeError
 from cncinterp.geometry import Segment
+from cncinterp.interpreter import Interpreter, read_lines
 from cncinterp.planner import plan_program
+from cncinterp.words import GCodeError
 
 from .conftest import SHARED
 from .streaming_check import StreamingCheck
