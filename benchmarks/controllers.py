@@ -29,8 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cncinterp.machine.config import load_machine  # noqa: E402
-from cncinterp.servo.controllers import CONTROLLERS, get_controller  # noqa: E402
-from cncinterp.program.gcode import read_lines  # noqa: E402
+from cncinterp.simulate.controllers import CONTROLLERS, get_controller  # noqa: E402
+from cncinterp.program.interpreter import read_lines  # noqa: E402
 from cncinterp.output import ErrorsWriter  # noqa: E402
 from cncinterp.servo.plant import load_plant  # noqa: E402
 from cncinterp.pipeline.planner import plan_program  # noqa: E402

@@ -24,8 +24,8 @@ sys.path.insert(0, str(ROOT))
 
 from cncinterp import api  # noqa: E402
 from cncinterp.machine import config
-from cncinterp.program.gcode import GCodeError  # noqa: E402
 from cncinterp.output import position_decimals  # noqa: E402
+from cncinterp.stream.errors import GCodeError  # noqa: E402
 
 SHARED = ROOT.parent / "shared"
 

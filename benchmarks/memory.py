@@ -59,7 +59,7 @@ DWELL_P = (10, 1000, 100000)
 THREAD = r"""
 import sys
 from cncinterp.machine.config import preset
-from cncinterp.program.gcode import read_lines
+from cncinterp.program.interpreter import read_lines
 from cncinterp.pipeline.planner import plan_program
 program, name, out = sys.argv[1:4]
 with open(program, "rb") as f, open(out, "wb") as o:

@@ -25,8 +25,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cncinterp.machine.config import preset  # noqa: E402
-from cncinterp.program.gcode import Interpreter  # noqa: E402
 from cncinterp.stream.segments import Segment, turn_angle  # noqa: E402
+from cncinterp.program.interpreter import Interpreter  # noqa: E402
 from cncinterp.pipeline.planner import plan_program  # noqa: E402
 
 

@@ -1,5 +1,5 @@
 """Parse speed: source lines per second through the block reader (cncinterp.program.words.read_block:
-pygcode's tokenizer and LinuxCNC's checks), the macro layer (cncinterp.program.macro.expand) and the
+pygcode's tokenizer and LinuxCNC's checks), the macro layer (cncinterp.program.oword.expand) and the
 G-code interpreter, with and without the macro stage, for plain CAM programs and macro-heavy
 ones; and the macro layer's cost, and that of the macro layer and the interpreter together,
 as shares of `plan`'s wall time.
@@ -75,9 +75,11 @@ def _drain(items):
 
 def plain_table(machine, repeats):
     """Lines/s of reading, macro expansion and interpretation for plain CAM programs."""
-    from cncinterp.program.gcode import GCodeError, Interpreter
-    from cncinterp.program.macro import Parameters, expand
+    from cncinterp.program.interpreter import Interpreter
+    from cncinterp.program.oword import expand
+    from cncinterp.program.parameters import Parameters
     from cncinterp.pipeline.planner import plan_program
+    from cncinterp.stream.errors import GCodeError
     from cncinterp.program.words import read_block
 
     print("plain programs (expand: the program 50 times over, best of 5; plan: best of 2, "
@@ -113,8 +115,9 @@ def plain_table(machine, repeats):
 
 def macro_table(machine, repeats, loop_n):
     """Lines/s for macro-heavy programs; time and peak memory of a long while loop."""
-    from cncinterp.program.gcode import Interpreter
-    from cncinterp.program.macro import Parameters, expand
+    from cncinterp.program.interpreter import Interpreter
+    from cncinterp.program.oword import expand
+    from cncinterp.program.parameters import Parameters
 
     print("\nmacro-heavy programs")
     def rates(lines):
@@ -161,7 +164,8 @@ def pathological_table(machine):
     """Lines that a quadratic reader would take seconds over: each is refused or read in
     time linear in its length (the tests check what is refused, this prints how fast)."""
     from cncinterp.program import words
-    from cncinterp.program.gcode import GCodeError, Interpreter
+    from cncinterp.program.interpreter import Interpreter
+    from cncinterp.stream.errors import GCodeError
 
     def refuse_program(text):
         try:

@@ -27,8 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, os, resource, sys, time
 from cncinterp.machine.config import load_machine
-from cncinterp.servo.controllers import get_controller
-from cncinterp.program.gcode import read_lines
+from cncinterp.simulate.controllers import get_controller
+from cncinterp.program.interpreter import read_lines
 from cncinterp.output import ErrorsWriter, read_trajectory
 from cncinterp.servo.plant import load_plant
 from cncinterp.pipeline.planner import plan_program

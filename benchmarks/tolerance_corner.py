@@ -21,8 +21,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from cncinterp.machine.config import load_machine, preset  # noqa: E402
-from cncinterp.program.gcode import Interpreter, read_lines  # noqa: E402
 from cncinterp.stream.segments import Segment  # noqa: E402
+from cncinterp.program.interpreter import Interpreter, read_lines  # noqa: E402
 from cncinterp.pipeline.planner import plan_program  # noqa: E402
 from cncinterp.path.smooth import SMOOTHERS  # noqa: E402
 

@@ -12,10 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.machine.config import machine_from_dict, preset
-from cncinterp.program.gcode import GCodeError, Interpreter
 from cncinterp.stream.segments import Segment
-from cncinterp.program.macro import Parameters
+from cncinterp.program.interpreter import Interpreter
 from cncinterp.output import position_decimals
+from cncinterp.program.parameters import Parameters
+from cncinterp.stream.errors import GCodeError
 
 from .conftest import lines_of, refusal, run_plan, segments
 from .guarantees import check_trajectory

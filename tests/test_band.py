@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from cncinterp.path.band import BandReport, _kept, _slope_limited, fit_band, smooth_vertices
 from cncinterp.machine.config import machine_from_dict
-from cncinterp.program.gcode import Interpreter
 from cncinterp.stream.segments import Segment
+from cncinterp.program.interpreter import Interpreter
 
 from .conftest import DATA, SHARED, lines_of, segments
 from .guarantees import check_trajectory
@@ -76,7 +76,7 @@ def test_a_slow_cam_pocket_gets_shorter_in_the_band():
     than the program's 698 mm; the slope-limited windows make it shorter."""
     from itertools import islice
 
-    from cncinterp.program.gcode import read_lines
+    from cncinterp.program.interpreter import read_lines
     with open(SHARED / "gcode" / "cncjs_tball-pocket.gcode", "rb") as f:
         lines = list(islice(read_lines(f, "tball"), 3000))
     items = list(Interpreter(ROUTER).run(lines))

@@ -26,8 +26,9 @@ from itertools import islice
 import pytest
 
 from cncinterp.machine.config import load_machine, machine_from_dict, preset
-from cncinterp.program.gcode import GCodeError, read_lines
+from cncinterp.program.interpreter import read_lines
 from cncinterp.pipeline.planner import plan_program
+from cncinterp.stream.errors import GCodeError
 
 from .conftest import DATA, SAMPLES, SHARED
 

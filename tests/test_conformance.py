@@ -23,9 +23,11 @@ import numpy as np
 import pytest
 
 from cncinterp.machine.config import machine_from_dict
-from cncinterp.program.gcode import GCodeError, Interpreter, read_lines
 from cncinterp.timing.interpolate import Stop
-from cncinterp.program.macro import Parameters, expand
+from cncinterp.program.interpreter import Interpreter, read_lines
+from cncinterp.program.oword import expand
+from cncinterp.program.parameters import Parameters
+from cncinterp.stream.errors import GCodeError
 from cncinterp.program.words import read_block
 
 from .conftest import SHARED

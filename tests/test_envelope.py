@@ -5,8 +5,8 @@ import pytest
 
 from cncinterp.machine.config import machine_from_dict
 from cncinterp.pipeline.envelope import Envelope
-from cncinterp.program.gcode import GCodeError
 from cncinterp.pipeline.planner import plan_program
+from cncinterp.stream.errors import GCodeError
 
 from .conftest import lines_of, run_plan
 

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 
 from cncinterp.path.budget import ToleranceBudget
 from cncinterp.pipeline.front_process import _CACHES, ForkedFront, _Channel
-from cncinterp.program.gcode import GCodeError
 from cncinterp.pipeline.planner import plan_program
+from cncinterp.stream.errors import GCodeError
 from cncinterp.timing.caps import SpeedCaps
 
 from .conftest import lines_of

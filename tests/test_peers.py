@@ -7,8 +7,8 @@ import math
 import pytest
 
 from cncinterp.machine.config import machine_from_dict, preset
-from cncinterp.program.gcode import Interpreter
 from cncinterp.stream.segments import Arc
+from cncinterp.program.interpreter import Interpreter
 from cncinterp.analysis.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
 from cncinterp.analysis.peers.klipper import KlipperSettings, klipper_estimate
 from cncinterp.analysis.peers.linuxcnc import linuxcnc_cycle_time, merged_moves

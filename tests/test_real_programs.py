@@ -11,9 +11,10 @@ from itertools import islice
 import pytest
 
 from cncinterp.machine.config import machine_from_dict
-from cncinterp.program.gcode import GCodeError, Interpreter, read_lines
 from cncinterp.stream.segments import Segment
+from cncinterp.program.interpreter import Interpreter, read_lines
 from cncinterp.pipeline.planner import plan_program
+from cncinterp.stream.errors import GCodeError
 
 from .conftest import SHARED
 from .streaming_check import StreamingCheck

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from cncinterp.timing import timeloss
-from cncinterp.program.gcode import Interpreter
+from cncinterp.program.interpreter import Interpreter
 from cncinterp.pipeline.planner import plan_program
 from cncinterp.pipeline.stages import plan_positions
 from cncinterp.timing.timeloss import PARTS, TimeLoss

@@ -9,7 +9,7 @@ import pytest
 from pygcode.exceptions import GCodeWordStrError
 
 from cncinterp.program import words
-from cncinterp.program.gcode import Interpreter
+from cncinterp.program.interpreter import Interpreter
 from cncinterp.program.words import GROUP, MOTION_CODES, read_block
 from cncinterp.stream.errors import GCodeError
 

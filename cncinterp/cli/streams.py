@@ -33,7 +33,7 @@ def check_outputs(*paths):
 
 
 def program_lines(stream, name, progress):
-    from ..program.gcode import read_lines
+    from ..program.interpreter import read_lines
 
     for number, text in read_lines(stream, name):
         check_signals()
@@ -140,7 +140,7 @@ def produce(output, work, name, summary_file=None):
     output file is put in place, so that either both land or neither. Bad input becomes one
     ``NAME:LINE: message`` line and exit code 2, an OS error one ``PATH: reason`` line."""
     from ..pipeline.front_process import FrontProcessError
-    from ..program.gcode import GCodeError
+    from ..stream.errors import GCodeError
     from ..output import TrajectoryFormatError, atomic_output
 
     target = output

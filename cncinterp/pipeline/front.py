@@ -74,8 +74,9 @@ class Front:
 
     def records(self):
         from ..path.band import BandReport
-        from ..program.gcode import Interpreter
-        from ..program.macro import Parameters, expand
+        from ..program.interpreter import Interpreter
+        from ..program.parameters import Parameters
+        from ..program.oword import expand
         from ..path.smooth import SMOOTHERS, CornerReport
 
         o = self.opt

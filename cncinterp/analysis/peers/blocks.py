@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...program.gcode import Interpreter
+from ...program.interpreter import Interpreter
 from ...machine.times import PAUSE_REASONS, OutsideMotion
 from ...stream.items import Stop
 from ...timing.timeloss import AT_FEED, PARTS
