@@ -11,7 +11,7 @@ from cncinterp.gcode import Interpreter
 from cncinterp.geometry import Arc
 from cncinterp.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
 from cncinterp.peers.klipper import KlipperSettings, klipper_estimate
-from cncinterp.peers.linuxcnc import linuxcnc_cycle_time, merged_moves
+from cncinterp.peers.linuxcnc import linuxcnc_cycle_time, linuxcnc_estimate, merged_moves
 
 from .conftest import DATA, SHARED, lines_of
 
@@ -104,12 +104,64 @@ def test_linuxcnc_closed_form():
         pytest.approx(2 * leg + r * math.pi / 2 / vb, rel=1e-9)
     assert linuxcnc_cycle_time(program("G1 X2 F6000\nX4\nX6 Y0.005\nX10"), m, 0.01) == \
         pytest.approx(0.2, rel=1e-9)
-    # exact path (G61): a stop at the corner
+    # exact path (G61): a stop at the corner, both legs keeping 1 - ARC_BLEND_KINK_RATIO of a
     assert linuxcnc_cycle_time(program("G61\nG1 X20 F6000\nY20"), m, 0.01) == \
+        pytest.approx(2 * rest_to_rest(20, V, 0.9 * A), rel=1e-9)
+    # a reversal (G61 or G64) stops without that mark
+    assert linuxcnc_cycle_time(program("G61\nG1 X20 F6000\nX0"), m, 0.01) == \
         pytest.approx(2 * rest_to_rest(20, V, A), rel=1e-9)
     zig = "\n".join(f"G1 X{0.1 * k:.1f} Y{0.05 * (k % 2):.2f} F6000" for k in range(1, 201))
     runs = merged_moves(Interpreter(m).run(program(zig)), 0.1)
     assert [len(r) for r in runs] == [2]         # 101 points, then 99
+
+
+def test_linuxcnc_circle_share_by_hand():
+    # r = 10 mm circle at 30 mm/s; the share is set by the arc's maximum speed, 100 mm/s:
+    # a_n = 100^2 / 10 = 1000 = a, beyond sqrt(3)/2 a, so the speed is cut to
+    # sqrt(sqrt(3)/2 a r) (above the feed) and the tangential share is 1/2 (G61 and G64)
+    m = preset("router1k")
+    circle = "G2 X0 Y0 I10 J0 F1800"
+    length, v = 2 * math.pi * 10, 30.0
+    for text, tol in ((circle, 0.01), ("G61\n" + circle, 0.0)):
+        got = linuxcnc_cycle_time(program(text), m, tol)
+        assert got == pytest.approx(length / v + v / (0.5 * A), rel=1e-9)
+    # r = 40 mm: a_n = 250; G61 keeps sqrt(1 - 0.25^2) of a, G64 (finalised as parabolic,
+    # with a / 2: a_n = 250 < sqrt(3)/2 500) keeps sqrt(1 - 0.5^2) of a
+    big = "G2 X0 Y0 I40 J0 F1800"
+    length = 2 * math.pi * 40
+    exact = linuxcnc_cycle_time(program("G61\n" + big), m, 0.0)
+    assert exact == pytest.approx(length / v + v / (A * math.sqrt(1 - 0.25**2)), rel=1e-9)
+    blended = linuxcnc_cycle_time(program(big), m, 0.01)
+    assert blended == pytest.approx(length / v + v / (A * math.sqrt(1 - 0.5**2)), rel=1e-9)
+
+
+def test_linuxcnc_last_move_and_ramps_by_hand():
+    m = preset("router1k")
+    # 90-degree corner, 2 mm legs, P1: T = L / 4 = 0.5, the blend takes half of each leg
+    # (d = R = 1), v_plan = sqrt(sqrt(3)/2 a R); the last leg (1 mm left) is entered at
+    # most at sqrt(a / 2 * 1) (not finalised, parabolic), so the arc slows to it at a / 2
+    vb = math.sqrt(math.sqrt(3) / 2 * A)
+    vl = math.sqrt(A / 2)
+    arc = math.pi / 2
+    slow_d = (vb * vb - vl * vl) / A
+    leg1 = math.sqrt((A * 2 * 1 + vb * vb) / 2)          # peak of the first leg
+    leg2 = math.sqrt((A * 2 * 1 + vl * vl) / 2)
+    want = (leg1 / A + (leg1 - vb) / A + (arc - slow_d) / vb + (vb - vl) / (A / 2)
+            + (leg2 - vl) / A + leg2 / A)
+    assert linuxcnc_cycle_time(program("G1 X2 F6000\nY2"), m, 1.0) == pytest.approx(want,
+                                                                                   rel=1e-9)
+    # a zig-zag of 0.2 mm legs turning 60 degrees, P0.01, on the peers' machine: the inner
+    # legs (7.5 ms) are ramps at the blend speed (no peak), the outer ones trapezoids
+    zig = "\n".join(f"G1 X{0.17321 * k:.5f} Y{0.1 * (k % 2):.1f} F6000" for k in range(1, 5))
+    leg, a_line = math.hypot(0.17321, 0.1), 5000 / (0.17321 / math.hypot(0.17321, 0.1))
+    theta = math.acos((0.1**2 - 0.17321**2) / leg**2) / 2       # half of 180 - the turn
+    d = math.cos(theta) * 0.01 / (1 - math.sin(theta))
+    r = math.tan(theta) * d
+    vz = math.sqrt(math.sqrt(3) / 2 * 5000 * r)
+    peak = math.sqrt((2 * a_line * (leg - d) + vz * vz) / 2)
+    want = 2 * (2 * peak - vz) / a_line + 2 * (leg - 2 * d) / vz + 3 * r * (math.pi - 2 * theta) / vz
+    got = linuxcnc_cycle_time(program(zig), peers_machine(), 0.01)
+    assert got == pytest.approx(want, rel=1e-6)
 
 
 @pytest.mark.parametrize("mcr", [0.0, 0.5])
@@ -176,15 +228,7 @@ def test_grbl_model_within_1_percent_of_grbl_sim(case, dev):
     assert got == pytest.approx(want, rel=0.01)
 
 
-#: LinuxCNC cases the model misses by more than 2 % (model / measured - 1).
-LINUXCNC_MISSES = {("corner", "0.8"): -2.55, ("corner", "exact"): -5.17,
-                   ("zigzag", "0.01"): -19.16, ("zigzag", "exact"): -5.38,
-                   ("star", "exact"): -2.86, ("circle", "0.01"): -2.17,
-                   ("circle", "0.1"): -2.17, ("circle", "0.8"): -2.17}
-LINUXCNC_CASES = [pytest.param(c, k, marks=pytest.mark.xfail(
-    strict=True, reason=f"model {LINUXCNC_MISSES[c, k]:+.2f} % off LinuxCNC"))
-    if (c, k) in LINUXCNC_MISSES else (c, k)
-    for c, by in measured("linuxcnc.json").items() for k in by]
+LINUXCNC_CASES = [(c, k) for c, by in measured("linuxcnc.json").items() for k in by]
 
 
 @pytest.mark.parametrize("case,key", LINUXCNC_CASES)

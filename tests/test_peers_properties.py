@@ -4,8 +4,9 @@ than its path at the speed limit, and [times] adds exactly its rests."""
 
 import math
 
+import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from cncinterp.config import machine_from_dict, preset
@@ -85,18 +86,44 @@ def test_klipper_a_larger_corner_speed_or_smaller_cruise_ratio_is_never_slower(l
     assert times[-1] >= path_bound(lines, m) - 1e-12
 
 
+def turns_at_every_join(lines, machine, min_deg=1.0):
+    """Whether every join of the program's moves turns by more than ``min_deg`` degrees."""
+    from cncinterp.motion_types import Stop
+    from cncinterp.peers.blocks import program_items
+    segs = [i for i in program_items(lines, machine) if not isinstance(i, Stop)]
+    for a, b in zip(segs, segs[1:]):
+        u, w = a.tangent(a.length), b.tangent(0.0)
+        if float(u @ w) / float(np.linalg.norm(u) * np.linalg.norm(w)) > math.cos(
+                math.radians(min_deg)):
+            return False
+    return True
+
+
 @FAST
 @given(program())
-def test_linuxcnc_split_adds_up_and_exact_stops_are_not_faster(lines):
+def test_linuxcnc_split_adds_up(lines):
     m = preset("router1k")
+    for tolerance in (0.05, 0.0):
+        split = linuxcnc_estimate(lines, m, tolerance)
+        check_split(split)
+        assert split.cycle_time >= path_bound(lines, m) - 1e-12
+
+
+@FAST
+@given(program(arcs=False))
+@example(lines_of("G21 G90 G17\nG1 X0 Y1.266 F3000\nG1 X0.4 Y0.866\nM2"))
+def test_linuxcnc_exact_stops_at_corners_are_not_faster(lines):
+    # Stopping at a G61 corner keeps 0.9 a_max on both moves (the kink mark no blend takes
+    # back), so it does not beat a blend; on short moves a blend arc (a_max / 2 along it) can
+    # be a hair slower (hypothesis found 0.6 %), never by 1 %. Where a join is tangent, or a
+    # G2/G3 arc ends the run, LinuxCNC itself is faster in G61 (the measured circle: 0.538 s
+    # against 0.548 s in G64): the last move's terminal condition is parabolic in G64.
+    # The example: an exact stop was 1.0 % faster before the kink mark, now 4.4 % slower.
+    m = preset("router1k")
+    assume(turns_at_every_join(lines, m))
     blended = linuxcnc_estimate(lines, m, 0.05)
     exact = linuxcnc_estimate(lines, m, 0.0)
-    check_split(blended)
-    check_split(exact)
-    # a blend arc accelerates at a_max / 2, so on short moves it can be a hair slower than
-    # stopping (hypothesis found 0.0008 %: 0.7 us in 88 ms); never by 1 %
     assert exact.cycle_time >= 0.99 * blended.cycle_time
-    assert blended.cycle_time >= path_bound(lines, m) - 1e-12
 
 
 TIMES = {"tool_change": 5.0, "spindle_start": 2.0, "spindle_stop": 1.0, "pause": 3.0}

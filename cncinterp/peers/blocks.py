@@ -48,18 +48,32 @@ def axis_limited(limit, u):
     return per_axis.min(axis=1)
 
 
-def look_ahead(max_entry, two_a_d):
-    """A backward pass (from rest at the end) then a forward pass (from rest at the start):
-    the entry speeds^2 of blocks whose entry is at most ``max_entry`` (v2) and whose speed^2
-    changes by at most ``two_a_d`` (2 a d) over each."""
+def backward_pass(max_entry, two_a_d):
+    """Entry speeds^2 of blocks (from rest at the end, backwards) at most ``max_entry`` (v2),
+    whose speed^2 changes by at most ``two_a_d`` (2 a d) over each: what each block could
+    enter at and still stop in time."""
     n = len(max_entry)
     entry = [0.0] * n
     nxt = 0.0
     for k in range(n - 1, -1, -1):
         nxt = entry[k] = min(max_entry[k], nxt + two_a_d[k])
-    for k in range(1, n):
+    return entry
+
+
+def forward_pass(limit, two_a_d):
+    """``limit`` (entry speeds^2, e.g. a ``backward_pass``) cut where the blocks before
+    cannot accelerate to it from rest at the start."""
+    entry = list(limit)
+    for k in range(1, len(entry)):
         entry[k] = min(entry[k], entry[k - 1] + two_a_d[k - 1])
     return entry
+
+
+def look_ahead(max_entry, two_a_d):
+    """A backward pass (from rest at the end) then a forward pass (from rest at the start):
+    the entry speeds^2 of blocks whose entry is at most ``max_entry`` (v2) and whose speed^2
+    changes by at most ``two_a_d`` (2 a d) over each."""
+    return forward_pass(backward_pass(max_entry, two_a_d), two_a_d)
 
 
 def trapezoid_parts(entry_v2, exit_v2, nom_v, acc_a, length_d):
