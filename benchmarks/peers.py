@@ -7,7 +7,8 @@ Machine: the 1 kHz router of issue 10 (x/y 100 mm/s, 1000 mm/s^2; z 50 mm/s, 500
 Tolerances 0.01, 0.1, 0.8 mm: cncinterp's ``--tolerance`` and grbl's junction deviation (a
 G64 P in a program overrides both, from its line on); grbl's arcs are chords of 0.002 mm
 sagitta. The LinuxCNC column (benchmarks/linuxcnc_model.py: G64 P<tol>, Q = P, naive-CAM
-merge and circular blend arcs) is given for programs of straight moves only.
+merge, circular blend arcs, G2/G3 as single segments) is n/a where that model refuses the
+program (splines, axes beyond X Y Z).
 
 Cases: a square, a star, the zig-zag of issue 10, a contour of lines and tangent fillet arcs
 (benchmarks/cases.py), samples/hsm_pocket.nc and the programs in ../shared/gcode that both
@@ -126,7 +127,7 @@ def main(argv=None):
                 break
             ours, grbl, lcnc = res
             ratios[tol].append(ours / grbl)
-            lc = "n/a (arcs) | " if lcnc is None else f"{lcnc:.3f} | {ours / lcnc:.3f}"
+            lc = "n/a | " if lcnc is None else f"{lcnc:.3f} | {ours / lcnc:.3f}"
             if lcnc is not None:
                 ratios_lcnc[tol].append(ours / lcnc)
             print(f"| {name} | {tol:g} | {ours:.3f} | {grbl:.3f} | {ours / grbl:.3f} | {lc} |",

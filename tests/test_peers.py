@@ -11,7 +11,7 @@ from cncinterp.gcode import Interpreter
 from cncinterp.geometry import Arc
 from cncinterp.peers.grbl import arc_chords, grbl_cycle_time, grbl_estimate
 from cncinterp.peers.klipper import KlipperSettings, klipper_estimate
-from cncinterp.peers.linuxcnc import linuxcnc_cycle_time, linuxcnc_estimate, merged_moves
+from cncinterp.peers.linuxcnc import linuxcnc_cycle_time, merged_moves
 
 from .conftest import DATA, SHARED, lines_of
 

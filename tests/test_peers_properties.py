@@ -2,6 +2,7 @@
 up, more look-ahead or a looser corner never takes longer (grbl, Klipper), no plan is faster
 than its path at the speed limit, and [times] adds exactly its rests."""
 
+import itertools
 import math
 
 import numpy as np
@@ -91,7 +92,7 @@ def turns_at_every_join(lines, machine, min_deg=1.0):
     from cncinterp.motion_types import Stop
     from cncinterp.peers.blocks import program_items
     segs = [i for i in program_items(lines, machine) if not isinstance(i, Stop)]
-    for a, b in zip(segs, segs[1:]):
+    for a, b in itertools.pairwise(segs):
         u, w = a.tangent(a.length), b.tangent(0.0)
         if float(u @ w) / float(np.linalg.norm(u) * np.linalg.norm(w)) > math.cos(
                 math.radians(min_deg)):
