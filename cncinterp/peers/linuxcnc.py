@@ -326,7 +326,7 @@ def _insert_blend(out, prev, nxt, blend, machine):
     out.append(arc)
 
 
-def entry_limits(moves, cap_v, machine):
+def entry_limits(moves, cap_v):
     """The largest entry speeds^2 (v2) of ``moves``: the caps of both sides of each join,
     rest at stops, and the last move's, which LinuxCNC has not finalised when it last looks
     ahead (tpCalculateOptimizationInitialVel: sqrt(a_t L), a_t halved in G64)."""
@@ -364,7 +364,7 @@ def run_split(run, machine, split):
     cap_v = np.minimum([m.cap_v for m in moves],
                        length_d / (machine.servo_period * MIN_SEGMENT_CYCLES))
     two_a_d = (2.0 * acc_a * length_d).tolist()
-    planned = backward_pass(entry_limits(moves, cap_v, machine).tolist(), two_a_d)
+    planned = backward_pass(entry_limits(moves, cap_v).tolist(), two_a_d)
     entry = np.array(forward_pass(planned, two_a_d))
     exit_v2 = np.append(entry[1:], 0.0)
     up, cruise, down, peak = trapezoid_parts(entry, exit_v2, cap_v, acc_a, length_d)
