@@ -37,7 +37,8 @@ import time
 
 import numpy as np
 
-#: Python-phase budget: CPU time (s) of top-level kernel calls before compiling.
+#: Python-phase budget: CPU time (s) of top-level kernel calls before compiling
+#: (samples/circle.nc took 2.27 s of CPU compiled at once, 1.18 s with it, 7d40dee).
 BUDGET_S = 0.15
 #: CPU time (s) numba takes to compile one kernel into its cache, about (20-35 s for the 58
 #: here, on a loaded machine); the Python phase may spend ``COLD_SHARE`` of what compiling

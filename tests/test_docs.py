@@ -46,23 +46,30 @@ def _resolve(name):
         obj = importlib.import_module("cncinterp")
         return getattr(obj, parts[1], None) if len(parts) == 2 else _resolve(
             ".".join(parts[1:]))
-    for package in PACKAGES:
-        try:
-            obj = importlib.import_module(f"{package}.{parts[0]}")
-        except ModuleNotFoundError:
-            continue
-        path = f"{package}.{parts[0]}"
-        for part in parts[1:]:
-            if hasattr(obj, part):
-                obj = getattr(obj, part)
-                continue
-            try:                                   # a submodule not imported yet
-                path += f".{part}"
-                obj = importlib.import_module(path)
-            except ModuleNotFoundError:
-                return None
-        return obj
+    for package in PACKAGES:                       # the first package where it resolves
+        found = _within(f"{package}.{parts[0]}", parts[1:])
+        if found is not None:
+            return found
     return None
+
+
+def _within(module, parts):
+    """``module``'s attribute path ``parts`` (submodules imported on the way), or None."""
+    try:
+        obj = importlib.import_module(module)
+    except ModuleNotFoundError:
+        return None
+    path = module
+    for part in parts:
+        if hasattr(obj, part):
+            obj = getattr(obj, part)
+            continue
+        try:                                       # a submodule not imported yet
+            path += f".{part}"
+            obj = importlib.import_module(path)
+        except ModuleNotFoundError:
+            return None
+    return obj
 
 
 CITED = [(page.relative_to(ROOT), number, name)

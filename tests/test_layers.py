@@ -213,3 +213,46 @@ def test_pyproject_lists_every_package():
     found = {".".join(("cncinterp", *p.parent.relative_to(PACKAGE).parts))
              for p in PACKAGE.rglob("__init__.py")}
     assert listed == found
+
+
+#: The packages of cncinterp in layers (docs/pipeline.md, "Layers"), and what each may
+#: import. ``base`` is jit, numba_cache and portable_math; ``api``, ``warm`` and the
+#: package ``cncinterp`` itself are the top-level modules. The stream is the seam: the
+#: program side produces it, the path and timing sides consume it and never import the
+#: program side.
+_BELOW_PIPELINE = {"base", "stream", "machine", "output", "program", "path", "timing", "servo"}
+ALLOWED_IMPORTS = {
+    "base": set(),
+    "stream": {"base"},
+    "machine": {"base", "stream"},
+    "output": {"base", "machine"},
+    "program": {"base", "stream", "machine"},
+    "path": {"base", "stream"},
+    "timing": {"base", "stream", "path"},
+    "servo": {"base", "machine", "output"},
+    "pipeline": _BELOW_PIPELINE,
+    "analysis": _BELOW_PIPELINE | {"pipeline"},
+    "api": _BELOW_PIPELINE | {"pipeline"},
+    "cli": _BELOW_PIPELINE | {"pipeline", "analysis", "api"},
+    "warm": {"cli"},
+    "cncinterp": set(),
+}
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "cncinterp"
+    return "base" if parts[1] in ("jit", "numba_cache", "portable_math") else parts[1]
+
+
+def test_imports_run_down_the_layers():
+    """Every import between two packages goes down ``ALLOWED_IMPORTS``: nothing in path/ or
+    timing/ imports program/, nothing below pipeline/ imports it, and so on."""
+    wrong = sorted(f"{a} -> {b}" for a, bs in import_graph(module_files()).items() for b in bs
+                   if _layer(a) != _layer(b) and _layer(b) not in ALLOWED_IMPORTS[_layer(a)])
+    assert not wrong, "imports against the layers:\n" + "\n".join(wrong)
+
+
+def test_every_package_has_a_layer():
+    assert {_layer(m) for m in module_files()} == set(ALLOWED_IMPORTS)

@@ -46,6 +46,14 @@ from ..timing.resample import ServoResampler, TimeLaw, dwell_end
 STAGE1_MARGIN = 1e-3
 #: Relative head-room of the guard, which covers rounding the output to its resolution.
 STAGE2_MARGIN = 2e-4
+#: The same for the velocity limits: stage 1 leaves 1e-4 of vmax (the time split's at-feed
+#: test, timeloss.AT_FEED, counts on it), the guard 1e-7 (the floats' rounding only).
+STAGE1_VMAX_MARGIN = 1e-4
+STAGE2_VMAX_MARGIN = 1e-7
+#: Look-ahead window of both feedrate stages: this many stopping distances (the
+#: backtracking never reaches further back), plus 1 um so that a rest is always inside.
+WINDOW_STOPS = 1.5
+WINDOW_SLACK = 1e-3
 
 
 @dataclass
@@ -61,14 +69,14 @@ class PlanStats:
 
 def stage_limits(machine):
     """Feedrate stage 1's and the guard's constraints and their look-ahead window (mm)."""
-    window = 1.5 * machine.stopping_distance + 1e-3
+    window = WINDOW_STOPS * machine.stopping_distance + WINDOW_SLACK
     # Rounding the written positions to their resolution q changes an increment by up to
     # q per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
     slack = 1.0 / 10 ** position_decimals(machine) / machine.servo_period
     feed = PathSpeed(slack * math.sqrt(machine.n_axes))
-    first = ((AxisVelocity(machine.vmax * (1.0 - 1e-4) - slack), feed),
+    first = ((AxisVelocity(machine.vmax * (1.0 - STAGE1_VMAX_MARGIN) - slack), feed),
              AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
-    guard = ((AxisVelocity(machine.vmax * (1.0 - 1e-7) - slack), feed, GridTime()),
+    guard = ((AxisVelocity(machine.vmax * (1.0 - STAGE2_VMAX_MARGIN) - slack), feed, GridTime()),
              AxisAcceleration(machine.amax * (1.0 - STAGE2_MARGIN)), window)
     return first, guard
 

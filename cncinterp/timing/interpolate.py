@@ -48,11 +48,10 @@ CHUNK = 8192
 #: as they are asked for (knots.LongSegment), not all at once: memory stays bounded
 #: inside one move whatever its length or feed.
 LONG_SEGMENT = 4 * CHUNK
-#: Bisection steps for a blend's local sag caps (``_local_caps``).
-SAG_BISECTIONS = 6
 #: A join is slow, and gets a knot grid, where its speed covers less than this share of the
 #: regular step in a grid period (a grid next to a join passed near the feed buys nothing and
-#: adds knots whose short windows the optimizer's greedy passes handle worse).
+#: adds knots whose short windows the optimizer's greedy passes handle worse: grids at every
+#: join took hsm_pocket exact from 21.749 to 21.987 s, 21.751 s with SLOW_JOIN, d854263).
 SLOW_JOIN = 0.1
 #: Where the feed drops at a join, the increments within this many servo periods' travel at
 #: the lower feed before it are capped to that feed (``NominalInterpolator._cap_run_in``).
