@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from corner_oracle import (band_problem, check, fastest, square_problem,  # noqa: E402
+from corner_oracle import (band_problem, check, fastest, run_timed, square_problem,  # noqa: E402
                            square_time)
 from jerk_references import THESIS as THESIS_RIG  # noqa: E402
 from jerk_references import moves as ruckig_moves  # noqa: E402
@@ -240,16 +240,9 @@ def main(argv=None):
     args.steps = args.steps or (100 if args.quick else 200)
     args.table_steps = args.table_steps or (60 if args.quick else 100)
     args.tolerances = args.tolerances or ([0.1, 0.8] if args.quick else [0.01, 0.1, 0.4, 0.8])
-    t0 = time.perf_counter()
-    if args.only != "table":
-        closed_form(args)
-        limit_row(args)
-        jerk_rows(args)
-    if args.only != "checks":
-        table(args)
-        if args.multi:
-            multi_corner(args)
-    print(f"\n{time.perf_counter() - t0:.0f} s")
+    checks, rows = args.only != "table", args.only != "checks"
+    run_timed([(checks, closed_form), (checks, limit_row), (checks, jerk_rows), (rows, table),
+               (rows and args.multi, multi_corner)], args)
 
 
 if __name__ == "__main__":

@@ -43,6 +43,7 @@ fine polygons cost little.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -562,3 +563,13 @@ def corner_time(tol, jmax=None, points=THESIS_CORNER, vmax=THESIS_LIMITS["vmax"]
     least time as ``steps`` grows ("step" undercuts it by O(T / steps))."""
     prob = band_problem(points, tol, vmax, amax, feed, jmax, sides)
     return fastest(prob, steps, jerk_model=jerk_model).time_s
+
+
+def run_timed(parts, args) -> None:
+    """Run each ``part(args)`` of ``parts`` ((wanted, part) pairs) whose ``wanted`` is true,
+    then print the seconds they took together (the benchmarks' main)."""
+    t0 = time.perf_counter()
+    for wanted, part in parts:
+        if wanted:
+            part(args)
+    print(f"\n{time.perf_counter() - t0:.0f} s")

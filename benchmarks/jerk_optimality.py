@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from corner_oracle import (THESIS_CORNER, THESIS_LIMITS, band_problem, check,  # noqa: E402
+from corner_oracle import (THESIS_CORNER, THESIS_LIMITS, band_problem, check, run_timed,  # noqa: E402
                            corner_time, fastest)
 from jerk_references import THESIS, jerk_note, plan_summary, straight_time  # noqa: E402
 
@@ -126,14 +126,8 @@ def main(argv=None):
     ap.add_argument("--convergence", action="store_true",
                     help="also both jerk models at --steps and twice that (minutes)")
     args = ap.parse_args(argv)
-    t0 = time.perf_counter()
-    if args.only != "corner":
-        ruckig_checks(args)
-    if args.only != "ruckig":
-        corner_rows(args)
-    if args.convergence:
-        convergence(args)
-    print(f"\n{time.perf_counter() - t0:.0f} s")
+    run_timed([(args.only != "corner", ruckig_checks), (args.only != "ruckig", corner_rows),
+               (args.convergence, convergence)], args)
 
 
 if __name__ == "__main__":

@@ -78,12 +78,18 @@ def test_untimed_pauses_are_counted_and_said_to_be_untimed():
     assert describe(om) == ["outside motion 0.000 s: 2 pauses (not timed: no times.pause)"]
 
 
-def test_time_only_plan_and_cli_summary(tmp_path):
+def _files(tmp_path, times: str):
+    """A 1 kHz XY machine file with the ``[times]`` lines ``times``, and PROGRAM's file."""
     m = tmp_path / "m.toml"
     m.write_text("servo_period = 0.001\n[axes.x]\nvmax = 100.0\namax = 1000.0\n[axes.y]\n"
-                 "vmax = 100.0\namax = 1000.0\n[times]\ntool_change = 5.0\nspindle_start = 2\n")
+                 f"vmax = 100.0\namax = 1000.0\n[times]\n{times}")
     prog = tmp_path / "p.nc"
     prog.write_text(PROGRAM)
+    return m, prog
+
+
+def test_time_only_plan_and_cli_summary(tmp_path):
+    m, prog = _files(tmp_path, "tool_change = 5.0\nspindle_start = 2\n")
     r = CliRunner().invoke(main, ["plan", str(prog), "--machine", str(m), "--time-only"])
     assert r.exit_code == 0, r.output
     assert ("outside motion 14.000 s: 2 tool changes 10.000 s, 2 spindle starts 4.000 s, "
@@ -97,11 +103,7 @@ def test_time_only_plan_and_cli_summary(tmp_path):
 
 
 def test_report_lists_the_time_by_kind(tmp_path):
-    m = tmp_path / "m.toml"
-    m.write_text("servo_period = 0.001\n[axes.x]\nvmax = 100.0\namax = 1000.0\n[axes.y]\n"
-                 "vmax = 100.0\namax = 1000.0\n[times]\ntool_change = 5.0\n")
-    prog = tmp_path / "p.nc"
-    prog.write_text(PROGRAM)
+    m, prog = _files(tmp_path, "tool_change = 5.0\n")
     out = tmp_path / "r.html"
     r = CliRunner().invoke(main, ["report", str(prog), "--machine", str(m), "-o", str(out),
                                   "-q"])
