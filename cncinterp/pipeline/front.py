@@ -11,39 +11,18 @@ from dataclasses import replace
 import numpy as np
 
 from ..path.budget import ToleranceBudget
-from ..program.bounds import feed_refusal
-from ..stream.errors import GCodeError
-from ..stream.segments import Segment
 from .stages import nominal_records, stage1_outputs
 
 
-def _overridden(items, exact, feed_scale):
-    """The segments with G64 P/Q ignored (``exact``) and feeds scaled by ``feed_scale`` (a
-    feed override; rapids keep their speed), refused where the override leaves a feed the
-    planner cannot take (bounds.feed_refusal)."""
-    for item in items:
-        if isinstance(item, Segment):
-            if exact:
-                item.blend, item.merge = 0.0, 0.0
-            if feed_scale != 1.0 and not item.rapid:
-                item.feed *= feed_scale
-                reason = feed_refusal(item) if item.feed else None
-                if reason is not None:
-                    raise GCodeError(item.line, f"at a feed override of {feed_scale * 100:g} %, "
-                                                f"{reason}")
-        yield item
-
-
-def _band_and_corners(items, machine, budget, smoother, band, corners, exact, feed_scale,
-                      jerk=None):
-    """The interpreter's items with the overrides applied, then the band stage and the
-    corner smoother (band.py, smooth.py) within the tolerance ``budget``
+def _band_and_corners(items, machine, budget, smoother, band, corners, jerk=None):
+    """The interpreter's items (the run's overrides applied: Interpreter.exact and
+    feed_scale), through the band stage and the corner smoother (band.py, smooth.py) within the tolerance ``budget``
     (path.budget.ToleranceBudget), reporting into ``band`` and ``corners``. With a
     ``jerk.JerkShape`` the two get the tolerances' base share and its rests and caps follow."""
     from ..path.band import fit_band
     from ..stream.axes import exact_other_axes
 
-    items = exact_other_axes(_overridden(items, exact, feed_scale), machine, budget.tolerance)
+    items = exact_other_axes(items, machine, budget.tolerance)
     if jerk is not None:
         items = jerk.shrink(items)
         budget = replace(budget, tolerance=jerk.base_tolerance(budget.tolerance))
@@ -81,7 +60,8 @@ class Front:
 
         o = self.opt
         params = Parameters()              # the interpreter keeps #5420... current in it
-        self.interp = Interpreter(self.machine, params)
+        self.interp = Interpreter(self.machine, params, exact=o.exact,
+                                  feed_scale=o.feed_override)
         self.corners, self.band = CornerReport(), BandReport()
         source = self.side.lines(expand(self.lines, params, o.program_dir,
                                         list(o.subroutine_path), o.block_delete))
@@ -94,7 +74,7 @@ class Front:
                                     o.corner_tol)
         shaped = _band_and_corners(
             program, self.machine, budget, SMOOTHERS[o.smoother], self.band,
-            self.corners, o.exact, o.feed_override, jerk_shape(self.machine, o))
+            self.corners, jerk_shape(self.machine, o))
         yield from nominal_records(self.side.watch(shaped), self.machine, budget)
 
     def outputs(self):

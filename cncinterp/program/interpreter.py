@@ -34,6 +34,7 @@ from .codes import (AXIS_USERS, CYCLES, END_M, EVENTS_M, G92_FAMILY, LENGTH_WORD
 from .cutter import CutterComp, comp_block
 from .motion import AXES, MotionCodes
 from ..stream.items import Event, Stop
+from ..stream.segments import Segment
 from .offsets import OffsetCodes
 from .oword import expand
 from .parameters import Parameters
@@ -67,8 +68,10 @@ class Interpreter(MotionCodes, OffsetCodes):
     """
 
     def __init__(self, machine, params=None, program_dir=None, search_path=(),
-                 block_delete=False):
+                 block_delete=False, exact=False, feed_scale=1.0):
         self.machine = machine
+        self.exact = exact              # the run's --exact: G64 P/Q ignored, no corner rounded
+        self.feed_scale = feed_scale    # the run's feed override (1.0 = 100 %; not rapids)
         self.n = machine.n_axes
         self.layout = AxisLayout(machine)
         self.width, self.cols = self.layout.width, self.layout.cols
@@ -217,6 +220,9 @@ class Interpreter(MotionCodes, OffsetCodes):
         if not expanded:
             lines = expand(lines, self.params, self.program_dir, self.search_path,
                            self.block_delete)
+        yield from self._overridden(self._items(lines))
+
+    def _items(self, lines):
         number = 0
         for number, text in lines:
             if self.ended:
@@ -226,6 +232,25 @@ class Interpreter(MotionCodes, OffsetCodes):
             raise GCodeError(self.nurbs.line, "NURBS block (G5.2) not closed with G5.3")
         yield from self.cutter.finish(number)
         yield Stop(line=number, reason="end")
+
+    def _overridden(self, items):
+        """``items`` with the run's overrides: G64 P/Q ignored (``exact``) and feeds scaled by
+        ``feed_scale`` (rapids keep their speed), refused where the override leaves a feed
+        the planner cannot take (bounds.feed_refusal)."""
+        if not self.exact and self.feed_scale == 1.0:
+            yield from items
+            return
+        for item in items:
+            if isinstance(item, Segment):
+                if self.exact:
+                    item.blend, item.merge = 0.0, 0.0
+                if self.feed_scale != 1.0 and not item.rapid:
+                    item.feed *= self.feed_scale
+                    reason = feed_refusal(item) if item.feed else None
+                    if reason is not None:
+                        raise GCodeError(item.line, f"at a feed override of "
+                                                    f"{self.feed_scale * 100:g} %, {reason}")
+            yield item
 
     def line(self, number: int, text: str):
         """Segments and stops of one program line (mm), its macros already expanded."""
