@@ -34,9 +34,9 @@ import numpy as np
 
 from . import portable_math as pm
 from .axes import AxisLayout
-from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
 from .geometry import Arc, Parabola, Segment, Trimmed, turn_angle
 from .jit import kernel
+from .knot_windows import CURVED_EDGE_SHARE, EDGE_SHARE
 from .knots import LongSegment
 from .motion_types import CURVED, EDGE, HALF_NEXT, HALF_PREV, MEAN, WIDE, LeadHold, Stop
 from .records import Increments

@@ -29,9 +29,9 @@ import math
 import numpy as np
 
 from . import interpolate
-from .feedrate import ramp_widths, window
 from .geometry import Line, closed_parabola, parabola_points, segment_rows
 from .jit import kernel
+from .knot_windows import ramp_widths, window
 from .motion_types import CURVED, EDGE, EDGE_IN, EDGE_OUT, MEAN, RAMP, WIDE
 from .records import ServoIncrements, Ticks, Timed, row_norms
 
@@ -837,8 +837,8 @@ def dwell_end(arrive, hold, period):
 
 @kernel
 def _ramp_width(a, b, kind):
-    """feedrate.ramp_widths of one knot: np.minimum(a, b) (s; a NaN wins) but for the kinds
-    around an exact corner, feedrate.window."""
+    """knot_windows.ramp_widths of one knot: np.minimum(a, b) (s; a NaN wins) but for the
+    kinds around an exact corner, knot_windows.window."""
     if kind >= EDGE_IN:
         return window(a, b, kind)
     return a if a < b or a != a else b

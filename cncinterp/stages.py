@@ -32,8 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
-from .feedrate import FeedrateStage, ramp_widths
+from .feedrate import FeedrateStage
 from .interpolate import CORNER_TOL, NominalInterpolator
+from .knot_windows import ramp_widths
 from .motion_types import RAMP, LeadHold
 from .output import position_decimals
 from .records import Record, row_norms

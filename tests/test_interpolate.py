@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import cncinterp.interpolate as interp
-from cncinterp.feedrate import EDGE_SHARE
 from cncinterp.interpolate import NominalInterpolator
+from cncinterp.knot_windows import EDGE_SHARE
 from cncinterp.motion_types import LeadHold
 from cncinterp.records import Increments
 

@@ -211,13 +211,13 @@ def test_numbas_llvm_lock_events_are_off_once_numba_is_loaded():
     from llvmlite.binding import ffi
     from numba import njit
 
-    from cncinterp import feedrate
+    from cncinterp import knot_windows
 
     jit.load_numba()
     if not jit.compiled():
         pytest.skip("kernels pinned to Python")
     assert not [a for a, _ in ffi.lib._lock._cblist if a.__module__ == "numba.core.base"]
-    assert feedrate.window(1.0, 2.0, 1) >= 0.0
+    assert knot_windows.window(1.0, 2.0, 1) >= 0.0
     assert njit(lambda x: 2 * x)(21) == 42
 
 

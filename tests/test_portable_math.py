@@ -99,6 +99,7 @@ def test_compiled_log_and_exp_give_the_python_bits():
 #: Modules whose arithmetic reaches the trajectory's bytes: the interpreter, the path, the
 #: planner and the writer (simulate/, report and plot only read what they write).
 PLANNING = ["band", "constraints", "cutter", "cycles", "envelope", "feedrate", "front",
+            "knot_rules", "knot_windows",
             "front_process", "gcode", "geometry", "interpolate", "knots", "machine_times",
             "axes", "bounds", "jerk", "macro", "nurbs", "offsets", "planner", "polar", "records",
             "resample", "scurve",
