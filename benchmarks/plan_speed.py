@@ -230,7 +230,7 @@ def startup_table(tmp: Path, runs: int = 5):
 TEXT = "CSV text + I/O"
 STAGES = (("interpolate", "interpolate", "NominalInterpolator", "push"),
           ("feedrate (both)", "feedrate", "FeedrateStage", "push"),
-          ("time law", "resample", "TimeLaw", "push"),
+          ("time law", "timelaw", "TimeLaw", "push"),
           ("servo resampler", "resample", "ServoResampler", "push"),
           ("CSV rows", "output.trajectory", "TrajectoryWriter", "write"),
           (TEXT, "output.rows", None, "write_rows"),

@@ -180,14 +180,15 @@ def _preload_the_back():
     """Load the kernels of the stages after the front from numba's cache while the child
     reaches its first record (about 0.06 s on hsm_pocket; loading them takes some 0.045 s
     that would otherwise come after it)."""
-    from . import constraints, feedrate, geometry, knot_rules, knot_windows, resample, timeloss
+    from . import (constraints, feedrate, geometry, knot_rules, knot_windows, ramps, ranks,
+                   resample, speed_law, timelaw, timeloss)
     from .jit import preload
     from .output import rows, trajectory
 
     # geometry's per-blend Newton kernels are the front's: the back samples the blends of a
     # piece in one batch (geometry.parabola_points), and loading them would cost 8 ms
-    preload(constraints, feedrate, knot_rules, knot_windows, geometry, resample, timeloss,
-            rows, trajectory,
+    preload(constraints, feedrate, knot_rules, knot_windows, geometry, timelaw, speed_law,
+            ranks, resample, ramps, timeloss, rows, trajectory,
             skip=("_newton_start", "_parabola_points"))
 
 

@@ -8,7 +8,7 @@ With q = dX / amax (s^2) per axis, the acceleration at knot i is
     ramp window:        a_i =   (dX_{i+1}/dt_{i+1} - dX_i/dt_i) / min(dt_i, dt_{i+1})
 
 The mean window is the thesis's parabola. The ramp window is what the constant-period output
-uses (resample.py): the velocity changes linearly over a ramp of width
+uses (resample.py, ramps.py): the velocity changes linearly over a ramp of width
 min(dt_i, dt_{i+1}) centred on the knot, which keeps every position exact (no drift) and
 makes a_i the true acceleration of the output. Around an exact corner (EDGE_IN ... WIDE, with
 or without CURVED) a flank's outer ramp takes its share (``EDGE_SHARE``) of it and the

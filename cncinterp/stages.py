@@ -38,7 +38,9 @@ from .knot_windows import ramp_widths
 from .motion_types import RAMP, LeadHold
 from .output import position_decimals
 from .records import Record, row_norms
-from .resample import ServoResampler, TimeLaw, dwell_end
+from .ramps import dwell_end
+from .resample import ServoResampler
+from .timelaw import TimeLaw
 
 #: Relative head-room of the first (thesis) pass under the limits, so that the servo-rate
 #: guard rarely has to slow anything down.

@@ -191,15 +191,15 @@ def test_preload_loads_the_kernels_python_calls_and_not_those_kernels_call():
     first calls find them compiled; a kernel that only other kernels call is left alone, and
     so is one named in ``skip``.
     In fresh processes: the first plans a sample (filling numba's cache), the second
-    preloads resample.py."""
+    preloads speed_law.py and ranks.py (merge_rank is called by speed_law's kernel)."""
     env = {**os.environ, "CNCINTERP_KERNELS": "compiled"}
     subprocess.run([sys.executable, "-m", "cncinterp.cli", "plan", str(SAMPLES / "corner.nc"),
                     "-o", os.devnull, "-q"], check=True, env=env)
-    probe = ("from cncinterp import jit, resample; "
-             "jit.preload(resample, skip=('_law_nodes',)); "
-             "print(resample._law_nodes._dispatcher is None); jit.preload(resample); "
-             "print(bool(resample._law_nodes._dispatcher and "
-             "resample._law_nodes._dispatcher.overloads), resample._merge_rank._dispatcher)")
+    probe = ("from cncinterp import jit, ranks, speed_law; "
+             "jit.preload(speed_law, ranks, skip=('law_nodes',)); "
+             "print(speed_law.law_nodes._dispatcher is None); jit.preload(speed_law, ranks); "
+             "print(bool(speed_law.law_nodes._dispatcher and "
+             "speed_law.law_nodes._dispatcher.overloads), ranks.merge_rank._dispatcher)")
     out = subprocess.run([sys.executable, "-c", probe], check=True, env=env,
                          capture_output=True, text=True).stdout.split()
     assert out == ["True", "True", "None"]

@@ -103,6 +103,7 @@ PLANNING = ["band", "constraints", "cutter", "cycles", "envelope", "feedrate", "
             "front_process", "gcode", "geometry", "interpolate", "knots", "machine_times",
             "axes", "bounds", "jerk", "macro", "nurbs", "offsets", "planner", "polar", "records",
             "resample", "scurve",
+            "ramps", "ranks", "speed_law", "timelaw",
             "smooth",
             "stages", "tooltable", "words", "output/trajectory", "output/rows"]
 #: Calls whose last bit depends on the CPU: BLAS (vector norms, dot products, matrix
