@@ -49,7 +49,7 @@ CHILD = r"""
 import io, json, os, resource, sys, time
 t0 = time.perf_counter()
 from cncinterp.machine.config import load_machine
-from cncinterp.program.interpreter import read_lines
+from cncinterp.program.gcode import read_lines
 from cncinterp.pipeline.planner import plan_program
 t_import = time.perf_counter() - t0
 machine = load_machine(sys.argv[2])
@@ -228,13 +228,13 @@ def startup_table(tmp: Path, runs: int = 5):
 #: line is that thread's CPU time; where it runs in the planning thread instead (one CPU),
 #: it is taken out of the CSV rows' line.
 TEXT = "CSV text + I/O"
-STAGES = (("interpolate", "timing.interpolate", "NominalInterpolator", "push"),
-          ("feedrate (both)", "timing.feedrate", "FeedrateStage", "push"),
-          ("time law", "timing.resample", "TimeLaw", "push"),
-          ("servo resampler", "timing.resample", "ServoResampler", "push"),
+STAGES = (("interpolate", "interpolate", "NominalInterpolator", "push"),
+          ("feedrate (both)", "feedrate", "FeedrateStage", "push"),
+          ("time law", "timelaw", "TimeLaw", "push"),
+          ("servo resampler", "resample", "ServoResampler", "push"),
           ("CSV rows", "output.trajectory", "TrajectoryWriter", "write"),
           (TEXT, "output.rows", None, "write_rows"),
-          ("time lost", "timing.timeloss", "TimeLoss", "add"))
+          ("time lost", "timeloss", "TimeLoss", "add"))
 
 
 def _timed(owner, name, totals, label):

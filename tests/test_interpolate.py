@@ -9,7 +9,7 @@ import pytest
 import cncinterp.timing.interpolate as interp
 from cncinterp.path.budget import SERVO_SAG, ToleranceBudget
 from cncinterp.timing.caps import SpeedCaps, sag_speed
-from cncinterp.timing.feedrate import EDGE_SHARE
+from cncinterp.timing.knot_windows import EDGE_SHARE
 from cncinterp.timing.interpolate import NominalInterpolator
 from cncinterp.stream.items import LeadHold
 from cncinterp.timing.records import Increments

@@ -191,15 +191,15 @@ def test_preload_loads_the_kernels_python_calls_and_not_those_kernels_call():
     first calls find them compiled; a kernel that only other kernels call is left alone, and
     so is one named in ``skip``.
     In fresh processes: the first plans a sample (filling numba's cache), the second
-    preloads resample.py."""
+    preloads speed_law.py and ranks.py (merge_rank is called by speed_law's kernel)."""
     env = {**os.environ, "CNCINTERP_KERNELS": "compiled"}
     subprocess.run([sys.executable, "-m", "cncinterp.cli", "plan", str(SAMPLES / "corner.nc"),
                     "-o", os.devnull, "-q"], check=True, env=env)
-    probe = ("from cncinterp import jit; from cncinterp.timing import resample; "
-             "jit.preload(resample, skip=('_law_nodes',)); "
-             "print(resample._law_nodes._dispatcher is None); jit.preload(resample); "
-             "print(bool(resample._law_nodes._dispatcher and "
-             "resample._law_nodes._dispatcher.overloads), resample._merge_rank._dispatcher)")
+    probe = ("from cncinterp import jit; from cncinterp.timing import ranks, speed_law; "
+             "jit.preload(speed_law, ranks, skip=('law_nodes',)); "
+             "print(speed_law.law_nodes._dispatcher is None); jit.preload(speed_law, ranks); "
+             "print(bool(speed_law.law_nodes._dispatcher and "
+             "speed_law.law_nodes._dispatcher.overloads), ranks.merge_rank._dispatcher)")
     out = subprocess.run([sys.executable, "-c", probe], check=True, env=env,
                          capture_output=True, text=True).stdout.split()
     assert out == ["True", "True", "None"]
@@ -211,13 +211,13 @@ def test_numbas_llvm_lock_events_are_off_once_numba_is_loaded():
     from llvmlite.binding import ffi
     from numba import njit
 
-    from cncinterp.timing import feedrate
+    from cncinterp.timing import knot_windows
 
     jit.load_numba()
     if not jit.compiled():
         pytest.skip("kernels pinned to Python")
     assert not [a for a, _ in ffi.lib._lock._cblist if a.__module__ == "numba.core.base"]
-    assert feedrate.window(1.0, 2.0, 1) >= 0.0
+    assert knot_windows.window(1.0, 2.0, 1) >= 0.0
     assert njit(lambda x: 2 * x)(21) == 42
 
 

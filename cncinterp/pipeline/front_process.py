@@ -183,11 +183,13 @@ def _preload_the_back():
     from ..jit import preload
     from ..output import rows, trajectory
     from ..path import parabola
-    from ..timing import constraints, feedrate, resample, timeloss
+    from ..timing import (constraints, feedrate, knot_rules, knot_windows, ramps, ranks,
+                          resample, speed_law, timelaw, timeloss)
 
     # parabola's per-blend Newton kernels are the front's: the back samples the blends of a
     # piece in one batch (parabola.parabola_points), and loading them would cost 8 ms
-    preload(constraints, feedrate, parabola, resample, timeloss, rows, trajectory,
+    preload(constraints, feedrate, knot_rules, knot_windows, parabola, timelaw, speed_law,
+            ranks, resample, ramps, timeloss, rows, trajectory,
             skip=("_newton_start", "_parabola_points"))
 
 

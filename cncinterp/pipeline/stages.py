@@ -9,7 +9,7 @@ Stages (docs/pipeline.md walks one move through them), each an object with
   interpolate.NominalInterpolator  Segment / Stop -> Increments at the programmed feed
   feedrate.FeedrateStage           Increments -> Timed: chapter-4 sample times, windows of
                                    each knot's kind (thesis 4.7)   (Stage1)
-  resample.TimeLaw                 Timed -> ServoIncrements, re-interpolated at the modulated
+  timelaw.TimeLaw                 Timed -> ServoIncrements, re-interpolated at the modulated
                                    feed, one servo period each
   feedrate.FeedrateStage           ServoIncrements -> Timed: the same rules with the ramp
                                    window, the servo-rate guard
@@ -31,15 +31,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..output import position_decimals
+from ..portable_math import row_norms
+from ..stream.items import LeadHold
 from ..timing.constraints import AxisAcceleration, AxisVelocity, GridTime, PathSpeed
-from ..timing.feedrate import FeedrateStage, ramp_widths
+from ..timing.feedrate import FeedrateStage
 from ..timing.interpolate import NominalInterpolator
 from ..timing.kinds import RAMP
-from ..stream.items import LeadHold
-from ..output import position_decimals
+from ..timing.knot_windows import ramp_widths
+from ..timing.ramps import dwell_end
 from ..timing.records import Record
-from ..portable_math import row_norms
-from ..timing.resample import ServoResampler, TimeLaw, dwell_end
+from ..timing.resample import ServoResampler
+from ..timing.timelaw import TimeLaw
 
 #: Relative head-room of the first (thesis) pass under the limits, so that the servo-rate
 #: guard rarely has to slow anything down.

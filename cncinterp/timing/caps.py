@@ -22,7 +22,7 @@ from .. import portable_math as pm
 from ..path.budget import ToleranceBudget
 from ..path.parabola import Parabola, Trimmed
 from ..stream.segments import Arc, Segment, turn_angle
-from .feedrate import CURVED_EDGE_SHARE, EDGE_SHARE
+from .knot_windows import CURVED_EDGE_SHARE, EDGE_SHARE
 
 #: Turns smaller than this (rad) are treated as smooth joins.
 SMOOTH_TURN = 1e-7

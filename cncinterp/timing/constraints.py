@@ -6,7 +6,7 @@ sample time; the stage takes the largest over its constraints:
     least_times(rec, length) -> (m,) s      rec: a records.* record, length (m,) mm
 
 The knot constraint (rules 2x-3x, ``KnotConstraint``) bounds what happens at a knot between
-two increments; the chapter-4 kernels in feedrate.py solve it from the numbers the
+two increments; the chapter-4 kernels in feedrate.py and knot_rules.py solve it from the numbers the
 constraint gives them, ``kernel_params()``, as toppra's constraints give their solver theirs
 (compute_constraint_params): for ``AxisAcceleration``, ``inv_amax`` (1/(mm/s^2), per axis)
 and its largest entry.

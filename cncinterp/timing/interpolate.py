@@ -14,7 +14,7 @@ leave the path by more than the tolerance budget's ``chord`` (path/budget.py).
 At a junction where the path turns (a G1 discontinuity), the knot at the corner is flanked by
 two knots at distance ``l_c`` on each leg. The output blends the corner with a parabola: the
 velocity ramp centred on the corner (window kind WIDE) spans both flanks but the share s / 2
-of each left to the ramps at their outer ends (EDGE_IN, EDGE_OUT; s is feedrate.EDGE_SHARE,
+of each left to the ramps at their outer ends (EDGE_IN, EDGE_OUT; s is knot_windows.EDGE_SHARE,
 or CURVED_EDGE_SHARE next to a curve), so little of a flank is crossed at a constant speed.
 The blend's distance from the corner is at most (2 - s) sin(theta/2) l_c / 4 (theta the turn
 angle), so l_c = 4 CORNER_TOL / ((2 - s) sin(theta/2)) keeps every programmed corner within
@@ -22,7 +22,7 @@ angle), so l_c = 4 CORNER_TOL / ((2 - s) sin(theta/2)) keeps every programmed co
 leg. Those flanking increments are marked ``exact``: later stages keep them as they are.
 
 The fields of the increments (units and shapes) are those of records.Increments; each
-increment carries its segment, so the stage that samples the geometry (resample.TimeLaw)
+increment carries its segment, so the stage that samples the geometry (timelaw.TimeLaw)
 holds a segment exactly as long as it holds increments on it.
 """
 

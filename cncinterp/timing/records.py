@@ -50,7 +50,7 @@ class Record:
 
 @dataclass(frozen=True)
 class Increments(Record):
-    """Nominal increments (interpolate.py -> feedrate stage 1 -> resample.TimeLaw), grouped by
+    """Nominal increments (interpolate.py -> feedrate stage 1 -> timelaw.TimeLaw), grouped by
     the stage that reads them."""
 
     # geometry (all stages)
@@ -74,7 +74,7 @@ class Increments(Record):
 
 @dataclass(frozen=True)
 class ServoIncrements(Record):
-    """Increments of about one servo period (resample.TimeLaw -> feedrate stage 2, the
+    """Increments of about one servo period (timelaw.TimeLaw -> feedrate stage 2, the
     servo-rate guard -> resample.ServoResampler)."""
 
     dx: np.ndarray          # (m, d) mm
