@@ -98,3 +98,16 @@ def test_readme_example_prints_what_it_shows():
     with contextlib.redirect_stdout(out):
         exec(compile(code.replace('"samples/', f'"{ROOT}/samples/'), "README.md", "exec"), {})  # noqa: S102
     assert out.getvalue() == shown
+
+
+#: A path under cncinterp/ that a page names: `cncinterp/timing/interpolate.py`, cncinterp/cli.
+PATH = re.compile(r"\bcncinterp/[a-z_][a-z0-9_/]*(?:\.py)?")
+
+
+def test_cited_paths_exist():
+    """Every cncinterp/ file or folder that README and docs name is there (the moves of issue
+    20 left none behind)."""
+    missing = [f"{page.relative_to(ROOT)}:{number}: {path}" for page in PAGES
+               for number, text in enumerate(page.read_text().splitlines(), start=1)
+               for path in PATH.findall(text) if not (ROOT / path.rstrip("/")).exists()]
+    assert not missing, "\n".join(missing)
