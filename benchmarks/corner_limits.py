@@ -185,7 +185,7 @@ def table(args):
                     print(f"{servo:6s} {turn:4d} {orient:6d} {tol:6.2f} {1e3 * exact:8.3f} "
                           f"{1e3 * ours:9.3f} {1e3 * res.time_s:8.3f} {ratio:6.3f}  "
                           f"{'; '.join(note)}")
-    print(f"ratio cncinterp/oracle: min {min(ratios):.3f}, median {np.median(ratios):.3f}, "
+    print(f"ratio cncinterp / oracle: min {min(ratios):.3f}, median {np.median(ratios):.3f}, "
           f"max {max(ratios):.3f}; within 1 %: {sum(r <= 1.01 for r in ratios)}/{len(ratios)}; "
           f"tolerance slower than exact: {slower}")
 
