@@ -23,8 +23,13 @@ def test_each_constraint_and_their_maximum():
     length = np.linalg.norm(rec.dx, axis=1)
     assert np.allclose(AxisVelocity([100.0, 50.0]).least_times(rec, length), [8e-5, 6e-5])
     assert np.allclose(PathSpeed().least_times(rec, length), length / (100.0 * (1 - 1e-7)))
-    # the rounding slack lowers the feed, but never below a hundredth of it
-    assert np.allclose(PathSpeed(200.0).least_times(rec, length), length / 1.0)
+    # the rounding slack lowers the feed by itself where the feed is over twice the slack
+    assert np.allclose(PathSpeed(40.0).least_times(rec, length), length / (100 * (1 - 1e-7) - 40))
+    # below, by what it exceeds the CSV's rounding allowance, and to half the feed at most
+    assert np.allclose(PathSpeed(60.0, 30.0).least_times(rec, length),
+                       length / (100 * (1 - 1e-7) - 30))
+    assert np.allclose(PathSpeed(60.0, 80.0).least_times(rec, length), length / (100 * (1 - 1e-7)))
+    assert np.allclose(PathSpeed(200.0).least_times(rec, length), length / 50.0)
     both = least_times((AxisVelocity([100.0, 50.0]), PathSpeed(), GridTime()), rec, length)
     assert np.allclose(both, [8e-5, 6e-5 * (1 + 1e-7)], rtol=1e-6)
 
@@ -56,3 +61,21 @@ def test_axis_velocity_is_numpys_largest_ratio():
     assert np.array_equal(got, np.max(np.abs(dx) / vmax, axis=1))
     dx[3, 2] = np.nan
     assert np.isnan(AxisVelocity(vmax).least_times(record(dx, 100.0, 1e-6), None)[3])
+
+
+def test_a_feed_below_the_rounding_runs_near_its_feed():
+    """Issue 19: 0.5 um at F0.001 on the 1 kHz router (feed 1.7e-5 mm/s, the rounding's speed
+    1e-3 mm/s) took 4504.5 s, a hundredth of the feed; now within 1.6 times length / feed, and
+    the written steps keep the feed to the CSV's rounding."""
+    from cncinterp.machine.config import preset
+    from cncinterp.stream.segments import Segment
+
+    from .conftest import run_plan, segments
+    from .guarantees import check_trajectory
+
+    text = "G21 G90\nG1 X0.0005 F0.001\nM2\n"
+    m = preset("router1k")
+    summary, cols = run_plan(text, m)
+    segs = [s for s in segments(text, m) if isinstance(s, Segment)]
+    check_trajectory(cols, m, segs, {s.line: s.feed for s in segs})
+    assert summary["cycle_time_s"] <= 1.6 * 0.0005 / (0.001 / 60.0)

@@ -76,7 +76,7 @@ def stage_limits(machine):
     # Rounding the written positions to their resolution q changes an increment by up to
     # q per axis (q sqrt(d) in length): the limits leave that much room at the servo rate.
     slack = 1.0 / 10 ** position_decimals(machine) / machine.servo_period
-    feed = PathSpeed(slack * math.sqrt(machine.n_axes))
+    feed = PathSpeed(slack * math.sqrt(machine.n_axes), 2.0 * slack)
     first = ((AxisVelocity(machine.vmax * (1.0 - STAGE1_VMAX_MARGIN) - slack), feed),
              AxisAcceleration(machine.amax * (1.0 - STAGE1_MARGIN)), window)
     guard = ((AxisVelocity(machine.vmax * (1.0 - STAGE2_VMAX_MARGIN) - slack), feed, GridTime()),

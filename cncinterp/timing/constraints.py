@@ -70,14 +70,21 @@ def _axis_times(dx, vmax):
 
 
 class PathSpeed(VelocityConstraint):
-    """|dX_i| / dt_i <= feed_i, the feed less a rounding ``slack`` (mm/s) of the output."""
+    """|dX_i| / dt_i <= feed_i, the feed less a rounding ``slack`` (mm/s): the most the
+    rounding of the written positions can add to a servo step's speed, so that the CSV's
+    steps stay within the feed itself. A feed below twice the slack (F0.01 on a 1 kHz
+    machine writing 1e-6 mm) would lose most of itself to it, and runs instead at the feed
+    less what the slack exceeds the CSV's own rounding ``allowance`` by (mm/s, 2 q / T: the
+    feed rule's tolerance of the rounding), at least half the feed."""
 
-    def __init__(self, slack: float = 0.0):
-        self.slack = float(slack)
+    def __init__(self, slack: float = 0.0, allowance: float = 0.0):
+        self.slack, self.allowance = float(slack), float(allowance)
 
     def least_times(self, rec, length):
         feed = rec.feed
-        return length / np.maximum(feed * (1.0 - 1e-7) - self.slack, 0.01 * feed)
+        plain = feed * (1.0 - 1e-7)
+        slow = np.maximum(plain - max(self.slack - self.allowance, 0.0), 0.5 * feed)
+        return length / np.where(feed > 2.0 * self.slack, plain - self.slack, slow)
 
 
 class GridTime(VelocityConstraint):
