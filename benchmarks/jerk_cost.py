@@ -6,7 +6,9 @@
 For the samples and the programs in ../shared/gcode (and, with --check, the LinuxCNC
 interpreter tests in ../shared/linuxcnc-interp), the cycle time planned with the preset's
 jmax beside the same plan with --no-jerk (time-only plans: the same cycle times as the full
-ones). With --check each program is also planned whole with the jerk limits and the written
+ones), and the program planned exact with jmax (``--tolerance 0``): a tolerance should never make
+the jerk-limited plan slower than that (``slower`` counts the programs where it does, by more
+than one servo period per line). With --check each program is also planned whole with the jerk limits and the written
 positions are checked, block by block: |x[k+3] - 3 x[k+2] + 3 x[k+1] - x[k]| / T^3 <= jmax
 + 4 q / T^3 on every axis (q the CSV's resolution), and the three rest ticks at each end.
 """
@@ -93,15 +95,17 @@ def main():
           + (f", the first {args.max_lines} lines" if args.max_lines < 10 ** 9 else "")
           + ", jmax "
           f"{', '.join(f'{a} {j:g}' for a, j in zip(machine.axes, machine.jmax))} mm/s^3")
-    print(f"{'program':44s} {'no jerk s':>10s} {'jerk s':>10s} {'ratio':>7s}"
+    print(f"{'program':44s} {'no jerk s':>10s} {'jerk s':>10s} {'ratio':>7s} "
+          f"{'exact jerk s':>12s} {'tol/exact':>9s}"
           + (f" {'max jerk/limit':>15s}" if args.check else ""))
-    totals, refused = [0.0, 0.0], []
+    totals, refused, slower = [0.0, 0.0, 0.0], [], []
     for prog in programs(args.check):
         name = str(prog.relative_to(SHARED) if SHARED in prog.parents else
                    prog.relative_to(ROOT))
         try:
             free = cycle_time(prog, machine, args.tolerance, False, args.max_lines)
             shaped = cycle_time(prog, machine, args.tolerance, True, args.max_lines)
+            exact = cycle_time(prog, machine, 0.0, True, args.max_lines)
             worst = (check_written(prog, machine, args.tolerance, args.max_lines)
                      if args.check else None)
         except GCodeError as exc:
@@ -109,12 +113,20 @@ def main():
             continue
         totals[0] += free
         totals[1] += shaped
+        totals[2] += exact
         ratio = shaped / free if free else float("nan")
-        print(f"{name:44s} {free:10.3f} {shaped:10.3f} {ratio:7.3f}"
-              + (f" {float(np.max(worst)):15.4f}" if worst is not None else ""))
+        vs_exact = shaped / exact if exact else float("nan")
+        lines = len(program_text(prog, args.max_lines).splitlines())
+        if shaped > exact + lines * machine.servo_period:
+            slower.append(name)
+        print(f"{name:44s} {free:10.3f} {shaped:10.3f} {ratio:7.3f} {exact:12.3f} "
+              f"{vs_exact:9.3f}" + (f" {float(np.max(worst)):15.4f}" if worst is not None else ""))
         if worst is not None and np.any(worst > 1.0):
             raise SystemExit(f"{name}: jerk over its limit: {worst}")
-    print(f"{'all':44s} {totals[0]:10.3f} {totals[1]:10.3f} {totals[1] / totals[0]:7.3f}")
+    print(f"{'all':44s} {totals[0]:10.3f} {totals[1]:10.3f} {totals[1] / totals[0]:7.3f} "
+          f"{totals[2]:12.3f} {totals[1] / totals[2]:9.3f}")
+    print(f"slower with the tolerance than exact: {len(slower)}"
+          + (f" ({', '.join(slower)})" if slower else ""))
     if refused:
         print(f"\n{len(refused)} refused (not planned by cncinterp at all):")
         for r in refused:
