@@ -37,7 +37,6 @@ same input gives the same doubles on any CPU.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +44,7 @@ import numpy as np
 from . import portable_math as pm
 from .geometry import Parabola, Segment, turn_angle
 from .motion_types import Stop
-from .scurve import SCurve
+from .jerk_legs import BlendLog, polyline_motion, straight_motion
 
 #: Share of a tolerance given to the moving average's deviation on curves; the band and the
 #: blends get the rest.
@@ -73,6 +72,7 @@ class JerkShape:
     tight: int = 1                   # amax / (jmax T) ticks: the window where it may do
     amax: tuple = ()                 # per axis, mm/s^2
     jmax: tuple = ()                 # per axis, mm/s^3 (inf: none)
+    vmax: tuple = ()                 # per axis, mm/s
 
     @classmethod
     def of(cls, machine):
@@ -86,7 +86,8 @@ class JerkShape:
         tight = int(math.ceil(float(np.max(machine.amax / machine.jmax)) / T - 1e-9))
         return cls(max(int(math.ceil(float(np.max(need)) / T)), 1), T,
                    float(np.sqrt(np.sum(machine.amax * machine.amax))), max(tight, 1),
-                   tuple(float(a) for a in machine.amax), tuple(float(j) for j in machine.jmax))
+                   tuple(float(a) for a in machine.amax), tuple(float(j) for j in machine.jmax),
+                   tuple(float(v) for v in machine.vmax))
 
     def fits(self, start, counts) -> bool:
         """Whether the moving average over ``tight`` ticks keeps jmax on the stretch of
@@ -178,6 +179,8 @@ class JerkShape:
                 queue.append(item) if last is not None else (yield item)
                 continue
             rest = True
+            if isinstance(item, Parabola):     # the deviation a polyline may add there
+                item.jerk_room = self.deviation(item, default_tol)
             if last is not None:
                 rest = self._must_rest(last, last_feed, item, default_tol)
                 yield from release(rest)
@@ -230,7 +233,7 @@ class JerkShape:
         return 0.5 * speed * self.span * pm.sin(0.5 * theta) > e
 
 
-#: How many of the latest blends' corners JerkFilter keeps for ``corner_motion``.
+#: How many of the latest blends JerkFilter keeps for ``jerk_legs.polyline_motion``.
 CORNERS = 4096
 #: Longest stretch between two rests (ticks) that ``JerkFilter`` holds to choose how to shape
 #: it; a longer one streams through the moving average of ``JerkShape.window``.
@@ -268,8 +271,10 @@ class JerkFilter:
     - where no axis's acceleration changes by more than jmax N' T over N' ticks (checked on
       the integer counts), the moving average over N' = amax / (jmax T) ticks;
     - else the moving average over N = ``shape.window`` ticks, which needs no check;
-    and where the stretch runs straight, turns once and runs straight (a blended corner), the
-    two straight legs through their corner as S-curves instead when that is faster.
+    and where the stretch runs straight between blends (blended corners), the straight legs
+    through their corners as S-curves from rest to rest instead when that is faster
+    (jerk_legs.polyline_motion: what exact mode plans on the band's path, so a tolerance
+    does not make such a stretch slower than exact).
     A longer stretch streams through the last. The N - 1 rest ticks the last would spend on
     finishing its average are left out after a stretch shaped otherwise, so a rest keeps the
     length it has after the moving average. A stretch whose lines all come from moves planned
@@ -283,7 +288,7 @@ class JerkFilter:
         self.shape, self.n = shape, shape.window
         self.free = set()                  # source lines planned without jmax (G64 R0)
         self.bound = set()                 # and with it
-        self.corners = deque(maxlen=CORNERS)   # control points (mm) of the latest blends
+        self.corners = BlendLog(CORNERS)   # the latest blends (start, control point, end; mm)
         self.identity = False              # the stretch streaming is one of them
         self.origin = None                 # the first tick (mm): counts are relative to it
         self.prev = self.prev_pos = None   # the last tick's counts and position (mm)
@@ -384,9 +389,9 @@ class JerkFilter:
         n = self.shape.tight if self.shape.fits(self.start, counts) else self.n
         avg = MovingAverage(n, self.origin, self.start)
         shaped = avg.push(np.vstack([counts, np.repeat(counts[-1:], n - 1, axis=0)]))
-        corner = corner_motion(self.shape, self.start_pos, pos, line, self.corners)
-        if corner is not None and len(corner[0]) < len(shaped):     # the faster of the two
-            return [corner]
+        legs = polyline_motion(self.shape, self.start_pos, pos, line, self.corners)
+        if legs is not None and len(legs[0]) < len(shaped):     # the faster of the two
+            return [legs]
         return [(shaped, np.concatenate([line, np.full(n - 1, line[-1])]))]
 
 
@@ -394,8 +399,9 @@ def note_lines(rec, free: set, bound: set, corners=None):
     """Add to ``free`` the source lines of the segments a stage-1 output (records.Timed)
     carries that are planned without jmax (``Segment.jerk`` False, G64 R0), and to ``bound``
     those of the others: a line in both (a blend between the two modes carries the line of
-    the move after it) counts as bound. ``corners`` (a deque) gets the control point (mm) of
-    each blend (geometry.Parabola: the corner it rounds)."""
+    the move after it) counts as bound. ``corners`` (a jerk_legs.BlendLog) gets the start,
+    control point and end (mm) of each blend (geometry.Parabola: the corner it rounds), and
+    the deviation ``JerkShape.items`` left to the shaping there (``jerk_room``, mm)."""
     inc = getattr(rec, "inc", None)
     segments = getattr(inc, "segment", None)
     if segments is None or not len(segments):
@@ -410,7 +416,7 @@ def note_lines(rec, free: set, bound: set, corners=None):
             elif n in free:                # only lines in both matter: the sets stay small
                 bound.add(n)
             if corners is not None and isinstance(seg, Parabola):
-                corners.append(seg.ctrl)
+                corners.append(seg.start, seg.ctrl, seg.end, getattr(seg, "jerk_room", 0.0))
 
 
 def _from_rest(start, rows, k):
@@ -425,118 +431,3 @@ def _joined(parts, d):
     if not parts:
         return np.zeros((0, d)), np.zeros(0, np.int64)
     return np.vstack([p for p, _ in parts]), np.concatenate([ln for _, ln in parts])
-
-
-def straight_motion(shape, start, pos, line):
-    """The least-time rest-to-rest motion from ``start`` through the ticks ``pos`` (m, d) mm,
-    when they lie on the line from ``start`` to ``pos[-1]`` and go one way: (ticks, lines),
-    checked against the limits; else None."""
-    if _straight_run(start, pos) < len(pos):
-        return None
-    along = _along(start, pos, pos[-1])
-    leg = _s_curve(shape, start, pos[-1], _peak_speed(start, pos, shape.period))
-    if leg is None or not shape.keeps_limits(start, leg[0]):
-        return None
-    return leg[0], line[np.minimum(np.searchsorted(along, leg[1]), len(line) - 1)]
-
-
-def corner_motion(shape, start, pos, line, corners):
-    """For a stretch that runs straight from ``start``, turns once on a blend and runs straight
-    to its end: the motion along the two straight lines through the point where they meet,
-    which must be the corner of one of the blends in ``corners`` (their control points, mm),
-    each leg the least-time rest-to-rest S-curve within the plan's own peak speed on it (the
-    path through the corner, inside any band around it); (ticks, lines) checked against the
-    limits, else None."""
-    end = pos[-1]
-    k1, k2 = _straight_run(start, pos), _straight_run(end, pos[::-1][1:])
-    if k1 < 2 or k2 < 2 or k1 + k2 >= len(pos):
-        return None
-    u1, u2 = _unit(pos[k1 - 1] - start), _unit(end - pos[-1 - k2])
-    w, c = end - start, float(np.sum(u1 * u2))
-    det = 1.0 - c * c
-    if det < 1e-9:
-        return None
-    a = (float(np.sum(u1 * w)) - c * float(np.sum(u2 * w))) / det
-    b = (float(np.sum(u2 * w)) - c * float(np.sum(u1 * w))) / det
-    corner = start + a * u1
-    gap = corner - (end - b * u2)
-    if float(np.sqrt(np.sum(gap * gap))) > 1e-8 or a <= 0.0 or b <= 0.0:
-        return None
-    if not any(float(np.max(np.abs(c - corner))) <= 1e-6 for c in corners):
-        return None                        # not a blend's corner (an arc's tangents...)
-    T = shape.period
-    legs = (_s_curve(shape, start, corner, _peak_speed(start, pos[:k1], T)),
-            _s_curve(shape, corner, end, _peak_speed(pos[-1 - k2], pos[-k2:], T)))
-    if legs[0] is None or legs[1] is None:
-        return None
-    out = np.vstack([legs[0][0], legs[1][0]])
-    if not shape.keeps_limits(start, out):
-        return None
-    lines = np.concatenate([np.full(len(legs[0][0]), line[0]),
-                            np.full(len(legs[1][0]), line[-1])])
-    return out, lines
-
-
-def _unit(v):
-    return v / float(np.sqrt(np.sum(v * v)))
-
-
-def _along(start, pos, end):
-    """Path positions (mm) of ``pos`` along the line from ``start`` towards ``end``."""
-    return np.sum((pos - start) * _unit(end - start), axis=1)
-
-
-def _straight_run(start, pos, tol=1e-8) -> int:
-    """How many leading ticks of ``pos`` lie on one line from ``start`` (within ``tol`` mm) and
-    go one way along it: the direction is that of the farthest of them, found again until it
-    holds."""
-    rel = pos - start
-    dist = np.sqrt(np.sum(rel * rel, axis=1))
-    far = int(np.argmax(dist > 1e-2)) if np.any(dist > 1e-2) else len(pos) - 1
-    if dist[far] <= 0.0:
-        return 0
-    n = 0
-    for _ in range(4):
-        u = _unit(pos[far] - start)
-        along = np.sum(rel * u, axis=1)
-        across = rel - along[:, None] * u
-        off = np.sqrt(np.sum(across * across, axis=1))
-        ok = (off <= tol) & (np.concatenate([[True], np.diff(along) >= 0.0]))
-        n = len(pos) if ok.all() else int(np.argmin(ok))
-        if n == 0 or n - 1 == far:
-            break
-        far = n - 1
-    return n
-
-
-def _peak_speed(start, pos, T) -> float:
-    """The plan's peak path speed (mm/s) over the ticks ``pos`` after ``start``."""
-    steps = np.diff(np.vstack([start[None, :], pos]), axis=0)
-    return float(np.sqrt(np.max(np.sum(steps * steps, axis=1)))) / T
-
-
-def _s_curve(shape, start, end, speed):
-    """The ticks (n, d) mm of the least-time rest-to-rest motion from ``start`` to ``end``
-    along their line within ``speed`` (mm/s) and the axes' amax and jmax, and their path
-    positions (mm); None without a finite jerk limit along it."""
-    chord = end - start
-    length = float(np.sqrt(np.sum(chord * chord)))
-    if length <= 0.0 or not speed > 0.0:
-        return None
-    u = chord / length
-    moving = np.abs(u) > 0.0
-
-    def along(limits):                     # the path's limit along u: min_j limit_j / |u_j|
-        return float(np.min(np.asarray(limits)[moving] / np.abs(u[moving])))
-
-    accel, jerk = along(shape.amax) * (1.0 - 1e-4), along(shape.jmax) * (1.0 - 1e-6)
-    if not math.isfinite(jerk):
-        return None
-    T = shape.period
-    curve = SCurve.rest_to_rest(length, speed, accel, jerk)
-    n = max(int(math.ceil(curve.duration / T - 1e-9)), 1)
-    s = curve.positions(np.arange(1, n + 1) * (curve.duration / n))
-    s[-1] = length
-    out = start + s[:, None] * u
-    out[-1] = end
-    return out, s

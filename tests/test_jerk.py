@@ -18,7 +18,7 @@ from cncinterp.planner import plan_program
 from cncinterp.stages import PlanStats, servo_ticks
 from cncinterp.timeloss import TimeLoss
 
-from .conftest import lines_of, run_plan, segments
+from .conftest import SAMPLES, lines_of, run_plan, segments
 from .guarantees import check_jerk, check_trajectory
 from .test_planner_properties import program
 
@@ -242,3 +242,51 @@ def test_a_tolerance_does_not_make_a_corner_slower_than_exact(tol):
 def test_a_program_without_motion_takes_no_time_with_jmax():
     summary = plan_program(lines_of("G21\nM2"), preset("router1k-jerk"), io.BytesIO())
     assert summary["cycle_time_s"] == 0.0 and summary["samples"] == 1
+
+
+ZIGZAG = "G21 G90 G17\nG1 X2 Y0 F3000\nX2 Y2\nX4 Y2\nX4 Y0\nX6 Y0\nX6 Y2\nM2"
+
+
+def _exact_and_tolerance(text, machine, tol):
+    """Cycle times (s) of ``text`` planned exact and with the tolerance ``tol`` (mm)."""
+    exact = plan_program(lines_of(text), machine, None, time_only=True)["cycle_time_s"]
+    return exact, plan_program(lines_of(text), machine, None, tolerance=tol,
+                               time_only=True)["cycle_time_s"]
+
+
+@pytest.mark.parametrize("name", ["zigzag", "thesis_corners"])
+@pytest.mark.parametrize("preset_name", ["router1k-jerk", "table5.1-xyz-jerk"])
+def test_a_tolerance_does_not_make_several_corners_slower_than_exact(name, preset_name):
+    # main before issue 21's fallback: thesis_corners (G64) at 0.02 mm took 1.094 s against
+    # 0.945 s exact on the router, 0.589 s against 0.526 s on the table; the zigzag's single
+    # "corner" joined its first and last legs, 0.98 mm off the path
+    m = preset(preset_name)
+    text = ZIGZAG if name == "zigzag" else \
+        (SAMPLES / "thesis_corners.nc").read_text().replace("G61", "G64")
+    exact, tolerant = _exact_and_tolerance(text, m, 0.02)
+    assert tolerant <= exact
+    _check(text, m, 0.02)
+
+
+coord_01 = st.integers(-30, 30).map(lambda v: v / 10.0)
+
+
+@st.composite
+def polyline(draw):
+    """A program of 3-6 straight moves at one feed, from the origin."""
+    points = draw(st.lists(st.tuples(coord_01, coord_01), min_size=3, max_size=6))
+    feed = draw(st.sampled_from([600, 3000, 12000]))
+    moves = [f"G1 X{x:.1f} Y{y:.1f}" for x, y in points]
+    return "\n".join(["G21 G90 G17", moves[0] + f" F{feed}", *moves[1:], "M2"]), len(points)
+
+
+
+@settings(max_examples=max(EXAMPLES // 4, 4), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(polyline(), st.sampled_from([0.01, 0.05, 0.2]))
+def test_random_polylines_with_a_tolerance_are_not_slower_than_exact(program_moves, tol):
+    text, moves = program_moves
+    m = preset("router1k-jerk")
+    exact, tolerant = _exact_and_tolerance(text, m, tol)
+    assert tolerant <= exact + moves * m.servo_period       # a servo period per corner
+    _check(text, m, tol)
