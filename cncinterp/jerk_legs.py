@@ -154,10 +154,10 @@ def _next_blend(table, after, anchor, pos, k, first=0):
             return hit
     u = _unit(pos[k - 1] - anchor)
     rel = table[first:, :2, :] - anchor                          # starts, control points
-    along = rel @ u
-    off = np.sqrt(np.sum((rel - along[..., None] * u) ** 2, axis=2))
-    s1 = float((pos[k] - anchor) @ u)
-    step = float(np.sqrt(np.sum((pos[k] - pos[k - 1]) ** 2)))    # a tick's interpolation
+    along = _dot(rel, u)
+    off = np.sqrt(_square(rel - along[..., None] * u))
+    s1 = float(_dot(pos[k] - anchor, u))
+    step = float(np.sqrt(_square(pos[k] - pos[k - 1])))          # a tick's interpolation
     ok = ((off[:, 0] <= ON_LEG) & (off[:, 1] <= ON_LEG) & (along[:, 0] >= -ON_LEG)
           & (along[:, 0] <= s1 + step + ON_LEG) & (along[:, 1] >= s1 - ON_LEG))
     return _passed(table, (np.flatnonzero(ok)[:TRIES] + first).tolist(), pos, k)
@@ -203,13 +203,13 @@ def _blend_end(pos, k, blend, nxt=None):
     w = WINDOW
     while True:
         part = pos[k - 1:k + w]
-        along = (part - c) @ u
-        off = np.sqrt(np.sum((part - c - along[:, None] * u) ** 2, axis=1))
+        along = _dot(part - c, u)
+        off = np.sqrt(_square(part - c - along[:, None] * u))
         beyond = along[1:] >= reach - ON_LINE
         past = np.flatnonzero(beyond & ((off[1:] <= ON_LINE) | (into & (np.diff(along) > 0.0))))
-        step = float(np.sqrt(np.max(np.sum(np.diff(part, axis=0) ** 2, axis=1))))
+        step = float(np.sqrt(np.max(_square(np.diff(part, axis=0)))))
         lo, hi = np.min(blend, axis=0) - (ON_LEG + step), np.max(blend, axis=0) + (ON_LEG + step)
-        near = np.minimum(np.sum((part[1:] - a) ** 2, axis=1), np.sum((part[1:] - b) ** 2, axis=1))
+        near = np.minimum(_square(part[1:] - a), _square(part[1:] - b))
         out = np.flatnonzero(np.any((part[1:] < lo) | (part[1:] > hi), axis=1)
                              & (near > 4.0 * step * step))
         if len(out) and (not len(past) or out[0] < past[0]):
@@ -227,9 +227,9 @@ def joins(blend, nxt) -> bool:
     _, c0, b0 = blend
     a1, c1, _ = nxt
     u = _unit(b0 - c0)
-    off = c1 - c0 - float((c1 - c0) @ u) * u
+    off = c1 - c0 - float(_dot(c1 - c0, u)) * u
     return bool(np.max(np.abs(a1 - b0)) <= ON_LEG and float(np.sqrt(np.sum(off * off))) <= ON_LEG
-                and float((c1 - c0) @ u) > 0.0)
+                and float(_dot(c1 - c0, u)) > 0.0)
 
 
 def _windowed_run(anchor, pos, i, toward=None) -> int:
@@ -241,6 +241,17 @@ def _windowed_run(anchor, pos, i, toward=None) -> int:
         if run < len(part) or i + w >= len(pos):
             return run
         w *= 4
+
+
+def _dot(a, u):
+    """Dot products of the rows (last axis) of ``a`` with ``u``, summed in order (no BLAS:
+    the same bits on every CPU)."""
+    return np.sum(a * u, axis=-1)
+
+
+def _square(a):
+    """Squared lengths of the rows (last axis) of ``a``."""
+    return np.sum(a * a, axis=-1)
 
 
 def _unit(v):
