@@ -42,9 +42,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import portable_math as pm
-from .geometry import Parabola, Segment, turn_angle
+from .geometry import Line, Parabola, Segment, turn_angle
 from .motion_types import Stop
 from .jerk_legs import BlendLog, polyline_motion, straight_motion
+from .scurve import SCurve
 
 #: Share of a tolerance given to the moving average's deviation on curves; the band and the
 #: blends get the rest.
@@ -158,6 +159,7 @@ class JerkShape:
         every curved segment capped."""
         last, last_feed, rest_before = None, 0.0, True
         queue, waiting = [], []        # the last segment and what followed it; after a stop
+        items = self._stop_corners(items, default_tol)
 
         def release(rest_after):
             self._cap(last, default_tol, isolated=rest_before and rest_after)
@@ -191,6 +193,54 @@ class JerkShape:
         if last is not None:
             yield from release(True)
         yield from waiting
+
+    def _stop_corners(self, items, default_tol):
+        """``items`` with each blend between two straight moves that ``_stop_is_faster``
+        replaced by the corner it rounds: the two moves extended to its control point (the
+        band holds it within the tolerance, as it holds an exact corner), where ``items``
+        then rests (``_must_rest``). The stretches on both sides are then shaped apart: a
+        straight one as an S-curve."""
+        held = []                          # the last straight move, and a blend after it
+        for item in items:
+            if len(held) == 2 and _corner_lines(held[0], held[1], item) and \
+                    self._stop_is_faster(held[0], held[1], item, default_tol):
+                ctrl = held[1].ctrl
+                yield _line_like(held[0], held[0].start, ctrl)
+                held = [_line_like(item, ctrl, item.end)]
+                continue
+            if len(held) == 1 and isinstance(item, Parabola):
+                held.append(item)
+                continue
+            yield from held
+            held = [item] if isinstance(item, Line) else []
+            if not held:
+                yield item
+        yield from held
+
+    def _stop_is_faster(self, a, blend, b, default_tol) -> bool:
+        """Whether resting at the corner ``blend`` rounds between the straight moves ``a`` and
+        ``b`` (each shared with its other corner: half of it counts) is estimated faster
+        than passing the blend: the blend at the speed the average's deviation allows on it
+        (``_curve_speed``) and amax across it, left and reached again at amax along each
+        leg, against the least-time S-curve from rest over each half and the rest's two
+        ticks (the shaped stretch's own check then keeps the faster of its plans)."""
+        room = self.deviation(blend, default_tol)
+        speed = min(blend.feed, self._curve_speed(blend.curvature, room),
+                    math.sqrt(min(self.amax) / max(blend.curvature, 1e-300)))
+        if not (speed > 0.0 and a.feed > 0.0 and b.feed > 0.0):
+            return speed <= 0.0
+        passing, resting = blend.length / speed, 2.0 * self.period
+        for leg, corner_side in ((a, blend.ctrl - blend.start), (b, blend.end - blend.ctrl)):
+            u = leg.delta / leg.length
+            vmax, amax, jmax = (_along_limit(u, lim) for lim in (self.vmax, self.amax, self.jmax))
+            top, half = min(leg.feed, vmax), 0.5 * leg.length
+            passing += _ramp_time(half, min(speed, top), top, amax)
+            side = half + float(np.sqrt(np.sum(corner_side * corner_side)))
+            if math.isfinite(jmax):
+                resting += 0.5 * SCurve.rest_to_rest(2.0 * side, top, amax, jmax).duration
+            else:
+                resting += _ramp_time(side, 0.0, top, amax)
+        return resting < passing
 
     def _cap(self, seg, default_tol, isolated=False):
         """Cap the feed of a curved ``seg`` so the average's deviation stays within its share:
@@ -417,6 +467,53 @@ def note_lines(rec, free: set, bound: set, corners=None):
                 bound.add(n)
             if corners is not None and isinstance(seg, Parabola):
                 corners.append(seg.start, seg.ctrl, seg.end, getattr(seg, "jerk_room", 0.0))
+
+
+def _along_limit(u, limits) -> float:
+    """The path's limit along the unit direction ``u`` of per-axis ``limits``:
+    min_j limit_j / |u_j| (inf where none binds)."""
+    moving = np.abs(u) > 0.0
+    if not len(limits) or not np.any(moving):
+        return math.inf
+    return float(np.min(np.asarray(limits)[moving] / np.abs(u[moving])))
+
+
+def _ramp_time(length, v0, top, accel) -> float:
+    """Time (s) over ``length`` mm from ``v0`` mm/s, speeding up at ``accel`` mm/s^2 to at
+    most ``top`` mm/s."""
+    reach = (top * top - v0 * v0) / (2.0 * accel)
+    if reach >= length:
+        return (math.sqrt(v0 * v0 + 2.0 * accel * length) - v0) / accel
+    return (top - v0) / accel + (length - reach) / top
+
+
+def _corner_lines(a, blend, b) -> bool:
+    """Whether ``blend`` (a Parabola) rounds the corner between the straight moves ``a`` and
+    ``b``: it starts where ``a`` ends and ends where ``b`` starts, its control point on both."""
+    if not (isinstance(b, Line) and not a.rapid and not b.rapid and a.length > 0 and
+            b.length > 0 and a.jerk and b.jerk and blend.jerk):   # (G64 R0 keeps its plan)
+        return False
+    near = 1e-9 * (1.0 + float(np.max(np.abs(blend.ctrl))))
+    return bool(np.max(np.abs(a.end - blend.start)) <= near and
+                np.max(np.abs(b.start - blend.end)) <= near and
+                _off_line(a, blend.ctrl) <= 1e-7 and _off_line(b, blend.ctrl) <= 1e-7)
+
+
+def _off_line(seg, p) -> float:
+    """Distance (mm) of ``p`` from the line through the straight move ``seg``."""
+    u = seg.delta / seg.length
+    rel = p - seg.start
+    across = rel - pm.dot(rel, u) * u
+    return float(np.sqrt(np.sum(across * across)))
+
+
+def _line_like(seg, start, end):
+    """A straight move from ``start`` to ``end`` (mm) with ``seg``'s feed, line and modes."""
+    out = Line(start, end, seg.feed, seg.line, seg.rapid)
+    for key in ("blend", "merge", "jerk", "band_moved", "band_tol"):
+        if hasattr(seg, key):
+            setattr(out, key, getattr(seg, key))
+    return out
 
 
 def _from_rest(start, rows, k):

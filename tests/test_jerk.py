@@ -271,6 +271,20 @@ def test_a_tolerance_does_not_make_several_corners_slower_than_exact(name, prese
 coord_01 = st.integers(-30, 30).map(lambda v: v / 10.0)
 
 
+ZIGZAG_ARC = ("G21 G90 G17\nG1 X1 Y0.3 F3000\nX2 Y0\nX3 Y0.3\nG2 X4 Y0.3 I0.5 J0\n"
+              "G1 X5 Y0\nX6 Y0.3\nM2")
+
+
+@pytest.mark.parametrize("preset_name", ["router1k-jerk", "table5.1-xyz-jerk"])
+def test_corners_around_an_arc_rest_where_that_is_faster(preset_name):
+    # the arc keeps the stretch from being a polyline; on main at 0.02 mm it took 0.846 s
+    # against 0.837 s exact on the router, 0.3978 s against 0.3930 s on the table
+    m = preset(preset_name)
+    exact, tolerant = _exact_and_tolerance(ZIGZAG_ARC, m, 0.02)
+    assert tolerant <= exact
+    _check(ZIGZAG_ARC, m, 0.02)
+
+
 @st.composite
 def polyline(draw):
     """A program of 3-6 straight moves at one feed, from the origin."""
