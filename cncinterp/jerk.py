@@ -156,7 +156,9 @@ class JerkShape:
         """The segments and stops of ``items`` (after the smoother) with the rests and caps
         above: a ``Stop(reason="jerk")`` of ``rest`` s at each join the average must not
         cross moving, ``rest`` more at every programmed stop but the last, and the feed of
-        every curved segment capped."""
+        every curved segment capped; a blend between two straight moves where a rest is
+        faster becomes that corner (``_stop_corners``), and every blend carries the deviation
+        the shaping may add on it (``jerk_room``, mm: jerk_legs.polyline_motion's bound)."""
         last, last_feed, rest_before = None, 0.0, True
         queue, waiting = [], []        # the last segment and what followed it; after a stop
         items = self._stop_corners(items, default_tol)
@@ -198,24 +200,76 @@ class JerkShape:
         """``items`` with each blend between two straight moves that ``_stop_is_faster``
         replaced by the corner it rounds: the two moves extended to its control point (the
         band holds it within the tolerance, as it holds an exact corner), where ``items``
-        then rests (``_must_rest``). The stretches on both sides are then shaped apart: a
-        straight one as an S-curve."""
-        held = []                          # the last straight move, and a blend after it
+        then rests (``_must_rest``), so that the stretches on both sides are shaped apart (a
+        straight one as an S-curve). Not in a stretch of straight moves and blends alone
+        that would rest at every corner (``_polyline_runs``): jerk_legs.polyline_motion
+        rests at each of its corners without a rest's two ticks. The items are looked at ``LOOKAHEAD`` at a time, or up to the
+        next stop."""
+        held, window, fresh = [], [], True
         for item in items:
-            if len(held) == 2 and _corner_lines(held[0], held[1], item) and \
+            window.append(item)
+            if isinstance(item, Stop) or len(window) >= LOOKAHEAD:
+                keep = self._polyline_runs(window, fresh, isinstance(item, Stop), default_tol)
+                yield from self._corners_in(window, keep, held, default_tol)
+                window, fresh = [], isinstance(item, Stop)
+        keep = self._polyline_runs(window, fresh, True, default_tol)
+        yield from self._corners_in(window, keep, held, default_tol)
+        yield from held
+
+    def _corners_in(self, window, keep, held, default_tol):
+        """The items of ``window`` with the corners ``_stop_corners`` rests at (not where
+        ``keep`` is true for the move after the blend); ``held`` (the last straight move and
+        a blend after it) carries over from one window to the next."""
+        for item, kept in zip(window, keep, strict=True):
+            if not kept and len(held) == 2 and _corner_lines(held[0], held[1], item) and \
                     self._stop_is_faster(held[0], held[1], item, default_tol):
                 ctrl = held[1].ctrl
                 yield _line_like(held[0], held[0].start, ctrl)
-                held = [_line_like(item, ctrl, item.end)]
+                held[:] = [_line_like(item, ctrl, item.end)]
                 continue
             if len(held) == 1 and isinstance(item, Parabola):
                 held.append(item)
                 continue
             yield from held
-            held = [item] if isinstance(item, Line) else []
+            held[:] = [item] if isinstance(item, Line) else []
             if not held:
                 yield item
-        yield from held
+
+    def _polyline_runs(self, window, fresh, closed, default_tol) -> list:
+        """For each item of ``window``, whether it is in a run of straight feed moves and
+        blends alone between two rests ``items`` makes (a stop, a change of feed, rapid or
+        G64 R mode: ``_must_rest``), short enough at their feeds that its stretch is held
+        whole (``SECTION``), where a rest is faster at every corner (jerk_legs then rests at
+        all of them, without a rest's ticks; at some of them only, ``_stop_corners`` does);
+        ``fresh``: the window follows a stop, ``closed``: it ends one."""
+        runs, run, last = [], [], None
+        for item in window:
+            if isinstance(item, Segment):
+                if last is not None and (last.rapid != item.rapid or last.jerk != item.jerk
+                                         or last.feed != item.feed):
+                    runs.append(run)
+                    run = []
+                last = item
+            run.append(item)
+        runs.append(run)
+        keep = []
+        for k, run in enumerate(runs):
+            time, plain = 0.0, (fresh or k > 0) and (closed or k < len(runs) - 1)
+            for item in run:
+                if isinstance(item, Segment):
+                    plain = plain and not item.rapid and item.feed > 0.0 and \
+                        isinstance(item, (Line, Parabola))
+                    time += item.length / item.feed if plain else 0.0
+            plain = plain and time < 0.5 * SECTION * self.period
+            keep += [plain and self._all_stop(run, default_tol)] * len(run)
+        return keep
+
+    def _all_stop(self, run, default_tol) -> bool:
+        """Whether every blend of ``run`` is between two straight moves (``_corner_lines``)
+        and ``_stop_is_faster`` there."""
+        return all(0 < k < len(run) - 1 and _corner_lines(run[k - 1], blend, run[k + 1]) and
+                   self._stop_is_faster(run[k - 1], blend, run[k + 1], default_tol)
+                   for k, blend in enumerate(run) if isinstance(blend, Parabola))
 
     def _stop_is_faster(self, a, blend, b, default_tol) -> bool:
         """Whether resting at the corner ``blend`` rounds between the straight moves ``a`` and
@@ -285,6 +339,8 @@ class JerkShape:
 
 #: How many of the latest blends JerkFilter keeps for ``jerk_legs.polyline_motion``.
 CORNERS = 4096
+#: Items ``JerkShape._stop_corners`` looks at together for a stretch of straight moves alone.
+LOOKAHEAD = 256
 #: Longest stretch between two rests (ticks) that ``JerkFilter`` holds to choose how to shape
 #: it; a longer one streams through the moving average of ``JerkShape.window``.
 SECTION = 1 << 17
@@ -490,7 +546,8 @@ def _ramp_time(length, v0, top, accel) -> float:
 def _corner_lines(a, blend, b) -> bool:
     """Whether ``blend`` (a Parabola) rounds the corner between the straight moves ``a`` and
     ``b``: it starts where ``a`` ends and ends where ``b`` starts, its control point on both."""
-    if not (isinstance(b, Line) and not a.rapid and not b.rapid and a.length > 0 and
+    if not (isinstance(a, Line) and isinstance(blend, Parabola) and isinstance(b, Line)
+            and not a.rapid and not b.rapid and a.length > 0 and
             b.length > 0 and a.jerk and b.jerk and blend.jerk):   # (G64 R0 keeps its plan)
         return False
     near = 1e-9 * (1.0 + float(np.max(np.abs(blend.ctrl))))

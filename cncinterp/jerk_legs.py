@@ -47,8 +47,13 @@ class BlendLog:
         self.size, self.data, self.count = size, None, 0
 
     def append(self, start, ctrl, end, room):
+        """Add a blend, unless it is the last one again (a segment carried on into the next
+        stage-1 record)."""
         if self.data is None:
             self.data = np.empty((self.size, 4, len(start)))
+        last = self.data[(self.count - 1) % self.size]
+        if self.count and np.array_equal(last[:3], (start, ctrl, end)):
+            return
         self.data[self.count % self.size, :3] = (start, ctrl, end)
         self.data[self.count % self.size, 3] = room
         self.count += 1
@@ -191,23 +196,24 @@ def _distance(point, ticks) -> float:
 
 def _blend_end(pos, k, blend, nxt=None):
     """The first tick j >= k past the blend (start, control point, end): on the line from its
-    control point through its end, at or beyond the end, or, where the blend ``nxt`` starts at
-    its end and turns from that line (``joins``), moving on beyond its end; with every tick
+    control point through its end, at or beyond the end, or, where the blend ``nxt`` starts on
+    that line (``joins``) within a step, moving on beyond its end; with every tick
     of pos[k:j] within the blend's bounding box (its curve lies in the triangle of its three
     points) grown by the largest step among the ticks looked at, or within two steps of its
     ends (the ticks interpolate the plan's, so the first and last mix the blend with the
     line); None without one."""
     a, c, b = blend
-    u, reach = _unit(b - c), float(np.sqrt(np.sum((b - c) * (b - c))))
-    into = nxt is not None and joins(blend, nxt)
+    u, reach = _unit(b - c), float(np.sqrt(_square(b - c)))
+    gap = math.inf if nxt is None or not joins(blend, nxt) else float(np.sqrt(_square(nxt[0] - b)))
     w = WINDOW
     while True:
         part = pos[k - 1:k + w]
         along = _dot(part - c, u)
         off = np.sqrt(_square(part - c - along[:, None] * u))
+        step = float(np.sqrt(np.max(_square(np.diff(part, axis=0)))))
+        into = gap <= step + ON_LEG        # no tick need fall between the two blends
         beyond = along[1:] >= reach - ON_LINE
         past = np.flatnonzero(beyond & ((off[1:] <= ON_LINE) | (into & (np.diff(along) > 0.0))))
-        step = float(np.sqrt(np.max(_square(np.diff(part, axis=0)))))
         lo, hi = np.min(blend, axis=0) - (ON_LEG + step), np.max(blend, axis=0) + (ON_LEG + step)
         near = np.minimum(_square(part[1:] - a), _square(part[1:] - b))
         out = np.flatnonzero(np.any((part[1:] < lo) | (part[1:] > hi), axis=1)
@@ -222,14 +228,17 @@ def _blend_end(pos, k, blend, nxt=None):
 
 
 def joins(blend, nxt) -> bool:
-    """Whether the blend ``nxt`` starts where ``blend`` ends, its control point on the line
-    from ``blend``'s control point through that end (no straight run between the two)."""
+    """Whether the blend ``nxt`` starts on the line from ``blend``'s control point through
+    its end, at or beyond that end, its control point on that line too: the straight run
+    between the two (if any) may be shorter than a tick's step."""
     _, c0, b0 = blend
     a1, c1, _ = nxt
     u = _unit(b0 - c0)
-    off = c1 - c0 - float(_dot(c1 - c0, u)) * u
-    return bool(np.max(np.abs(a1 - b0)) <= ON_LEG and float(np.sqrt(np.sum(off * off))) <= ON_LEG
-                and float(_dot(c1 - c0, u)) > 0.0)
+    reach = float(np.sqrt(_square(b0 - c0)))
+    s_a, s_c = float(_dot(a1 - c0, u)), float(_dot(c1 - c0, u))
+    off_a, off_c = a1 - c0 - s_a * u, c1 - c0 - s_c * u
+    return bool(np.sqrt(_square(off_a)) <= ON_LEG and np.sqrt(_square(off_c)) <= ON_LEG
+                and s_a >= reach - ON_LEG and s_c >= s_a - ON_LEG and s_c > 0.0)
 
 
 def _windowed_run(anchor, pos, i, toward=None) -> int:
