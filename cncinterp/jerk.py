@@ -44,7 +44,8 @@ import numpy as np
 from . import portable_math as pm
 from .geometry import Line, Parabola, Segment, turn_angle
 from .motion_types import Stop
-from .jerk_legs import BlendLog, polyline_motion, straight_motion
+from .jerk_legs import (BlendLog, along_limit, corner_lines, line_like, polyline_motion,
+                        ramp_time, straight_motion)
 from .scurve import SCurve
 
 #: Share of a tolerance given to the moving average's deviation on curves; the band and the
@@ -221,11 +222,11 @@ class JerkShape:
         ``keep`` is true for the move after the blend); ``held`` (the last straight move and
         a blend after it) carries over from one window to the next."""
         for item, kept in zip(window, keep, strict=True):
-            if not kept and len(held) == 2 and _corner_lines(held[0], held[1], item) and \
+            if not kept and len(held) == 2 and corner_lines(held[0], held[1], item) and \
                     self._stop_is_faster(held[0], held[1], item, default_tol):
                 ctrl = held[1].ctrl
-                yield _line_like(held[0], held[0].start, ctrl)
-                held[:] = [_line_like(item, ctrl, item.end)]
+                yield line_like(held[0], held[0].start, ctrl)
+                held[:] = [line_like(item, ctrl, item.end)]
                 continue
             if len(held) == 1 and isinstance(item, Parabola):
                 held.append(item)
@@ -265,9 +266,9 @@ class JerkShape:
         return keep
 
     def _all_stop(self, run, default_tol) -> bool:
-        """Whether every blend of ``run`` is between two straight moves (``_corner_lines``)
+        """Whether every blend of ``run`` is between two straight moves (``corner_lines``)
         and ``_stop_is_faster`` there."""
-        return all(0 < k < len(run) - 1 and _corner_lines(run[k - 1], blend, run[k + 1]) and
+        return all(0 < k < len(run) - 1 and corner_lines(run[k - 1], blend, run[k + 1]) and
                    self._stop_is_faster(run[k - 1], blend, run[k + 1], default_tol)
                    for k, blend in enumerate(run) if isinstance(blend, Parabola))
 
@@ -286,14 +287,14 @@ class JerkShape:
         passing, resting = blend.length / speed, 2.0 * self.period
         for leg, corner_side in ((a, blend.ctrl - blend.start), (b, blend.end - blend.ctrl)):
             u = leg.delta / leg.length
-            vmax, amax, jmax = (_along_limit(u, lim) for lim in (self.vmax, self.amax, self.jmax))
+            vmax, amax, jmax = (along_limit(u, lim) for lim in (self.vmax, self.amax, self.jmax))
             top, half = min(leg.feed, vmax), 0.5 * leg.length
-            passing += _ramp_time(half, min(speed, top), top, amax)
+            passing += ramp_time(half, min(speed, top), top, amax)
             side = half + float(np.sqrt(np.sum(corner_side * corner_side)))
             if math.isfinite(jmax):
                 resting += 0.5 * SCurve.rest_to_rest(2.0 * side, top, amax, jmax).duration
             else:
-                resting += _ramp_time(side, 0.0, top, amax)
+                resting += ramp_time(side, 0.0, top, amax)
         return resting < passing
 
     def _cap(self, seg, default_tol, isolated=False):
@@ -523,54 +524,6 @@ def note_lines(rec, free: set, bound: set, corners=None):
                 bound.add(n)
             if corners is not None and isinstance(seg, Parabola):
                 corners.append(seg.start, seg.ctrl, seg.end, getattr(seg, "jerk_room", 0.0))
-
-
-def _along_limit(u, limits) -> float:
-    """The path's limit along the unit direction ``u`` of per-axis ``limits``:
-    min_j limit_j / |u_j| (inf where none binds)."""
-    moving = np.abs(u) > 0.0
-    if not len(limits) or not np.any(moving):
-        return math.inf
-    return float(np.min(np.asarray(limits)[moving] / np.abs(u[moving])))
-
-
-def _ramp_time(length, v0, top, accel) -> float:
-    """Time (s) over ``length`` mm from ``v0`` mm/s, speeding up at ``accel`` mm/s^2 to at
-    most ``top`` mm/s."""
-    reach = (top * top - v0 * v0) / (2.0 * accel)
-    if reach >= length:
-        return (math.sqrt(v0 * v0 + 2.0 * accel * length) - v0) / accel
-    return (top - v0) / accel + (length - reach) / top
-
-
-def _corner_lines(a, blend, b) -> bool:
-    """Whether ``blend`` (a Parabola) rounds the corner between the straight moves ``a`` and
-    ``b``: it starts where ``a`` ends and ends where ``b`` starts, its control point on both."""
-    if not (isinstance(a, Line) and isinstance(blend, Parabola) and isinstance(b, Line)
-            and not a.rapid and not b.rapid and a.length > 0 and
-            b.length > 0 and a.jerk and b.jerk and blend.jerk):   # (G64 R0 keeps its plan)
-        return False
-    near = 1e-9 * (1.0 + float(np.max(np.abs(blend.ctrl))))
-    return bool(np.max(np.abs(a.end - blend.start)) <= near and
-                np.max(np.abs(b.start - blend.end)) <= near and
-                _off_line(a, blend.ctrl) <= 1e-7 and _off_line(b, blend.ctrl) <= 1e-7)
-
-
-def _off_line(seg, p) -> float:
-    """Distance (mm) of ``p`` from the line through the straight move ``seg``."""
-    u = seg.delta / seg.length
-    rel = p - seg.start
-    across = rel - pm.dot(rel, u) * u
-    return float(np.sqrt(np.sum(across * across)))
-
-
-def _line_like(seg, start, end):
-    """A straight move from ``start`` to ``end`` (mm) with ``seg``'s feed, line and modes."""
-    out = Line(start, end, seg.feed, seg.line, seg.rapid)
-    for key in ("blend", "merge", "jerk", "band_moved", "band_tol"):
-        if hasattr(seg, key):
-            setattr(out, key, getattr(seg, key))
-    return out
 
 
 def _from_rest(start, rows, k):

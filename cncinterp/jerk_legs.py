@@ -10,6 +10,9 @@ ticks in the jerk-free plan (the last one at rest), ``line`` (m,) their source l
 returns (ticks (n, d) mm, lines (n,)), checked against amax and jmax, or None.
 
 A straight stretch becomes the least-time rest-to-rest motion along its line (scurve.SCurve).
+``corner_lines``, ``line_like``, ``along_limit`` and ``ramp_time`` serve
+JerkShape._stop_corners, which rests at a blended corner where that is faster.
+
 A stretch of straight runs joined by blends (geometry.Parabola: ``blends`` holds each blend's
 start, control point and end, (3, d) mm) becomes the legs of the polyline through the blends'
 control points, each leg an S-curve from rest to rest: the motion exact mode would plan on
@@ -24,6 +27,7 @@ import math
 
 import numpy as np
 
+from .geometry import Line, Parabola
 from .scurve import SCurve
 
 #: Distance (mm) within which a tick counts as on a line.
@@ -328,3 +332,51 @@ def _s_curve(shape, start, end, speed):
     out = start + s[:, None] * u
     out[-1] = end
     return out, s
+
+
+def along_limit(u, limits) -> float:
+    """The path's limit along the unit direction ``u`` of per-axis ``limits``:
+    min_j limit_j / |u_j| (inf where none binds)."""
+    moving = np.abs(u) > 0.0
+    if not len(limits) or not np.any(moving):
+        return math.inf
+    return float(np.min(np.asarray(limits)[moving] / np.abs(u[moving])))
+
+
+def ramp_time(length, v0, top, accel) -> float:
+    """Time (s) over ``length`` mm from ``v0`` mm/s, speeding up at ``accel`` mm/s^2 to at
+    most ``top`` mm/s."""
+    reach = (top * top - v0 * v0) / (2.0 * accel)
+    if reach >= length:
+        return (math.sqrt(v0 * v0 + 2.0 * accel * length) - v0) / accel
+    return (top - v0) / accel + (length - reach) / top
+
+
+def corner_lines(a, blend, b) -> bool:
+    """Whether ``blend`` (a Parabola) rounds the corner between the straight moves ``a`` and
+    ``b``: it starts where ``a`` ends and ends where ``b`` starts, its control point on both."""
+    if not (isinstance(a, Line) and isinstance(blend, Parabola) and isinstance(b, Line)
+            and not a.rapid and not b.rapid and a.length > 0 and
+            b.length > 0 and a.jerk and b.jerk and blend.jerk):   # (G64 R0 keeps its plan)
+        return False
+    near = 1e-9 * (1.0 + float(np.max(np.abs(blend.ctrl))))
+    return bool(np.max(np.abs(a.end - blend.start)) <= near and
+                np.max(np.abs(b.start - blend.end)) <= near and
+                off_line(a, blend.ctrl) <= 1e-7 and off_line(b, blend.ctrl) <= 1e-7)
+
+
+def off_line(seg, p) -> float:
+    """Distance (mm) of ``p`` from the line through the straight move ``seg``."""
+    u = seg.delta / seg.length
+    rel = p - seg.start
+    across = rel - float(_dot(rel, u)) * u
+    return float(np.sqrt(np.sum(across * across)))
+
+
+def line_like(seg, start, end):
+    """A straight move from ``start`` to ``end`` (mm) with ``seg``'s feed, line and modes."""
+    out = Line(start, end, seg.feed, seg.line, seg.rapid)
+    for key in ("blend", "merge", "jerk", "band_moved", "band_tol"):
+        if hasattr(seg, key):
+            setattr(out, key, getattr(seg, key))
+    return out
