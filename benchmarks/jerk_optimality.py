@@ -13,7 +13,8 @@ continuous, piecewise-linear acceleration (piecewise-constant jerk), zero at bot
 motion it returns is a jerk-limited one, so its time is an upper bound on the least time that
 falls to it as the steps grow. Checks: its straight rest-to-rest moves against Ruckig, then the
 corner against the issue's 80.09 / 63.75 / 94.59 ms (0.5 %), then cncinterp (``--tolerance``,
-a machine TOML with jmax) against the oracle (1 %). Times in ms.
+a machine TOML with jmax) against the oracle (1 %); then two corners in one stretch, the
+oracle against cncinterp with a tolerance and exact. Times in ms.
 """
 
 from __future__ import annotations
@@ -96,12 +97,33 @@ def corner_rows(args):
                   f"oracle there {1e3 * own:.4f} ms, cncinterp / that {ours / own:.3f})")
 
 
+#: Two corners (an S of three 2.5 mm legs, F7200), as the thesis corner's second leg turns on.
+ZIGZAG = ((0.0, 0.0), (2.5, 0.0), (2.5, 2.5), (5.0, 2.5))
+ZIGZAG_PROGRAM = "G21 G90 G1 X2.5 Y0 F7200\nX2.5 Y2.5\nX5 Y2.5\nM2\n"
+
+
+def zigzag_rows(args):
+    """The oracle and cncinterp on two corners: a stretch of several corners (issue 21: a
+    tolerance must not make it slower than exact)."""
+    print(f"\n3. two corners (0,0) (2.5,0) (2.5,2.5) (5,2.5), jmax {JMAX:g}: the oracle and "
+          "cncinterp, ms")
+    exact = plan_summary(ZIGZAG_PROGRAM, THESIS, JMAX, 0.0)["cycle_time_s"]
+    print(f"{'tol mm':>7s} {'oracle':>9s} {'cncinterp':>9s} {'ratio':>6s} {'exact plan':>10s} "
+          f"{'vs exact':>8s}")
+    for tol in (0.1, 0.8):
+        oracle = corner_time(tol, JMAX, points=ZIGZAG, steps=args.steps, sides=args.sides,
+                             jerk_model=args.jerk_model)
+        ours = plan_summary(ZIGZAG_PROGRAM, THESIS, JMAX, tol)["cycle_time_s"]
+        print(f"{tol:7g} {1e3 * oracle:9.4f} {1e3 * ours:9.3f} {ours / oracle:6.3f} "
+              f"{1e3 * exact:10.3f} {ours / exact:8.3f}")
+
+
 def convergence(args):
     """Both jerk models at ``steps`` and twice that: the ramp model falls to the least time
     from above, the stepped one rises to it (by O(h)); its first-order extrapolation
     2 T(2N) - T(N) estimates the least time."""
     n = args.steps
-    print(f"\n3. convergence in the steps, thesis corner, jmax {JMAX:g}, ms")
+    print(f"\n4. convergence in the steps, thesis corner, jmax {JMAX:g}, ms")
     print(f"{'tol mm':>7s} {'ramp ' + str(n):>10s} {'ramp ' + str(2 * n):>10s} "
           f"{'step ' + str(n):>10s} {'step ' + str(2 * n):>10s} {'extrap.':>9s} {'issue':>7s} "
           f"{'issue vs extrap.':>16s}")
@@ -131,6 +153,7 @@ def main(argv=None):
         ruckig_checks(args)
     if args.only != "ruckig":
         corner_rows(args)
+        zigzag_rows(args)
     if args.convergence:
         convergence(args)
     print(f"\n{time.perf_counter() - t0:.0f} s")
