@@ -1,6 +1,6 @@
 """Rotary A B C (degrees) and linear U V W (mm) axes: the machine file's [axes.a] .. [axes.w],
 their words, G20, offsets, LinuxCNC's feed rule, the CSV columns, the missing-axis and
-tolerance refusals, and planned programs on 4-, 5- and 6-axis machines keeping every axis
+refusals, and planned programs on 4-, 5- and 6-axis machines keeping every axis
 within its limits at the servo rate."""
 
 import math
@@ -200,15 +200,13 @@ def test_xyz_machine_keeps_its_feed():
 
 
 # -- refusals ---------------------------------------------------------------------------
-def test_a_tolerance_with_an_other_axis_move_is_refused_with_one_line():
-    m = machine("xyza")
-    with pytest.raises(GCodeError) as info:
-        run_plan("G1 X1 F600\nG1 X2 A30", m, tolerance=0.01)
-    assert info.value.line == 2
-    assert info.value.message.startswith("--tolerance with axis A is not supported yet")
-    with pytest.raises(GCodeError) as info:
-        run_plan("G64 P0.01\nG1 X1 F600\nG1 W3", machine("xyzw"))
-    assert info.value.message.startswith("G64 P with axis W is not supported yet")
+def test_a_tolerance_with_an_other_axis_move_is_planned():
+    """--tolerance and G64 P round corners where A or W moves (tests/test_axes_tolerance.py
+    checks them): what was refused until issue 23 plans."""
+    summary, _ = run_plan("G1 X1 F600\nG1 X2 Y1 A30\nM2", machine("xyza"), tolerance=0.01)
+    assert summary["corners_rounded"] == 1
+    summary, _ = run_plan("G64 P0.01\nG1 X1 F600\nG1 X2 Y1 W3\nM2", machine("xyzw"))
+    assert summary["corners_rounded"] == 1
 
 
 def test_a_tolerance_applies_to_moves_that_leave_the_other_axes_alone():

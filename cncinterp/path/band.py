@@ -24,7 +24,8 @@ run takes whichever of the two ``estimated_time`` finds faster (``_fastest``), o
 programmed where neither pays.
 
 Runs end at anything that is not a straight feed move in the band (an arc, a rapid, a stop, a
-plunge, a change of tolerance or feed) and after ``MAX_RUN`` vertices, so memory stays bounded;
+plunge, a move of an axis beyond X Y Z: axes.roles_of, a change of tolerance or feed) and
+after ``MAX_RUN`` vertices, so memory stays bounded;
 the ends of a run stay where they are. A window may reach past them: the polyline is continued
 there by its point reflection about the end (a straight line continues straight, a curve with
 its tangent and the opposite curvature), so the first vertices of a run head from its start
@@ -38,6 +39,7 @@ import math
 import numpy as np
 
 from .. import portable_math as pm
+from ..stream.axes import roles_of
 from ..stream.segments import Line
 from ..jit import kernel
 from ..portable_math import row_norms
@@ -94,6 +96,8 @@ def _member(seg, budget: ToleranceBudget):
         dx, dy = seg.delta[:2].tolist()
         if not (dx or dy):
             return None                          # a plunge
+    if roles_of(seg, seg) is not None:
+        return None                              # it moves an axis beyond X Y Z
     tol = _tolerance(seg, budget.tolerance)
     if tol <= 0:
         return None

@@ -22,7 +22,10 @@ theirs to it) and shortened until it fits.
 No corner is rounded where a controller must not: at a stop (program start and end, M0/M1/M2/
 M30, G4), in G61/G61.1 (tolerance 0), on a rapid (G0) or between a rapid and a feed move, and
 next to a pure Z plunge. A reversal (a turn of pi) is left exact: no blend inside the band can
-round it.
+round it. On a machine with axes beyond X Y Z (A B C, U V W: stream/axes.py), a corner where
+one moves is rounded as its XYZ path turns: the band bounds X Y Z only (LinuxCNC's G64 P),
+and the other axes follow the parabola (``_axes_blend``); it is left exact where one of them
+reverses.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import math
 import numpy as np
 
 from .. import portable_math as pm
+from ..stream.axes import TINY, reverses, roles_of
 from ..stream.segments import Arc, Line, turn_angle
 from .parabola import Parabola, Trimmed
 from ..jit import kernel
@@ -82,9 +86,10 @@ def _tolerance(seg, default: float) -> float:
 
 
 def _roundable(seg, nxt, default: float):
-    """(tolerance mm, turn rad, t_in, t_out) of the corner between ``seg`` and ``nxt`` if it
-    may be rounded, else None: two feed moves, no plunge, a tolerance in force, neither
-    straight on nor a reversal."""
+    """(tolerance mm, turn rad, t_in, t_out, xyz) of the corner between ``seg`` and ``nxt``
+    if it may be rounded, else None: two feed moves, no plunge, a tolerance in force, neither
+    straight on nor a reversal. ``xyz`` is None, or where an axis beyond X Y Z moves the X Y
+    Z columns, the turn then being that of the XYZ path (``_xyz_corner``)."""
     if nxt is None or isinstance(seg, Stop) or isinstance(nxt, Stop) or seg.rapid or \
             nxt.rapid or _plunge(seg) or _plunge(nxt):
         return None
@@ -92,10 +97,32 @@ def _roundable(seg, nxt, default: float):
     if tol <= 0:
         return None
     t_in, t_out = seg.tangent(seg.length), nxt.tangent(0.0)
+    roles = roles_of(seg, nxt)
+    if roles is not None:
+        return _xyz_corner(seg, nxt, tol, t_in, t_out, roles)
     theta = turn_angle(t_in, t_out)
     if theta < MIN_TURN or theta > math.pi - 1e-6:
         return None
-    return tol, theta, t_in, t_out
+    return tol, theta, t_in, t_out, None
+
+
+def _xyz_corner(seg, nxt, tol, t_in, t_out, roles):
+    """``_roundable``'s tuple for a join where an axis beyond X Y Z moves (``roles``: the
+    columns of X Y Z and of the others, axes.roles_of), its turn that of the XYZ path (G64 P
+    bounds X Y Z, as LinuxCNC's); None where such an axis reverses (it must come to rest at
+    its turning point), where a side moves X Y Z by TINY or less (its feed is on the other
+    axes), or where the XYZ path goes straight on or back."""
+    xyz, other = roles
+    if reverses(t_in, t_out, other):
+        return None
+    x_in, x_out = t_in[xyz], t_out[xyz]
+    share_in, share_out = pm.norm(x_in), pm.norm(x_out)
+    if share_in * seg.length <= TINY or share_out * nxt.length <= TINY:
+        return None
+    theta = turn_angle(x_in / share_in, x_out / share_out)
+    if theta < MIN_TURN or theta > math.pi - 1e-6:
+        return None
+    return tol, theta, t_in, t_out, xyz
 
 
 class CornerReport:
@@ -142,7 +169,15 @@ def _round_corners(items, plan: ToleranceBudget, report, shape, half_length):
         if corner_at is not None and _exact_is_faster(corner_at[0] - plan.margin,
                                                       corner_at[1], plan.corner):
             corner_at = None     # a blend no wider than the exact corner's own: pass it exact
-        if corner_at is None:
+        made = None
+        if corner_at is not None:
+            # The incoming move is ours up to its (possibly trimmed) start; the outgoing one
+            # only half, unless no corner at its end will be rounded.
+            rounds_next = _roundable(item, ahead, plan.tolerance) is not None
+            reach = (pending.length, 0.5 * item.length if rounds_next else item.length)
+            made = _blend(pending, item, corner_at, corner_at[0] - plan.margin, reach, shape,
+                          half_length)
+        if made is None:
             if pending is not None:
                 yield pending
                 pending = None
@@ -151,12 +186,7 @@ def _round_corners(items, plan: ToleranceBudget, report, shape, half_length):
             else:
                 pending = item
             continue
-        # The incoming move is ours up to its (possibly trimmed) start; the outgoing one
-        # only half, unless no corner at its end will be rounded.
-        rounds_next = _roundable(item, ahead, plan.tolerance) is not None
-        reach = (pending.length, 0.5 * item.length if rounds_next else item.length)
-        shape, (d_in, d_out, blend, deviation) = _blend(
-            pending, item, corner_at, corner_at[0] - plan.margin, reach, shape, half_length)
+        shape, (d_in, d_out, blend, deviation) = made
         before, after = _trim(pending, 0.0, pending.length - d_in), \
             _trim(item, d_out, item.length)
         if before is not None:
@@ -175,8 +205,12 @@ def _blend(pending, item, corner_at, budget, reach, shape, half_length):
     moves ``pending`` and ``item`` that may take ``budget`` (mm) of the tolerance and reach
     ``reach`` (mm) along each leg: ``shape``'s blend between two straight moves (a parabola's
     where the arc would leave the plane; the shape returned is the one used, and stays one),
-    else the parabola of ``half_length``."""
+    else the parabola of ``half_length``; where an axis beyond X Y Z moves, ``_axes_blend``'s
+    (None where none fits: the corner is passed exact)."""
     theta, t_in = corner_at[1], corner_at[2]
+    if corner_at[4] is not None:
+        made = _axes_blend(pending, item, corner_at, budget, reach, half_length)
+        return None if made is None else (shape, made)
     feed = min(pending.feed, item.feed)
     if isinstance(pending, Line) and isinstance(item, Line):
         if shape is None or shape is _arc_shape and not (_in_plane_line(pending) and
@@ -193,7 +227,7 @@ def _line_blend(shape, corner, corner_at, budget, reach, feed, line):
     (``_roundable``'s ``corner_at``): ``shape``'s blend, or for a parabola shape (which gives
     its Parabola's arguments, built here once) ``_take_sliver``'s where the incoming leg's
     rest would be a sliver."""
-    _, theta, t_in, t_out = corner_at
+    theta, t_in, t_out = corner_at[1:4]
     d, blend, deviation = shape(corner, t_in, t_out, theta, budget, min(reach), feed, line)
     if shape is _arc_shape:
         return d, d, blend, deviation
@@ -235,6 +269,9 @@ def _trim(seg, s0, s1):
     out.blend, out.jerk = seg.blend, seg.jerk
     out.band_moved = getattr(seg, "band_moved", 0.0)
     out.band_tol = getattr(seg, "band_tol", None)
+    letters = getattr(seg, "machine_axes", None)
+    if letters is not None:
+        out.machine_axes = letters
     return out
 
 
@@ -368,6 +405,74 @@ def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
         else:
             d *= 0.5
     raise AssertionError("no blend fits the band")    # d -> 0 always fits: unreachable
+
+
+def _axes_blend(seg_in, seg_out, corner_at, budget, reach, half_length):
+    """(d_in, d_out, blend, deviation) of a corner where an axis beyond X Y Z moves
+    (``_xyz_corner``'s ``corner_at``), or None where no blend fits in 40 tries: a parabola in
+    all axes whose XYZ path leaves each side at the same XYZ length h from the corner
+    (``half_length`` of the XYZ turn, within ``reach`` mm of each side), within ``budget``
+    (mm) of the XYZ paths it replaces and they of it (sampled both ways); the other axes
+    follow it as it parametrises them. Its feed keeps the XYZ speed at the lower of the two
+    sides' XYZ feeds wherever the blend's XYZ share of its tangent is largest
+    (``_largest_share``), so LinuxCNC's feed rule holds on it."""
+    _, theta, t_in, t_out, xyz = corner_at
+    share_in, share_out = pm.norm(t_in[xyz]), pm.norm(t_out[xyz])
+    xyz_feed = min(seg_in.feed * share_in, seg_out.feed * share_out)     # mm/s
+    length_in = seg_in.length
+    h = min(half_length(budget, theta, len(xyz)), reach[0] * share_in, reach[1] * share_out)
+    for _ in range(40):
+        d_in, d_out = min(h / share_in, reach[0]), min(h / share_out, reach[1])
+        p_in = seg_in.points(np.array([length_in - d_in]))[0]
+        p_out = seg_out.points(np.array([d_out]))[0]
+        if isinstance(seg_in, Line) and isinstance(seg_out, Line):
+            control = seg_in.end
+        else:
+            control = _tangent_meet(p_in, seg_in.tangent(length_in - d_in), p_out,
+                                    seg_out.tangent(d_out))
+        if control is not None and not _degenerate(p_in, control, p_out):
+            replaced = np.vstack([seg_in.points(_samples(length_in - d_in, length_in)),
+                                  seg_out.points(_samples(0.0, d_out))[1:]])
+            feed = xyz_feed / _largest_share(p_in, control, p_out, xyz)
+            blend = Parabola(p_in, control, p_out, feed, seg_out.line)
+            drawn = blend.points(_samples(0.0, blend.length))
+            deviation = _two_way_deviation(np.ascontiguousarray(drawn[:, xyz]),
+                                           np.ascontiguousarray(replaced[:, xyz]))
+            if deviation <= budget:
+                return d_in, d_out, blend, deviation
+            h *= max(0.5, min(0.95, 0.95 * budget / deviation))
+        else:
+            h *= 0.5
+    return None
+
+
+def _largest_share(p_in, control, p_out, cols) -> float:
+    """The largest share |B'(u)[cols]| / |B'(u)| over u in [0, 1] of the quadratic Bezier
+    ``p_in``, ``control``, ``p_out``: B'(u) is along w(u) = e + u f (e = control - p_in, f =
+    p_out - 2 control + p_in), and the ratio of the two quadratics |w_cols|^2 / |w|^2 has its
+    extremes at the ends or where (a2 b1 - a1 b2) u^2 + (a2 b0 - a0 b2) u + a1 b0 - a0 b1 = 0
+    (a0, a1, a2 the coefficients of |w_cols|^2 = a0 + 2 a1 u + a2 u^2, b those of |w|^2)."""
+    e = control - p_in
+    f = (p_out - control) - e
+    ec, fc = e[cols], f[cols]
+    a0, a1, a2 = pm.dot(ec, ec), pm.dot(ec, fc), pm.dot(fc, fc)
+    b0, b1, b2 = pm.dot(e, e), pm.dot(e, f), pm.dot(f, f)
+    qa, qb, qc = a2 * b1 - a1 * b2, a2 * b0 - a0 * b2, a1 * b0 - a0 * b1
+    us = [0.0, 1.0]
+    if qa != 0.0:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            us += [(-qb - root) / (2.0 * qa), (-qb + root) / (2.0 * qa)]
+    elif qb != 0.0:
+        us.append(-qc / qb)
+    best = 0.0
+    for u in us:
+        if 0.0 <= u <= 1.0:
+            den = b0 + 2.0 * b1 * u + b2 * u * u
+            if den > 0.0:
+                best = max(best, (a0 + 2.0 * a1 * u + a2 * u * u) / den)
+    return min(math.sqrt(best) * (1.0 + 1e-12), 1.0) if best > 0.0 else 1.0
 
 
 def _degenerate(p_in, control, p_out) -> bool:

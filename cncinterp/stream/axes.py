@@ -22,21 +22,26 @@ other axes move in proportion to its arc) the ratio is the same at every point, 
 (or UVW, or ABC) speed is F wherever the path speed is the segment's feed. G93 (inverse
 time) is the interpreter's: the whole move takes 1/F minutes, all axes.
 
-Corner tolerance: the band (band.py) and the corner smoothers (smooth.py) are built for the
-XY/XYZ path; a move of an axis beyond X Y Z is planned exactly (``exact_other_axes``
-refuses one with a tolerance in force, --tolerance or G64 P, with one line), its corners
-within the exact corner's CORNER_TOL (mm or deg) as every corner of an exact plan.
+Corner tolerance (issue 23): as LinuxCNC's G64 P, the tolerance bounds the XYZ path. On a
+machine with an axis beyond X Y Z, each segment with a tolerance in force carries the
+machine's axis letters (``machine_axes``, set by ``exact_other_axes``), so that the corner
+smoothers (smooth.py) measure a blend's deviation on X Y Z only (``axis_roles``) while the
+other axes follow the blend as it parametrises them, within their own vmax and amax as the
+planner keeps every axis. A join where an axis beyond X Y Z reverses (``reverses``), or
+where one side barely moves X Y Z, is passed exact: that axis comes to rest there, within
+the exact corner's CORNER_TOL (mm or deg). The band stage (band.py) leaves a move of such an
+axis as programmed.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from .. import portable_math as pm
 from .segments import Arc, Line, Segment
-from .errors import GCodeError
 
 #: Axis letters in LinuxCNC's order (the interpreter's vectors, #5420-#5428).
 LETTERS = "XYZABCUVW"
@@ -135,22 +140,55 @@ def _group_length(seg, cols) -> float:
 
 
 def exact_other_axes(items, machine, tolerance: float):
-    """``items`` (segments and stops), refusing with a GCodeError at its line a segment that
-    moves an axis beyond X Y Z while a corner tolerance is in force (its G64 P, or
-    ``tolerance`` mm where the program set none): the band and the smoothers do not re-time
-    those axes yet. ``items`` themselves where the machine has no such axis."""
+    """``items`` (segments and stops), each segment of a machine with an axis beyond X Y Z
+    that has a corner tolerance in force (its G64 P, or ``tolerance`` mm where the program
+    set none) carrying the machine's axis letters as ``machine_axes`` (e.g. "XYZA"): the
+    band and the smoothers then take the tolerance on X Y Z only (module docstring). Nothing
+    is refused any more (cutter compensation with such an axis is refused by the
+    interpreter). ``items`` themselves where the machine has no such axis."""
     layout = AxisLayout(machine)
     if not layout.extra:
         yield from items
         return
-    other = [k for k, i in enumerate(layout.index) if i >= 3]
     for item in items:
         if isinstance(item, Segment):
             tol = tolerance if item.blend is None else item.blend
-            moved = [k for k in other if item.start[k] != item.end[k]]
-            if tol > 0 and moved:
-                word = "--tolerance" if item.blend is None else "G64 P"
-                raise GCodeError(item.line, f"{word} with axis {layout.letters[moved[0]]} is "
-                                            f"not supported yet: plan its moves exactly "
-                                            f"(--tolerance 0, or G61)")
+            if tol > 0:
+                item.machine_axes = layout.letters
         yield item
+
+
+@functools.lru_cache(maxsize=64)
+def axis_roles(letters: str):
+    """(xyz, other): the columns (int arrays, read-only) of X Y Z and of the other axes in a
+    segment of a machine of axis ``letters`` (AxisLayout.letters, e.g. "XYZA")."""
+    xyz = np.array([k for k, a in enumerate(letters) if a in "XYZ"], dtype=np.intp)
+    other = np.array([k for k, a in enumerate(letters) if a not in "XYZ"], dtype=np.intp)
+    xyz.flags.writeable = other.flags.writeable = False
+    return xyz, other
+
+
+def roles_of(seg, nxt):
+    """``axis_roles`` of the join of ``seg`` and ``nxt`` where either carries
+    ``machine_axes`` and moves an axis beyond X Y Z by more than TINY (mm or deg; the band's
+    averages leave rounding noise on the axes a run does not move), else None."""
+    letters = getattr(seg, "machine_axes", None) or getattr(nxt, "machine_axes", None)
+    if letters is None:
+        return None
+    xyz, other = axis_roles(letters)
+    for s in (seg, nxt):
+        if np.any(np.abs(s.end[other] - s.start[other]) > TINY):
+            return xyz, other
+    return None
+
+
+#: Share of a unit tangent below which an axis is taken as still at a join (``reverses``).
+STILL = 1e-9
+
+
+def reverses(t_in, t_out, other) -> bool:
+    """Whether an axis of the columns ``other`` turns back at a join of unit tangents
+    ``t_in`` and ``t_out``: its direction flips (a blend would cut its turning point), each
+    side's share of it over STILL."""
+    a, b = t_in[other], t_out[other]
+    return bool(np.any(((a > STILL) & (b < -STILL)) | ((a < -STILL) & (b > STILL))))
