@@ -105,19 +105,27 @@ def test_the_blend_is_the_xyz_corners_own_and_the_rotary_axis_follows_it():
     budget = ToleranceBudget.of(m, 0.05)
     items = SMOOTHERS["adaptive"](exact_other_axes(Interpreter(m).run(lines_of(text)), m,
                                                    0.05), budget, report)
-    blend, = [s for s in items if isinstance(s, Parabola)]
+    pieces = [s for s in items if isinstance(s, Parabola)]
     usable = 0.05 - budget.margin
     h = adaptive_half(usable, 0.5 * math.pi, 3)
     assert report.rounded == 1 and report.max_deviation == pytest.approx(usable)
-    assert blend.start == pytest.approx([5.0 - h, 0.0, 0.0, 90.0 - 18.0 * h])
-    assert blend.end == pytest.approx([5.0, h, 0.0, 90.0 + 18.0 * h])
-    assert blend.ctrl.tolist() == [5.0, 0.0, 0.0, 90.0]
-    # its feed keeps X Y Z at F10 mm/s where their share of its tangent is largest
+    assert pieces[0].start == pytest.approx([5.0 - h, 0.0, 0.0, 90.0 - 18.0 * h])
+    assert pieces[-1].end == pytest.approx([5.0, h, 0.0, 90.0 + 18.0 * h])
+    for a, b in zip(pieces, pieces[1:]):
+        assert a.end.tolist() == b.start.tolist()
+        assert a.tangent(a.length) == pytest.approx(b.tangent(0.0), abs=1e-9)
+    # XYZ's share of the tangent is 5 / |(5, 90)| at the ends, sqrt(2) 5 / |(5, 5, 180)| at
+    # the apex: the blend comes in pieces, each of a feed that keeps X Y Z at F10 mm/s at
+    # most, and no faster than the move whose line it carries (the first half line 1's)
+    legs = {s.line: s for s in moves(text, m)}
+    assert [p.line for p in pieces] == [1] * (len(pieces) // 2) + \
+        [2] * (len(pieces) - len(pieces) // 2) and len(pieces) > 1
     u = np.linspace(0.0, 1.0, 1001)
-    w = (blend.ctrl - blend.start) + u[:, None] * (blend.end - 2 * blend.ctrl + blend.start)
-    share = np.linalg.norm(w[:, :3], axis=1) / np.linalg.norm(w, axis=1)
-    assert blend.feed * share.max() == pytest.approx(10.0, rel=1e-6)
-    assert blend.feed * share.max() <= 10.0 * (1 + 1e-12)
+    for p in pieces:
+        w = (p.ctrl - p.start) + u[:, None] * (p.end - 2 * p.ctrl + p.start)
+        share = np.linalg.norm(w[:, :3], axis=1) / np.linalg.norm(w, axis=1)
+        assert p.feed * share.max() <= 10.0 * (1 + 1e-12)
+        assert p.feed == pytest.approx(min(10.0 / share.max(), legs[p.line].feed), rel=1e-6)
 
 
 @pytest.mark.parametrize("letters, word", [("xyza", "A"), ("xyzab", "B"), ("xyzw", "W")])
@@ -171,9 +179,9 @@ def tolerance_program(draw, letters):
     lines = [f"G21 G90 G17 G64 P{tol:g}"]
     x = y = 0.0
     for _ in range(draw(st.integers(2, 5))):
-        kind = draw(st.sampled_from(["G1", "G1", "G1", "G2", "G0"]))
+        kind = draw(st.sampled_from(["G1", "G1", "G1", "G1", "G2", "G0"]))
         words = " ".join(f"{a}{draw(angle if a in 'ABC' else coord):g}" for a in others
-                         if draw(st.booleans()))
+                         if draw(st.integers(0, 3)))      # three times in four
         f = draw(st.sampled_from([300, 1200, 6000]))
         if kind == "G2":
             r = draw(st.sampled_from([0.5, 2.0]))
