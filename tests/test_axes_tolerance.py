@@ -105,27 +105,40 @@ def test_the_blend_is_the_xyz_corners_own_and_the_rotary_axis_follows_it():
     budget = ToleranceBudget.of(m, 0.05)
     items = SMOOTHERS["adaptive"](exact_other_axes(Interpreter(m).run(lines_of(text)), m,
                                                    0.05), budget, report)
-    pieces = [s for s in items if isinstance(s, Parabola)]
+    blend, = [s for s in items if isinstance(s, Parabola)]
     usable = 0.05 - budget.margin
     h = adaptive_half(usable, 0.5 * math.pi, 3)
     assert report.rounded == 1 and report.max_deviation == pytest.approx(usable)
-    assert pieces[0].start == pytest.approx([5.0 - h, 0.0, 0.0, 90.0 - 18.0 * h])
-    assert pieces[-1].end == pytest.approx([5.0, h, 0.0, 90.0 + 18.0 * h])
-    for a, b in zip(pieces, pieces[1:]):
-        assert a.end.tolist() == b.start.tolist()
-        assert a.tangent(a.length) == pytest.approx(b.tangent(0.0), abs=1e-9)
+    assert blend.start == pytest.approx([5.0 - h, 0.0, 0.0, 90.0 - 18.0 * h])
+    assert blend.end == pytest.approx([5.0, h, 0.0, 90.0 + 18.0 * h])
+    assert blend.ctrl.tolist() == [5.0, 0.0, 0.0, 90.0]
     # XYZ's share of the tangent is 5 / |(5, 90)| at the ends, sqrt(2) 5 / |(5, 5, 180)| at
-    # the apex: the blend comes in pieces, each of a feed that keeps X Y Z at F10 mm/s at
-    # most, and no faster than the move whose line it carries (the first half line 1's)
-    legs = {s.line: s for s in moves(text, m)}
-    assert [p.line for p in pieces] == [1] * (len(pieces) // 2) + \
-        [2] * (len(pieces) - len(pieces) // 2) and len(pieces) > 1
+    # the apex: the legs' feed keeps X Y Z at F10 mm/s at most on the whole blend
+    legs = moves(text, m)
+    assert blend.feed == legs[0].feed == legs[1].feed
     u = np.linspace(0.0, 1.0, 1001)
-    for p in pieces:
-        w = (p.ctrl - p.start) + u[:, None] * (p.end - 2 * p.ctrl + p.start)
-        share = np.linalg.norm(w[:, :3], axis=1) / np.linalg.norm(w, axis=1)
-        assert p.feed * share.max() <= 10.0 * (1 + 1e-12)
-        assert p.feed == pytest.approx(min(10.0 / share.max(), legs[p.line].feed), rel=1e-6)
+    w = (blend.ctrl - blend.start) + u[:, None] * (blend.end - 2 * blend.ctrl + blend.start)
+    share = np.linalg.norm(w[:, :3], axis=1) / np.linalg.norm(w, axis=1)
+    assert blend.feed * share.max() == pytest.approx(10.0, rel=1e-9)
+
+
+def test_a_blend_whose_xyz_share_peaks_inside_it_is_slower_than_its_legs():
+    """A leg along X with A turning, then one along X and a little Y with B turning: the
+    blend's tangent has more X Y Z inside it than at either end (A and B trade places), so
+    its feed is the XYZ feed over that largest share (below both legs' feeds)."""
+    m = machine("xyzab")
+    text = "G1 X5 A90 F600\nG1 X10 Y1 B90\nM2"
+    items = SMOOTHERS["adaptive"](exact_other_axes(Interpreter(m).run(lines_of(text)), m,
+                                                   0.05), ToleranceBudget.of(m, 0.05), None)
+    blend, = [s for s in items if isinstance(s, Parabola)]
+    legs = moves(text, m)
+    u = np.linspace(0.0, 1.0, 100001)
+    w = (blend.ctrl - blend.start) + u[:, None] * (blend.end - 2 * blend.ctrl + blend.start)
+    share = np.linalg.norm(w[:, :3], axis=1) / np.linalg.norm(w, axis=1)
+    assert share.max() > 1.01 * share[0]
+    assert blend.feed < min(s.feed for s in legs)
+    assert blend.feed * share.max() == pytest.approx(10.0, rel=1e-6)
+    assert blend.feed * share.max() <= 10.0
 
 
 @pytest.mark.parametrize("letters, word", [("xyza", "A"), ("xyzab", "B"), ("xyzw", "W")])
@@ -201,3 +214,13 @@ def tolerance_program(draw, letters):
 def test_random_programs_with_other_axes_and_a_tolerance_keep_every_guarantee(case):
     letters, (tol, text) = case
     plan_checked(text, machine(letters, period=1e-3), tol)
+
+
+def test_a_jerk_limited_five_axis_machine_keeps_jmax_on_every_axis():
+    from cncinterp.machine.config import machine_from_dict
+
+    axes = {a: {"vmax": 360.0, "amax": 3600.0, "jmax": 1e5} if a in "ab" else
+            {"vmax": 100.0, "amax": 1000.0, "jmax": 3e4} for a in "xyzab"}
+    m = machine_from_dict({"servo_period": 1e-3, "axes": axes}, source="jerk5.toml")
+    summary, _ = plan_checked(FIVE_AXIS, m, 0.05)           # check_trajectory: check_jerk
+    assert summary["corners_rounded"] == 3

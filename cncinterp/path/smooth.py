@@ -191,10 +191,9 @@ def _round_corners(items, plan: ToleranceBudget, report, shape, half_length):
             _trim(item, d_out, item.length)
         if before is not None:
             yield before
-        for piece in blend if isinstance(blend, tuple) else (blend,):
-            piece.blend = item.blend
-            piece.jerk = pending.jerk and item.jerk      # jerk-limited only if both legs are
-            yield piece
+        blend.blend = item.blend
+        blend.jerk = pending.jerk and item.jerk      # jerk-limited only if both legs are
+        yield blend
         report.note(pending, corner_at[0], deviation)
         pending = after
     if pending is not None:
@@ -409,14 +408,12 @@ def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
 
 
 def _axes_blend(seg_in, seg_out, corner_at, budget, reach, half_length):
-    """(d_in, d_out, pieces, deviation) of a corner where an axis beyond X Y Z moves
+    """(d_in, d_out, blend, deviation) of a corner where an axis beyond X Y Z moves
     (``_xyz_corner``'s ``corner_at``), or None where no blend fits in 40 tries: a parabola in
     all axes whose XYZ path leaves each side at the same XYZ length h from the corner
     (``half_length`` of the XYZ turn, within ``reach`` mm of each side), within ``budget``
     (mm) of the XYZ paths it replaces and they of it (sampled both ways); the other axes
-    follow it as it parametrises them. It comes as a tuple of pieces (``_feed_pieces``)
-    whose feeds keep X Y Z at the lower of the two sides' XYZ feeds, so LinuxCNC's feed
-    rule holds on it."""
+    follow it as it parametrises them. Its feed is ``_blend_feed``'s."""
     _, theta, t_in, t_out, xyz = corner_at
     share_in, share_out = pm.norm(t_in[xyz]), pm.norm(t_out[xyz])
     xyz_feed = min(seg_in.feed * share_in, seg_out.feed * share_out)     # mm/s
@@ -434,58 +431,32 @@ def _axes_blend(seg_in, seg_out, corner_at, budget, reach, half_length):
         if control is not None and not _degenerate(p_in, control, p_out):
             replaced = np.vstack([seg_in.points(_samples(length_in - d_in, length_in)),
                                   seg_out.points(_samples(0.0, d_out))[1:]])
-            blend = Parabola(p_in, control, p_out, seg_out.feed, seg_out.line)
+            feed = _blend_feed(seg_in, seg_out,
+                               xyz_feed / _largest_share(p_in, control, p_out, xyz))
+            blend = Parabola(p_in, control, p_out, feed, seg_out.line)
             drawn = blend.points(_samples(0.0, blend.length))
             deviation = _two_way_deviation(np.ascontiguousarray(drawn[:, xyz]),
                                            np.ascontiguousarray(replaced[:, xyz]))
             if deviation <= budget:
-                return d_in, d_out, _feed_pieces(blend, xyz_feed, xyz, seg_in), deviation
+                return d_in, d_out, blend, deviation
             h *= max(0.5, min(0.95, 0.95 * budget / deviation))
         else:
             h *= 0.5
     return None
 
 
-#: Largest ratio of the largest to the smallest XYZ share of the tangent within one piece of
-#: a blend where other axes move (``_feed_pieces``), and pieces per blend at most.
-SHARE_RATIO = 1.05
-MAX_PIECES = 8
+def _blend_feed(seg_in, seg_out, xyz_bound):
+    """The feed (per s along its length) of a blend between ``seg_in`` and ``seg_out``
+    whose X Y Z stay at the lower of the two sides' XYZ feeds below the path speed
+    ``xyz_bound``: the lower of the two sides' feeds (as on an XYZ path: a jerk-limited plan
+    rests where the feed changes, jerk.JerkShape) where the bound allows it to 1e-9, else
+    the bound. One feed for the whole blend: pieces of their own feeds would each rest."""
+    feed = min(seg_in.feed, seg_out.feed)
+    return feed if xyz_bound >= feed * (1.0 - 1e-9) else xyz_bound
 
 
-def _feed_pieces(blend, xyz_feed, xyz, seg_in):
-    """``blend`` (a Parabola) cut at equal steps of its parameter into pieces (Parabolas,
-    the same curve: de Casteljau) over each of which the XYZ share of the tangent varies by
-    SHARE_RATIO at most (MAX_PIECES at most), each with the feed (per s along its length)
-    that keeps X Y Z at ``xyz_feed`` (mm/s) where that share is largest on it: one feed for
-    the whole blend would slow the side of the smaller share. The pieces of its first half
-    carry the line of ``seg_in`` and at most its feed, the others the blend's (the outgoing
-    move's) line and feed, so that no piece is faster than the move whose line it carries."""
-    p0, c, p2 = blend.start, blend.ctrl, blend.end
-    low, high = _share_range(p0, c, p2, xyz)
-    n = 1 if high <= SHARE_RATIO * low else \
-        min(MAX_PIECES, math.ceil(math.log(high / low) / math.log(SHARE_RATIO)))
-    pieces = []
-    for i in range(n):
-        u0, u1 = i / n, (i + 1) / n
-        a, b = _bezier_at(p0, c, p2, u0), _bezier_at(p0, c, p2, u1)
-        ctrl = a + (u1 - u0) * ((1.0 - u0) * (c - p0) + u0 * (p2 - c))   # B'(u0)/2 (u1 - u0)
-        a = p0 if i == 0 else pieces[-1].end
-        b = p2 if i == n - 1 else b
-        line, cap = (seg_in.line, seg_in.feed) if u1 <= 0.5 and n > 1 else \
-            (blend.line, blend.feed)
-        feed = min(xyz_feed / _share_range(a, ctrl, b, xyz)[1], cap)
-        pieces.append(Parabola(a, ctrl, b, feed, line))
-    return tuple(pieces)
-
-
-def _bezier_at(p0, c, p2, u):
-    """The quadratic Bezier p0, ``c``, p2 (mm) at the parameter ``u``."""
-    return (1.0 - u) * ((1.0 - u) * p0 + u * c) + u * ((1.0 - u) * c + u * p2)
-
-
-def _share_range(p_in, control, p_out, cols):
-    """The smallest and the largest share |B'(u)[cols]| / |B'(u)| over u in [0, 1] of the
-    quadratic Bezier
+def _largest_share(p_in, control, p_out, cols) -> float:
+    """The largest share |B'(u)[cols]| / |B'(u)| over u in [0, 1] of the quadratic Bezier
     ``p_in``, ``control``, ``p_out``: B'(u) is along w(u) = e + u f (e = control - p_in, f =
     p_out - 2 control + p_in), and the ratio of the two quadratics |w_cols|^2 / |w|^2 has its
     extremes at the ends or where (a2 b1 - a1 b2) u^2 + (a2 b0 - a0 b2) u + a1 b0 - a0 b1 = 0
@@ -506,9 +477,7 @@ def _share_range(p_in, control, p_out, cols):
         us.append(-qc / qb)
     shares = [math.sqrt(max(a0 + 2.0 * a1 * u + a2 * u * u, 0.0) / den) for u in us
               if 0.0 <= u <= 1.0 and (den := b0 + 2.0 * b1 * u + b2 * u * u) > 0.0]
-    if not shares:
-        return 1.0, 1.0
-    return max(min(shares), 1e-12), min(max(shares) * (1.0 + 1e-12), 1.0)
+    return min(max(shares) * (1.0 + 1e-12), 1.0) if shares else 1.0
 
 
 def _degenerate(p_in, control, p_out) -> bool:
