@@ -20,7 +20,7 @@ from cncinterp.stream.segments import Segment
 
 from .conftest import lines_of, run_plan
 from .guarantees import check_trajectory, dense_path, distance_to_path, exact_distance_to_path
-from .test_axes import check_feed_rule, machine, moves
+from .test_axes import axes_program, check_feed_rule, machine, moves
 
 
 def xyz_columns(m):
@@ -179,41 +179,17 @@ def test_an_xyz_machine_keeps_untagged_segments():
     assert axis_roles("XYAW")[1].tolist() == [2, 3]
 
 
-coord = st.integers(-24, 24).map(lambda v: v / 4)
-angle = st.integers(-360, 360).map(lambda v: v / 2)
-
-
-@st.composite
-def tolerance_program(draw, letters):
-    """A random program of feed lines and arcs in G64 at a random P, moving the machine's
-    axes beyond X Y Z on some of them, and a rapid now and then."""
-    others = [a.upper() for a in letters if a in "abcuvw"]
-    tol = draw(st.sampled_from([0.01, 0.05, 0.2]))
-    lines = [f"G21 G90 G17 G64 P{tol:g}"]
-    x = y = 0.0
-    for _ in range(draw(st.integers(2, 5))):
-        kind = draw(st.sampled_from(["G1", "G1", "G1", "G1", "G2", "G0"]))
-        words = " ".join(f"{a}{draw(angle if a in 'ABC' else coord):g}" for a in others
-                         if draw(st.integers(0, 3)))      # three times in four
-        f = draw(st.sampled_from([300, 1200, 6000]))
-        if kind == "G2":
-            r = draw(st.sampled_from([0.5, 2.0]))
-            lines.append(f"G2 X{x + 2 * r:g} Y{y:g} I{r:g} J0 {words} F{f}")
-            x += 2 * r
-            continue
-        x, y = draw(coord), draw(coord)
-        lines.append(f"{kind} X{x:g} Y{y:g} {words}" + (f" F{f}" if kind == "G1" else ""))
-    lines.append("M2")
-    return tol, "\n".join(lines)
-
-
-@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 6, deadline=None,
+@settings(max_examples=int(os.environ.get("CNCINTERP_EXAMPLES", "60")) // 5, deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(["xyza", "xyzab", "xyzaw"]).flatmap(
-    lambda letters: st.tuples(st.just(letters), tolerance_program(letters))))
-def test_random_programs_with_other_axes_and_a_tolerance_keep_every_guarantee(case):
-    letters, (tol, text) = case
-    plan_checked(text, machine(letters, period=1e-3), tol)
+    lambda letters: st.tuples(st.just(letters), axes_program(letters))),
+    st.sampled_from([0.01, 0.05, 0.2]))
+def test_random_programs_with_other_axes_and_a_tolerance_keep_every_guarantee(case, tol):
+    """test_axes' random programs (lines, arcs, rapids, moves of the other axes alone) in
+    G64 P ``tol`` instead of G61."""
+    letters, text = case
+    assert text.startswith("G21 G90 G17 G61\n")
+    plan_checked(text.replace("G61", f"G64 P{tol:g}", 1), machine(letters, period=1e-3), tol)
 
 
 def test_a_jerk_limited_five_axis_machine_keeps_jmax_on_every_axis():
