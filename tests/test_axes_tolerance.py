@@ -15,7 +15,7 @@ from cncinterp.path.budget import ToleranceBudget
 from cncinterp.path.parabola import Parabola
 from cncinterp.path.smooth import SMOOTHERS, CornerReport
 from cncinterp.program.interpreter import Interpreter
-from cncinterp.stream.axes import axis_roles, exact_other_axes
+from cncinterp.stream.axes import axis_roles
 from cncinterp.stream.segments import Segment
 
 from .conftest import lines_of, run_plan
@@ -103,8 +103,7 @@ def test_the_blend_is_the_xyz_corners_own_and_the_rotary_axis_follows_it():
     text = "G1 X5 A90 F600\nG1 Y5 A180\nM2"
     report = CornerReport()
     budget = ToleranceBudget.of(m, 0.05)
-    items = SMOOTHERS["adaptive"](exact_other_axes(Interpreter(m).run(lines_of(text)), m,
-                                                   0.05), budget, report)
+    items = SMOOTHERS["adaptive"](Interpreter(m).run(lines_of(text)), budget, report)
     blend, = [s for s in items if isinstance(s, Parabola)]
     usable = 0.05 - budget.margin
     h = adaptive_half(usable, 0.5 * math.pi, 3)
@@ -128,8 +127,7 @@ def test_a_blend_whose_xyz_share_peaks_inside_it_is_slower_than_its_legs():
     its feed is the XYZ feed over that largest share (below both legs' feeds)."""
     m = machine("xyzab")
     text = "G1 X5 A90 F600\nG1 X10 Y1 B90\nM2"
-    items = SMOOTHERS["adaptive"](exact_other_axes(Interpreter(m).run(lines_of(text)), m,
-                                                   0.05), ToleranceBudget.of(m, 0.05), None)
+    items = SMOOTHERS["adaptive"](Interpreter(m).run(lines_of(text)), ToleranceBudget.of(m, 0.05), None)
     blend, = [s for s in items if isinstance(s, Parabola)]
     legs = moves(text, m)
     u = np.linspace(0.0, 1.0, 100001)
@@ -161,7 +159,7 @@ def test_a_band_run_with_a_rotary_move_stays_as_programmed():
                        for i in range(1, 12))
     text = f"G1 X0 Y0 F600\n{zigzag}\nM2"
     budget = ToleranceBudget.of(m, 0.05)
-    tagged = exact_other_axes(Interpreter(m).run(lines_of(text)), m, 0.05)
+    tagged = Interpreter(m).run(lines_of(text))
     out = [s for s in fit_band(tagged, budget) if isinstance(s, Segment)]
     a_moves = [s for s in out if abs(s.end[3] - s.start[3]) > 1e-7]   # TINY
     assert [s.line for s in a_moves] == [7]
@@ -173,8 +171,8 @@ def test_an_xyz_machine_keeps_untagged_segments():
     from cncinterp.machine.config import preset
 
     m = preset("table5.1-xyz")
-    segs = list(exact_other_axes(Interpreter(m).run(lines_of("G1 X1 F600\nG1 Y1")), m, 0.1))
-    assert not any(hasattr(s, "machine_axes") for s in segs)
+    segs = list(Interpreter(m).run(lines_of("G1 X1 F600\nG1 Y1")))
+    assert all(s.machine_axes is None for s in segs if isinstance(s, Segment))
     assert axis_roles("XYZA")[0].tolist() == [0, 1, 2]
     assert axis_roles("XYAW")[1].tolist() == [2, 3]
 

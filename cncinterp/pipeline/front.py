@@ -20,9 +20,7 @@ def _band_and_corners(items, machine, budget, smoother, band, corners, jerk=None
     (path.budget.ToleranceBudget), reporting into ``band`` and ``corners``. With a
     ``jerk.JerkShape`` the two get the tolerances' base share and its rests and caps follow."""
     from ..path.band import fit_band
-    from ..stream.axes import exact_other_axes
 
-    items = exact_other_axes(items, machine, budget.tolerance)
     if jerk is not None:
         items = jerk.shrink(items)
         budget = replace(budget, tolerance=jerk.base_tolerance(budget.tolerance))

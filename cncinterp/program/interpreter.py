@@ -315,6 +315,8 @@ class Interpreter(MotionCodes, OffsetCodes):
                 item.blend = blend
                 item.merge = self.merge_tolerance if blend != 0.0 else 0.0
                 item.jerk = self.jerk
+                if self.layout.extra:
+                    item.machine_axes = self.layout.letters
         if self.path_mode == "G61.1" and any(not isinstance(i, Stop) for i in items):
             items.append(Stop(number, reason="exact stop"))
         for name in steps.stops:

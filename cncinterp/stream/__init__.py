@@ -6,8 +6,10 @@ In program order, each item is one of (``items.Item``):
     segments.Line, segments.Arc, segments.Bezier   motion along a path (mm), at ``feed``
                                                    (mm/s; ``rapid`` for G0), from source
                                                    ``line``, with the tolerance in force
-                                                   (``blend``, ``merge``: mm, or None) and
-                                                   whether jmax applies (``jerk``)
+                                                   (``blend``, ``merge``: mm, or None),
+                                                   whether jmax applies (``jerk``) and, on a
+                                                   machine with axes beyond X Y Z, its axis
+                                                   letters (``machine_axes``)
     items.Stop(line, hold, reason)                 come to rest, then dwell ``hold`` s
     items.Event(line, word)                        a non-motion word (tool, spindle)
     items.LeadHold(hold)                           rest before the first motion (s)

@@ -23,8 +23,8 @@ other axes move in proportion to its arc) the ratio is the same at every point, 
 time) is the interpreter's: the whole move takes 1/F minutes, all axes.
 
 Corner tolerance (issue 23): as LinuxCNC's G64 P, the tolerance bounds the XYZ path. On a
-machine with an axis beyond X Y Z, each segment with a tolerance in force carries the
-machine's axis letters (``machine_axes``, set by ``exact_other_axes``), so that the corner
+machine with an axis beyond X Y Z, each segment carries the machine's axis letters
+(``Segment.machine_axes``, set by the interpreter as it emits the stream), so that the corner
 smoothers (smooth.py) measure a blend's deviation on X Y Z only (``axis_roles``) while the
 other axes follow the blend as it parametrises them, within their own vmax and amax as the
 planner keeps every axis. A join where an axis beyond X Y Z reverses (``reverses``), or
@@ -137,25 +137,6 @@ def _group_length(seg, cols) -> float:
             return pm.hypot(planar, linear)
         return linear
     return math.inf     # splines stay in their XYZ plane (their words are refused otherwise)
-
-
-def exact_other_axes(items, machine, tolerance: float):
-    """``items`` (segments and stops), each segment of a machine with an axis beyond X Y Z
-    that has a corner tolerance in force (its G64 P, or ``tolerance`` mm where the program
-    set none) carrying the machine's axis letters as ``machine_axes`` (e.g. "XYZA"): the
-    band and the smoothers then take the tolerance on X Y Z only (module docstring). Nothing
-    is refused any more (cutter compensation with such an axis is refused by the
-    interpreter). ``items`` themselves where the machine has no such axis."""
-    layout = AxisLayout(machine)
-    if not layout.extra:
-        yield from items
-        return
-    for item in items:
-        if isinstance(item, Segment):
-            tol = tolerance if item.blend is None else item.blend
-            if tol > 0:
-                item.machine_axes = layout.letters
-        yield item
 
 
 @functools.lru_cache(maxsize=64)

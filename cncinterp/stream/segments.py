@@ -70,6 +70,8 @@ class Segment:
     blend: float | None = None      # corner tolerance in force (mm); None: the default
     merge: float | None = None      # G64 Q (mm): how far the band may move it; None: a share
     jerk: bool = True               # plan within the axes' jmax (False after G64 R0 or less)
+    machine_axes: str | None = None  # the axis letters ("XYZA") on a machine with axes beyond
+                                    # X Y Z: a tolerance then bounds the XYZ path (axes.py)
 
     def points(self, s: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
