@@ -3,6 +3,7 @@ their words, G20, offsets, LinuxCNC's feed rule, the CSV columns, the missing-ax
 refusals, and planned programs on 4-, 5- and 6-axis machines keeping every axis
 within its limits at the servo rate."""
 
+import io
 import math
 import os
 
@@ -387,3 +388,22 @@ def test_random_programs_with_other_axes_keep_every_guarantee(case):
     check_trajectory(cols, m, segs, {s.line: s.feed for s in segs})
     check_feed_rule(cols, m, segs)
     assert summary["window_overflows"] == 0
+
+
+def test_a_time_only_path_length_counts_the_linear_axes_alone():
+    """With a rotary axis, --time-only's path length and speed are the linear axes' (mm), as
+    the full plan's: no degrees added to millimetres."""
+    from cncinterp.machine.config import machine_from_dict
+    from cncinterp.pipeline.planner import plan_program
+
+    from .conftest import lines_of
+
+    axes = {a: {"vmax": 100.0, "amax": 1000.0} for a in "xyz"} | {
+        "a": {"vmax": 360.0, "amax": 3600.0}}
+    m = machine_from_dict({"servo_period": 0.001, "axes": axes})
+    text = "G1 X3 Y4 A90 F600\nM2\n"
+    quick = plan_program(lines_of(text), m, None, time_only=True)
+    full = plan_program(lines_of(text), m, io.BytesIO())
+    assert quick["path_length_mm"] == pytest.approx(5.0, abs=1e-6)
+    assert quick["path_length_mm"] == pytest.approx(full["path_length_mm"], abs=1e-6)
+    assert quick["max_path_speed_mm_s"] <= 10.0 * (1 + 1e-6)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..machine.config import axis_unit
 from ..output import position_decimals
 from ..portable_math import row_norms
 from ..stream.items import LeadHold
@@ -145,7 +146,7 @@ class ServoStages:
     ``stats`` counts as it goes."""
 
     def __init__(self, machine, stats: PlanStats | None = None, time_only: bool = False):
-        self.time_only = time_only
+        self.time_only, self.machine = time_only, machine
         self.stats = stats if stats is not None else PlanStats()
         self.period = machine.servo_period
         self.stage2 = FeedrateStage(*stage_limits(machine)[1])
@@ -158,8 +159,11 @@ class ServoStages:
             return []
         if isinstance(x, MotionStart):
             self.timelaw = TimeLaw(self.period, x.start)
-            last = KnotClock if self.time_only else ServoResampler
-            self.resampler = last(self.period, x.start, self.lead_hold)
+            if self.time_only:
+                self.resampler = KnotClock(self.period, x.start, self.lead_hold,
+                                           linear_columns(self.machine))
+            else:
+                self.resampler = ServoResampler(self.period, x.start, self.lead_hold)
             return []
         if isinstance(x, Stage1End):
             self.stats.nominal_increments, self.stats.stops = x.nominal_increments, x.stops
@@ -204,9 +208,11 @@ class KnotClock:
     full plan's exactly. The other figures come from the knots: per-axis peak velocity
     max |dX_i| / dt_i (mm/s) and acceleration max |w_i+1 - w_i| / W_i over the ramps (mm/s^2),
     bounds of the servo ticks' differences, which are means of those; the path length
-    sum |dX_i| (mm) and peak path speed. ``push`` returns a ``KnotSpans`` for TimeLoss."""
+    sum |dX_i| (mm) and peak path speed, over the ``linear`` columns where a machine has a
+    rotary axis (no degrees in them, as the full plan's writer counts them). ``push``
+    returns a ``KnotSpans`` for TimeLoss."""
 
-    def __init__(self, period, start_pos, lead_hold=0.0):
+    def __init__(self, period, start_pos, lead_hold=0.0, linear=None):
         self.period = float(period)
         self.start = np.asarray(start_pos, float)
         self.end = self.start.copy()
@@ -222,6 +228,7 @@ class KnotClock:
         self.max_speed = 0.0
         self.length = 0.0
         self.lead_hold = float(lead_hold)
+        self.linear = linear
         self._line = 0
 
     @property
@@ -297,7 +304,7 @@ class KnotClock:
             acc = np.maximum(acc, np.max(np.abs(w[rest]) / dt[rest][:, None], axis=0))
         np.maximum(self.max_v, np.max(np.abs(w), axis=0), out=self.max_v)
         np.maximum(self.max_a, acc, out=self.max_a)
-        step = row_norms(inc.dx)
+        step = row_norms(inc.dx if self.linear is None else inc.dx[:, self.linear])
         self.length += float(step.sum())
         self.max_speed = max(self.max_speed, float(np.max(step / dt)))
         self._w_prev, self._dt_prev = w[-1].copy(), float(dt[-1])
@@ -398,3 +405,10 @@ def servo_ticks(outputs, machine, stats, envelope=None, jerk=None):
         pos, line = average.finish()
         if len(pos):
             yield pos, line
+
+
+def linear_columns(machine):
+    """The columns of ``machine``'s linear axes where it has a rotary one (its path length and
+    speed are theirs, mm), else None (every axis)."""
+    linear = [k for k, a in enumerate(machine.axes) if axis_unit(a) == "mm"]
+    return linear if len(linear) < machine.n_axes else None
