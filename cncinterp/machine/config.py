@@ -92,7 +92,7 @@ CONTROLLER_KEYS = {
                 "arc_resolution": "positive"},
 }
 _TOOL_KEYS = {"length", "diameter"}
-_AXIS_KEYS = {"vmax", "amax", "jmax", "rapid", "min", "max"}
+_AXIS_KEYS = {"vmax", "amax", "jmax", "rapid", "min", "max", "wrapped"}
 
 
 @dataclass(frozen=True)
@@ -112,6 +112,8 @@ class Machine:
     file gives none): with one given, ``jerk.JerkFilter`` shapes the plan to it.
     ``travel_min`` and ``travel_max`` are the soft limits of each axis in machine coordinates
     (mm; -inf and inf where the file gives none), as LinuxCNC's MIN_LIMIT and MAX_LIMIT.
+    ``wrapped`` holds, per axis, whether it is a wrapped rotary axis (``wrapped = true``,
+    LinuxCNC's WRAPPED_ROTARY): its program-visible position is taken modulo 360 deg.
     ``parameters`` maps the folded names ``_hal[NAME]`` and ``_ini[SECTION]NAME`` to their
     values (program units; the ``[parameters]`` table and ``--param``); ``notes`` are lines
     for the summary's warnings about where the machine's values came from (``--tool-table``).
@@ -135,6 +137,7 @@ class Machine:
     times: dict | None = None
     controller: dict = field(default_factory=dict)
     jmax: np.ndarray = None
+    wrapped: tuple = None
     #: Where the machine came from, for messages: its file or preset name ("" if unknown).
     name: str = ""
 
@@ -144,6 +147,8 @@ class Machine:
                               ("jmax", math.inf)):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.full(n, default))
+        if self.wrapped is None:
+            object.__setattr__(self, "wrapped", (False,) * n)
 
     @property
     def n_axes(self) -> int:
@@ -192,8 +197,8 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
         if required not in axes_table:
             raise MachineError(f"{source}: missing table [axes.{required}]", f"axes.{required}")
     names = tuple(a for a in AXIS_NAMES if a in axes_table)
-    vmax, amax, jmax, rapid, lo, hi = zip(*(_axis(axes_table[name], name, source)
-                                            for name in names))
+    vmax, amax, jmax, rapid, lo, hi, wrapped = zip(*(_axis(axes_table[name], name, source)
+                                                     for name in names))
     n = len(names)
     home = _vector(data["home"], f"{source}: home", n) if "home" in data else np.zeros(n)
     home30 = _vector(data["home_g30"], f"{source}: home_g30", n) if "home_g30" in data else home
@@ -224,7 +229,8 @@ def machine_from_dict(data: dict, source: str = "machine") -> Machine:
                    parameters(data.get("parameters") or {}, source),
                    times=_times(data["times"], source) if "times" in data else None,
                    controller=_controllers(data.get("controller", {}), source),
-                   jmax=np.array(jmax), name="" if source == "machine" else source)
+                   jmax=np.array(jmax), wrapped=wrapped,
+                   name="" if source == "machine" else source)
 
 
 _PARAMETER_NAME = re.compile(r"_hal\[[^\[\]]+\]|_ini\[[^\[\]]+\][^\[\]]+")
@@ -332,7 +338,7 @@ def _tools(table: dict, source: str) -> dict:
 
 def _axis(table, name: str, source: str) -> tuple:
     """One ``[axes.<name>]`` table: (vmax mm/s, amax mm/s^2, jmax mm/s^3 or inf, rapid mm/s,
-    min mm, max mm)."""
+    min mm, max mm, wrapped)."""
     if not isinstance(table, dict):
         raise MachineError(f"{source}: axes.{name} must be a table", f"axes.{name}")
     check_keys(table, _AXIS_KEYS, f"{source}: axes.{name}.")
@@ -354,7 +360,26 @@ def _axis(table, name: str, source: str) -> tuple:
     if lo >= hi:
         raise MachineError(f"{source}: axes.{name}.min ({lo}) must be below axes.{name}.max "
                            f"({hi})", f"axes.{name}.min")
-    return v, a, j, r, lo, hi
+    return v, a, j, r, lo, hi, _wrapped(table, name, source)
+
+
+def _wrapped(table: dict, name: str, source: str) -> bool:
+    """The ``wrapped`` key of ``[axes.<name>]``: true only on a rotary axis (a b c), and
+    never with travel limits (LinuxCNC's WRAPPED_ROTARY axis turns without end)."""
+    if "wrapped" not in table:
+        return False
+    key = f"axes.{name}.wrapped"
+    if name not in ROTARY_AXES:
+        raise MachineError(f"{source}: {key}: only a rotary axis (a, b, c) can be wrapped, "
+                           f"{name} is linear", key)
+    if not isinstance(table["wrapped"], bool):
+        raise MachineError(f"{source}: {key} must be true or false, got {table['wrapped']!r}",
+                           key)
+    limit = next((k for k in ("min", "max") if k in table), None)
+    if table["wrapped"] and limit:
+        raise MachineError(f"{source}: {key}: a wrapped axis has no travel limits (remove "
+                           f"axes.{name}.{limit})", f"axes.{name}.{limit}")
+    return table["wrapped"]
 
 
 WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")

@@ -18,7 +18,8 @@ mm/s^2 (grbl's mm/min rates are divided by 60; a LinuxCNC inch configuration is 
   MIN_LIMIT, MAX_LIMIT, and MAX_JERK as the axis's ``jmax`` (the planner's jerk limit) and in
   ``[controller.linuxcnc.max_jerk]`` (the LinuxCNC model's); [TRAJ] LINEAR_UNITS (inch configurations are converted);
   [AXIS_A] .. [AXIS_W] the same for the other axes (A B C in degrees, deg/s, deg/s^2, as
-  LinuxCNC's default ANGULAR_UNITS).
+  LinuxCNC's default ANGULAR_UNITS); [AXIS_A] .. [AXIS_C] WRAPPED_ROTARY = 1 as
+  ``wrapped = true`` (their MIN_LIMIT and MAX_LIMIT then left out, with a note).
 - Klipper (printer.cfg): [printer] max_velocity, max_accel (toolhead limits, used for X and
   Y), max_z_velocity, max_z_accel, minimum_cruise_ratio, square_corner_velocity (to
   ``[controller.klipper]``), [gcode_arcs] resolution; [stepper_x] (y, z) position_min,
@@ -179,7 +180,7 @@ def read_linuxcnc(text: str, path) -> Imported:
 
     period = number("EMCMOT", "SERVO_PERIOD", LINUXCNC_DEFAULTS["SERVO_PERIOD"], 1e-9)
     period = Value(period.number, period.source + " ns")
-    axes, jerk = {}, {}
+    axes, jerk, notes = {}, {}, []
     for i, axis in enumerate(AXES + OTHER_AXES):
         sections = [s for s in (f"AXIS_{axis.upper()}", f"AXIS_{i}", f"JOINT_{i}")[
             : 1 if axis in OTHER_AXES else 3] if ini.has_section(s)]
@@ -205,10 +206,24 @@ def read_linuxcnc(text: str, path) -> Imported:
         j = first("MAX_JERK")
         if j is not None:
             jerk[axis] = entry["jmax"] = j
+        wrapped = first("WRAPPED_ROTARY") if axis in "abc" else None
+        if wrapped is not None and wrapped.number != 0:
+            notes += _wrapped_rotary(entry, wrapped, axis)
         axes[axis] = entry
     _positive(axes, path)
     controller = {"max_jerk": jerk} if jerk else {}
-    return Imported("linuxcnc", period, axes, controller, [units_note])
+    return Imported("linuxcnc", period, axes, controller, [units_note, *notes])
+
+
+def _wrapped_rotary(entry: dict, wrapped: Value, axis: str) -> list:
+    """Mark the axis ``entry`` wrapped (``wrapped = true``, from WRAPPED_ROTARY ``wrapped``),
+    dropping its travel limits, which a machine file refuses with it; the notes to write."""
+    entry["wrapped"] = wrapped
+    dropped = [key for key in ("min", "max") if entry.pop(key, None) is not None]
+    if not dropped:
+        return []
+    return [f"[AXIS_{axis.upper()}] WRAPPED_ROTARY: its travel limits are left out "
+            f"({', '.join(dropped)}): a wrapped axis turns without end"]
 
 
     ini = _ini(text, path, cased=True)
@@ -336,6 +351,8 @@ def to_toml(imp: Imported, source) -> str:
         for key in ("vmax", "amax", "jmax", "min", "max"):
             if key in entry:
                 rows.append(f"{key} = {_toml_number(entry[key].number)}  # {entry[key].source}")
+        if "wrapped" in entry:
+            rows.append(f"wrapped = true  # {entry['wrapped'].source}")
     tables = {k: v for k, v in imp.controller.items() if isinstance(v, dict)}
     scalars = {k: v for k, v in imp.controller.items() if not isinstance(v, dict)}
     if scalars:

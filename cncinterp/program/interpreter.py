@@ -158,7 +158,8 @@ class Interpreter(MotionCodes, OffsetCodes):
             for letter, value in axes.items():
                 i = self.axis_index(line, letter)
                 v = value if letter in ROTARY else value * self.mm_per_unit()
-                prog[i] = v if self.absolute else prog[i] + v
+                prog[i] = (self.absolute_angle(line, letter, v, prog[i]) if self.absolute
+                           else prog[i] + v)
             target = self.to_machine(prog)
             self.check_travel(line, target[None, :])
             return target
@@ -168,6 +169,8 @@ class Interpreter(MotionCodes, OffsetCodes):
         for letter, value in axes.items():
             i = self.axis_index(line, letter)
             v = value if letter in ROTARY else value * scale
+            if absolute and self.wrapped:
+                v = self.absolute_angle(line, letter, v, target[i] - off[i])
             target[i] = v + off[i] if absolute else target[i] + v
         target = np.array(target)
         self.check_travel(line, target[None, :])

@@ -48,6 +48,10 @@ class MotionCodes:
                 end[LETTERS.index(letter)] = home[LETTERS.index(letter)]
         else:
             end = home
+        for i in self.wrapped:          # the stored angle, the way its sign says
+            if not axes or LETTERS[i] in axes:
+                end[i] = self.absolute_angle(number, LETTERS[i], float(end[i]),
+                                             float(self.pos[i]))
         items.extend(self.straight_to(number, end, rapid=True))
         return items
 

@@ -37,6 +37,23 @@ G54_PARAMETER = 5221
 ROTATION_SLOT = 9
 
 
+def wrap_angle(degrees: float) -> float:
+    """``degrees`` taken modulo 360, in [0, 360): what a wrapped rotary axis shows."""
+    wrapped = degrees % 360.0
+    return 0.0 if wrapped >= 360.0 else wrapped
+
+
+def unwrap_angle(word: float, current: float) -> float:
+    """The end (deg) of a G90 move of a wrapped rotary axis from ``current`` (deg, unwrapped)
+    for the axis word ``word`` (-360 < word < 360), as LinuxCNC's unwrap_rotary: the angle
+    ``|word|`` modulo 360 reached in the direction of the word's sign (A-10 turns the negative
+    way to 350), at most one turn; where the axis already is, it does not move."""
+    end = math.floor(current / 360.0) * 360.0 + abs(word)
+    if math.copysign(1.0, word) > 0.0:
+        return end + 360.0 if end < current else end
+    return end - 360.0 if end > current else end
+
+
 def rotate_xy(v: np.ndarray, degrees: float) -> np.ndarray:
     """``v`` (shape (3,) or (m, 3), mm) turned by ``degrees`` about Z (counter-clockwise);
     ``v`` itself when ``degrees`` is 0, so an unrotated system costs no rounding."""
@@ -102,6 +119,9 @@ class OffsetCodes:
         self.home[cols] = machine.home
         self.home_g30 = np.zeros(w)
         self.home_g30[cols] = machine.home_g30
+        #: The indices (of LETTERS) of the wrapped rotary axes (config.Machine.wrapped).
+        self.wrapped = tuple(LETTERS.index(a.upper()) for a, on in
+                             zip(machine.axes, machine.wrapped) if on)
 
     def axis_scales(self):
         """Machine units per program unit of each axis (axes.AxisLayout.scales): a float
@@ -205,8 +225,8 @@ class OffsetCodes:
         """#5420-#5428 (program position) and #5021-#5029 (machine position) of every axis,
         in program units (A B C in degrees)."""
         s = self.axis_scales()
-        for i, (prog, here) in enumerate(zip(self.program_position().tolist(),
-                                             (self.pos / s).tolist())):
+        for i, (prog, here) in enumerate(zip(self.shown(self.program_position().tolist()),
+                                             self.shown((self.pos / s).tolist()))):
             fast[5420 + i], fast[5021 + i] = prog, here
 
     def _select_work(self, number, code):
@@ -248,6 +268,25 @@ class OffsetCodes:
             self.g92, self.g92_on = self.g92_saved.copy(), True
         self._offsets_changed = self._offsets_changed or bool(
             {"G92", "G52", "G92.1", "G92.2", "G92.3"} & set(names))
+
+    def absolute_angle(self, number, letter, word, current) -> float:
+        """The end (deg) of axis ``letter`` for its G90 word ``word`` (deg) from ``current``
+        (deg, in the same coordinates): ``word`` itself, or on a wrapped axis
+        ``unwrap_angle``'s, refused with program line ``number`` unless -360 < word < 360."""
+        if LETTERS.index(letter) not in self.wrapped:
+            return word
+        if not -360.0 < word < 360.0:
+            raise GCodeError(number, f"invalid absolute position {letter}{word:g} for wrapped "
+                                     f"rotary axis {letter} (give -360 < {letter} < 360; its "
+                                     f"sign is the direction)")
+        return unwrap_angle(word, current)
+
+    def shown(self, values: list) -> list:
+        """``values`` (one per axis of LETTERS' width) with the wrapped axes modulo 360: the
+        positions a program reads (#5420-#5428, #5021-#5029, G28.1/G30.1)."""
+        for i in self.wrapped:
+            values[i] = wrap_angle(values[i])
+        return values
 
     def axis_index(self, number, letter) -> int:
         """Index (0 .. 8, of LETTERS) of axis ``letter``; a GCodeError naming program line
@@ -385,8 +424,8 @@ class OffsetCodes:
     # -- G28.1, G30.1 -----------------------------------------------------------------
     def _store_home(self, names):
         if "G28.1" in names:
-            self.home = self.pos.copy()
+            self.home = np.array(self.shown(self.pos.tolist()))
             self._offsets_changed = True
         if "G30.1" in names:
-            self.home_g30 = self.pos.copy()
+            self.home_g30 = np.array(self.shown(self.pos.tolist()))
             self._offsets_changed = True
