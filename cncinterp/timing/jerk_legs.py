@@ -193,10 +193,10 @@ def _distance(point, ticks) -> float:
     """Distance (mm) from ``point`` to the polyline through ``ticks`` (m, d) mm (its chords
     lie on the far side of a convex blend from the blend's control point)."""
     a, d = ticks[:-1], np.diff(ticks, axis=0)
-    dd = np.maximum(np.sum(d * d, axis=1), 1e-300)
-    t = np.clip(np.sum((point - a) * d, axis=1) / dd, 0.0, 1.0)
+    dd = np.maximum(_square(d), 1e-300)
+    t = np.clip(_dot(point - a, d) / dd, 0.0, 1.0)
     gap = a + t[:, None] * d - point
-    return float(np.sqrt(np.min(np.sum(gap * gap, axis=1)))) if len(a) else math.inf
+    return float(np.sqrt(np.min(_square(gap)))) if len(a) else math.inf
 
 
 def _blend_end(pos, k, blend, nxt=None):
@@ -258,23 +258,27 @@ def _windowed_run(anchor, pos, i, toward=None) -> int:
 
 
 def _dot(a, u):
-    """Dot products of the rows (last axis) of ``a`` with ``u``, summed in order (no BLAS:
-    the same bits on every CPU)."""
-    return np.sum(a * u, axis=-1)
+    """Dot products of the rows (last axis) of ``a`` with the rows of ``u``, the columns
+    added in order (no BLAS, no pairwise sum: the same bits on every CPU, and no reduction's
+    overhead on these short rows)."""
+    acc = a[..., 0] * u[..., 0]
+    for j in range(1, a.shape[-1]):
+        acc = acc + a[..., j] * u[..., j]
+    return acc
 
 
 def _square(a):
-    """Squared lengths of the rows (last axis) of ``a``."""
-    return np.sum(a * a, axis=-1)
+    """Squared lengths of the rows (last axis) of ``a``, the columns added in order."""
+    return _dot(a, a)
 
 
 def _unit(v):
-    return v / float(np.sqrt(np.sum(v * v)))
+    return v / float(np.sqrt(_square(v)))
 
 
 def _along(start, pos, end):
     """Path positions (mm) of ``pos`` along the line from ``start`` towards ``end``."""
-    return np.sum((pos - start) * _unit(end - start), axis=1)
+    return _dot(pos - start, _unit(end - start))
 
 
 def straight_run(start, pos, tol=ON_LINE, toward=None) -> int:
@@ -282,16 +286,16 @@ def straight_run(start, pos, tol=ON_LINE, toward=None) -> int:
     go one way along it: the line towards ``toward`` (mm) where given, else that of the
     farthest of them, found again until it holds."""
     rel = pos - start
-    dist = np.sqrt(np.sum(rel * rel, axis=1))
+    dist = np.sqrt(_square(rel))
     far = int(np.argmax(dist > 1e-2)) if np.any(dist > 1e-2) else len(pos) - 1
     if dist[far] <= 0.0 and toward is None:
         return 0
     n = 0
     for _ in range(4 if toward is None else 1):
         u = _unit((pos[far] if toward is None else toward) - start)
-        along = np.sum(rel * u, axis=1)
+        along = _dot(rel, u)
         across = rel - along[:, None] * u
-        off = np.sqrt(np.sum(across * across, axis=1))
+        off = np.sqrt(_square(across))
         ok = (off <= tol) & (np.concatenate([[True], np.diff(along) >= 0.0]))
         n = len(pos) if ok.all() else int(np.argmin(ok))
         if n == 0 or n - 1 == far:
@@ -303,7 +307,7 @@ def straight_run(start, pos, tol=ON_LINE, toward=None) -> int:
 def _peak_speed(start, pos, T) -> float:
     """The plan's peak path speed (mm/s) over the ticks ``pos`` after ``start``."""
     steps = np.diff(np.vstack([start[None, :], pos]), axis=0)
-    return float(np.sqrt(np.max(np.sum(steps * steps, axis=1)))) / T
+    return float(np.sqrt(np.max(_square(steps)))) / T
 
 
 def _s_curve(shape, start, end, speed):
@@ -311,7 +315,7 @@ def _s_curve(shape, start, end, speed):
     along their line within ``speed`` (mm/s) and the axes' vmax, amax and jmax, and their
     path positions (mm); None without a finite jerk limit along it."""
     chord = end - start
-    length = float(np.sqrt(np.sum(chord * chord)))
+    length = float(np.sqrt(_square(chord)))
     if length <= 0.0 or not speed > 0.0:
         return None
     u = chord / length
@@ -371,7 +375,7 @@ def off_line(seg, p) -> float:
     u = seg.delta / seg.length
     rel = p - seg.start
     across = rel - float(_dot(rel, u)) * u
-    return float(np.sqrt(np.sum(across * across)))
+    return float(np.sqrt(_square(across)))
 
 
 def line_like(seg, start, end):
