@@ -147,7 +147,8 @@ def test_plain_knots_kernel_gives_np_aranges_knots():
     random lengths, steps and carries, ends near a knot included."""
     rng = np.random.default_rng(4)
     cases = [(step * rng.random(), length, step) for step, length in
-             zip(10.0 ** rng.uniform(-5, -1, 3000), 10.0 ** rng.uniform(-6, 1, 3000))]
+             zip(10.0 ** rng.uniform(-5, -1, 3000), 10.0 ** rng.uniform(-6, 1, 3000))
+             if length < 2000 * step]     # the Python loop's knots: seconds, not minutes
     cases += [(s - s * 1e-7, 3 * s + s * 1e-7, s) for s in (1e-3, 0.017, 2.5e-4)]
     cases += [(1e-3, 5e-4, 1e-3), (1e-3, 1e-3, 1e-3), (1e-3 * (1 - 1e-7), 1e-3, 1e-3)]
     for first, length, step in cases:
