@@ -1,5 +1,5 @@
 """The sanity bounds (bounds.py): a feed move's feed and duration, a NURBS block's weights;
-the interpreter's and the CLI's refusals are in test_gcode.py and test_cli.py."""
+the interpreter's and the CLI's refusals are in test_interpreter.py and test_cli.py."""
 
 from types import SimpleNamespace
 

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted(p for p in (ROOT / "docs").glob("*.md")
                                      if not p.name.startswith("pending-"))]
 #: Packages of cncinterp whose modules the docs also name without the package
-#: (`frames.measure` for servo/frames.py, `interpolate.CORNER_TOL` for timing/interpolate.py).
+#: (`frames.measure` for servo/frames.py, `budget.CORNER_TOL` for path/budget.py).
 PACKAGES = ("cncinterp", *sorted(
     "cncinterp." + ".".join(p.parent.relative_to(ROOT / "cncinterp").parts)
     for p in (ROOT / "cncinterp").rglob("__init__.py") if p.parent != ROOT / "cncinterp"))

@@ -1,4 +1,4 @@
-"""The machine file's [times]: rests for M6, M3/M4, M5, M0/M1 (machine_times.py)."""
+"""The machine file's [times]: rests for M6, M3/M4, M5, M0/M1 (machine/times.py)."""
 
 import io
 

@@ -1,4 +1,4 @@
-"""The flexible axis (simulate/plant.py's two-mass model): exact against an integration of
+"""The flexible axis (servo/plant.py's two-mass model): exact against an integration of
 its equations, the resonance and damping it is given, a stiff spring as the rigid table, and
 its keys checked (the rigid plant's bytes are tests/test_simulate_identity.py)."""
 

@@ -139,7 +139,7 @@ def _cpu_dependent_calls(tree):
 def test_the_planning_path_calls_no_blas_simd_or_libm_variant(module):
     """No @, .dot, np.linalg, np.einsum, numpy transcendental ufunc, libm transcendental or
     float power (Python's float ** calls libm's pow, numpy's array power its SIMD loops) in
-    the modules whose results become the trajectory: portable_math, records.row_norms and
+    the modules whose results become the trajectory: portable_math, portable_math.row_norms and
     products instead. A power of an integer literal is exact; so is one of integers that a
     line marks ``# exact``."""
     path = PACKAGE / f"{module}.py"

@@ -11,7 +11,7 @@ from cncinterp.timing.speed_law import _law_nodes_numpy, law_nodes
 @pytest.mark.parametrize("closes", [True, False])
 def test_law_nodes_compiled_and_numpy_agree(d, closes):
     """The path speeds from the increments' lengths, summed in the kernel in order as
-    records.row_norms sums them, for any number of axes."""
+    portable_math.row_norms sums them, for any number of axes."""
     rng = np.random.default_rng(19 + d)
     m = 300
     dx = rng.normal(0.0, 0.01, (m, d))

@@ -190,7 +190,7 @@ def collect(lines, machine, options: dict, tolerance: float = 0.0, smoother: str
     a ``controller`` (simulate.Controller) and ``plant``, simulate it; with ``like`` (a name
     of peers.estimate.CONTROLLERS) also estimate that controller's time. ``plan_options`` go
     to planner.plan_program (the macro layer's program_dir, subroutine_path). Raises
-    gcode.GCodeError (and peers.blocks.Unsupported)."""
+    errors.GCodeError (and peers.blocks.Unsupported)."""
     from ..pipeline.planner import plan_program
 
     if like is not None:

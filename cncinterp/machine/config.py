@@ -17,7 +17,7 @@ test machine) and a 1 kHz industrial mill (catalogue figures of a small vertical
 centre: 24 m/min rapids and about 0.4 g on X and Y, 0.3 g on Z).
 
 An optional ``[times]`` table gives the seconds the machine rests outside motion
-(``tool_change``, ``spindle_start``, ``spindle_stop``, ``pause``; machine_times.py).
+(``tool_change``, ``spindle_start``, ``spindle_stop``, ``pause``; machine/times.py).
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ DEFAULT_PRESET = "table5.1-xyz"
 _TOP_KEYS = {"servo_period", "axes", "home", "home_g30", "work_offsets", "tool_lengths", "tools",
              "plant", "parameters", "times", "controller"}
 #: The keys of the ``[times]`` table: seconds the machine rests for each M6, M3/M4 from a
-#: stopped spindle, M5 of a turning one, M0/M1 (machine_times.py).
+#: stopped spindle, M5 of a turning one, M0/M1 (machine/times.py).
 TIME_KINDS = ("tool_change", "spindle_start", "spindle_stop", "pause")
 #: The ``[controller.<name>]`` tables: another controller's planner settings, for
 #: ``cncinterp estimate --like <name>`` (cncinterp.analysis.peers) and written by ``machine import``:
@@ -163,7 +163,7 @@ class Machine:
     def stopping_distance(self) -> float:
         """Upper bound (mm) on the path length needed to stop from the fastest path speed.
         With a rotary axis the planner's path is the curve of all axes' coordinates (mm and
-        deg added as numbers, geometry.Segment.length), and this bound is along it."""
+        deg added as numbers, segments.Segment.length), and this bound is along it."""
         return float(np.sum(self.vmax**2) / (2.0 * np.min(self.amax)))
 
 

@@ -226,7 +226,6 @@ def _wrapped_rotary(entry: dict, wrapped: Value, axis: str) -> list:
             f"({', '.join(dropped)}): a wrapped axis turns without end"]
 
 
-    ini = _ini(text, path, cased=True)
 def _linear_units(raw, text, path):
     """(mm per unit, note) for [TRAJ] LINEAR_UNITS."""
     if raw is None:

@@ -52,7 +52,7 @@ class OutsideMotion:
         return kinds
 
     def rests(self, events) -> list:
-        """Stops for the new interpreter ``events`` (motion_types.Event)."""
+        """Stops for the new interpreter ``events`` (items.Event)."""
         out = []
         for event in events:
             for kind in self.kinds_of(event.word):

@@ -217,7 +217,7 @@ def _rows(pos, q, last, last_dx, v_scale, a_scale, max_v, max_a, vals, j0, t_uni
           t_scale, exact_t, line, v_dec, a_dec, p_scale):
     """Position counts (m, n) of ``pos`` (mm) at the resolution ``q`` (mm) and their
     differences dx, after the counts ``last`` and the difference ``last_dx`` before them;
-    the length (m,) mm of each step (records.row_norms' value) and the positions
+    the length (m,) mm of each step (portable_math.row_norms' value) and the positions
     as written (counts / ``p_scale``, mm); the peak |v| and |a| (mm/s, mm/s^2: dx times
     ``v_scale``, its difference times ``a_scale``) raised in ``max_v`` and ``max_a``; the
     integer rows of the CSV in ``vals`` unless it has no rows (t from tick ``j0``: j

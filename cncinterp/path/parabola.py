@@ -5,7 +5,7 @@ blend leaves (``Trimmed``), and the kernels that sample many of them at once (mm
     parabola_points(pars, count, s, out, rows)   # many blends' points at once, into out
     segment_rows(x, s, first, count, length, ends, out, rows)   # lines' and blends' rows
 
-Arc length ``s`` (mm) parametrises each, as every segment of the stream (geometry.py).
+Arc length ``s`` (mm) parametrises each, as every segment of the stream (stream/segments.py).
 """
 
 from __future__ import annotations

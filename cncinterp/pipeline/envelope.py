@@ -1,7 +1,7 @@
 """The travel envelope checked on the planned trajectory, not only at programmed points.
 
     envelope = Envelope.of(machine)     # None when no axis has a travel limit
-    envelope.check(pos_mm, line)        # raises gcode.GCodeError at the first point outside
+    envelope.check(pos_mm, line)        # raises errors.GCodeError at the first point outside
 
 The interpreter checks each programmed point and arc's extremes against the machine's travel
 (``[axes.<a>] min``/``max``); what the later stages make of the path can still leave it: the

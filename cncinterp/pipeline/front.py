@@ -47,7 +47,7 @@ class Front:
 
     def __init__(self, lines, machine, program_side, options):
         self.lines, self.machine, self.side, self.opt = lines, machine, program_side, options
-        self.outside = None                # machine_times.OutsideMotion with a [times] table
+        self.outside = None                # times.OutsideMotion with a [times] table
 
     def records(self):
         from ..path.band import BandReport
@@ -83,7 +83,7 @@ class Front:
 
     def reports(self) -> dict:
         """The interpreter's events and path tolerance, the smoother's and band's reports,
-        and with a [times] table the time outside motion (machine_times.py)."""
+        and with a [times] table the time outside motion (machine/times.py)."""
         return {"events": [{"line": e.line, "word": e.word} for e in self.interp.events],
                 "path_tolerance": self.interp.path_tolerance,
                 "corners": self.corners, "band": self.band,

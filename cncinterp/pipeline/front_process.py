@@ -21,7 +21,7 @@ the same bits as in one process. Each message (see _Channel for how it travels) 
   object) pairs, without the caches the front's stages keep on it (_CACHES) and with the
   float arrays of all the message's segments in one buffer (_SegmentPickler);
 - ``"end"``: the Front's reports; ``"error"``: the exception the front raised, re-raised
-  by the caller as is where it survives pickling (a gcode.GCodeError; the CLI's signal
+  by the caller as is where it survives pickling (a errors.GCodeError; the CLI's signal
   exceptions, as a signal noted before the fork is the child's too), else a
   FrontProcessError with the child's traceback.
 
@@ -300,7 +300,7 @@ _FLOAT = np.dtype(np.float64)
 
 
 class _SegmentPickler(pickle.Pickler):
-    """A pickler that sends a geometry.Segment as its class and its state without its caches
+    """A pickler that sends a segments.Segment as its class and its state without its caches
     (_CACHES) and its float arrays, and the float arrays of all the message's segments at the
     end (``dump((obj, _TAIL))``) as one buffer for _filled: per layout (the names and shapes
     of a segment's arrays) a block of one row per segment. Pickled one by one, a segment's

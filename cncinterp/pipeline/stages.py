@@ -104,7 +104,7 @@ class Stage1End:
 
 class Stage1:
     """Feedrate stage 1, the chapter-4 pass, over the nominal interpolator's records
-    (records.Increments, motion_types.LeadHold): ``push(rec)`` and ``finish()`` return the
+    (records.Increments, items.LeadHold): ``push(rec)`` and ``finish()`` return the
     list of what ServoStages takes: LeadHold, a MotionStart before the first records.Timed,
     the Timed records, and last a Stage1End."""
 

@@ -1,7 +1,7 @@
 """Sanity bounds of the interpreter's words beyond COORDINATE_LIMIT's lengths: the slowest
 feed, the longest dwell and feed move, the most turns of an arc and the widest spread of a
 NURBS block's weights. Past them a plan would never end, outgrow any memory or be wrong, so
-the interpreter refuses the line (gcode.py, cycles.py) and the front a feed override that
+the interpreter refuses the line (interpreter.py, cycles.py) and the front a feed override that
 slows a move past them (front.py). Each bound is inclusive.
 """
 

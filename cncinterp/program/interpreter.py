@@ -2,7 +2,7 @@
 
     interp = Interpreter(machine)
     for item in interp.run(lines):      # lines: iterable of (line number, text)
-        ...                             # geometry.Segment or interpolate.Stop
+        ...                             # segments.Segment or items.Stop
 
 :mod:`cncinterp.program.words` reads each block into its words (LinuxCNC's syntax and modal groups);
 this module keeps the modal state (units, distance modes, plane, feed, offsets, path mode)

@@ -8,7 +8,7 @@ plane's two axis words (X Y in G17, X Z in G18, Y Z in G19) of each line from G5
 with the weights P (default 1) and the order L (default 3, a quadratic) of the G5.2 line; the knot vector is clamped and uniform, so the curve starts at
 the current point and ends at the last control point.
 
-The arc-length table and its inversion are :class:`geometry.Bezier`'s: this class only
+The arc-length table and its inversion are :class:`segments.Bezier`'s: this class only
 replaces the curve and its derivatives (homogeneous B-spline evaluation with scipy), so a
 sample is always a point of the curve and only its spacing in s carries the table error.
 """

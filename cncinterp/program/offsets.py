@@ -98,9 +98,9 @@ def tool_table(machine) -> dict:
 
 
 class OffsetCodes:
-    """Mixin of :class:`gcode.Interpreter`: G10, G43/G43.1/G49, G52, G92 family, G5x
+    """Mixin of :class:`interpreter.Interpreter`: G10, G43/G43.1/G49, G52, G92 family, G5x
     selection, G28.1/G30.1 and the system parameters. Needs ``pos``, ``n``, ``mm_per_unit()``,
-    ``params`` (a macro.Parameters or dict-like, or None)."""
+    ``params`` (a parameters.Parameters or dict-like, or None)."""
 
     def _init_offsets(self, machine):
         w, cols = self.width, self.cols
@@ -188,7 +188,7 @@ class OffsetCodes:
         if p is None:
             return
         s = self.mm_per_unit()
-        fast = getattr(p, "numbered", None)       # macro.Parameters: its list directly
+        fast = getattr(p, "numbered", None)       # parameters.Parameters: its list directly
         if fast is None:
             fast = p
         pos = self.pos.tolist()

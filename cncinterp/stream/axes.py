@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from .. import portable_math as pm
-from .segments import Arc, Line, Segment
+from .segments import Arc, Line
 
 #: Axis letters in LinuxCNC's order (the interpreter's vectors, #5420-#5428).
 LETTERS = "XYZABCUVW"

@@ -1,8 +1,8 @@
 """Nominal interpolation: segments -> position increments at the programmed feed.
 
     interp = NominalInterpolator(machine)
-    for item in items:                  # geometry.Segment and motion_types.Stop, in order
-        rec = interp.push(item)         # records.Increments, motion_types.LeadHold or None
+    for item in items:                  # segments.Segment and items.Stop, in order
+        rec = interp.push(item)         # records.Increments, items.LeadHold or None
     rec = interp.finish()
 
 One increment per servo period at the programmed feed (length feed * servo_period), with the
@@ -208,7 +208,7 @@ def _plain_knots(first, length, step):
 class NominalInterpolator:
     """Stage 0: ``push(item)`` takes a Segment or a Stop, in program order, and returns a
     records.Increments of at least ``CHUNK`` increments when that many are ready, a
-    motion_types.LeadHold for a dwell before any motion, or None. ``finish()`` returns the
+    items.LeadHold for a dwell before any motion, or None. ``finish()`` returns the
     rest, ending at rest. A segment is held back until the next one is known (its end knot
     depends on the corner with it). After each ``push``, ``more()`` returns the further
     records of a long segment (over ``LONG_SEGMENT`` knots: knots.LongSegment), those that

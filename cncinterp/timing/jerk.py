@@ -508,7 +508,7 @@ def note_lines(rec, free: set, bound: set, corners=None):
     carries that are planned without jmax (``Segment.jerk`` False, G64 R0), and to ``bound``
     those of the others: a line in both (a blend between the two modes carries the line of
     the move after it) counts as bound. ``corners`` (a jerk_legs.BlendLog) gets the start,
-    control point and end (mm) of each blend (geometry.Parabola: the corner it rounds), and
+    control point and end (mm) of each blend (parabola.Parabola: the corner it rounds), and
     the deviation ``JerkShape.items`` left to the shaping there (``jerk_room``, mm)."""
     inc = getattr(rec, "inc", None)
     segments = getattr(inc, "segment", None)

@@ -13,7 +13,7 @@ A straight stretch becomes the least-time rest-to-rest motion along its line (sc
 ``corner_lines``, ``line_like``, ``along_limit`` and ``ramp_time`` serve
 JerkShape._stop_corners, which rests at a blended corner where that is faster.
 
-A stretch of straight runs joined by blends (geometry.Parabola: ``blends`` holds each blend's
+A stretch of straight runs joined by blends (parabola.Parabola: ``blends`` holds each blend's
 start, control point and end, (3, d) mm) becomes the legs of the polyline through the blends'
 control points, each leg an S-curve from rest to rest: the motion exact mode would plan on
 the band's path, with no rest ticks at the corners (an S-curve ends at zero speed and

@@ -5,7 +5,7 @@ arrays with one row per increment, sliced and concatenated as a whole.
     Increments.concat([a, b])    a then b
     len(rec)                     number of increments
 
-Shapes: m increments, d axes. Units: mm, s, mm/s (motion_types.py). The numba kernels take
+Shapes: m increments, d axes. Units: mm, s, mm/s (stream/items.py). The numba kernels take
 the flat arrays of a record, never the record.
 """
 
@@ -68,7 +68,7 @@ class Increments(Record):
     exact: np.ndarray       # (m,) bool: a corner flank, kept at constant speed
     fixed: np.ndarray       # (m,) bool: the knot at its end stays a knot (a change of feed)
     seg: np.ndarray         # (m,) int64: ordinal of its segment in the program
-    segment: np.ndarray     # (m,) object: its geometry.Segment (the time law samples it)
+    segment: np.ndarray     # (m,) object: its segments.Segment (the time law samples it)
     seg_s0: np.ndarray      # (m,) mm: path position of that segment's start
 
 

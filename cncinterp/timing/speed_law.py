@@ -117,7 +117,7 @@ def _law_nodes_numpy(dt, dx, exact, left, right, s_start, s_end, c0, u0, s0, clo
 @kernel(python=_law_nodes_numpy)
 def law_nodes(dt, dx, exact, left, right, s_start, s_end, c0, u0, s0, closes):
     """The time law's nodes (timelaw.TimeLaw._nodes) of increments ``dx`` (m, d) mm with
-    sample times ``dt`` (s), so path speeds u = |dx| / dt (mm/s; |dx| as records.row_norms
+    sample times ``dt`` (s), so path speeds u = |dx| / dt (mm/s; |dx| as portable_math.row_norms
     sums each row, in order), path positions ``s_start``, ``s_end`` (mm), flags ``exact``
     and the half ramps (s) at the ``left`` and ``right`` end of each exact one, after the
     carried node (time c0 s, speed u0 mm/s, position s0 mm); ``closes``: the last ends at

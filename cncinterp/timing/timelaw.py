@@ -406,7 +406,7 @@ def _sample_runs(k_all, fixed, s_all, seg, seg_s0):
 
 
 def _line_points(lines, count, s, out, rows):
-    """Into rows ``rows`` (m,) of ``out`` (., d) mm: the points of several geometry.Line at
+    """Into rows ``rows`` (m,) of ``out`` (., d) mm: the points of several segments.Line at
     once, ``count`` arc lengths ``s`` (mm) on each in turn: what ``Line.points`` gives, value
     for value."""
     first = np.zeros(len(lines), np.int64)

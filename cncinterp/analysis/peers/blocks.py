@@ -162,7 +162,7 @@ def program_items(lines, machine, xyz_model=None):
     """Segments and stops of a program of (number, text) ``lines`` (through the macro layer,
     as cncinterp reads it), with a Stop before the motion that follows a change of the
     spindle or coolant state, and with a [times] table the machine file's rests
-    (machine_times.py) as Stops with their hold. With ``xyz_model`` (a controller's name), on
+    (machine/times.py) as Stops with their hold. With ``xyz_model`` (a controller's name), on
     a machine with an axis beyond X Y Z the first segment raises Unsupported: that model plans
     X Y Z machines only."""
     interp = Interpreter(machine)

@@ -52,7 +52,7 @@ def estimate(lines, machine, like: str, tolerance: float = 0.0, smoother: str = 
     """Plan ``lines`` ((number, text) pairs) with cncinterp (time only) and the ``like``
     controller's model; the summary: both cycle times (s), each split and their difference
     by part, the controller's velocity jumps, its settings and cncinterp's plan summary.
-    Raises gcode.GCodeError and blocks.Unsupported."""
+    Raises errors.GCodeError and blocks.Unsupported."""
     from ...pipeline.planner import plan_program
 
     lines = list(lines)
