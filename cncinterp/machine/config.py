@@ -43,6 +43,14 @@ def axis_unit(axis: str) -> str:
     """The unit of axis ``axis`` (a name of AXIS_NAMES): "deg" for a b c, else "mm"."""
     return "deg" if axis in ROTARY_AXES else "mm"
 
+
+def linear_columns(axes) -> list | None:
+    """The columns of the linear axes among ``axes`` (names) where one of them is rotary: a
+    path length and speed are theirs (mm, mm/s), no degrees added to millimetres; None where
+    every axis is linear."""
+    linear = [k for k, a in enumerate(axes) if axis_unit(a) == "mm"]
+    return linear if len(linear) < len(axes) else None
+
 #: Preset name -> (servo period s, {axis: (vmax mm/s, amax mm/s^2[, jmax mm/s^3])},
 #: description). The ``-jerk`` presets add jerk limits of the size real drives have
 #: (LinuxCNC advises MAX_JERK of 10-100x MAX_ACCELERATION): 200x on the thesis table, whose

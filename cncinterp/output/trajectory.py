@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..machine.config import axis_unit
+from ..machine.config import axis_unit, linear_columns
 from ..jit import kernel
 from .rows import RowStream, time_decimals, write_rows
 
@@ -89,8 +89,7 @@ class TrajectoryWriter:
         self.length = 0.0
         #: With a rotary axis, the columns of the linear axes: the path length and speed
         #: (mm, mm/s) are theirs (None: every axis, the kernel's own figures).
-        linear = [k for k, a in enumerate(names) if axis_unit(a) == "mm"]
-        self.linear = linear if len(linear) < self.n else None
+        self.linear = linear_columns(names)
         self.start = None
         self.end = None
         self.sink = hasattr(stream, "write_rows")     # an output.parquet.ParquetSink

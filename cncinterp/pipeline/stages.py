@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..machine.config import axis_unit
+from ..machine.config import linear_columns
 from ..output import position_decimals
 from ..portable_math import row_norms
 from ..stream.items import LeadHold
@@ -161,7 +161,7 @@ class ServoStages:
             self.timelaw = TimeLaw(self.period, x.start)
             if self.time_only:
                 self.resampler = KnotClock(self.period, x.start, self.lead_hold,
-                                           linear_columns(self.machine))
+                                           linear_columns(self.machine.axes))
             else:
                 self.resampler = ServoResampler(self.period, x.start, self.lead_hold)
             return []
@@ -405,10 +405,3 @@ def servo_ticks(outputs, machine, stats, envelope=None, jerk=None):
         pos, line = average.finish()
         if len(pos):
             yield pos, line
-
-
-def linear_columns(machine):
-    """The columns of ``machine``'s linear axes where it has a rotary one (its path length and
-    speed are theirs, mm), else None (every axis)."""
-    linear = [k for k, a in enumerate(machine.axes) if axis_unit(a) == "mm"]
-    return linear if len(linear) < machine.n_axes else None
