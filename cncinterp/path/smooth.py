@@ -269,9 +269,8 @@ def _trim(seg, s0, s1):
     out.blend, out.jerk = seg.blend, seg.jerk
     out.band_moved = getattr(seg, "band_moved", 0.0)
     out.band_tol = getattr(seg, "band_tol", None)
-    letters = getattr(seg, "machine_axes", None)
-    if letters is not None:
-        out.machine_axes = letters
+    if seg.machine_axes is not None:
+        out.machine_axes = seg.machine_axes
     return out
 
 
@@ -383,28 +382,11 @@ def _curve_blend(seg_in, seg_out, half, budget, reach, feed):
     """A parabola joining ``seg_in`` at ``d_in`` before its end to ``seg_out`` at ``d_out``
     after its start with continuous tangents, within ``budget`` (mm) of the curves it replaces
     (and they of it). Returns (d_in, d_out, blend, deviation)."""
-    length_in = seg_in.length
-    d = min(half, reach[0], reach[1])
-    for _ in range(40):
-        p_in = seg_in.points(np.array([length_in - d]))[0]
-        p_out = seg_out.points(np.array([d]))[0]
-        control = _tangent_meet(p_in, seg_in.tangent(length_in - d), p_out,
-                                seg_out.tangent(d))
-        if control is not None and _degenerate(p_in, control, p_out):
-            control = None           # a control point on an end: a cusp, no finite curvature
-        if control is not None:
-            blend = Parabola(p_in, control, p_out, feed, seg_out.line)
-            replaced = np.vstack([
-                seg_in.points(_samples(length_in - d, length_in)),
-                seg_out.points(_samples(0.0, d))[1:]])
-            drawn = blend.points(_samples(0.0, blend.length))
-            deviation = _two_way_deviation(drawn, replaced)
-            if deviation <= budget:
-                return d, d, blend, deviation
-            d *= max(0.5, min(0.95, 0.95 * budget / deviation))
-        else:
-            d *= 0.5
-    raise AssertionError("no blend fits the band")    # d -> 0 always fits: unreachable
+    made = _fitted_blend(seg_in, seg_out, min(half, reach[0], reach[1]), lambda d: (d, d),
+                         budget, lambda p_in, control, p_out: feed)
+    if made is None:
+        raise AssertionError("no blend fits the band")    # d -> 0 always fits: unreachable
+    return made
 
 
 def _axes_blend(seg_in, seg_out, corner_at, budget, reach, half_length):
@@ -417,10 +399,23 @@ def _axes_blend(seg_in, seg_out, corner_at, budget, reach, half_length):
     _, theta, t_in, t_out, xyz = corner_at
     share_in, share_out = pm.norm(t_in[xyz]), pm.norm(t_out[xyz])
     xyz_feed = min(seg_in.feed * share_in, seg_out.feed * share_out)     # mm/s
-    length_in = seg_in.length
     h = min(half_length(budget, theta, len(xyz)), reach[0] * share_in, reach[1] * share_out)
+    return _fitted_blend(
+        seg_in, seg_out, h, lambda h: (min(h / share_in, reach[0]), min(h / share_out, reach[1])),
+        budget, lambda p_in, control, p_out: _blend_feed(
+            seg_in, seg_out, xyz_feed / _largest_share(p_in, control, p_out, xyz)), xyz)
+
+
+def _fitted_blend(seg_in, seg_out, h, sides, budget, feed_of, cols=None):
+    """(d_in, d_out, blend, deviation) of the parabola that leaves ``seg_in`` ``d_in`` before
+    its end and joins ``seg_out`` ``d_out`` after its start, (d_in, d_out) = ``sides(h)``
+    (mm), its control point where their tangents meet (a corner between two lines: the
+    corner itself), its feed ``feed_of(p_in, control, p_out)``, and within ``budget`` (mm) of
+    the curves it replaces and they of it, on the columns ``cols`` (None: all). ``h`` shrinks
+    until it fits; None where none does in 40 tries."""
+    length_in = seg_in.length
     for _ in range(40):
-        d_in, d_out = min(h / share_in, reach[0]), min(h / share_out, reach[1])
+        d_in, d_out = sides(h)
         p_in = seg_in.points(np.array([length_in - d_in]))[0]
         p_out = seg_out.points(np.array([d_out]))[0]
         if isinstance(seg_in, Line) and isinstance(seg_out, Line):
@@ -429,14 +424,15 @@ def _axes_blend(seg_in, seg_out, corner_at, budget, reach, half_length):
             control = _tangent_meet(p_in, seg_in.tangent(length_in - d_in), p_out,
                                     seg_out.tangent(d_out))
         if control is not None and not _degenerate(p_in, control, p_out):
+            # (a control point on an end: a cusp, no finite curvature)
             replaced = np.vstack([seg_in.points(_samples(length_in - d_in, length_in)),
                                   seg_out.points(_samples(0.0, d_out))[1:]])
-            feed = _blend_feed(seg_in, seg_out,
-                               xyz_feed / _largest_share(p_in, control, p_out, xyz))
-            blend = Parabola(p_in, control, p_out, feed, seg_out.line)
+            blend = Parabola(p_in, control, p_out, feed_of(p_in, control, p_out), seg_out.line)
             drawn = blend.points(_samples(0.0, blend.length))
-            deviation = _two_way_deviation(np.ascontiguousarray(drawn[:, xyz]),
-                                           np.ascontiguousarray(replaced[:, xyz]))
+            if cols is not None:
+                drawn = np.ascontiguousarray(drawn[:, cols])
+                replaced = np.ascontiguousarray(replaced[:, cols])
+            deviation = _two_way_deviation(drawn, replaced)
             if deviation <= budget:
                 return d_in, d_out, blend, deviation
             h *= max(0.5, min(0.95, 0.95 * budget / deviation))

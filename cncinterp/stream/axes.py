@@ -153,7 +153,7 @@ def roles_of(seg, nxt):
     """``axis_roles`` of the join of ``seg`` and ``nxt`` where either carries
     ``machine_axes`` and moves an axis beyond X Y Z by more than TINY (mm or deg; the band's
     averages leave rounding noise on the axes a run does not move), else None."""
-    letters = getattr(seg, "machine_axes", None) or getattr(nxt, "machine_axes", None)
+    letters = seg.machine_axes or nxt.machine_axes
     if letters is None:
         return None
     xyz, other = axis_roles(letters)
