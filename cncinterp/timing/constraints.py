@@ -83,8 +83,11 @@ class PathSpeed(VelocityConstraint):
     def least_times(self, rec, length):
         feed = rec.feed
         plain = feed * (1.0 - 1e-7)
+        fast = feed > 2.0 * self.slack
+        if fast.all():                   # every feed of a real program
+            return length / (plain - self.slack)
         slow = np.maximum(plain - max(self.slack - self.allowance, 0.0), 0.5 * feed)
-        return length / np.where(feed > 2.0 * self.slack, plain - self.slack, slow)
+        return length / np.where(fast, plain - self.slack, slow)
 
 
 class GridTime(VelocityConstraint):
